@@ -1,0 +1,20 @@
+"""snowcover: accumulated snow for any 3D scene (Ohlsson & Seipel 2004), headless or on a GPU.
+
+    import snowcover
+    scene = snowcover.load("scene.glb")
+    frame = snowcover.Renderer((800, 600)).render(scene, snowcover.Camera.orbit(scene))
+    frame.snow      # (600, 800) float32 in [0, 1]: where the snow lies
+"""
+
+from .camera import Camera
+from .demo import demo_scene
+from .errors import SnowcoverError
+from .frame import Frame
+from .io import load
+from .params import SnowParams
+from .renderer import Renderer
+from .scene import Mesh, Scene
+
+__all__ = ["load", "demo_scene", "Scene", "Mesh", "Camera", "SnowParams", "Renderer", "Frame",
+           "SnowcoverError"]
+__version__ = "0.1.0"

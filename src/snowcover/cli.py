@@ -1,0 +1,163 @@
+"""The command line: ``snowcover render | demo``.
+
+Every failure a user can cause (a SnowcoverError) is one line on stderr and exit
+status 2; ``--debug`` shows the traceback instead.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError, ParamError, SnowcoverError
+
+#: Exit status for bad input, bad parameters, no GL, unwritable output.
+EXIT_USER_ERROR = 2
+DEFAULT_SIZE = "960x640"
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"size must look like 800x600, not {text!r}") from None
+    return w, h
+
+
+def _vector(text: str) -> tuple[float, float, float]:
+    try:
+        v = tuple(float(c) for c in text.split(","))
+    except ValueError:
+        v = ()
+    if len(v) != 3:
+        raise argparse.ArgumentTypeError(f"expected three numbers X,Y,Z, not {text!r}")
+    return v
+
+
+def _camera_options(p: argparse.ArgumentParser):
+    p.add_argument("-o", "--output", required=True, help="image to write (.png, .jpg, .tif, .webp)")
+    p.add_argument("--size", type=_size, default=_size(DEFAULT_SIZE), metavar="WxH",
+                   help=f"image size in pixels (default {DEFAULT_SIZE})")
+    p.add_argument("--azimuth", type=float, default=None, metavar="DEG",
+                   help="camera angle about the vertical axis, from +z (default 35)")
+    p.add_argument("--elevation", type=float, default=None, metavar="DEG",
+                   help="camera angle above the horizon (default 25)")
+    p.add_argument("--distance", type=float, default=None, metavar="M",
+                   help="camera distance from the scene centre (default: frame the scene)")
+    p.add_argument("--fov", type=float, default=None, metavar="DEG", help="vertical field of view (default 40)")
+    p.add_argument("--seed", type=int, default=None, help="noise seed (default 0)")
+    p.add_argument("--params", metavar="FILE.toml", help="SnowParams from a TOML file")
+    p.add_argument("--snow-dir", type=_vector, default=None, metavar="X,Y,Z",
+                   help="direction the snow falls (default 0,-1,0; tilt it for wind)")
+    p.add_argument("--control", metavar="FILE.png",
+                   help="grey image over the sky map (top = north, world -z) multiplying the exposure")
+    p.add_argument("--aov", metavar="DIR", help="also write snow, exposure, inclination, position, "
+                                               "normal, depth (.npy) and previews into DIR")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="snowcover", description="Accumulated snow for any 3D scene.")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks")
+    sub = parser.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("render", help="render a scene file with snow")
+    r.add_argument("scene", help="OBJ, PLY, STL, OFF, GLB or glTF file")
+    r.add_argument("--up", choices=("y", "z"), default="y", help="the file's up axis (default y)")
+    _camera_options(r)
+    d = sub.add_parser("demo", help="render the built-in demo scene")
+    _camera_options(d)
+    d.set_defaults(output="demo.png")
+    for action in d._actions:
+        if action.dest == "output":
+            action.required = False
+    return parser
+
+
+def _params(args):
+    from .params import SnowParams
+
+    params = SnowParams.from_toml(args.params) if args.params else SnowParams()
+    changes = {}
+    if args.seed is not None:
+        changes["seed"] = args.seed
+    if args.snow_dir is not None:
+        changes["direction"] = args.snow_dir
+    return params.replace(**changes) if changes else params
+
+
+def load_control(path) -> np.ndarray:
+    """A control map image -> (h, w) float32 in [0, 1] (grey level / 255), top row first."""
+    from PIL import Image, UnidentifiedImageError
+
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(path, "file not found" if not path.exists() else "is not a file")
+    try:
+        with Image.open(path) as im:
+            grey = np.asarray(im.convert("L"), dtype=np.float32) / 255.0
+    except (UnidentifiedImageError, OSError, ValueError) as e:
+        raise InputError(path, f"cannot read the control image: {e}") from None
+    return grey
+
+
+def _run_render(args, scene_path):
+    from . import outputs
+    from .camera import Camera
+    from .renderer import Renderer
+
+    out = outputs.check_output(args.output, outputs.IMAGE_EXTENSIONS)
+    params = _params(args)
+    control = load_control(args.control) if args.control else None
+    if scene_path is None:
+        from .demo import demo_scene
+
+        scene = demo_scene()
+    else:
+        from .io import load
+
+        scene = load(scene_path, up=args.up)
+    cam_kwargs = {k: v for k, v in (("azimuth", args.azimuth), ("elevation", args.elevation),
+                                    ("distance", args.distance), ("fov", args.fov)) if v is not None}
+    if "distance" in cam_kwargs and not cam_kwargs["distance"] > 0:
+        raise ParamError(f"--distance must be > 0, not {args.distance}")
+    if "fov" in cam_kwargs and not 1.0 <= cam_kwargs["fov"] <= 170.0:
+        raise ParamError(f"--fov must be in [1, 170] degrees, not {args.fov}")
+    camera = Camera.orbit(scene, aspect=args.size[0] / args.size[1], **cam_kwargs)
+    t0 = time.perf_counter()
+    renderer = Renderer(args.size)
+    frame = renderer.render(scene, camera, params, control=control)
+    elapsed = time.perf_counter() - t0
+    if args.aov:
+        outputs.write_aovs(args.aov, frame)
+    outputs.write_image(out, frame.image())
+    print(f"wrote {out} ({frame.size[0]}x{frame.size[1]}, {scene.triangle_count} triangles, "
+          f"{elapsed:.2f} s on {renderer.info['renderer']})")
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+
+    def show_warning(message, category, filename, lineno, file=None, line=None):
+        print(f"snowcover: warning: {message}", file=sys.stderr)
+
+    warnings.showwarning = show_warning
+    try:
+        if args.command == "render":
+            _run_render(args, args.scene)
+        elif args.command == "demo":
+            _run_render(args, None)
+    except SnowcoverError as e:
+        if args.debug:
+            raise
+        print(f"snowcover: error: {str(e).strip()}", file=sys.stderr)
+        return EXIT_USER_ERROR
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

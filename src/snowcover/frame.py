@@ -1,0 +1,68 @@
+"""Frame: one rendered image and every intermediate, as numpy arrays (no GL).
+
+All arrays are (H, W[, C]) float32 with the top image row first (``img[0]``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+#: sRGB transfer function constants (IEC 61966-2-1).
+SRGB_LINEAR_LIMIT = 0.0031308
+SRGB_GAMMA = 2.4
+
+
+def linear_to_srgb(c: np.ndarray) -> np.ndarray:
+    """Linear [0, 1] -> sRGB-encoded [0, 1] (same shape, float32)."""
+    c = np.clip(c, 0.0, 1.0)
+    return np.where(c <= SRGB_LINEAR_LIMIT, 12.92 * c,
+                    1.055 * np.power(c, 1.0 / SRGB_GAMMA) - 0.055).astype(np.float32)
+
+
+def srgb_to_linear(c: np.ndarray) -> np.ndarray:
+    """sRGB-encoded [0, 1] -> linear [0, 1]."""
+    c = np.clip(np.asarray(c, dtype=np.float64), 0.0, 1.0)
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** SRGB_GAMMA).astype(np.float32)
+
+
+def to_uint8(c: np.ndarray) -> np.ndarray:
+    """[0, 1] floats -> uint8, rounding to nearest."""
+    return np.rint(np.clip(c, 0.0, 1.0) * 255.0).astype(np.uint8)
+
+
+@dataclass
+class Frame:
+    """A rendered frame.
+
+    color:       (H, W, 3) linear RGB in [0, 1]; background filled with SnowParams.background.
+    mask:        (H, W) bool, True where a surface was hit.
+    snow:        (H, W) f_p in [0, 1]; 0 on background.
+    exposure:    (H, W) f_e in [0, 1]; 0 on background.
+    inclination: (H, W) f_inc in [0, 1 + inclination_noise]; 0 on background.
+    position:    (H, W, 3) world coordinates; NaN on background.
+    normal:      (H, W, 3) world unit normal as shaded; 0 on background.
+    depth:       (H, W) distance along the camera's viewing axis, world units; inf on background.
+    """
+
+    color: np.ndarray
+    mask: np.ndarray
+    snow: np.ndarray | None = None
+    exposure: np.ndarray | None = None
+    inclination: np.ndarray | None = None
+    position: np.ndarray | None = None
+    normal: np.ndarray | None = None
+    depth: np.ndarray | None = None
+
+    @property
+    def size(self) -> tuple[int, int]:
+        """(width, height) in pixels."""
+        return self.color.shape[1], self.color.shape[0]
+
+    def image(self) -> np.ndarray:
+        """(H, W, 3) uint8 sRGB image of ``color``."""
+        return to_uint8(linear_to_srgb(self.color))
+
+    #: Names of the scalar and vector intermediates, for ``--aov``.
+    AOV_NAMES = ("snow", "exposure", "inclination", "position", "normal", "depth")

@@ -1,0 +1,1 @@
+"""Everything that touches OpenGL lives under this package, passes/ and renderer.py."""

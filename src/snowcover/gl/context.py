@@ -1,0 +1,40 @@
+"""The one place a GL context is created.
+
+Headless rendering goes through EGL (Mesa's llvmpipe on a machine without a GPU, the
+vendor driver on one with). A window hands in its own context instead.
+"""
+
+from __future__ import annotations
+
+import moderngl
+
+from ..errors import GLError
+
+#: Lowest OpenGL version the shaders need (textureGather and layout qualifiers: 4.0
+#: features are guarded; 3.3 core is the floor).
+REQUIRED_GL = 330
+
+NO_GL_HINT = (
+    "install an OpenGL driver with EGL (Debian/Ubuntu: apt-get install libegl1 "
+    "libgl1-mesa-dri; it gives Mesa's llvmpipe on machines without a GPU)"
+)
+
+
+def create_context(require: int = REQUIRED_GL) -> moderngl.Context:
+    """A standalone, headless OpenGL core context through EGL.
+
+    Raises GLError with what to install when none can be had.
+    """
+    try:
+        ctx = moderngl.create_context(standalone=True, backend="egl", require=require)
+    except Exception as e:  # glcontext raises plain Exceptions with the loader's message
+        raise GLError(f"no OpenGL {require // 100}.{require % 100 // 10} context through EGL "
+                      f"({str(e).strip() or type(e).__name__}): {NO_GL_HINT}") from e
+    return ctx
+
+
+def describe(ctx: moderngl.Context) -> dict:
+    """Renderer and version strings, for reports and window titles."""
+    return {"renderer": ctx.info.get("GL_RENDERER", "?"),
+            "vendor": ctx.info.get("GL_VENDOR", "?"),
+            "gl_version": ctx.info.get("GL_VERSION", "?")}

@@ -1,0 +1,91 @@
+"""GPU copies of scene meshes: one interleaved vertex buffer, index buffer and texture each."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import moderngl
+import numpy as np
+
+#: Vertex layout shared by every program: position, normal, uv, colour (all float32).
+VERTEX_FORMAT = "3f 3f 2f 4f"
+VERTEX_ATTRIBUTES = ("in_position", "in_normal", "in_uv", "in_color")
+#: GL internal format that decodes sRGB texels to linear when sampled.
+GL_SRGB8_ALPHA8 = 0x8C43
+
+
+def interleave(mesh) -> np.ndarray:
+    """(n, 12) float32: position, normal, uv (zeros when absent), linear RGBA colour."""
+    n = len(mesh.positions)
+    uvs = mesh.uvs if mesh.uvs is not None else np.zeros((n, 2), np.float32)
+    return np.ascontiguousarray(np.hstack([mesh.positions, mesh.normals, uvs, mesh.colors]),
+                                dtype=np.float32)
+
+
+def srgb_texture(ctx: moderngl.Context, image: np.ndarray) -> moderngl.Texture:
+    """Upload an (h, w, 4) uint8 sRGB image (top row first) as a mipmapped linear-decoding
+    texture with the GL origin (bottom row first)."""
+    h, w = image.shape[:2]
+    tex = ctx.texture((w, h), 4, np.ascontiguousarray(image[::-1]).tobytes(),
+                      internal_format=GL_SRGB8_ALPHA8)
+    tex.build_mipmaps()
+    tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+    tex.anisotropy = 8.0
+    return tex
+
+
+@dataclass
+class GpuMesh:
+    vbo: moderngl.Buffer
+    ibo: moderngl.Buffer
+    texture: moderngl.Texture | None
+    alpha_cutoff: float
+    double_sided: bool
+    triangles: int
+
+    def release(self):
+        for r in (self.vbo, self.ibo, self.texture):
+            if r is not None:
+                r.release()
+
+
+class GpuScene:
+    """Every mesh of one Scene on the GPU, with vertex arrays made per program on demand."""
+
+    def __init__(self, ctx: moderngl.Context, scene):
+        self.ctx = ctx
+        self.scene = scene
+        self.meshes: list[GpuMesh] = []
+        for m in scene.meshes:
+            tex = srgb_texture(ctx, m.texture) if m.texture is not None and m.uvs is not None else None
+            self.meshes.append(GpuMesh(
+                vbo=ctx.buffer(interleave(m).tobytes()),
+                ibo=ctx.buffer(m.faces.astype(np.uint32).tobytes()),
+                texture=tex,
+                alpha_cutoff=-1.0 if m.alpha_cutoff is None else float(m.alpha_cutoff),
+                double_sided=bool(m.double_sided),
+                triangles=m.triangle_count,
+            ))
+        self._vaos: dict = {}
+
+    def vertex_arrays(self, program: moderngl.Program) -> list[moderngl.VertexArray]:
+        """One VAO per mesh for ``program`` (attributes it does not use are skipped)."""
+        key = program.glo
+        vaos = self._vaos.get(key)
+        if vaos is None:
+            used = [a if a in program else None for a in VERTEX_ATTRIBUTES]
+            fmt = " ".join(f if a else f"{int(f[0]) * 4}x" for f, a in zip(VERTEX_FORMAT.split(), used))
+            names = [a for a in used if a]
+            vaos = [self.ctx.vertex_array(program, [(m.vbo, fmt, *names)], index_buffer=m.ibo,
+                                          index_element_size=4) for m in self.meshes]
+            self._vaos[key] = vaos
+        return vaos
+
+    def release(self):
+        for vaos in self._vaos.values():
+            for v in vaos:
+                v.release()
+        self._vaos.clear()
+        for m in self.meshes:
+            m.release()
+        self.meshes.clear()

@@ -1,0 +1,119 @@
+// §4.1: exposure f_e from the sky occlusion map, plus the control map of §8.
+//
+// sky.xy: the fragment's position in the map, in [0, 1]; sky.z: its depth from the sky
+// in [0, 1] (0 nearest the sky). The map is sampled at the centre texel and at
+// RING_SAMPLES texel offsets on a ring; a sample is "open" when the map's depth there
+// is not nearer the sky than the receiver's plane extended to that offset (minus a bias).
+#ifndef RING_SAMPLES
+#define RING_SAMPLES 8
+#endif
+#ifndef PACKED_RING
+#define PACKED_RING 0
+#endif
+#ifndef SLOPE_FROM_DERIVATIVES
+#define SLOPE_FROM_DERIVATIVES 0
+#endif
+// Largest receiver slope honoured, in depth units per uv unit, so surfaces seen edge-on
+// from the sky do not get an unbounded bias.
+#define MAX_SLOPE_DEPTH_PER_UV 64.0
+
+uniform sampler2D u_sky_depth;        // the occlusion map, nearest filtering
+uniform vec2 u_sky_texel;             // 1 / map size, uv units
+uniform mat3 u_sky_rotation;          // world -> sky view rotation
+uniform vec2 u_sky_depth_per_view;    // (map width, map height) / depth range, world/world
+uniform float u_bias_texels;          // SnowParams.depth_bias
+uniform float u_depth_epsilon;        // one depth step, depth units
+uniform float u_ring_bias;            // SnowParams.curvature_bias over the ring radius, depth units
+uniform float u_exposure_noise;       // SnowParams.exposure_noise
+uniform sampler2D u_control;          // §8 control map over the sky map, [0, 1]
+#if RING_SAMPLES > 0
+uniform ivec2 u_ring[RING_SAMPLES];   // ring offsets, whole texels
+#endif
+#if PACKED_RING && RING_SAMPLES > 0
+// §6: ring depths packed four to a texel when the map is made.
+uniform sampler2D u_ring_packed[(RING_SAMPLES + 3) / 4];
+#endif
+
+// Receiver depth change per uv unit: d(depth)/d(u, v).
+vec2 receiver_slope(vec3 sky, vec3 normal) {
+#if SLOPE_FROM_DERIVATIVES
+    // The paper's way: screen-space derivatives of the map coordinates.
+    vec3 dx = dFdx(sky), dy = dFdy(sky);
+    mat2 j = mat2(dx.xy, dy.xy);           // columns: d(uv)/dx, d(uv)/dy
+    float det = determinant(j);
+    vec2 g = abs(det) > 1e-12 ? vec2(dx.z, dy.z) * inverse(j) : vec2(0.0);
+#else
+    // The plane through the fragment with its shading normal, seen from the sky.
+    vec3 n = u_sky_rotation * normal;
+    float nz = max(abs(n.z), 1e-3);
+    vec2 g = n.xy * u_sky_depth_per_view / nz * sign(n.z + 1e-9);
+#endif
+    return clamp(g, -MAX_SLOPE_DEPTH_PER_UV, MAX_SLOPE_DEPTH_PER_UV);
+}
+
+#if PACKED_RING && RING_SAMPLES > 0
+// Open samples among ring samples 4b .. 4b+3, read in one fetch (GLSL 3.30 indexes
+// sampler arrays only with constants, hence one call per block).
+float packed_block(sampler2D block, int b, ivec2 texel, float depth, vec2 g, float bias) {
+    vec4 stored = texelFetch(block, texel, 0);
+    vec4 receiver;
+    vec4 valid;
+    for (int c = 0; c < 4; ++c) {
+        int k = 4 * b + c;
+        valid[c] = k < RING_SAMPLES ? 1.0 : 0.0;
+        receiver[c] = depth + dot(g, vec2(u_ring[min(k, RING_SAMPLES - 1)]) * u_sky_texel) - bias;
+    }
+    return dot(step(receiver, stored), valid);
+}
+#endif
+
+// The raw share of open samples, in [0, 1] (before noise and the control map).
+float exposure_share(vec3 sky, vec3 normal) {
+    vec2 g = receiver_slope(sky, normal);
+    float bias = u_bias_texels * dot(abs(g), u_sky_texel) + u_depth_epsilon;
+    ivec2 size = textureSize(u_sky_depth, 0);
+    ivec2 texel = clamp(ivec2(sky.xy * vec2(size)), ivec2(0), size - 1);
+    float open = texelFetch(u_sky_depth, texel, 0).r >= sky.z - bias ? 1.0 : 0.0;
+    bias += u_ring_bias;  // the surface may bend away from its plane under the ring
+#if RING_SAMPLES > 0
+#if PACKED_RING
+    open += packed_block(u_ring_packed[0], 0, texel, sky.z, g, bias);
+#if RING_SAMPLES > 4
+    open += packed_block(u_ring_packed[1], 1, texel, sky.z, g, bias);
+#endif
+#if RING_SAMPLES > 8
+    open += packed_block(u_ring_packed[2], 2, texel, sky.z, g, bias);
+#endif
+#if RING_SAMPLES > 12
+    open += packed_block(u_ring_packed[3], 3, texel, sky.z, g, bias);
+#endif
+#if RING_SAMPLES > 16
+    open += packed_block(u_ring_packed[4], 4, texel, sky.z, g, bias);
+#endif
+#if RING_SAMPLES > 20
+    open += packed_block(u_ring_packed[5], 5, texel, sky.z, g, bias);
+#endif
+#if RING_SAMPLES > 24
+    open += packed_block(u_ring_packed[6], 6, texel, sky.z, g, bias);
+#endif
+#if RING_SAMPLES > 28
+    open += packed_block(u_ring_packed[7], 7, texel, sky.z, g, bias);
+#endif
+#else
+    for (int k = 0; k < RING_SAMPLES; ++k) {
+        ivec2 t = clamp(texel + u_ring[k], ivec2(0), size - 1);
+        float receiver = sky.z + dot(g, vec2(u_ring[k]) * u_sky_texel) - bias;
+        open += texelFetch(u_sky_depth, t, 0).r >= receiver ? 1.0 : 0.0;
+    }
+#endif
+#endif
+    return open / float(RING_SAMPLES + 1);
+}
+
+// f_e: share, plus noise in [0, exposure_noise] where the share is > 0, clamped to
+// [0, 1], times the control map.
+float exposure(vec3 sky, vec3 normal, float noise01) {
+    float share = exposure_share(sky, normal);
+    float fe = share > 0.0 ? clamp(share + u_exposure_noise * noise01, 0.0, 1.0) : 0.0;
+    return fe * texture(u_control, sky.xy).r;
+}

@@ -1,0 +1,32 @@
+#version 330 core
+// The sky pass (§4.1): scene depth seen along the snow direction with a parallel
+// projection. Only depth is written; alpha-masked texels (leaf cards) are cut out.
+
+uniform mat4 u_sky_matrix;
+
+#if defined VERTEX_SHADER
+
+in vec3 in_position;
+in vec2 in_uv;
+in vec4 in_color;
+out vec2 v_uv;
+out float v_alpha;
+
+void main() {
+    v_uv = in_uv;
+    v_alpha = in_color.a;
+    gl_Position = u_sky_matrix * vec4(in_position, 1.0);
+}
+
+#elif defined FRAGMENT_SHADER
+
+uniform sampler2D u_albedo;
+uniform float u_alpha_cutoff;        // < 0: opaque
+in vec2 v_uv;
+in float v_alpha;
+
+void main() {
+    if (u_alpha_cutoff >= 0.0 && v_alpha * texture(u_albedo, v_uv).a < u_alpha_cutoff) discard;
+}
+
+#endif

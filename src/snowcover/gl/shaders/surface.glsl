@@ -1,0 +1,96 @@
+#version 330 core
+// The surface pass: the scene from the camera with the paper's snow (§3, §4).
+// Defines: WRITE_AOVS (1: also write f_p/f_e/f_inc, position and normal targets),
+// SNOW (0: plain Phong surfaces, the benchmark's floor), plus those of the includes.
+#ifndef WRITE_AOVS
+#define WRITE_AOVS 1
+#endif
+#ifndef SNOW
+#define SNOW 1
+#endif
+
+uniform mat4 u_view_proj;
+uniform mat4 u_sky_matrix;           // world -> sky clip space
+uniform vec3 u_eye;                  // camera position, world
+uniform vec3 u_eye_forward;          // camera viewing direction, unit
+
+#if defined VERTEX_SHADER
+
+in vec3 in_position;
+in vec3 in_normal;
+in vec2 in_uv;
+in vec4 in_color;
+
+out vec3 v_world;
+out vec3 v_normal;
+out vec2 v_uv;
+out vec4 v_color;
+out vec3 v_sky;
+
+void main() {
+    v_world = in_position;
+    v_normal = in_normal;
+    v_uv = in_uv;
+    v_color = in_color;
+    v_sky = (u_sky_matrix * vec4(in_position, 1.0)).xyz * 0.5 + 0.5;
+    gl_Position = u_view_proj * vec4(in_position, 1.0);
+}
+
+#elif defined FRAGMENT_SHADER
+
+#include "common.glsl"
+#include "noise.glsl"
+#include "exposure.glsl"
+#include "snow.glsl"
+
+uniform sampler2D u_albedo;          // base-colour texture, sRGB-decoded by the sampler
+uniform float u_alpha_cutoff;        // < 0: opaque
+uniform bool u_double_sided;
+uniform float u_noise_frequency;     // base-octave tiles per world unit
+uniform vec3 u_noise_offset;         // second lookup offset, tiles
+
+in vec3 v_world;
+in vec3 v_normal;
+in vec2 v_uv;
+in vec4 v_color;
+in vec3 v_sky;
+
+layout(location = 0) out vec4 out_color;     // linear RGB, alpha = coverage
+#if WRITE_AOVS
+layout(location = 1) out vec4 out_snow;      // f_p, f_e, f_inc, coverage
+layout(location = 2) out vec4 out_position;  // world xyz, view depth
+layout(location = 3) out vec4 out_normal;    // world unit normal, 0
+#endif
+
+void main() {
+    vec4 albedo = v_color * texture(u_albedo, v_uv);
+    if (u_alpha_cutoff >= 0.0 && albedo.a < u_alpha_cutoff) discard;
+
+    vec3 n = NORMALIZE(v_normal);
+    if (u_double_sided && !gl_FrontFacing) n = -n;
+    vec3 view_dir = NORMALIZE(u_eye - v_world);
+    vec3 lit = surface_color(albedo.rgb, n);
+
+#if SNOW
+    vec3 p = v_world * u_noise_frequency;
+    vec3 noise_a = octave_noise(p);
+    vec3 noise_b = octave_noise(p + u_noise_offset);
+    float fe = exposure(v_sky, n, scalar_noise(noise_b));
+    float finc = inclination(n, scalar_noise(noise_a));
+    float fp = prediction(fe, finc);
+    vec3 snow = snow_color(n, view_dir, fe, vector_noise(noise_a), vector_noise(noise_b));
+    out_color = vec4(blend(fp, snow, lit), 1.0);
+#else
+    float fe = 0.0, finc = 0.0, fp = 0.0;
+    vec3 r = reflect(-u_light_dir, n);
+    out_color = vec4(lit + 0.1 * pow(max(dot(r, view_dir), 0.0), 32.0) * u_light_color, 1.0);
+#endif
+
+#if WRITE_AOVS
+    out_snow = vec4(fp, fe, finc, 1.0);
+    out_position = vec4(v_world, dot(v_world - u_eye, u_eye_forward));
+    out_normal = vec4(n, 0.0);
+#endif
+}
+
+#endif

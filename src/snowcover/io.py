@@ -1,0 +1,239 @@
+"""Read triangle scenes (OBJ, PLY, STL, OFF, GLB, glTF) into a :class:`~snowcover.scene.Scene`.
+
+Files are read with trimesh; the scene graph is flattened so every geometry
+*instance* becomes one :class:`~snowcover.scene.Mesh` in world space, y up.
+"""
+
+from __future__ import annotations
+
+import json
+import warnings
+from pathlib import Path
+
+import numpy as np
+import trimesh
+from trimesh.visual.color import ColorVisuals
+from trimesh.visual.material import PBRMaterial, SimpleMaterial
+from trimesh.visual.texture import TextureVisuals
+
+from .errors import InputError, ParamError, SnowcoverWarning
+from .frame import srgb_to_linear
+from .scene import UP_AXES, Z_UP_TO_Y_UP, Mesh, Scene, vertex_normals
+
+#: File extension (lower case) -> trimesh file type.
+SUPPORTED = {".obj": "obj", ".ply": "ply", ".stl": "stl", ".off": "off", ".glb": "glb", ".gltf": "gltf"}
+#: Formats whose colours are linear by specification (glTF 2.0 baseColorFactor, COLOR_0).
+#: Colours of every other format are 8-bit sRGB-encoded.
+LINEAR_COLOUR_TYPES = ("glb", "gltf")
+#: glTF default alphaCutoff for alphaMode MASK, fraction of full alpha.
+DEFAULT_ALPHA_CUTOFF = 0.5
+#: A face whose area, at float32 precision, is at most this fraction of the squared
+#: bounding-box diagonal of its mesh counts as zero-area (about float32 epsilon squared).
+DEGENERATE_AREA_REL = 1e-14
+#: Longest reader error message quoted to the user, characters.
+MAX_REASON_CHARS = 120
+_WHITE = np.ones(4)
+
+
+def _linear_rgba(c, srgb: bool) -> np.ndarray:
+    """(4,) or (n, 3|4) colour, integer (0..max) or float (0..1) -> float64 linear RGBA.
+
+    Integer RGB is sRGB-decoded when ``srgb``; float colour is taken as linear; alpha never is decoded.
+    """
+    c = np.asarray(c)
+    f = trimesh.visual.color.to_float(c)
+    if f.shape[-1] == 3:
+        f = np.concatenate([f, np.ones(f.shape[:-1] + (1,))], axis=-1)
+    if srgb and c.dtype.kind in "iu":
+        f[..., :3] = srgb_to_linear(f[..., :3])
+    return np.clip(f, 0.0, 1.0)
+
+
+def _texture(image, path, cache: dict) -> np.ndarray | None:
+    """PIL image -> (h, w, 4) uint8 RGBA, top row first, encoding unchanged; None if undecodable."""
+    if id(image) not in cache:
+        try:
+            cache[id(image)] = np.asarray(image.convert("RGBA"), dtype=np.uint8)
+        except Exception as exc:  # PIL decodes lazily: a corrupt texture shows up here
+            warnings.warn(f"{path}: ignored an unreadable texture: {_reason(exc)}", SnowcoverWarning, stacklevel=4)
+            cache[id(image)] = None
+    return cache[id(image)]
+
+
+def _surface(visual, n: int, srgb: bool, path, textures: dict) -> dict:
+    """The surface of one trimesh geometry with n vertices.
+
+    Returns vertex (n, 4) / face (m, 4) linear RGBA or None, factor (4,) linear RGBA,
+    texture (h, w, 4) uint8 and uvs (n, 2) (both or neither), alpha_cutoff, double_sided.
+    """
+    out = dict(vertex=None, face=None, factor=_WHITE, texture=None, uvs=None, alpha_cutoff=None, double_sided=False)
+    if isinstance(visual, ColorVisuals):  # kind None means no colour at all (not trimesh's grey default)
+        if visual.kind == "vertex":
+            out["vertex"] = _linear_rgba(visual.vertex_colors, srgb)
+        elif visual.kind == "face":
+            out["face"] = _linear_rgba(visual.face_colors, srgb)
+        return out
+    if not isinstance(visual, TextureVisuals):
+        return out
+    raw = visual.vertex_attributes.get("color")  # glTF COLOR_0 next to a material
+    if raw is not None and len(raw) == n:
+        out["vertex"] = _linear_rgba(raw, srgb)
+    mat, image = visual.material, None
+    if isinstance(mat, PBRMaterial):
+        if mat.baseColorFactor is not None:
+            out["factor"] = _linear_rgba(mat.baseColorFactor, srgb)
+        image = mat.baseColorTexture
+        if mat.alphaMode == "MASK":
+            out["alpha_cutoff"] = DEFAULT_ALPHA_CUTOFF if mat.alphaCutoff is None else float(mat.alphaCutoff)
+        out["double_sided"] = bool(mat.doubleSided)
+    elif isinstance(mat, SimpleMaterial):
+        # trimesh fills a missing MTL Kd with grey, so a texture alone decides the colour
+        image = mat.image
+        if image is None:
+            out["factor"] = _linear_rgba(mat.diffuse, srgb)
+    uv = visual.uv
+    if image is not None and uv is not None and len(uv) == n:
+        out["texture"] = _texture(image, path, textures)
+        if out["texture"] is not None:
+            out["uvs"] = np.nan_to_num(np.asarray(uv, dtype=np.float64))
+    return out
+
+
+def _instance(geom, matrix: np.ndarray, name: str, srgb: bool, path, textures: dict):
+    """One geometry instance under the 4x4 world matrix -> (Mesh or None, faces dropped for NaN/inf, zero-area)."""
+    pos = np.asarray(geom.vertices, dtype=np.float64).reshape(-1, 3)
+    faces = np.asarray(geom.faces, dtype=np.int64).reshape(-1, 3)
+    n = len(pos)
+    if len(faces) == 0:
+        return None, 0, 0
+    if faces.min() < 0 or faces.max() >= n:
+        raise InputError(path, f"face indices past the vertex array (mesh {name!r})")
+    # the loaders store normals read from the file in the cache; otherwise there are none yet
+    normals = None
+    if "vertex_normals" in geom._cache:
+        normals = np.asarray(geom.vertex_normals, dtype=np.float64)
+        normals = normals if normals.shape == pos.shape else None
+    s = _surface(geom.visual, n, srgb, path, textures)
+    colors = s["vertex"]
+    if s["face"] is not None:  # per-face colour: give every face its own three vertices
+        idx = faces.reshape(-1)
+        pos, colors = pos[idx], np.repeat(s["face"], 3, axis=0)
+        normals = None if normals is None else normals[idx]
+        faces = np.arange(len(idx)).reshape(-1, 3)
+
+    a, t = matrix[:3, :3], matrix[:3, 3]
+    with np.errstate(invalid="ignore", over="ignore"):  # NaN/inf vertices are dropped below
+        pos = pos @ a.T + t
+    if normals is not None:
+        try:
+            normals = normals @ np.linalg.inv(a)  # row vectors: n' = inverse-transpose(a) n
+        except np.linalg.LinAlgError:
+            normals = None
+    if np.linalg.det(a) < 0:
+        faces = faces[:, ::-1]
+
+    bad = (~np.isfinite(pos).all(axis=1))[faces].any(axis=1)
+    p = pos.astype(np.float32).astype(np.float64)
+    with np.errstate(invalid="ignore", over="ignore"):
+        area = 0.5 * np.linalg.norm(np.cross(p[faces[:, 1]] - p[faces[:, 0]], p[faces[:, 2]] - p[faces[:, 0]]), axis=1)
+    used = p[np.unique(faces[~bad])] if (~bad).any() else np.zeros((1, 3))
+    diag2 = float(np.sum((used.max(axis=0) - used.min(axis=0)) ** 2))
+    zero = ~bad & ~(area > DEGENERATE_AREA_REL * diag2)
+    keep = ~bad & ~zero
+    n_bad, n_zero = int(bad.sum()), int(zero.sum())
+    if not keep.any():
+        return None, n_bad, n_zero
+
+    keep_v, faces = np.unique(faces[keep], return_inverse=True)
+    faces = faces.reshape(-1, 3)
+    pos = pos[keep_v]
+    colors = (_WHITE if colors is None else colors[keep_v]) * s["factor"]
+    if normals is not None:
+        normals = normals[keep_v]
+        length = np.linalg.norm(normals, axis=1, keepdims=True)
+        ok = np.isfinite(length[:, 0]) & (length[:, 0] > 0)
+        normals = np.where(ok[:, None], normals / np.where(ok[:, None], length, 1.0), 0.0)
+        if not ok.all():
+            normals[~ok] = vertex_normals(pos.astype(np.float32), faces.astype(np.uint32))[~ok]
+    uvs = None if s["uvs"] is None else s["uvs"][keep_v]
+    mesh = Mesh(pos, faces, normals, np.broadcast_to(colors, (len(pos), 4)), uvs, s["texture"],
+                s["alpha_cutoff"], s["double_sided"], name)
+    return mesh, n_bad, n_zero
+
+
+def _reason(exc: BaseException) -> str:
+    """A one-line, human cause for an exception raised while reading a file."""
+    if isinstance(exc, ImportError):  # trimesh needs charset_normalizer to guess a non-UTF-8 text encoding
+        return "not UTF-8 text and not a recognised binary layout"
+    if isinstance(exc, FileNotFoundError):  # from trimesh's resolver: a buffer or image the file refers to
+        return f"a file it refers to is missing: {exc.filename or exc}"
+    text = (str(exc).strip().splitlines() or [""])[0]
+    text = text if text else type(exc).__name__
+    return text if len(text) <= MAX_REASON_CHARS else text[: MAX_REASON_CHARS - 3] + "..."
+
+
+def _read(p: Path, file_type: str) -> trimesh.Scene:
+    """Parse the file with trimesh, unprocessed (so NaN vertices and file normals survive)."""
+    label = file_type.upper()
+    if p.stat().st_size == 0:
+        raise InputError(p, "file is empty (0 bytes)")
+    if file_type == "gltf":  # trimesh hides JSON errors behind a confusing missing-file error
+        try:
+            json.loads(p.read_bytes())
+        except (ValueError, OSError) as exc:
+            raise InputError(p, f"cannot read GLTF file: invalid JSON ({_reason(exc)})") from None
+    try:
+        return trimesh.load(str(p), file_type=file_type, force="scene", process=False)
+    except Exception as exc:  # trimesh readers raise anything from IndexError to struct.error
+        if file_type == "obj" and isinstance(exc, IndexError):  # its face-to-vertex lookup fails first
+            raise InputError(p, f"face indices past the vertex array ({_reason(exc)})") from None
+        raise InputError(p, f"cannot read {label} file: {_reason(exc)}") from None
+
+
+def load(path, up: str = "y") -> Scene:
+    """Read a scene file into a :class:`Scene` (world units as in the file, y up).
+
+    path: an .obj, .ply, .stl, .off, .glb or .gltf file. up: "y" if the file is y-up
+    (kept as is), "z" if z-up (rotated by ``Z_UP_TO_Y_UP``). One :class:`Mesh` per
+    geometry instance, with its node transform applied; point clouds and paths are
+    skipped. Faces touching NaN/inf vertices and zero-area faces are dropped with a
+    :class:`SnowcoverWarning`.
+
+    Raises ParamError for a bad ``up``, InputError for a missing, unreadable,
+    corrupt or triangle-free file.
+    """
+    if up not in UP_AXES:
+        raise ParamError(f"up must be one of {', '.join(map(repr, UP_AXES))} (the file's up axis), got {up!r}")
+    p = Path(path)
+    if not p.exists():
+        raise InputError(p, "file not found")
+    if p.is_dir():
+        raise InputError(p, "is a directory, not a scene file")
+    file_type = SUPPORTED.get(p.suffix.lower())
+    if file_type is None:
+        raise InputError(p, f"unsupported file type {p.suffix or '(no extension)'!r}; supported: {', '.join(SUPPORTED)}")
+    tscene = _read(p, file_type)
+
+    world = np.eye(4)
+    if up == "z":
+        world[:3, :3] = Z_UP_TO_Y_UP
+    srgb = file_type not in LINEAR_COLOUR_TYPES
+    meshes, textures, n_tri, n_bad, n_zero = [], {}, 0, 0, 0
+    for node in tscene.graph.nodes_geometry:
+        matrix, geom_name = tscene.graph[node]
+        geom = tscene.geometry.get(geom_name)
+        if not isinstance(geom, trimesh.Trimesh) or len(geom.faces) == 0:
+            continue  # PointCloud, Path2D/3D, empty mesh
+        n_tri += len(geom.faces)
+        mesh, bad, zero = _instance(geom, world @ np.asarray(matrix, np.float64), str(node), srgb, p, textures)
+        n_bad, n_zero = n_bad + bad, n_zero + zero
+        if mesh is not None:
+            meshes.append(mesh)
+    if n_tri == 0:
+        raise InputError(p, "contains no triangles (point cloud or empty mesh)")
+    if not meshes:
+        raise InputError(p, f"no usable triangles: {n_bad} faces touch NaN/inf coordinates, {n_zero} have zero area")
+    if n_bad or n_zero:
+        warnings.warn(f"{p}: dropped {n_bad + n_zero} faces ({n_bad} touching NaN/inf vertices, "
+                      f"{n_zero} of zero area)", SnowcoverWarning, stacklevel=2)
+    return Scene(meshes, source=str(path))

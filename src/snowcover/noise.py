@@ -1,0 +1,71 @@
+"""The seeded noise of §4.2: a wrapping 3D texture of random 3-vectors, summed in octaves.
+
+The GPU samples the same volume (``gl/shaders/noise.glsl``); :func:`octave_noise` is a
+numpy mirror of that lookup with the texture's trilinear filtering and repeat wrap, so
+tests can check the shader pixel by pixel.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: Offset, in base-octave tiles, between the two independent noise lookups the shader
+#: makes (one for f_inc and the diffuse normal, one for f_e and the specular normal).
+SECOND_LOOKUP_OFFSET = np.array([0.37, 0.61, 0.13])
+
+
+def noise_volume(seed: int, size: int) -> np.ndarray:
+    """(size, size, size, 4) uint8: random RGB in [0, 255] (A is 255), indexed [z, y, x].
+
+    The same seed always gives the same bytes (numpy's PCG64 generator).
+    """
+    rng = np.random.Generator(np.random.PCG64(seed))
+    vol = np.empty((size, size, size, 4), np.uint8)
+    vol[..., :3] = rng.integers(0, 256, size=(size, size, size, 3), dtype=np.uint8)
+    vol[..., 3] = 255
+    return vol
+
+
+def sample_trilinear(volume: np.ndarray, coords: np.ndarray) -> np.ndarray:
+    """Sample ``volume`` (s, s, s, 4) uint8 at texture coordinates ``coords`` (..., 3)
+    (x, y, z in tiles, wrapping) as GL_LINEAR + GL_REPEAT does. Returns (..., 3) float64
+    in [0, 1]."""
+    s = volume.shape[0]
+    vol = volume[..., :3].astype(np.float64) / 255.0
+    t = np.asarray(coords, dtype=np.float64) * s - 0.5
+    i0 = np.floor(t).astype(np.int64)
+    w = t - i0
+    out = np.zeros(t.shape[:-1] + (3,))
+    for dz in (0, 1):
+        for dy in (0, 1):
+            for dx in (0, 1):
+                ix, iy, iz = ((i0[..., k] + d) % s for k, d in enumerate((dx, dy, dz)))
+                weight = ((w[..., 0] if dx else 1 - w[..., 0])
+                          * (w[..., 1] if dy else 1 - w[..., 1])
+                          * (w[..., 2] if dz else 1 - w[..., 2]))
+                out += weight[..., None] * vol[iz, iy, ix]
+    return out
+
+
+def octave_noise(volume: np.ndarray, coords: np.ndarray, octaves: int) -> np.ndarray:
+    """Sum of ``octaves`` lookups, each at double the frequency and half the amplitude of
+    the last, divided by the sum of amplitudes. (..., 3) float64 in [0, 1]."""
+    total = np.zeros(np.shape(coords)[:-1] + (3,))
+    amplitude, norm = 1.0, 0.0
+    for k in range(octaves):
+        total += amplitude * sample_trilinear(volume, np.asarray(coords) * (2.0 ** k))
+        norm += amplitude
+        amplitude *= 0.5
+    return total / norm
+
+
+def scalar_noise(v: np.ndarray) -> np.ndarray:
+    """The paper's single noise value: the mean of the three components, in [0, 1]."""
+    return np.mean(v, axis=-1)
+
+
+def vector_noise(v: np.ndarray) -> np.ndarray:
+    """The paper's distortion vector: components expanded to [-1, 1], normalised."""
+    e = 2.0 * v - 1.0
+    n = np.linalg.norm(e, axis=-1, keepdims=True)
+    return e / np.maximum(n, 1e-12)

@@ -1,0 +1,108 @@
+"""Writing results so that a failure never leaves a half-written file behind.
+
+Every file is written to a temporary name in its destination folder and renamed into
+place only when complete (a rename within one folder is atomic on POSIX and Windows).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+from .errors import OutputError
+from .frame import Frame, to_uint8
+
+#: Image formats Pillow writes for us, by extension.
+IMAGE_EXTENSIONS = {".png": "PNG", ".jpg": "JPEG", ".jpeg": "JPEG", ".tif": "TIFF",
+                    ".tiff": "TIFF", ".bmp": "BMP", ".webp": "WEBP"}
+
+
+def check_output(path, extensions=None) -> Path:
+    """Fail early, before any rendering, if ``path`` cannot be written."""
+    path = Path(path)
+    if extensions is not None and path.suffix.lower() not in extensions:
+        raise OutputError(path, f"unsupported output type {path.suffix or '(none)'}; use one of "
+                                f"{', '.join(sorted(extensions))}")
+    if path.is_dir():
+        raise OutputError(path, "is a directory")
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise OutputError(path, f"folder {parent} does not exist")
+    if not os.access(parent, os.W_OK):
+        raise OutputError(path, f"folder {parent} is not writable")
+    return path
+
+
+@contextlib.contextmanager
+def atomic_path(path):
+    """Yield a temporary path beside ``path``; rename it to ``path`` if the block succeeds."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent or ".")
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
+def write_image(path, image: np.ndarray) -> Path:
+    """Write an (h, w, 3|4) uint8 or (h, w) uint8 image atomically."""
+    path = check_output(path, IMAGE_EXTENSIONS)
+    fmt = IMAGE_EXTENSIONS[path.suffix.lower()]
+    try:
+        with atomic_path(path) as tmp:
+            Image.fromarray(image).save(tmp, format=fmt)
+    except OSError as e:
+        raise OutputError(path, e.strerror or str(e)) from None
+    return path
+
+
+def _preview(a: np.ndarray, mask: np.ndarray, invert: bool = False) -> np.ndarray:
+    v = np.where(mask, a, np.nan)
+    finite = v[np.isfinite(v)]
+    lo, hi = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
+    if not invert:  # fractions: show 0..max(1, largest) so 1 is white
+        lo, hi = 0.0, max(1.0, hi)
+    span = hi - lo if hi > lo else 1.0
+    t = np.clip((np.nan_to_num(v, nan=lo if not invert else hi) - lo) / span, 0.0, 1.0)
+    return to_uint8(1.0 - t if invert else t)
+
+
+def write_aovs(folder, frame: Frame) -> Path:
+    """Write every intermediate of ``frame`` into ``folder`` (created if missing):
+    float32 .npy arrays top row first (snow, exposure, inclination, position, normal,
+    depth), color.png and a PNG preview of each scalar. All or nothing."""
+    folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        raise OutputError(folder, "exists and is not a folder")
+    parent = folder.parent if str(folder.parent) else Path(".")
+    if not parent.is_dir():
+        raise OutputError(folder, f"folder {parent} does not exist")
+    try:
+        staging = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=parent))
+    except OSError as e:
+        raise OutputError(folder, e.strerror or str(e)) from None
+    try:
+        for name in Frame.AOV_NAMES:
+            np.save(staging / f"{name}.npy", np.ascontiguousarray(getattr(frame, name), dtype=np.float32))
+        Image.fromarray(frame.image()).save(staging / "color.png")
+        for name in ("snow", "exposure", "inclination"):
+            Image.fromarray(_preview(getattr(frame, name), frame.mask)).save(staging / f"{name}.png")
+        Image.fromarray(_preview(frame.depth, frame.mask, invert=True)).save(staging / "depth.png")
+        folder.mkdir(exist_ok=True)
+        for f in staging.iterdir():
+            os.replace(f, folder / f.name)
+    except OSError as e:
+        raise OutputError(folder, e.strerror or str(e)) from None
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    return folder

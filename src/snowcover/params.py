@@ -1,0 +1,186 @@
+"""SnowParams: every knob of the method, with its unit, range and the paper's default.
+
+Each field's metadata carries ``unit``, ``range`` (inclusive bounds, None for open),
+``paper`` (where in Ohlsson & Seipel 2004 it comes from) and ``help``. The dataclass is
+frozen and validated on construction, so an object that exists is a valid one.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import asdict, dataclass, field, fields, replace
+from pathlib import Path
+
+from .errors import InputError, ParamError
+
+#: Ring radius used when none is given, as a share of the scene's horizontal extent
+#: (largest side of the occlusion map's footprint). Dimensionless.
+AUTO_RING_RADIUS_FRACTION = 0.012
+#: World size of one tile of the base noise octave when none is given, as a share of
+#: the scene's radius. Dimensionless.
+AUTO_NOISE_TILE_FRACTION = 0.6
+
+
+def _p(default, unit, lo=None, hi=None, paper="", help="", choices=None):
+    return field(
+        default=default,
+        metadata={"unit": unit, "range": (lo, hi), "paper": paper, "help": help, "choices": choices},
+    )
+
+
+@dataclass(frozen=True)
+class SnowParams:
+    """All parameters of the snow. ``SnowParams()`` gives the paper's defaults."""
+
+    # --- where snow comes from -------------------------------------------------------------
+    direction: tuple = _p((0.0, -1.0, 0.0), "unit vector, world", paper="§4.1, §8 (wind tilt)",
+                          help="direction the snow falls; straight down by default")
+    # --- occlusion map and exposure f_e (§4.1) ---------------------------------------------
+    map_size: int = _p(2048, "texels per side", 64, 8192, paper="§4.1",
+                       help="resolution of the sky occlusion map")
+    ring_samples: int = _p(8, "samples", 0, 32, paper="§4.1, fig. 4b (5 or 9 samples in all)",
+                           help="samples on the ring around the centre sample")
+    ring_radius: float | None = _p(None, "world units", 0.0, None, paper="§4.1",
+                                   help="ring radius; sets the width of the soft rim "
+                                        f"(None: {AUTO_RING_RADIUS_FRACTION:g} of the map's extent)")
+    exposure_noise: float = _p(0.5, "f_e units", 0.0, 1.0, paper="§4.1",
+                               help="largest noise added to f_e where f_e > 0")
+    depth_bias: float = _p(1.5, "occlusion-map texels of depth slope", 0.0, 64.0,
+                           help="constant bias against acne, as the depth change over this many "
+                                "texels of the receiver's slope, plus one depth step")
+    curvature_bias: float = _p(0.2, "world depth per world unit of ring radius", 0.0, 10.0,
+                               help="extra bias for ring samples, so a surface that bends or "
+                                    "kinks within the ring radius does not shade itself")
+    slope_bias: str = _p("derivatives", "", choices=("derivatives", "normal"), paper="§4.1",
+                         help="how the receiver's depth slope under the ring is found: from "
+                              "screen-space derivatives of the map coordinates (the paper's way, "
+                              "exact per triangle), or from the interpolated normal (cheaper; "
+                              "wrong where smooth normals round off hard edges)")
+    # --- inclination f_inc (§3.1) ------------------------------------------------------------
+    inclination_noise: float = _p(0.4, "f_inc units", 0.0, 1.0, paper="§3.1",
+                                  help="largest noise n added to cos θ")
+    # --- noise (§4.2) --------------------------------------------------------------------------
+    seed: int = _p(0, "", 0, 2**32 - 1, paper="§4.2", help="seed of the random noise volume")
+    noise_size: int = _p(64, "texels per side", 4, 256, paper="§4.2",
+                         help="side of the 3D random texture")
+    noise_octaves: int = _p(3, "octaves", 1, 8, paper="§4.2",
+                            help="octaves summed, each double the frequency and half the amplitude")
+    noise_tile: float | None = _p(None, "world units", 0.0, None,
+                                  help="world size of one tile of the base octave "
+                                       f"(None: {AUTO_NOISE_TILE_FRACTION:g} of the scene radius)")
+    # --- snow shading (§3.2) -----------------------------------------------------------------
+    diffuse_distortion: float = _p(0.4, "", 0.0, 4.0, paper="§3.2 (α = 0.4)",
+                                   help="α for the diffuse normal N + α n − dE")
+    specular_distortion: float = _p(0.8, "", 0.0, 4.0, paper="§3.2 (α = 0.8)",
+                                    help="α for the specular normal (second noise vector)")
+    exposure_gradient: float = _p(6.0, "normal units per (f_e per pixel)", 0.0, 100.0,
+                                  paper="§3.2 (dE)",
+                                  help="scale of dE, the screen-space derivative of f_e")
+    snow_color: tuple = _p((0.90, 0.93, 1.0), "linear RGB", 0.0, 1.0, paper="§3.2",
+                           help="snow albedo: white with blue slightly raised")
+    snow_specular: float = _p(0.35, "", 0.0, 1.0, help="Phong specular strength of snow")
+    snow_shininess: float = _p(48.0, "Phong exponent", 1.0, 1024.0, help="glitter sharpness")
+    # --- light (Phong, §3.2) -------------------------------------------------------------------
+    light_direction: tuple = _p((-0.45, 0.8, 0.4), "vector towards the light, world",
+                                help="direction towards the sun")
+    light_color: tuple = _p((1.0, 0.97, 0.92), "linear RGB", 0.0, 16.0, help="sun colour")
+    ambient: tuple = _p((0.32, 0.36, 0.42), "linear RGB", 0.0, 16.0,
+                        help="sky light from above (halved on faces pointing down)")
+    background: tuple = _p((0.62, 0.70, 0.80), "linear RGB", 0.0, 1.0, help="background colour")
+    # --- control map (§8) ----------------------------------------------------------------------
+    # (the map itself is data and is handed to the renderer; see Renderer.render)
+    # --- performance tricks (§4.3, §6) -----------------------------------------------------
+    cube_map_normalize: bool = _p(False, "", paper="§4.3",
+                                  help="normalise through a lookup cube map instead of normalize()")
+    cube_map_size: int = _p(64, "texels per side", 8, 1024, paper="§4.3 (64 or 128)",
+                            help="face size of the normalisation cube map")
+    packed_ring: bool = _p(False, "", paper="§6",
+                           help="fetch four ring samples at once from an RGBA texture made with "
+                                "the occlusion map")
+
+    def __post_init__(self):
+        for f in fields(self):
+            value = getattr(self, f.name)
+            lo, hi = f.metadata["range"]
+            choices = f.metadata["choices"]
+            if choices is not None:
+                if value not in choices:
+                    raise ParamError(f"{f.name} must be one of {', '.join(choices)}, not {value!r}")
+                continue
+            if isinstance(f.default, bool):
+                if not isinstance(value, bool):
+                    raise ParamError(f"{f.name} must be true or false, not {value!r}")
+                continue
+            if isinstance(f.default, tuple):
+                try:
+                    vec = tuple(float(v) for v in value)
+                except (TypeError, ValueError):
+                    raise ParamError(f"{f.name} must be {len(f.default)} numbers, not {value!r}") from None
+                if len(vec) != len(f.default):
+                    raise ParamError(f"{f.name} must be {len(f.default)} numbers, not {value!r}")
+                object.__setattr__(self, f.name, vec)
+                items = vec
+            elif value is None and f.default is None:
+                continue
+            else:
+                if isinstance(value, bool) or not isinstance(value, (int, float)):
+                    raise ParamError(f"{f.name} must be a number, not {value!r}")
+                if isinstance(f.default, int) and not isinstance(f.default, bool):
+                    if int(value) != value:
+                        raise ParamError(f"{f.name} must be a whole number, not {value!r}")
+                    object.__setattr__(self, f.name, int(value))
+                else:
+                    object.__setattr__(self, f.name, float(value))
+                items = (value,)
+            for v in items:
+                if not math.isfinite(v):
+                    raise ParamError(f"{f.name} must be finite, not {value!r}")
+                if (lo is not None and v < lo) or (hi is not None and v > hi):
+                    raise ParamError(f"{f.name} = {value!r} is out of range "
+                                     f"[{'-inf' if lo is None else lo}, {'inf' if hi is None else hi}]"
+                                     f"{' ' + f.metadata['unit'] if f.metadata['unit'] else ''}")
+        for name in ("direction", "light_direction"):
+            v = getattr(self, name)
+            n = math.sqrt(sum(c * c for c in v))
+            if n < 1e-9:
+                raise ParamError(f"{name} must not be the zero vector")
+            object.__setattr__(self, name, tuple(c / n for c in v))
+        if self.direction[1] >= 0.0:
+            raise ParamError(f"direction {self.direction} must point downwards (negative y)")
+
+    # --- construction helpers -------------------------------------------------------------------
+    def replace(self, **changes) -> "SnowParams":
+        """A copy with some fields changed (validated)."""
+        unknown = set(changes) - {f.name for f in fields(self)}
+        if unknown:
+            raise ParamError(f"unknown parameter(s): {', '.join(sorted(unknown))}")
+        return replace(self, **changes)
+
+    @classmethod
+    def from_toml(cls, path) -> "SnowParams":
+        """Read parameters from a TOML file: top-level keys named as the fields
+        (optionally inside a ``[snow]`` table). Unknown keys are an error."""
+        path = Path(path)
+        try:
+            data = tomllib.loads(path.read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            raise InputError(path, "file not found") from None
+        except IsADirectoryError:
+            raise InputError(path, "is a directory, not a TOML file") from None
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+            raise InputError(path, f"not valid TOML: {e}") from None
+        if set(data) == {"snow"} and isinstance(data["snow"], dict):
+            data = data["snow"]
+        try:
+            return cls().replace(**data)
+        except ParamError as e:
+            raise InputError(path, str(e)) from None
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def describe(cls) -> list[dict]:
+        """One dict per field: name, default, unit, range, paper, help (for docs and panels)."""
+        return [{"name": f.name, "default": f.default, **f.metadata} for f in fields(cls)]

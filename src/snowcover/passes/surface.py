@@ -1,0 +1,116 @@
+"""The surface pass: the scene from the camera, shaded with the paper's snow."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import moderngl
+import numpy as np
+
+from ..camera import gl_bytes
+from ..noise import SECOND_LOOKUP_OFFSET
+
+#: Texture units, fixed for every program.
+UNIT_ALBEDO, UNIT_SKY, UNIT_NOISE, UNIT_CONTROL, UNIT_CUBE, UNIT_RING0 = 0, 1, 2, 3, 4, 5
+#: One step of the 24-bit occlusion map's depth, depth units.
+DEPTH_STEP = 2.0 ** -24
+#: Depth epsilon added to every comparison, in depth steps (rounding of the rasteriser).
+DEPTH_EPSILON_STEPS = 64
+
+
+@dataclass
+class SurfaceInputs:
+    """What the surface pass reads besides the scene: every texture already on the GPU."""
+
+    sky: object                 # passes.sky.SkyMap
+    ring: np.ndarray            # (k, 2) int32 ring offsets, texels
+    ring_radius: float          # world units
+    ring_packed: list           # textures of passes.sky.pack_ring, or []
+    noise: moderngl.Texture     # 3D RGBA8, repeat, linear
+    noise_frequency: float      # base-octave tiles per world unit
+    control: moderngl.Texture   # 2D R, [0, 1]
+    white: moderngl.Texture     # 1x1 white, for meshes without a texture
+    cube: moderngl.Texture | None
+
+
+def defines(params, write_aovs: bool, snow: bool = True) -> dict:
+    """The compile-time switches of surface.glsl for these parameters."""
+    return {
+        "WRITE_AOVS": int(write_aovs),
+        "SNOW": int(snow),
+        "RING_SAMPLES": params.ring_samples,
+        "NOISE_OCTAVES": params.noise_octaves,
+        "CUBE_NORMALIZE": int(params.cube_map_normalize),
+        "PACKED_RING": int(params.packed_ring and params.ring_samples > 0),
+        "SLOPE_FROM_DERIVATIVES": int(params.slope_bias == "derivatives"),
+    }
+
+
+def _set(prog, name, value):
+    if name in prog:
+        u = prog[name]
+        if isinstance(value, bytes):
+            u.write(value)
+        else:
+            u.value = value
+
+
+def set_uniforms(prog, camera, aspect: float, params, inputs: SurfaceInputs):
+    """Every uniform of surface.glsl that does not change from mesh to mesh."""
+    view_proj = camera.projection(aspect) @ camera.view()
+    eye = np.asarray(camera.eye, dtype=np.float64)
+    forward = np.asarray(camera.target, dtype=np.float64) - eye
+    forward /= np.linalg.norm(forward)
+    sky = inputs.sky
+    _set(prog, "u_view_proj", gl_bytes(view_proj))
+    _set(prog, "u_sky_matrix", gl_bytes(sky.view.matrix))
+    _set(prog, "u_eye", tuple(eye))
+    _set(prog, "u_eye_forward", tuple(forward))
+    _set(prog, "u_sky_rotation", np.ascontiguousarray(sky.view.rotation.T, dtype=np.float32).tobytes())
+    w, h = sky.view.extent
+    _set(prog, "u_sky_depth_per_view", (w / sky.view.depth_range, h / sky.view.depth_range))
+    _set(prog, "u_sky_texel", (1.0 / sky.size, 1.0 / sky.size))
+    _set(prog, "u_bias_texels", params.depth_bias)
+    _set(prog, "u_depth_epsilon", DEPTH_EPSILON_STEPS * DEPTH_STEP)
+    _set(prog, "u_ring_bias", params.curvature_bias * inputs.ring_radius / sky.view.depth_range)
+    _set(prog, "u_exposure_noise", params.exposure_noise)
+    if len(inputs.ring):
+        _set(prog, "u_ring", inputs.ring.astype(np.int32).tobytes())
+    _set(prog, "u_snow_up", tuple(-c for c in params.direction))
+    _set(prog, "u_inclination_noise", params.inclination_noise)
+    _set(prog, "u_diffuse_alpha", params.diffuse_distortion)
+    _set(prog, "u_specular_alpha", params.specular_distortion)
+    _set(prog, "u_gradient_scale", params.exposure_gradient)
+    _set(prog, "u_snow_color", params.snow_color)
+    _set(prog, "u_snow_specular", params.snow_specular)
+    _set(prog, "u_snow_shininess", params.snow_shininess)
+    _set(prog, "u_light_dir", params.light_direction)
+    _set(prog, "u_light_color", params.light_color)
+    _set(prog, "u_ambient", params.ambient)
+    _set(prog, "u_noise_frequency", inputs.noise_frequency)
+    _set(prog, "u_noise_offset", tuple(SECOND_LOOKUP_OFFSET))
+    # textures
+    sky.depth.use(UNIT_SKY)
+    _set(prog, "u_sky_depth", UNIT_SKY)
+    inputs.noise.use(UNIT_NOISE)
+    _set(prog, "u_noise", UNIT_NOISE)
+    inputs.control.use(UNIT_CONTROL)
+    _set(prog, "u_control", UNIT_CONTROL)
+    if inputs.cube is not None:
+        inputs.cube.use(UNIT_CUBE)
+        _set(prog, "u_normalize_cube", UNIT_CUBE)
+    for i, t in enumerate(inputs.ring_packed):
+        t.use(UNIT_RING0 + i)
+    if inputs.ring_packed:
+        _set(prog, "u_ring_packed", [UNIT_RING0 + i for i in range(len(inputs.ring_packed))])
+
+
+def draw(ctx, prog, gpu_scene, inputs: SurfaceInputs):
+    """Draw every mesh with ``prog`` (uniforms already set) into the bound framebuffer."""
+    for mesh, vao in zip(gpu_scene.meshes, gpu_scene.vertex_arrays(prog)):
+        tex = mesh.texture if mesh.texture is not None else inputs.white
+        tex.use(UNIT_ALBEDO)
+        _set(prog, "u_albedo", UNIT_ALBEDO)
+        _set(prog, "u_alpha_cutoff", mesh.alpha_cutoff)
+        _set(prog, "u_double_sided", mesh.double_sided)
+        vao.render(moderngl.TRIANGLES)

@@ -1,0 +1,242 @@
+"""Renderer: scene + camera + parameters -> Frame, headless or in a window's context.
+
+Caches by content: the scene's GPU buffers (per Scene object: scenes are immutable),
+the noise volume by (seed, size), the occlusion map by (scene, direction, map size),
+the packed ring by (map, ring offsets), programs by (file, defines).
+"""
+
+from __future__ import annotations
+
+import math
+
+import moderngl
+import numpy as np
+
+from .camera import Camera
+from .errors import ParamError
+from .frame import Frame
+from .gl import programs as gl_programs
+from .gl.context import create_context, describe
+from .gl.meshes import GpuScene
+from .noise import noise_volume
+from .params import AUTO_NOISE_TILE_FRACTION, AUTO_RING_RADIUS_FRACTION, SnowParams
+from .passes import readback, surface
+from .passes.sky import pack_ring, render_sky_map, ring_offsets
+
+#: Largest image side accepted, pixels (GL_MAX_RENDERBUFFER_SIZE is at least this on
+#: every driver we target; llvmpipe allows 16384).
+MAX_IMAGE_SIDE = 16384
+
+
+def normalize_cube_faces(size: int) -> bytes:
+    """§4.3: the six faces (+x, -x, +y, -y, +z, -z) of a cube map whose texels hold
+    their own unit direction as 0.5 * dir + 0.5, RGB uint8."""
+    c = (np.arange(size) + 0.5) / size * 2.0 - 1.0
+    b, a = np.meshgrid(c, c, indexing="ij")  # rows: t (b), columns: s (a)
+    one = np.ones_like(a)
+    faces = [(one, -b, -a), (-one, -b, a), (a, one, b), (a, -one, -b), (a, -b, one), (-a, -b, -one)]
+    out = []
+    for x, y, z in faces:
+        v = np.stack([x, y, z], axis=-1)
+        v /= np.linalg.norm(v, axis=-1, keepdims=True)
+        out.append(np.rint((v * 0.5 + 0.5) * 255.0).astype(np.uint8))
+    return np.ascontiguousarray(np.stack(out)).tobytes()
+
+
+class Renderer:
+    """Renders scenes with snow at a fixed image size.
+
+    size: (width, height) pixels. ctx: a ModernGL context to draw with (a window's);
+    None creates a headless EGL one.
+    """
+
+    def __init__(self, size=(800, 600), ctx: moderngl.Context | None = None):
+        self.ctx = ctx if ctx is not None else create_context()
+        self.programs = gl_programs.ProgramCache(self.ctx)
+        self._gpu_scene = None
+        self._sky = None
+        self._sky_key = None
+        self._ring_key = None
+        self._ring_packed: list = []
+        self._noise = None
+        self._noise_key = None
+        self._cube = None
+        self._cube_size = None
+        self._control = None
+        self._control_key = None
+        self._white = self.ctx.texture((1, 1), 4, bytes([255, 255, 255, 255]))
+        self._fbo = None
+        self.size = None
+        self.resize(size)
+        #: How many times each cached thing was (re)made, for tests and the viewer.
+        self.stats = {"sky": 0, "ring": 0, "noise": 0, "upload": 0}
+
+    # --- set-up ---------------------------------------------------------------------------------
+    @property
+    def info(self) -> dict:
+        return describe(self.ctx)
+
+    def resize(self, size):
+        w, h = (int(v) for v in size)
+        if not (1 <= w <= MAX_IMAGE_SIDE and 1 <= h <= MAX_IMAGE_SIDE):
+            raise ParamError(f"image size {w}x{h} is out of range [1, {MAX_IMAGE_SIDE}] pixels a side")
+        if self.size == (w, h):
+            return
+        if self._fbo is not None:
+            self._fbo.release()
+            for t in self._targets:
+                t.release()
+        self.size = (w, h)
+        self._targets = [self.ctx.texture((w, h), 4, dtype="f4") for _ in range(4)]
+        self._depth = self.ctx.depth_renderbuffer((w, h))
+        self._targets.append(self._depth)
+        self._fbo = self.ctx.framebuffer(color_attachments=self._targets[:4], depth_attachment=self._depth)
+
+    def _scene(self, scene) -> GpuScene:
+        if self._gpu_scene is None or self._gpu_scene.scene is not scene:
+            if self._gpu_scene is not None:
+                self._gpu_scene.release()
+            self._gpu_scene = GpuScene(self.ctx, scene)
+            self._sky_key = None
+            self.stats["upload"] += 1
+        return self._gpu_scene
+
+    def sky_map(self, scene, params: SnowParams):
+        """The occlusion map for ``scene`` along ``params.direction`` (cached)."""
+        gpu = self._scene(scene)
+        key = (id(scene), params.direction, params.map_size)
+        if key != self._sky_key:
+            if self._sky is not None:
+                self._sky.release()
+            self._sky = render_sky_map(self.ctx, self.programs, gpu, params.direction,
+                                       params.map_size, self._white)
+            self._sky_key = key
+            self._ring_key = None
+            self.stats["sky"] += 1
+        return self._sky
+
+    def ring_radius(self, params: SnowParams) -> float:
+        """The ring radius in world units (params.ring_radius, or the automatic one)."""
+        if params.ring_radius is not None:
+            return params.ring_radius
+        return AUTO_RING_RADIUS_FRACTION * max(self._sky.view.extent)
+
+    def _ring(self, params: SnowParams):
+        sky = self._sky
+        offsets = ring_offsets(params.ring_samples, self.ring_radius(params), sky.view.extent, sky.size)
+        packed = []
+        if params.packed_ring and params.ring_samples > 0:
+            key = (self._sky_key, offsets.tobytes())
+            if key != self._ring_key:
+                for t in self._ring_packed:
+                    t.release()
+                self._ring_packed = pack_ring(self.ctx, self.programs, sky, offsets)
+                self._ring_key = key
+                self.stats["ring"] += 1
+            packed = self._ring_packed
+        return offsets, packed
+
+    def _noise_texture(self, params: SnowParams):
+        key = (params.seed, params.noise_size)
+        if key != self._noise_key:
+            if self._noise is not None:
+                self._noise.release()
+            s = params.noise_size
+            self._noise = self.ctx.texture3d((s, s, s), 4, noise_volume(params.seed, s).tobytes())
+            self._noise.filter = (moderngl.LINEAR, moderngl.LINEAR)
+            self._noise.repeat_x = self._noise.repeat_y = self._noise.repeat_z = True
+            self._noise_key = key
+            self.stats["noise"] += 1
+        return self._noise
+
+    def _cube_texture(self, params: SnowParams):
+        if not params.cube_map_normalize:
+            return None
+        if self._cube_size != params.cube_map_size:
+            if self._cube is not None:
+                self._cube.release()
+            s = params.cube_map_size
+            self._cube = self.ctx.texture_cube((s, s), 3, normalize_cube_faces(s))
+            self._cube.filter = (moderngl.LINEAR, moderngl.LINEAR)
+            self._cube_size = s
+        return self._cube
+
+    def _control_texture(self, control):
+        if control is None:
+            return self._white
+        key = id(control)
+        if key != self._control_key:
+            c = np.asarray(control, dtype=np.float32)
+            if c.ndim != 2 or not np.all(np.isfinite(c)):
+                raise ParamError("the control map must be a finite (h, w) array")
+            c = np.clip(c, 0.0, 1.0)
+            if self._control is not None:
+                self._control.release()
+            h, w = c.shape
+            # row 0 of the map is north (world -z), which is the texture's top (v = 1)
+            self._control = self.ctx.texture((w, h), 1, np.ascontiguousarray(c[::-1]).tobytes(), dtype="f4")
+            self._control.filter = (moderngl.LINEAR, moderngl.LINEAR)
+            self._control.repeat_x = self._control.repeat_y = False
+            self._control_key = key
+            self._control_ref = control  # keep it alive so id() stays unique
+        return self._control
+
+    # --- rendering ------------------------------------------------------------------------------
+    def surface_inputs(self, scene, params: SnowParams, control=None) -> surface.SurfaceInputs:
+        sky = self.sky_map(scene, params)
+        ring, packed = self._ring(params)
+        tile = params.noise_tile if params.noise_tile is not None else AUTO_NOISE_TILE_FRACTION * scene.radius
+        return surface.SurfaceInputs(
+            sky=sky, ring=ring, ring_radius=self.ring_radius(params), ring_packed=packed, noise=self._noise_texture(params),
+            noise_frequency=1.0 / max(tile, 1e-30), control=self._control_texture(control),
+            white=self._white, cube=self._cube_texture(params))
+
+    def draw(self, scene, camera: Camera, params: SnowParams, control=None, *,
+             write_aovs=True, snow=True, fbo=None):
+        """Render into ``fbo`` (default: the renderer's own targets) without reading back."""
+        inputs = self.surface_inputs(scene, params, control)
+        gpu = self._scene(scene)
+        prog = self.programs.get("surface.glsl", **surface.defines(params, write_aovs, snow))
+        fbo = fbo or self._fbo
+        w, h = fbo.size
+        surface.set_uniforms(prog, camera, w / h, params, inputs)
+        bg = params.background
+        with self.ctx.scope(fbo, enable=moderngl.DEPTH_TEST):
+            self.ctx.viewport = (0, 0, w, h)
+            # every target starts as (background, alpha 0); alpha 0 marks "no surface"
+            fbo.clear(*bg, 0.0, depth=1.0)
+            surface.draw(self.ctx, prog, gpu, inputs)
+
+    def render(self, scene, camera: Camera | None = None, params: SnowParams | None = None,
+               control=None) -> Frame:
+        """Render ``scene`` and read every intermediate back into a Frame.
+
+        camera: None orbits with the defaults. control: optional (h, w) float array in
+        [0, 1] stretched over the occlusion map (row 0 = north, world -z) that multiplies f_e.
+        """
+        params = params or SnowParams()
+        camera = camera or Camera.orbit(scene)
+        self.draw(scene, camera, params, control)
+        size = self.size
+        color = readback.read_rgba(self._fbo, 0, size)
+        snow = readback.read_rgba(self._fbo, 1, size)
+        pos = readback.read_rgba(self._fbo, 2, size)
+        nrm = readback.read_rgba(self._fbo, 3, size)
+        mask = snow[..., 3] > 0.5
+        position = np.where(mask[..., None], pos[..., :3], np.nan).astype(np.float32)
+        depth = np.where(mask, pos[..., 3], np.inf).astype(np.float32)
+        normal = np.where(mask[..., None], nrm[..., :3], 0.0).astype(np.float32)
+        return Frame(
+            color=np.ascontiguousarray(np.clip(color[..., :3], 0.0, 1.0)),
+            mask=mask,
+            snow=np.where(mask, snow[..., 0], 0.0).astype(np.float32),
+            exposure=np.where(mask, snow[..., 1], 0.0).astype(np.float32),
+            inclination=np.where(mask, snow[..., 2], 0.0).astype(np.float32),
+            position=position, normal=normal, depth=depth)
+
+    def release(self):
+        for r in [self._gpu_scene, self._sky, self._noise, self._cube, self._control, self._white,
+                  self._fbo, *self._targets, *self._ring_packed]:
+            if r is not None:
+                r.release()
+        self.programs.release()

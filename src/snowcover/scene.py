@@ -1,0 +1,153 @@
+"""Scene data: triangle meshes with their surface colour, in world space, y up.
+
+These objects know nothing of OpenGL. Arrays are made read-only when a
+:class:`Mesh` is built, so a renderer may cache GPU copies by object identity.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import InputError
+
+#: Axis conventions accepted for input files; inside snowcover world y is always up.
+UP_AXES = ("y", "z")
+
+
+def _readonly(a: np.ndarray | None) -> np.ndarray | None:
+    if a is not None:
+        a.flags.writeable = False
+    return a
+
+
+def vertex_normals(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Area-weighted vertex normals.
+
+    positions: (n, 3) float32; faces: (m, 3) uint32. Returns (n, 3) float32, unit
+    length where a vertex touches a face of non-zero area, (0, 1, 0) elsewhere.
+    """
+    p = positions.astype(np.float64)
+    f = faces.astype(np.int64)
+    face_n = np.cross(p[f[:, 1]] - p[f[:, 0]], p[f[:, 2]] - p[f[:, 0]])  # length = 2 * area
+    n = np.zeros_like(p)
+    for k in range(3):
+        np.add.at(n, f[:, k], face_n)
+    length = np.linalg.norm(n, axis=1, keepdims=True)
+    out = np.where(length > 0, n / np.where(length > 0, length, 1.0), (0.0, 1.0, 0.0))
+    return out.astype(np.float32)
+
+
+@dataclass(eq=False)
+class Mesh:
+    """One triangle mesh with one material.
+
+    positions: (n, 3) float32, world units, y up.
+    faces:     (m, 3) uint32 indices into positions, all < n.
+    normals:   (n, 3) float32 unit vectors; computed from the faces when None.
+    colors:    (n, 4) float32 linear RGBA in [0, 1]: vertex colour times the material's
+               base colour factor; white when None.
+    uvs:       (n, 2) float32 texture coordinates (OpenGL convention, v up) or None.
+    texture:   (h, w, 4) uint8 sRGB-encoded RGBA base-colour image, top row first, or None.
+    alpha_cutoff: fragments whose texture alpha * colour alpha is below this are cut out
+               (glTF alphaMode MASK); None means opaque.
+    double_sided: back faces are shaded with the normal flipped (leaf cards, single quads).
+    name: for messages.
+    """
+
+    positions: np.ndarray
+    faces: np.ndarray
+    normals: np.ndarray | None = None
+    colors: np.ndarray | None = None
+    uvs: np.ndarray | None = None
+    texture: np.ndarray | None = None
+    alpha_cutoff: float | None = None
+    double_sided: bool = False
+    name: str = "mesh"
+
+    def __post_init__(self):
+        self.positions = np.ascontiguousarray(self.positions, dtype=np.float32).reshape(-1, 3)
+        self.faces = np.ascontiguousarray(self.faces, dtype=np.uint32).reshape(-1, 3)
+        n = len(self.positions)
+        if self.normals is None:
+            self.normals = vertex_normals(self.positions, self.faces)
+        else:
+            self.normals = np.ascontiguousarray(self.normals, dtype=np.float32).reshape(n, 3)
+        if self.colors is None:
+            self.colors = np.ones((n, 4), np.float32)
+        else:
+            c = np.asarray(self.colors, dtype=np.float32)
+            if c.ndim == 1:
+                c = np.broadcast_to(c, (n, c.shape[0]))
+            if c.shape[1] == 3:
+                c = np.concatenate([c, np.ones((n, 1), np.float32)], axis=1)
+            self.colors = np.ascontiguousarray(c.reshape(n, 4))
+        if self.uvs is not None:
+            self.uvs = np.ascontiguousarray(self.uvs, dtype=np.float32).reshape(n, 2)
+        if self.texture is not None:
+            t = np.asarray(self.texture)
+            if t.dtype != np.uint8 or t.ndim != 3 or t.shape[2] != 4:
+                raise ValueError("Mesh.texture must be (h, w, 4) uint8")
+            self.texture = np.ascontiguousarray(t)
+        for a in (self.positions, self.faces, self.normals, self.colors, self.uvs, self.texture):
+            _readonly(a)
+
+    @property
+    def triangle_count(self) -> int:
+        return len(self.faces)
+
+    @property
+    def bounds(self) -> np.ndarray:
+        """(2, 3) float64: min and max corner of the vertices used by faces."""
+        used = self.positions[np.unique(self.faces)] if len(self.faces) else self.positions
+        return np.array([used.min(axis=0), used.max(axis=0)], dtype=np.float64)
+
+
+@dataclass(eq=False)
+class Scene:
+    """A list of meshes in one world frame (y up), and where they came from.
+
+    ``source`` names the file for messages ("<demo>" for the built-in scene).
+    """
+
+    meshes: list[Mesh] = field(default_factory=list)
+    source: str = "<memory>"
+
+    def __post_init__(self):
+        self.meshes = [m for m in self.meshes if m.triangle_count > 0]
+        if not self.meshes:
+            raise InputError(self.source, "the scene contains no triangles")
+
+    @property
+    def triangle_count(self) -> int:
+        return sum(m.triangle_count for m in self.meshes)
+
+    @property
+    def vertex_count(self) -> int:
+        return sum(len(m.positions) for m in self.meshes)
+
+    @property
+    def bounds(self) -> np.ndarray:
+        """(2, 3) float64 axis-aligned bounds of every mesh, world units."""
+        b = np.array([m.bounds for m in self.meshes])
+        return np.array([b[:, 0].min(axis=0), b[:, 1].max(axis=0)])
+
+    @property
+    def center(self) -> np.ndarray:
+        """(3,) float64 centre of the bounding box."""
+        return self.bounds.mean(axis=0)
+
+    @property
+    def radius(self) -> float:
+        """Half the bounding-box diagonal, world units (> 0)."""
+        lo, hi = self.bounds
+        return max(float(np.linalg.norm(hi - lo)) / 2.0, 1e-12)
+
+    def all_positions(self) -> np.ndarray:
+        """(N, 3) float32 every vertex of every mesh, stacked."""
+        return np.concatenate([m.positions for m in self.meshes])
+
+
+#: Rotation taking a z-up file into snowcover's y-up world: (x, y, z) -> (x, z, -y).
+Z_UP_TO_Y_UP = np.array([[1, 0, 0], [0, 0, 1], [0, -1, 0]], dtype=np.float64)

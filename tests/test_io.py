@@ -1,0 +1,250 @@
+"""Tests for snowcover.io.load: formats, transforms, colours, textures, bad input."""
+
+from __future__ import annotations
+
+import os
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+from PIL import Image
+
+from snowcover.errors import InputError, ParamError
+from snowcover.io import SnowcoverWarning, load, srgb_to_linear
+
+SHARED_SCENES = Path(__file__).resolve().parents[2] / "shared" / "scenes"
+
+
+def _box(extents=(1.0, 2.0, 3.0)):
+    return trimesh.creation.box(extents=extents)
+
+
+@pytest.mark.parametrize("ext", ["obj", "ply", "stl", "off", "glb"])
+def test_format_round_trip(tmp_path, ext):
+    path = tmp_path / f"box.{ext}"
+    _box().export(path)
+    scene = load(path)
+    assert scene.source == str(path)
+    assert scene.triangle_count == 12
+    np.testing.assert_allclose(scene.bounds, [[-0.5, -1, -1.5], [0.5, 1, 1.5]], atol=1e-6)
+    for m in scene.meshes:
+        assert m.positions.dtype == np.float32 and m.faces.dtype == np.uint32
+        np.testing.assert_allclose(np.linalg.norm(m.normals, axis=1), 1.0, atol=1e-5)
+
+
+def test_gltf_text_round_trip(tmp_path):
+    files = trimesh.Scene(_box()).export(file_type="gltf")
+    for name, data in files.items():
+        (tmp_path / name).write_bytes(data)
+    scene = load(tmp_path / "model.gltf")
+    assert scene.triangle_count == 12
+
+
+def test_outward_normals_kept(tmp_path):
+    # a box written by trimesh carries normals; they must point away from the centre
+    path = tmp_path / "box.obj"
+    box = _box()
+    _ = box.vertex_normals
+    box.export(path)
+    m = load(path).meshes[0]
+    assert (np.einsum("ij,ij->i", m.normals, m.positions) > 0).all()
+
+
+def test_two_instances(tmp_path):
+    box = _box((1, 1, 1))
+    sc = trimesh.Scene()
+    sc.add_geometry(box, geom_name="box", node_name="a", transform=trimesh.transformations.translation_matrix([10, 0, 0]))
+    mirror = np.diag([-1.0, 1, 1, 1])
+    mirror[:3, 3] = [0, 5, 0]
+    sc.add_geometry(box, geom_name="box", node_name="b", transform=mirror)
+    path = tmp_path / "two.glb"
+    sc.export(path)
+    scene = load(path)
+    assert len(scene.meshes) == 2
+    centers = sorted(tuple(np.round(m.bounds.mean(axis=0), 6)) for m in scene.meshes)
+    assert centers == [(0.0, 5.0, 0.0), (10.0, 0.0, 0.0)]
+    for m in scene.meshes:  # winding stays outward even under the mirror
+        p = m.positions.astype(np.float64)
+        f = m.faces
+        fn = np.cross(p[f[:, 1]] - p[f[:, 0]], p[f[:, 2]] - p[f[:, 0]])
+        out = p[f].mean(axis=1) - m.bounds.mean(axis=0)
+        assert (np.einsum("ij,ij->i", fn, out) > 0).all()
+        assert (np.einsum("ij,ij->i", m.normals, p - m.bounds.mean(axis=0)) > 0).all()
+
+
+def test_vertex_colours_ply(tmp_path):
+    box = _box()
+    box.visual.vertex_colors = [255, 0, 0, 255]
+    path = tmp_path / "red.ply"
+    box.export(path)
+    c = load(path).meshes[0].colors
+    np.testing.assert_allclose(c, np.tile([1, 0, 0, 1], (len(c), 1)), atol=1e-6)
+
+
+def test_srgb_decoding_of_uint8_colours(tmp_path):
+    box = _box()
+    box.visual.vertex_colors = [128, 128, 128, 255]
+    path = tmp_path / "grey.ply"
+    box.export(path)
+    c = load(path).meshes[0].colors
+    np.testing.assert_allclose(c[:, :3], srgb_to_linear(128 / 255), atol=1e-6)
+    assert abs(float(srgb_to_linear(128 / 255)) - 0.2158) < 1e-3
+
+
+def test_textured_glb(tmp_path):
+    rgba = np.zeros((4, 8, 4), np.uint8)
+    rgba[0] = [255, 0, 0, 255]  # top row red
+    rgba[1:] = [0, 0, 255, 128]
+    box = _box()
+    uv = np.random.default_rng(0).random((len(box.vertices), 2))
+    material = trimesh.visual.material.PBRMaterial(
+        baseColorTexture=Image.fromarray(rgba, "RGBA"), alphaMode="MASK", alphaCutoff=0.3, doubleSided=True)
+    box.visual = trimesh.visual.TextureVisuals(uv=uv, material=material)
+    path = tmp_path / "tex.glb"
+    box.export(path)
+    m = load(path).meshes[0]
+    assert m.texture.shape == (4, 8, 4) and m.texture.dtype == np.uint8
+    np.testing.assert_array_equal(m.texture, rgba)
+    assert m.uvs.shape == (len(m.positions), 2)
+    # UVs keep the OpenGL convention trimesh uses (v up), per vertex
+    order = np.lexsort(m.positions.T)
+    np.testing.assert_allclose(m.uvs[order], uv[np.lexsort(box.vertices.T)], atol=1e-6)
+    assert m.alpha_cutoff == pytest.approx(0.3)
+    assert m.double_sided
+
+
+def test_base_colour_factor_glb_is_linear(tmp_path):
+    box = _box()
+    box.visual = trimesh.visual.TextureVisuals(
+        material=trimesh.visual.material.PBRMaterial(baseColorFactor=[0.5, 0.25, 1.0, 1.0]))
+    path = tmp_path / "factor.glb"
+    box.export(path)
+    m = load(path).meshes[0]
+    np.testing.assert_allclose(m.colors[0], [0.5, 0.25, 1.0, 1.0], atol=1 / 255)
+    assert m.texture is None and m.alpha_cutoff is None
+
+
+def test_up_z(tmp_path):
+    path = tmp_path / "tri.obj"
+    path.write_text("v 0 0 1\nv 1 0 1\nv 0 1 1\nf 1 2 3\n")
+    m = load(path, up="z").meshes[0]
+    np.testing.assert_allclose(m.positions[0], [0, 1, 0], atol=1e-7)
+    np.testing.assert_allclose(m.normals[0], [0, 1, 0], atol=1e-6)  # +z face normal -> world +y
+    m = load(path).meshes[0]
+    np.testing.assert_allclose(m.positions[0], [0, 0, 1], atol=1e-7)
+
+
+def test_bad_up(tmp_path):
+    path = tmp_path / "box.obj"
+    _box().export(path)
+    with pytest.raises(ParamError, match="up"):
+        load(path, up="x")
+
+
+def test_nan_faces_dropped_with_warning(tmp_path):
+    path = tmp_path / "nan.obj"
+    path.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv nan 0 0\nv 2 2 0\nf 1 2 3\nf 1 2 4\nf 1 2 2\nf 2 5 3\n")
+    with pytest.warns(SnowcoverWarning, match=r"dropped 2 faces"):
+        scene = load(path)
+    m = scene.meshes[0]
+    assert m.triangle_count == 2
+    assert np.isfinite(m.positions).all() and len(m.positions) == 4
+
+
+def test_all_nan_is_input_error(tmp_path):
+    path = tmp_path / "nan.obj"
+    path.write_text("v nan 0 0\nv 1 inf 0\nv 0 1 nan\nf 1 2 3\n")
+    with pytest.raises(InputError, match="NaN/inf") as e:
+        load(path)
+    assert str(path) in str(e.value)
+
+
+def test_point_cloud_is_input_error(tmp_path):
+    path = tmp_path / "pc.ply"
+    trimesh.PointCloud(np.random.default_rng(1).random((20, 3))).export(path)
+    with pytest.raises(InputError, match="no triangles"):
+        load(path)
+
+
+def test_out_of_range_faces(tmp_path):
+    box = trimesh.Trimesh(_box().vertices, _box().faces, process=False)
+    box.faces[0, 0] = 50
+    path = tmp_path / "oob.ply"
+    box.export(path)
+    with pytest.raises(InputError, match="face indices past the vertex array"):
+        load(path)
+
+
+def test_out_of_range_faces_obj(tmp_path):
+    path = tmp_path / "oob.obj"
+    path.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 5\n")
+    with pytest.raises(InputError, match="face indices past the vertex array"):
+        load(path)
+
+
+def _write(path: Path, data: bytes | None) -> Path:
+    if data is None:
+        path.mkdir()
+    else:
+        path.write_bytes(data)
+    return path
+
+
+@pytest.mark.parametrize("name,data,cause", [
+    ("missing.obj", "absent", "file not found"),
+    ("folder.glb", None, "is a directory"),
+    ("scene.fbx", b"x", "unsupported file type"),
+    ("noise.glb", os.urandom(512), "cannot read GLB file"),
+    ("noise.ply", os.urandom(512), "cannot read PLY file"),
+    ("noise.obj", bytes(range(128, 256)) * 4, "cannot read OBJ file"),
+    ("broken.gltf", b"{not json", "cannot read GLTF file: invalid JSON"),
+    ("empty.glb", b"", "empty"),
+    ("empty.stl", b"", "empty"),
+])
+def test_bad_input(tmp_path, name, data, cause):
+    path = tmp_path / name
+    if data != "absent":
+        _write(path, data)
+    with pytest.raises(InputError) as e:
+        load(path)
+    msg = str(e.value)
+    assert str(path) in msg and cause in msg
+    assert "\n" not in msg
+
+
+def test_unsupported_lists_formats(tmp_path):
+    path = _write(tmp_path / "a.dae", b"x")
+    with pytest.raises(InputError, match=r"\.obj.*\.gltf"):
+        load(path)
+
+
+def test_obj_without_faces(tmp_path):
+    path = _write(tmp_path / "pts.obj", b"v 0 0 0\nv 1 0 0\n")
+    with pytest.raises(InputError, match="no triangles"):
+        load(path)
+
+
+@pytest.mark.skipif(not SHARED_SCENES.is_dir(), reason="shared/scenes not present")
+def test_shared_scenes():
+    files = sorted(p for p in SHARED_SCENES.iterdir() if p.suffix.lower() in (".obj", ".ply", ".glb", ".stl", ".off"))
+    assert files
+    for path in files:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", SnowcoverWarning)
+            scene = load(path)
+        assert scene.triangle_count > 1000, path
+        assert np.isfinite(scene.bounds).all()
+        for m in scene.meshes:
+            assert np.isfinite(m.normals).all()
+    tree = load(SHARED_SCENES / "tree_ez_ash_large.glb")
+    assert tree.triangle_count == 21512
+    leaves = [m for m in tree.meshes if m.alpha_cutoff is not None]
+    assert len(leaves) == 1 and leaves[0].alpha_cutoff == pytest.approx(0.5)
+    assert leaves[0].texture is not None and leaves[0].double_sided
+    truck = load(SHARED_SCENES / "CesiumMilkTruck.glb")
+    # MANIFEST's 2,856 counts each geometry once; the wheel mesh has two instances
+    assert truck.triangle_count == 2856 + 768
+    assert any(m.texture is not None and m.uvs is not None for m in truck.meshes)
+    assert load(SHARED_SCENES / "bunny_stanford_16k.ply").triangle_count == 16301
