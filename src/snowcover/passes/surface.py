@@ -102,7 +102,8 @@ def set_uniforms(prog, camera, aspect: float, params, inputs: SurfaceInputs):
     for i, t in enumerate(inputs.ring_packed):
         t.use(UNIT_RING0 + i)
     if inputs.ring_packed:
-        _set(prog, "u_ring_packed", [UNIT_RING0 + i for i in range(len(inputs.ring_packed))])
+        units = np.arange(UNIT_RING0, UNIT_RING0 + len(inputs.ring_packed), dtype=np.int32)
+        _set(prog, "u_ring_packed", units.tobytes())
 
 
 def draw(ctx, prog, gpu_scene, inputs: SurfaceInputs):

@@ -1,0 +1,203 @@
+"""Properties of the rendered snow on scenes where a wrong answer fails."""
+
+import math
+
+import numpy as np
+import pytest
+
+from snowcover import Camera, Mesh, Scene, SnowParams, demo_scene
+from snowcover.demo import (BOARD_CENTER, BOARD_SIZE_M, TABLE_HALF_SIZE_M, TABLE_UNDERSIDE_M,
+                            slope_scene, table_scene)
+from snowcover.noise import noise_volume, octave_noise, scalar_noise
+
+SIZE = (160, 120)
+
+
+def render(renderer, scene, params=None, size=SIZE, control=None, **orbit):
+    renderer.resize(size)
+    cam = Camera.orbit(scene, aspect=size[0] / size[1], **orbit)
+    return renderer.render(scene, cam, params or SnowParams(), control=control)
+
+
+@pytest.fixture(scope="module")
+def tables():
+    return table_scene()
+
+
+def ground_from_below(renderer, scene, params):
+    """The ground seen from underneath: every ground point shows, the table hidden behind."""
+    f = render(renderer, scene, params, size=(200, 200), elevation=-89.5, azimuth=0.0, fov=50)
+    ground = f.mask & (np.abs(f.position[..., 1]) < 1e-3)
+    xz = np.abs(f.position[..., [0, 2]])
+    return f, ground, np.max(np.nan_to_num(xz, nan=np.inf), axis=-1)
+
+
+def test_open_flat_ground_is_fully_exposed(renderer, tables):
+    for params in (SnowParams(), SnowParams(packed_ring=True), SnowParams(slope_bias="normal")):
+        f, ground, cheb = ground_from_below(renderer, tables, params)
+        radius = renderer.ring_radius(params)
+        far = ground & (cheb > TABLE_HALF_SIZE_M + radius + 0.1)
+        assert far.sum() > 5000
+        assert np.all(f.exposure[far] == 1.0), params
+
+
+@pytest.mark.parametrize("ring_radius", [0.15, 0.35])
+def test_ground_under_table_is_bare_but_for_a_rim_as_wide_as_the_ring(renderer, tables, ring_radius):
+    params = SnowParams(ring_radius=ring_radius)
+    f, ground, cheb = ground_from_below(renderer, tables, params)
+    margin = 0.06  # map texels and pixel footprint, metres
+    inner = ground & (cheb < TABLE_HALF_SIZE_M - ring_radius - margin)
+    assert inner.sum() > 200
+    assert np.all(f.exposure[inner] == 0.0)
+    assert np.all(f.snow[inner] == 0.0)
+    rim = ground & (cheb > TABLE_HALF_SIZE_M - ring_radius + margin) & (cheb < TABLE_HALF_SIZE_M - margin)
+    assert rim.sum() > 50
+    assert np.mean(f.exposure[rim] > 0.0) > 0.9  # the ring reaches out from under the table
+    # the innermost snow under the table is about one ring radius in from the edge
+    exposed_under = ground & (cheb < TABLE_HALF_SIZE_M) & (f.exposure > 0)
+    depth_in = TABLE_HALF_SIZE_M - cheb[exposed_under].min()
+    assert abs(depth_in - ring_radius) < 0.1
+
+
+def test_table_top_is_exposed_and_snowed(renderer, tables):
+    f = render(renderer, tables, elevation=60)
+    top = f.mask & (np.abs(f.position[..., 1] - (TABLE_UNDERSIDE_M + 0.1)) < 1e-3)
+    assert top.sum() > 100
+    assert np.median(f.snow[top]) > 0.95
+
+
+@pytest.mark.parametrize("angle", [0.0, 30.0, 60.0, 80.0])
+def test_inclination_follows_cos_theta_plus_noise(renderer, angle):
+    scene = slope_scene(angle)
+    f = render(renderer, scene, elevation=70, size=(200, 150))
+    a = math.radians(angle)
+    top_normal = np.array([0.0, math.cos(a), math.sin(a)])
+    on_top = f.mask & (f.normal @ top_normal > 0.999) & (f.position[..., 1] > 0.5)
+    assert on_top.sum() > 200
+    inc = f.inclination[on_top]
+    noise = SnowParams().inclination_noise
+    assert inc.min() >= math.cos(a) - 1e-3
+    assert inc.max() <= math.cos(a) + noise + 1e-3
+    assert inc.max() - inc.min() > 0.05  # the noise is there
+
+
+def test_faces_looking_down_get_no_snow(renderer):
+    box = Scene([Mesh(*_box_arrays((0, 2, 0), 1.0))])
+    f = render(renderer, box, elevation=-60)
+    down = f.mask & (f.normal[..., 1] < -0.99)
+    assert down.sum() > 500
+    assert np.all(f.inclination[down] == 0.0) and np.all(f.snow[down] == 0.0)
+
+
+def test_snow_is_exposure_times_inclination(renderer):
+    f = render(renderer, demo_scene())
+    expected = np.clip(f.exposure * f.inclination, 0.0, 1.0)
+    np.testing.assert_allclose(f.snow, expected, atol=1e-6)
+    assert f.snow.max() > 0.9 and f.snow[f.mask].min() == 0.0
+    assert not np.isnan(f.snow).any() and not np.isnan(f.color).any()
+
+
+def test_same_seed_same_pixels_other_seed_differs(renderer):
+    scene = demo_scene()
+    a = render(renderer, scene, SnowParams(seed=7)).image()
+    b = render(renderer, scene, SnowParams(seed=7)).image()
+    c = render(renderer, scene, SnowParams(seed=8)).image()
+    assert np.array_equal(a, b)
+    assert np.mean(a != c) > 0.05
+
+
+def test_gpu_noise_matches_the_cpu_mirror(renderer, tables):
+    tile = 3.0
+    params = SnowParams(noise_tile=tile, seed=3)
+    f = render(renderer, tables, params, elevation=80)
+    ground = f.mask & (np.abs(f.position[..., 1]) < 1e-3) & (f.normal[..., 1] > 0.999)
+    p = f.position[ground].astype(np.float64) / tile
+    cpu = 1.0 + params.inclination_noise * scalar_noise(octave_noise(noise_volume(3, params.noise_size), p, 3))
+    err = np.abs(f.inclination[ground] - cpu)
+    assert ground.sum() > 1000
+    assert np.percentile(err, 99) < 0.01
+
+
+def test_packed_ring_gives_the_same_exposure(renderer):
+    scene = demo_scene()
+    a = render(renderer, scene, SnowParams(packed_ring=False))
+    b = render(renderer, scene, SnowParams(packed_ring=True))
+    np.testing.assert_array_equal(a.exposure, b.exposure)
+    for k in (4, 5, 17):  # partial last blocks
+        a = render(renderer, scene, SnowParams(ring_samples=k))
+        b = render(renderer, scene, SnowParams(ring_samples=k, packed_ring=True))
+        np.testing.assert_array_equal(a.exposure, b.exposure)
+
+
+def test_cube_map_normalisation_looks_like_normalize(renderer):
+    scene = demo_scene()
+    a = render(renderer, scene, SnowParams()).color
+    b = render(renderer, scene, SnowParams(cube_map_normalize=True, cube_map_size=128)).color
+    diff = np.abs(a - b)
+    assert diff.mean() < 0.01 and diff.max() > 0.0  # close, but really a different path
+
+
+def test_control_map_presses_snow_away(renderer, tables):
+    control = np.ones((64, 64), np.float32)
+    control[:32] = 0.0  # top rows = north = world -z
+    f0, ground, _ = ground_from_below(renderer, tables, SnowParams())
+    f1 = renderer.render(tables, Camera.orbit(tables, aspect=1.0, elevation=-89.5, azimuth=0.0, fov=50),
+                         SnowParams(), control=control)
+    z = f1.position[..., 2]
+    north = ground & (z < -0.3)
+    south = ground & (z > 0.3)
+    assert np.all(f1.exposure[north] == 0.0)
+    np.testing.assert_array_equal(f1.exposure[south], f0.exposure[south])
+
+
+def test_tilted_snow_reaches_under_one_side_of_the_table(renderer, tables):
+    params = SnowParams(direction=(1.0, -1.0, 0.0))  # 45 degrees, blowing towards +x
+    f, ground, cheb = ground_from_below(renderer, tables, params)
+    x = f.position[..., 0]
+    under = ground & (np.abs(f.position[..., 2]) < 0.6)
+    windward = under & (x > -0.9) & (x < -0.3)
+    lee = under & (x > 0.3) & (x < 0.9)
+    assert np.mean(f.exposure[windward]) > 0.9
+    assert np.all(f.exposure[lee] == 0.0)
+
+
+def test_texture_colour_shows_where_there_is_no_snow(renderer):
+    # a vertical wall (no snow: f_inc = 0) with a red texture on a white-coloured mesh
+    tex = np.zeros((8, 8, 4), np.uint8)
+    tex[..., 0], tex[..., 3] = 255, 255
+    pos = np.array([[-1, 0, 0], [1, 0, 0], [1, 2, 0], [-1, 2, 0]], np.float32)
+    uv = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], np.float32)
+    wall = Mesh(pos, [[0, 1, 2], [0, 2, 3]], normals=np.tile([0, 0, 1], (4, 1)), uvs=uv, texture=tex)
+    f = render(renderer, Scene([wall]), azimuth=0.0, elevation=0.0)
+    c = f.color[f.mask]
+    assert f.mask.sum() > 1000 and np.all(f.snow[f.mask] == 0.0)
+    assert np.all(c[:, 0] > 4 * c[:, 1]) and np.all(c[:, 0] > 4 * c[:, 2])
+
+
+def test_top_image_row_comes_first(renderer, tables):
+    f = render(renderer, tables, elevation=5.0, distance=4.0)
+    assert not f.mask[0].any()          # sky above
+    assert f.mask[-1].mean() > 0.9      # ground below
+
+
+def test_occlusion_map_is_cached_until_its_inputs_change(renderer):
+    scene = slope_scene(20.0)
+    render(renderer, scene)
+    before = renderer.stats["sky"]
+    render(renderer, scene, SnowParams(diffuse_distortion=1.0, seed=5))
+    render(renderer, scene, SnowParams(exposure_noise=0.1), azimuth=90)
+    assert renderer.stats["sky"] == before
+    render(renderer, scene, SnowParams(direction=(0.2, -1.0, 0.0)))
+    assert renderer.stats["sky"] == before + 1
+    render(renderer, scene, SnowParams(direction=(0.2, -1.0, 0.0), map_size=512))
+    assert renderer.stats["sky"] == before + 2
+
+
+def _box_arrays(center, half):
+    import trimesh
+
+    b = trimesh.creation.box((2 * half,) * 3)
+    b.apply_translation(center)
+    b = b.copy()
+    b.unmerge_vertices()  # flat normals per face
+    return b.vertices, b.faces
