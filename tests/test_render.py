@@ -41,9 +41,10 @@ def test_open_flat_ground_is_fully_exposed(renderer, tables):
         assert np.all(f.exposure[far] == 1.0), params
 
 
-@pytest.mark.parametrize("ring_radius", [0.15, 0.35])
-def test_ground_under_table_is_bare_but_for_a_rim_as_wide_as_the_ring(renderer, tables, ring_radius):
-    params = SnowParams(ring_radius=ring_radius)
+@pytest.mark.parametrize("ring_radius,map_size", [(0.15, 2048), (0.35, 2048), (0.35, 1024)])
+def test_ground_under_table_is_bare_but_for_a_rim_as_wide_as_the_ring(renderer, tables, ring_radius,
+                                                                      map_size):
+    params = SnowParams(ring_radius=ring_radius, map_size=map_size)
     f, ground, cheb = ground_from_below(renderer, tables, params)
     margin = 0.06  # map texels and pixel footprint, metres
     inner = ground & (cheb < TABLE_HALF_SIZE_M - ring_radius - margin)

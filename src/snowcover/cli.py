@@ -60,8 +60,15 @@ def _camera_options(p: argparse.ArgumentParser):
                                                "normal, depth (.npy) and previews into DIR")
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, but a usage mistake is one line like every other error."""
+
+    def error(self, message):
+        self.exit(EXIT_USER_ERROR, f"snowcover: error: {self.prog}: {message} (see --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="snowcover", description="Accumulated snow for any 3D scene.")
+    parser = _Parser(prog="snowcover", description="Accumulated snow for any 3D scene.")
     parser.add_argument("--debug", action="store_true", help="show tracebacks")
     sub = parser.add_subparsers(dest="command", required=True)
     r = sub.add_parser("render", help="render a scene file with snow")
@@ -85,6 +92,10 @@ def _params(args):
     if args.seed is not None:
         changes["seed"] = args.seed
     if args.snow_dir is not None:
+        try:
+            params.replace(direction=args.snow_dir)
+        except ParamError as e:
+            raise ParamError(f"--snow-dir {','.join(f'{c:g}' for c in args.snow_dir)}: {e}") from None
         changes["direction"] = args.snow_dir
     return params.replace(**changes) if changes else params
 
@@ -107,9 +118,14 @@ def load_control(path) -> np.ndarray:
 def _run_render(args, scene_path):
     from . import outputs
     from .camera import Camera
-    from .renderer import Renderer
+    from .renderer import MAX_IMAGE_SIDE, Renderer
 
+    w, h = args.size
+    if not (1 <= w <= MAX_IMAGE_SIDE and 1 <= h <= MAX_IMAGE_SIDE):
+        raise ParamError(f"--size {w}x{h}: width and height must be in [1, {MAX_IMAGE_SIDE}] pixels")
     out = outputs.check_output(args.output, outputs.IMAGE_EXTENSIONS)
+    if args.aov:
+        outputs.check_folder(args.aov)
     params = _params(args)
     control = load_control(args.control) if args.control else None
     if scene_path is None:

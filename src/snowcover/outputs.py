@@ -39,6 +39,16 @@ def check_output(path, extensions=None) -> Path:
     return path
 
 
+#: Mode of a newly created file before the umask, as open() uses.
+_FILE_MODE = 0o666
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 @contextlib.contextmanager
 def atomic_path(path):
     """Yield a temporary path beside ``path``; rename it to ``path`` if the block succeeds."""
@@ -47,6 +57,7 @@ def atomic_path(path):
     os.close(fd)
     try:
         yield Path(tmp)
+        os.chmod(tmp, _FILE_MODE & ~_umask())  # mkstemp makes it 0600; give it an ordinary file's mode
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(OSError):
@@ -77,16 +88,24 @@ def _preview(a: np.ndarray, mask: np.ndarray, invert: bool = False) -> np.ndarra
     return to_uint8(1.0 - t if invert else t)
 
 
-def write_aovs(folder, frame: Frame) -> Path:
-    """Write every intermediate of ``frame`` into ``folder`` (created if missing):
-    float32 .npy arrays top row first (snow, exposure, inclination, position, normal,
-    depth), color.png and a PNG preview of each scalar. All or nothing."""
+def check_folder(folder) -> tuple[Path, Path]:
+    """Fail early if ``folder`` cannot be made or written into. Returns (folder, parent)."""
     folder = Path(folder)
     if folder.exists() and not folder.is_dir():
         raise OutputError(folder, "exists and is not a folder")
     parent = folder.parent if str(folder.parent) else Path(".")
     if not parent.is_dir():
         raise OutputError(folder, f"folder {parent} does not exist")
+    if not os.access(parent, os.W_OK) or (folder.is_dir() and not os.access(folder, os.W_OK)):
+        raise OutputError(folder, "is not writable")
+    return folder, parent
+
+
+def write_aovs(folder, frame: Frame) -> Path:
+    """Write every intermediate of ``frame`` into ``folder`` (created if missing):
+    float32 .npy arrays top row first (snow, exposure, inclination, position, normal,
+    depth), color.png and a PNG preview of each scalar. All or nothing."""
+    folder, parent = check_folder(folder)
     try:
         staging = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=parent))
     except OSError as e:

@@ -197,7 +197,7 @@ class Renderer:
         inputs = self.surface_inputs(scene, params, control)
         gpu = self._scene(scene)
         prog = self.programs.get("surface.glsl", **surface.defines(params, write_aovs, snow))
-        fbo = fbo or self._fbo
+        fbo = self._fbo if fbo is None else fbo
         w, h = fbo.size
         surface.set_uniforms(prog, camera, w / h, params, inputs)
         bg = params.background

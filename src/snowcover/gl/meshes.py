@@ -30,7 +30,6 @@ def srgb_texture(ctx: moderngl.Context, image: np.ndarray) -> moderngl.Texture:
                       internal_format=GL_SRGB8_ALPHA8)
     tex.build_mipmaps()
     tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
-    tex.anisotropy = 8.0
     return tex
 
 

@@ -26,7 +26,7 @@ in vec2 v_uv;
 in float v_alpha;
 
 void main() {
-    if (u_alpha_cutoff >= 0.0 && v_alpha * texture(u_albedo, v_uv).a < u_alpha_cutoff) discard;
+    if (u_alpha_cutoff >= 0.0 && v_alpha * textureLod(u_albedo, v_uv, 0.0).a < u_alpha_cutoff) discard;
 }
 
 #endif

@@ -64,7 +64,8 @@ layout(location = 3) out vec4 out_normal;    // world unit normal, 0
 
 void main() {
     vec4 albedo = v_color * texture(u_albedo, v_uv);
-    if (u_alpha_cutoff >= 0.0 && albedo.a < u_alpha_cutoff) discard;
+    // cut-outs test the full-resolution alpha: mipmaps would average leaves away
+    if (u_alpha_cutoff >= 0.0 && v_color.a * textureLod(u_albedo, v_uv, 0.0).a < u_alpha_cutoff) discard;
 
     vec3 n = NORMALIZE(v_normal);
     if (u_double_sided && !gl_FrontFacing) n = -n;
