@@ -15,6 +15,6 @@ def session_renderer():
 @pytest.fixture
 def renderer(session_renderer):
     """The session renderer; the test fails if it leaves a GL error behind."""
-    assert session_renderer.ctx.error == "GL_NO_ERROR"
+    assert session_renderer.gl_error() == "GL_NO_ERROR"
     yield session_renderer
-    assert session_renderer.ctx.error == "GL_NO_ERROR"
+    assert session_renderer.gl_error() == "GL_NO_ERROR"

@@ -19,8 +19,9 @@ from snowcover.io import SUPPORTED
 
 SIZE = ("--size", "64x48")
 AOV_ARRAYS = {"snow": (48, 64), "exposure": (48, 64), "inclination": (48, 64),
-              "position": (48, 64, 3), "normal": (48, 64, 3), "depth": (48, 64)}
-AOV_PREVIEWS = ("color", "snow", "exposure", "inclination", "depth")
+              "position": (48, 64, 3), "normal": (48, 64, 3), "depth": (48, 64),
+              "thickness": (48, 64)}
+AOV_PREVIEWS = ("color", "snow", "exposure", "inclination", "depth", "thickness")
 
 
 # --- helpers -----------------------------------------------------------------------------------

@@ -14,6 +14,7 @@ from PIL import Image
 
 from snowcover import Camera, SnowParams, demo_scene
 from snowcover.demo import slope_scene, table_scene
+from snowcover.scene import subdivide
 
 GOLDEN = Path(__file__).parent / "golden"
 #: A pixel differs when any channel is off by more than this, 8-bit levels.
@@ -23,7 +24,9 @@ MAX_DIFFERING = 0.01
 
 CASES = {
     "demo": (demo_scene, dict(), SnowParams()),
-    "table": (table_scene, dict(elevation=35.0, azimuth=20.0), SnowParams(ring_radius=0.3)),
+    "table": (table_scene, dict(elevation=35.0, azimuth=20.0), SnowParams(ring_radius=0.3, displacement="off")),
+    "table_method2": (lambda: subdivide(table_scene(), 0.25), dict(elevation=30.0, azimuth=20.0),
+                      SnowParams(displacement="method2", thickness=0.25)),
     "slope45_wind": (lambda: slope_scene(45.0), dict(elevation=40.0),
                      SnowParams(direction=(0.3, -1.0, 0.2), seed=11, cube_map_normalize=True)),
 }

@@ -5,18 +5,22 @@ import math
 import numpy as np
 import pytest
 
+from functools import partial
+
 from snowcover import Camera, Mesh, Scene, SnowParams, demo_scene
 from snowcover.demo import (BOARD_CENTER, BOARD_SIZE_M, TABLE_HALF_SIZE_M, TABLE_UNDERSIDE_M,
                             slope_scene, table_scene)
 from snowcover.noise import noise_volume, octave_noise, scalar_noise
 
 SIZE = (160, 120)
+#: These tests are about §3-§4.1 on the surface itself: no displacement (test_displace.py has it).
+P = partial(SnowParams, displacement="off")
 
 
 def render(renderer, scene, params=None, size=SIZE, control=None, **orbit):
     renderer.resize(size)
     cam = Camera.orbit(scene, aspect=size[0] / size[1], **orbit)
-    return renderer.render(scene, cam, params or SnowParams(), control=control)
+    return renderer.render(scene, cam, params or P(), control=control)
 
 
 @pytest.fixture(scope="module")
@@ -33,7 +37,7 @@ def ground_from_below(renderer, scene, params):
 
 
 def test_open_flat_ground_is_fully_exposed(renderer, tables):
-    for params in (SnowParams(), SnowParams(packed_ring=True), SnowParams(slope_bias="normal")):
+    for params in (P(), P(packed_ring=True), P(slope_bias="normal")):
         f, ground, cheb = ground_from_below(renderer, tables, params)
         radius = renderer.ring_radius(params)
         far = ground & (cheb > TABLE_HALF_SIZE_M + radius + 0.1)
@@ -44,7 +48,7 @@ def test_open_flat_ground_is_fully_exposed(renderer, tables):
 @pytest.mark.parametrize("ring_radius,map_size", [(0.15, 2048), (0.35, 2048), (0.35, 1024)])
 def test_ground_under_table_is_bare_but_for_a_rim_as_wide_as_the_ring(renderer, tables, ring_radius,
                                                                       map_size):
-    params = SnowParams(ring_radius=ring_radius, map_size=map_size)
+    params = P(ring_radius=ring_radius, map_size=map_size)
     f, ground, cheb = ground_from_below(renderer, tables, params)
     margin = 0.06  # map texels and pixel footprint, metres
     inner = ground & (cheb < TABLE_HALF_SIZE_M - ring_radius - margin)
@@ -76,7 +80,7 @@ def test_inclination_follows_cos_theta_plus_noise(renderer, angle):
     on_top = f.mask & (f.normal @ top_normal > 0.999) & (f.position[..., 1] > 0.5)
     assert on_top.sum() > 200
     inc = f.inclination[on_top]
-    noise = SnowParams().inclination_noise
+    noise = P().inclination_noise
     assert inc.min() >= math.cos(a) - 1e-3
     assert inc.max() <= math.cos(a) + noise + 1e-3
     assert inc.max() - inc.min() > 0.05  # the noise is there
@@ -100,16 +104,16 @@ def test_snow_is_exposure_times_inclination(renderer):
 
 def test_same_seed_same_pixels_other_seed_differs(renderer):
     scene = demo_scene()
-    a = render(renderer, scene, SnowParams(seed=7)).image()
-    b = render(renderer, scene, SnowParams(seed=7)).image()
-    c = render(renderer, scene, SnowParams(seed=8)).image()
+    a = render(renderer, scene, P(seed=7)).image()
+    b = render(renderer, scene, P(seed=7)).image()
+    c = render(renderer, scene, P(seed=8)).image()
     assert np.array_equal(a, b)
     assert np.mean(a != c) > 0.05
 
 
 def test_gpu_noise_matches_the_cpu_mirror(renderer, tables):
     tile = 3.0
-    params = SnowParams(noise_tile=tile, seed=3)
+    params = P(noise_tile=tile, seed=3)
     f = render(renderer, tables, params, elevation=80)
     ground = f.mask & (np.abs(f.position[..., 1]) < 1e-3) & (f.normal[..., 1] > 0.999)
     p = f.position[ground].astype(np.float64) / tile
@@ -121,19 +125,19 @@ def test_gpu_noise_matches_the_cpu_mirror(renderer, tables):
 
 def test_packed_ring_gives_the_same_exposure(renderer):
     scene = demo_scene()
-    a = render(renderer, scene, SnowParams(packed_ring=False))
-    b = render(renderer, scene, SnowParams(packed_ring=True))
+    a = render(renderer, scene, P(packed_ring=False))
+    b = render(renderer, scene, P(packed_ring=True))
     np.testing.assert_array_equal(a.exposure, b.exposure)
     for k in (4, 5, 17):  # partial last blocks
-        a = render(renderer, scene, SnowParams(ring_samples=k))
-        b = render(renderer, scene, SnowParams(ring_samples=k, packed_ring=True))
+        a = render(renderer, scene, P(ring_samples=k))
+        b = render(renderer, scene, P(ring_samples=k, packed_ring=True))
         np.testing.assert_array_equal(a.exposure, b.exposure)
 
 
 def test_cube_map_normalisation_looks_like_normalize(renderer):
     scene = demo_scene()
-    a = render(renderer, scene, SnowParams()).color
-    b = render(renderer, scene, SnowParams(cube_map_normalize=True, cube_map_size=128)).color
+    a = render(renderer, scene, P()).color
+    b = render(renderer, scene, P(cube_map_normalize=True, cube_map_size=128)).color
     diff = np.abs(a - b)
     assert diff.mean() < 0.01 and diff.max() > 0.0  # close, but really a different path
 
@@ -141,9 +145,9 @@ def test_cube_map_normalisation_looks_like_normalize(renderer):
 def test_control_map_presses_snow_away(renderer, tables):
     control = np.ones((64, 64), np.float32)
     control[:32] = 0.0  # top rows = north = world -z
-    f0, ground, _ = ground_from_below(renderer, tables, SnowParams())
+    f0, ground, _ = ground_from_below(renderer, tables, P())
     f1 = renderer.render(tables, Camera.orbit(tables, aspect=1.0, elevation=-89.5, azimuth=0.0, fov=50),
-                         SnowParams(), control=control)
+                         P(), control=control)
     z = f1.position[..., 2]
     north = ground & (z < -0.3)
     south = ground & (z > 0.3)
@@ -152,7 +156,7 @@ def test_control_map_presses_snow_away(renderer, tables):
 
 
 def test_tilted_snow_reaches_under_one_side_of_the_table(renderer, tables):
-    params = SnowParams(direction=(1.0, -1.0, 0.0))  # 45 degrees, blowing towards +x
+    params = P(direction=(1.0, -1.0, 0.0))  # 45 degrees, blowing towards +x
     f, ground, cheb = ground_from_below(renderer, tables, params)
     x = f.position[..., 0]
     under = ground & (np.abs(f.position[..., 2]) < 0.6)
@@ -185,12 +189,12 @@ def test_occlusion_map_is_cached_until_its_inputs_change(renderer):
     scene = slope_scene(20.0)
     render(renderer, scene)
     before = renderer.stats["sky"]
-    render(renderer, scene, SnowParams(diffuse_distortion=1.0, seed=5))
-    render(renderer, scene, SnowParams(exposure_noise=0.1), azimuth=90)
+    render(renderer, scene, P(diffuse_distortion=1.0, seed=5))
+    render(renderer, scene, P(exposure_noise=0.1), azimuth=90)
     assert renderer.stats["sky"] == before
-    render(renderer, scene, SnowParams(direction=(0.2, -1.0, 0.0)))
+    render(renderer, scene, P(direction=(0.2, -1.0, 0.0)))
     assert renderer.stats["sky"] == before + 1
-    render(renderer, scene, SnowParams(direction=(0.2, -1.0, 0.0), map_size=512))
+    render(renderer, scene, P(direction=(0.2, -1.0, 0.0), map_size=512))
     assert renderer.stats["sky"] == before + 2
 
 

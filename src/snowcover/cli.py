@@ -39,6 +39,18 @@ def _vector(text: str) -> tuple[float, float, float]:
     return v
 
 
+def _snow_options(p: argparse.ArgumentParser):
+    p.add_argument("--seed", type=int, default=None, help="noise seed (default 0)")
+    p.add_argument("--params", metavar="FILE.toml", help="SnowParams from a TOML file")
+    p.add_argument("--snow-dir", type=_vector, default=None, metavar="X,Y,Z",
+                   help="direction the snow falls (default 0,-1,0; tilt it for wind)")
+    p.add_argument("--control", metavar="FILE.png",
+                   help="grey image over the sky map (top = north, world -z) multiplying the exposure")
+    p.add_argument("--max-edge", type=float, default=None, metavar="M",
+                   help="split faces until no edge is longer than M world units, so coarse "
+                        "geometry can carry a snow edge")
+
+
 def _camera_options(p: argparse.ArgumentParser):
     p.add_argument("-o", "--output", required=True, help="image to write (.png, .jpg, .tif, .webp)")
     p.add_argument("--size", type=_size, default=_size(DEFAULT_SIZE), metavar="WxH",
@@ -50,12 +62,7 @@ def _camera_options(p: argparse.ArgumentParser):
     p.add_argument("--distance", type=float, default=None, metavar="M",
                    help="camera distance from the scene centre (default: frame the scene)")
     p.add_argument("--fov", type=float, default=None, metavar="DEG", help="vertical field of view (default 40)")
-    p.add_argument("--seed", type=int, default=None, help="noise seed (default 0)")
-    p.add_argument("--params", metavar="FILE.toml", help="SnowParams from a TOML file")
-    p.add_argument("--snow-dir", type=_vector, default=None, metavar="X,Y,Z",
-                   help="direction the snow falls (default 0,-1,0; tilt it for wind)")
-    p.add_argument("--control", metavar="FILE.png",
-                   help="grey image over the sky map (top = north, world -z) multiplying the exposure")
+    _snow_options(p)
     p.add_argument("--aov", metavar="DIR", help="also write snow, exposure, inclination, position, "
                                                "normal, depth (.npy) and previews into DIR")
 
@@ -75,6 +82,13 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("scene", help="OBJ, PLY, STL, OFF, GLB or glTF file")
     r.add_argument("--up", choices=("y", "z"), default="y", help="the file's up axis (default y)")
     _camera_options(r)
+    e = sub.add_parser("export", help="write the snow-covered scene as a mesh (.glb, .ply, .obj)")
+    e.add_argument("scene", help="OBJ, PLY, STL, OFF, GLB or glTF file")
+    e.add_argument("-o", "--output", required=True, help="mesh to write (.glb, .ply, .obj)")
+    e.add_argument("--up", choices=("y", "z"), default="y", help="the file's up axis (default y)")
+    e.add_argument("--snow-only", action="store_true",
+                   help="write the snow layer alone, as a closed solid")
+    _snow_options(e)
     d = sub.add_parser("demo", help="render the built-in demo scene")
     _camera_options(d)
     d.set_defaults(output="demo.png")
@@ -115,6 +129,39 @@ def load_control(path) -> np.ndarray:
     return grey
 
 
+def _scene(args, scene_path):
+    if scene_path is None:
+        from .demo import demo_scene
+
+        scene = demo_scene()
+    else:
+        from .io import load
+
+        scene = load(scene_path, up=args.up)
+    if args.max_edge is not None:
+        from .scene import subdivide
+
+        if not args.max_edge > 0:
+            raise ParamError(f"--max-edge must be > 0 world units, not {args.max_edge}")
+        scene = subdivide(scene, args.max_edge)
+    return scene
+
+
+def _run_export(args):
+    from . import export, outputs
+    from .renderer import Renderer
+
+    out = outputs.check_output(args.output, export.MESH_EXTENSIONS)
+    params = _params(args)
+    control = load_control(args.control) if args.control else None
+    t0 = time.perf_counter()
+    scene = _scene(args, args.scene)
+    renderer = Renderer((1, 1))  # only the occlusion map is drawn
+    counts = export.export(scene, out, renderer, params, control=control, snow_only=args.snow_only)
+    print(f"wrote {out} ({counts['meshes']} meshes, {counts['vertices']} vertices, "
+          f"{counts['triangles']} triangles, {time.perf_counter() - t0:.2f} s)")
+
+
 def _run_render(args, scene_path):
     from . import outputs
     from .camera import Camera
@@ -128,14 +175,7 @@ def _run_render(args, scene_path):
         outputs.check_folder(args.aov)
     params = _params(args)
     control = load_control(args.control) if args.control else None
-    if scene_path is None:
-        from .demo import demo_scene
-
-        scene = demo_scene()
-    else:
-        from .io import load
-
-        scene = load(scene_path, up=args.up)
+    scene = _scene(args, scene_path)
     cam_kwargs = {k: v for k, v in (("azimuth", args.azimuth), ("elevation", args.elevation),
                                     ("distance", args.distance), ("fov", args.fov)) if v is not None}
     if "distance" in cam_kwargs and not cam_kwargs["distance"] > 0:
@@ -167,6 +207,8 @@ def main(argv=None) -> int:
             _run_render(args, args.scene)
         elif args.command == "demo":
             _run_render(args, None)
+        elif args.command == "export":
+            _run_export(args)
     except SnowcoverError as e:
         if args.debug:
             raise

@@ -44,6 +44,7 @@ class Frame:
     position:    (H, W, 3) world coordinates; NaN on background.
     normal:      (H, W, 3) world unit normal as shaded; 0 on background.
     depth:       (H, W) distance along the camera's viewing axis, world units; inf on background.
+    thickness:   (H, W) snow depth on the surface seen, world units; 0 on background.
     """
 
     color: np.ndarray
@@ -54,6 +55,7 @@ class Frame:
     position: np.ndarray | None = None
     normal: np.ndarray | None = None
     depth: np.ndarray | None = None
+    thickness: np.ndarray | None = None
 
     @property
     def size(self) -> tuple[int, int]:
@@ -65,4 +67,4 @@ class Frame:
         return to_uint8(linear_to_srgb(self.color))
 
     #: Names of the scalar and vector intermediates, for ``--aov``.
-    AOV_NAMES = ("snow", "exposure", "inclination", "position", "normal", "depth")
+    AOV_NAMES = ("snow", "exposure", "inclination", "position", "normal", "depth", "thickness")

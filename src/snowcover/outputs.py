@@ -77,12 +77,16 @@ def write_image(path, image: np.ndarray) -> Path:
     return path
 
 
-def _preview(a: np.ndarray, mask: np.ndarray, invert: bool = False) -> np.ndarray:
+def _preview(a: np.ndarray, mask: np.ndarray, invert: bool = False, fraction: bool = True) -> np.ndarray:
+    """uint8 grey preview: fractions as 0..max(1, largest); others stretched min..max
+    (``invert``: near is white, for depth); background black."""
     v = np.where(mask, a, np.nan)
     finite = v[np.isfinite(v)]
     lo, hi = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
-    if not invert:  # fractions: show 0..max(1, largest) so 1 is white
+    if fraction:
         lo, hi = 0.0, max(1.0, hi)
+    elif not invert:
+        lo = 0.0
     span = hi - lo if hi > lo else 1.0
     t = np.clip((np.nan_to_num(v, nan=lo if not invert else hi) - lo) / span, 0.0, 1.0)
     return to_uint8(1.0 - t if invert else t)
@@ -116,7 +120,8 @@ def write_aovs(folder, frame: Frame) -> Path:
         Image.fromarray(frame.image()).save(staging / "color.png")
         for name in ("snow", "exposure", "inclination"):
             Image.fromarray(_preview(getattr(frame, name), frame.mask)).save(staging / f"{name}.png")
-        Image.fromarray(_preview(frame.depth, frame.mask, invert=True)).save(staging / "depth.png")
+        Image.fromarray(_preview(frame.depth, frame.mask, invert=True, fraction=False)).save(staging / "depth.png")
+        Image.fromarray(_preview(frame.thickness, frame.mask, fraction=False)).save(staging / "thickness.png")
         folder.mkdir(exist_ok=True)
         for f in staging.iterdir():
             os.replace(f, folder / f.name)

@@ -17,6 +17,8 @@ from .errors import InputError, ParamError
 #: Ring radius used when none is given, as a share of the scene's horizontal extent
 #: (largest side of the occlusion map's footprint). Dimensionless.
 AUTO_RING_RADIUS_FRACTION = 0.012
+#: Snow thickness used when none is given, as a share of the scene radius. Dimensionless.
+AUTO_THICKNESS_FRACTION = 0.015
 #: World size of one tile of the base noise octave when none is given, as a share of
 #: the scene's radius. Dimensionless.
 AUTO_NOISE_TILE_FRACTION = 0.6
@@ -69,6 +71,14 @@ class SnowParams:
     noise_tile: float | None = _p(None, "world units", 0.0, None,
                                   help="world size of one tile of the base octave "
                                        f"(None: {AUTO_NOISE_TILE_FRACTION:g} of the scene radius)")
+    # --- thickness (§3.3, §4.1.1, §4.1.2) ----------------------------------------------------
+    displacement: str = _p("method1", "", choices=("method1", "method2", "off"),
+                           paper="§4.1.1, §4.1.2",
+                           help="method1: per-vertex f_p from the read-back map as an attribute; "
+                                "method2: a second pass displaced by f_inc, blended by f_e; off")
+    thickness: float | None = _p(None, "world units", 0.0, None, paper="§3.3",
+                                 help="snow depth where f_p = 1 "
+                                      f"(None: {AUTO_THICKNESS_FRACTION:g} of the scene radius)")
     # --- snow shading (§3.2) -----------------------------------------------------------------
     diffuse_distortion: float = _p(0.4, "", 0.0, 4.0, paper="§3.2 (α = 0.4)",
                                    help="α for the diffuse normal N + α n − dE")

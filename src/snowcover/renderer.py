@@ -7,7 +7,7 @@ the packed ring by (map, ring offsets), programs by (file, defines).
 
 from __future__ import annotations
 
-import math
+import functools
 
 import moderngl
 import numpy as np
@@ -19,7 +19,9 @@ from .gl import programs as gl_programs
 from .gl.context import create_context, describe
 from .gl.meshes import GpuScene
 from .noise import noise_volume
-from .params import AUTO_NOISE_TILE_FRACTION, AUTO_RING_RADIUS_FRACTION, SnowParams
+from .params import (AUTO_NOISE_TILE_FRACTION, AUTO_RING_RADIUS_FRACTION, AUTO_THICKNESS_FRACTION,
+                     SnowParams)
+from .vertex_snow import vertex_snow
 from .passes import readback, surface
 from .passes.sky import pack_ring, render_sky_map, ring_offsets
 
@@ -43,6 +45,24 @@ def normalize_cube_faces(size: int) -> bytes:
     return np.ascontiguousarray(np.stack(out)).tobytes()
 
 
+def _current(method):
+    """Run ``method`` with this renderer's context current: several renderers (or a
+    window) may live in one process, and GL calls go to whichever context is current."""
+
+    @functools.wraps(method)
+    def wrapper(self, *args, **kwargs):
+        if self._entered:  # already current: GL contexts do not nest their enter/exit
+            return method(self, *args, **kwargs)
+        self._entered = True
+        try:
+            with self.ctx:
+                return method(self, *args, **kwargs)
+        finally:
+            self._entered = False
+
+    return wrapper
+
+
 class Renderer:
     """Renders scenes with snow at a fixed image size.
 
@@ -52,6 +72,11 @@ class Renderer:
 
     def __init__(self, size=(800, 600), ctx: moderngl.Context | None = None):
         self.ctx = ctx if ctx is not None else create_context()
+        self._entered = False
+        self._setup(size)
+
+    @_current
+    def _setup(self, size):
         self.programs = gl_programs.ProgramCache(self.ctx)
         self._gpu_scene = None
         self._sky = None
@@ -66,16 +91,26 @@ class Renderer:
         self._control_key = None
         self._white = self.ctx.texture((1, 1), 4, bytes([255, 255, 255, 255]))
         self._fbo = None
+        self._layer_fbo = None
+        self._vertex_key = None
+        self._vertex_snow = None
         self.size = None
         self.resize(size)
         #: How many times each cached thing was (re)made, for tests and the viewer.
-        self.stats = {"sky": 0, "ring": 0, "noise": 0, "upload": 0}
+        self.stats = {"sky": 0, "ring": 0, "noise": 0, "upload": 0, "vertex_snow": 0}
 
     # --- set-up ---------------------------------------------------------------------------------
     @property
+    @_current
     def info(self) -> dict:
         return describe(self.ctx)
 
+    @_current
+    def gl_error(self) -> str:
+        """The context's error flag ("GL_NO_ERROR" when all is well)."""
+        return self.ctx.error
+
+    @_current
     def resize(self, size):
         w, h = (int(v) for v in size)
         if not (1 <= w <= MAX_IMAGE_SIDE and 1 <= h <= MAX_IMAGE_SIDE):
@@ -84,6 +119,7 @@ class Renderer:
             return
         if self._fbo is not None:
             self._fbo.release()
+            self._layer_fbo.release()
             for t in self._targets:
                 t.release()
         self.size = (w, h)
@@ -91,6 +127,8 @@ class Renderer:
         self._depth = self.ctx.depth_renderbuffer((w, h))
         self._targets.append(self._depth)
         self._fbo = self.ctx.framebuffer(color_attachments=self._targets[:4], depth_attachment=self._depth)
+        # method 2's snow layer writes colour only, over the first pass's depth
+        self._layer_fbo = self.ctx.framebuffer(color_attachments=self._targets[:1], depth_attachment=self._depth)
 
     def _scene(self, scene) -> GpuScene:
         if self._gpu_scene is None or self._gpu_scene.scene is not scene:
@@ -98,9 +136,11 @@ class Renderer:
                 self._gpu_scene.release()
             self._gpu_scene = GpuScene(self.ctx, scene)
             self._sky_key = None
+            self._vertex_key = None
             self.stats["upload"] += 1
         return self._gpu_scene
 
+    @_current
     def sky_map(self, scene, params: SnowParams):
         """The occlusion map for ``scene`` along ``params.direction`` (cached)."""
         gpu = self._scene(scene)
@@ -120,6 +160,40 @@ class Renderer:
         if params.ring_radius is not None:
             return params.ring_radius
         return AUTO_RING_RADIUS_FRACTION * max(self._sky.view.extent)
+
+    def thickness(self, scene, params: SnowParams) -> float:
+        """Snow depth where f_p = 1, world units (params.thickness or the automatic one)."""
+        if params.displacement == "off":
+            return 0.0
+        if params.thickness is not None:
+            return params.thickness
+        return AUTO_THICKNESS_FRACTION * scene.radius
+
+    def noise_frequency(self, scene, params: SnowParams) -> float:
+        """Base-octave noise tiles per world unit."""
+        tile = params.noise_tile if params.noise_tile is not None else AUTO_NOISE_TILE_FRACTION * scene.radius
+        return 1.0 / max(tile, 1e-30)
+
+    @_current
+    def vertex_snow(self, scene, params: SnowParams, control=None) -> list:
+        """Method 1's pre-processing (§4.1.1): per-vertex snow of every mesh from the
+        read-back occlusion map (a list of vertex_snow.VertexSnow), cached with the map."""
+        sky = self.sky_map(scene, params)
+        ring, _ = self._ring(params)
+        key = (self._sky_key, ring.tobytes(), params.exposure_noise, params.inclination_noise,
+               params.depth_bias, params.curvature_bias, params.seed, params.noise_size,
+               params.noise_octaves, self.noise_frequency(scene, params), id(control))
+        if key != self._vertex_key:
+            volume = noise_volume(params.seed, params.noise_size)
+            self._vertex_snow = [
+                vertex_snow(m, sky.data(), params, ring, self.ring_radius(params), volume,
+                            self.noise_frequency(scene, params), control)
+                for m in scene.meshes]
+            self._gpu_scene.write_offsets([v.offset for v in self._vertex_snow])
+            self._vertex_key = key
+            self._vertex_control = control  # keep it alive so id() stays unique
+            self.stats["vertex_snow"] += 1
+        return self._vertex_snow
 
     def _ring(self, params: SnowParams):
         sky = self._sky
@@ -182,31 +256,49 @@ class Renderer:
         return self._control
 
     # --- rendering ------------------------------------------------------------------------------
+    @_current
     def surface_inputs(self, scene, params: SnowParams, control=None) -> surface.SurfaceInputs:
         sky = self.sky_map(scene, params)
         ring, packed = self._ring(params)
-        tile = params.noise_tile if params.noise_tile is not None else AUTO_NOISE_TILE_FRACTION * scene.radius
         return surface.SurfaceInputs(
-            sky=sky, ring=ring, ring_radius=self.ring_radius(params), ring_packed=packed, noise=self._noise_texture(params),
-            noise_frequency=1.0 / max(tile, 1e-30), control=self._control_texture(control),
+            sky=sky, ring=ring, ring_radius=self.ring_radius(params), ring_packed=packed,
+            noise=self._noise_texture(params), noise_frequency=self.noise_frequency(scene, params),
+            thickness=self.thickness(scene, params), control=self._control_texture(control),
             white=self._white, cube=self._cube_texture(params))
 
+    @_current
     def draw(self, scene, camera: Camera, params: SnowParams, control=None, *,
-             write_aovs=True, snow=True, fbo=None):
-        """Render into ``fbo`` (default: the renderer's own targets) without reading back."""
+             write_aovs=True, snow=True):
+        """Render into the renderer's own targets without reading back."""
         inputs = self.surface_inputs(scene, params, control)
         gpu = self._scene(scene)
-        prog = self.programs.get("surface.glsl", **surface.defines(params, write_aovs, snow))
-        fbo = self._fbo if fbo is None else fbo
-        w, h = fbo.size
-        surface.set_uniforms(prog, camera, w / h, params, inputs)
+        method = params.displacement if (snow and inputs.thickness > 0) else "off"
+        if method == "method1":
+            self.vertex_snow(scene, params, control)
+        w, h = self.size
         bg = params.background
-        with self.ctx.scope(fbo, enable=moderngl.DEPTH_TEST):
+        with self.ctx.scope(self._fbo, enable=moderngl.DEPTH_TEST):
             self.ctx.viewport = (0, 0, w, h)
             # every target starts as (background, alpha 0); alpha 0 marks "no surface"
-            fbo.clear(*bg, 0.0, depth=1.0)
-            surface.draw(self.ctx, prog, gpu, inputs)
+            self._fbo.clear(*bg, 0.0, depth=1.0)
+            if method == "method2":  # §4.1.2: surfaces first, then the snow layer over them
+                self._pass(gpu, camera, params, inputs, write_aovs=write_aovs, snow=True, displace=0, layer=1)
+                with self.ctx.scope(self._layer_fbo, enable=moderngl.DEPTH_TEST | moderngl.BLEND):
+                    self.ctx.viewport = (0, 0, w, h)
+                    self.ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
+                    self.ctx.depth_func = "<="
+                    self._pass(gpu, camera, params, inputs, write_aovs=False, snow=True, displace=2, layer=2)
+                    self.ctx.depth_func = "<"
+            else:
+                self._pass(gpu, camera, params, inputs, write_aovs=write_aovs, snow=snow,
+                           displace=1 if method == "method1" else 0, layer=0)
 
+    def _pass(self, gpu, camera, params, inputs, **switches):
+        prog = self.programs.get("surface.glsl", **surface.defines(params, **switches))
+        surface.set_uniforms(prog, camera, self.size[0] / self.size[1], params, inputs)
+        surface.draw(self.ctx, prog, gpu, inputs)
+
+    @_current
     def render(self, scene, camera: Camera | None = None, params: SnowParams | None = None,
                control=None) -> Frame:
         """Render ``scene`` and read every intermediate back into a Frame.
@@ -226,17 +318,19 @@ class Renderer:
         position = np.where(mask[..., None], pos[..., :3], np.nan).astype(np.float32)
         depth = np.where(mask, pos[..., 3], np.inf).astype(np.float32)
         normal = np.where(mask[..., None], nrm[..., :3], 0.0).astype(np.float32)
+        thickness = np.where(mask, nrm[..., 3], 0.0).astype(np.float32)
         return Frame(
             color=np.ascontiguousarray(np.clip(color[..., :3], 0.0, 1.0)),
             mask=mask,
             snow=np.where(mask, snow[..., 0], 0.0).astype(np.float32),
             exposure=np.where(mask, snow[..., 1], 0.0).astype(np.float32),
             inclination=np.where(mask, snow[..., 2], 0.0).astype(np.float32),
-            position=position, normal=normal, depth=depth)
+            position=position, normal=normal, depth=depth, thickness=thickness)
 
+    @_current
     def release(self):
         for r in [self._gpu_scene, self._sky, self._noise, self._cube, self._control, self._white,
-                  self._fbo, *self._targets, *self._ring_packed]:
+                  self._fbo, self._layer_fbo, *self._targets, *self._ring_packed]:
             if r is not None:
                 r.release()
         self.programs.release()

@@ -151,3 +151,36 @@ class Scene:
 
 #: Rotation taking a z-up file into snowcover's y-up world: (x, y, z) -> (x, z, -y).
 Z_UP_TO_Y_UP = np.array([[1, 0, 0], [0, 0, 1], [0, -1, 0]], dtype=np.float64)
+
+#: Most triangles one mesh may be subdivided into by ``subdivide`` (memory guard).
+MAX_SUBDIVIDED_TRIANGLES = 8_000_000
+
+
+def subdivide(scene: "Scene", max_edge: float) -> "Scene":
+    """A copy of ``scene`` whose meshes are split 1-to-4 (every face, so no T-junctions
+    crack the displaced snow) until no edge is longer than ``max_edge`` world units.
+    Normals, UVs and colours are interpolated at the new vertices."""
+    from trimesh.remesh import subdivide as split
+
+    if not max_edge > 0:
+        raise ValueError("max_edge must be > 0")
+    meshes = []
+    for m in scene.meshes:
+        pos, faces = m.positions.astype(np.float64), m.faces.astype(np.int64)
+        attrs = {"normal": m.normals.astype(np.float64), "color": m.colors.astype(np.float64)}
+        if m.uvs is not None:
+            attrs["uv"] = m.uvs.astype(np.float64)
+        while len(faces):
+            e = pos[faces[:, [1, 2, 0]]] - pos[faces]
+            if np.sqrt((e ** 2).sum(-1).max()) <= max_edge:
+                break
+            if 4 * len(faces) > MAX_SUBDIVIDED_TRIANGLES:
+                raise InputError(scene.source, f"--max-edge {max_edge:g} would split mesh {m.name!r} "
+                                               f"into more than {MAX_SUBDIVIDED_TRIANGLES:,} triangles")
+            pos, faces, attrs = split(pos, faces, vertex_attributes=attrs)
+        n = attrs["normal"]
+        n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
+        meshes.append(Mesh(pos, faces, normals=n, colors=attrs["color"], uvs=attrs.get("uv"),
+                           texture=m.texture, alpha_cutoff=m.alpha_cutoff,
+                           double_sided=m.double_sided, name=m.name))
+    return Scene(meshes, source=scene.source)

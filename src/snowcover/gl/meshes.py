@@ -37,13 +37,14 @@ def srgb_texture(ctx: moderngl.Context, image: np.ndarray) -> moderngl.Texture:
 class GpuMesh:
     vbo: moderngl.Buffer
     ibo: moderngl.Buffer
+    offsets: moderngl.Buffer         # (n, 3) float32 method-1 displacement per unit thickness
     texture: moderngl.Texture | None
     alpha_cutoff: float
     double_sided: bool
     triangles: int
 
     def release(self):
-        for r in (self.vbo, self.ibo, self.texture):
+        for r in (self.vbo, self.ibo, self.offsets, self.texture):
             if r is not None:
                 r.release()
 
@@ -60,6 +61,7 @@ class GpuScene:
             self.meshes.append(GpuMesh(
                 vbo=ctx.buffer(interleave(m).tobytes()),
                 ibo=ctx.buffer(m.faces.astype(np.uint32).tobytes()),
+                offsets=ctx.buffer(np.zeros((len(m.positions), 3), np.float32).tobytes()),
                 texture=tex,
                 alpha_cutoff=-1.0 if m.alpha_cutoff is None else float(m.alpha_cutoff),
                 double_sided=bool(m.double_sided),
@@ -75,10 +77,20 @@ class GpuScene:
             used = [a if a in program else None for a in VERTEX_ATTRIBUTES]
             fmt = " ".join(f if a else f"{int(f[0]) * 4}x" for f, a in zip(VERTEX_FORMAT.split(), used))
             names = [a for a in used if a]
-            vaos = [self.ctx.vertex_array(program, [(m.vbo, fmt, *names)], index_buffer=m.ibo,
-                                          index_element_size=4) for m in self.meshes]
+            vaos = []
+            for m in self.meshes:
+                content = [(m.vbo, fmt, *names)]
+                if "in_offset" in program:
+                    content.append((m.offsets, "3f", "in_offset"))
+                vaos.append(self.ctx.vertex_array(program, content, index_buffer=m.ibo,
+                                                  index_element_size=4))
             self._vaos[key] = vaos
         return vaos
+
+    def write_offsets(self, offsets: list):
+        """Method 1: upload each mesh's (n, 3) float32 unit-thickness displacement."""
+        for m, o in zip(self.meshes, offsets):
+            m.offsets.write(np.ascontiguousarray(o, dtype=np.float32).tobytes())
 
     def release(self):
         for vaos in self._vaos.values():

@@ -28,6 +28,16 @@ class SkyMap:
         raw = np.frombuffer(self.depth.read(), dtype=np.float32)
         return raw.reshape(self.size, self.size)[::-1].copy()
 
+    def data(self):
+        """The map and its projection for the CPU (vertex_snow.SkyData), read back once."""
+        from ..vertex_snow import SkyData
+
+        if getattr(self, "_data", None) is None:
+            raw = np.frombuffer(self.depth.read(), dtype=np.float32).reshape(self.size, self.size)
+            v = self.view
+            self._data = SkyData(raw, v.matrix, v.rotation, v.extent, v.depth_range)
+        return self._data
+
     def release(self):
         self.depth.release()
 

@@ -9,13 +9,10 @@ import numpy as np
 
 from ..camera import gl_bytes
 from ..noise import SECOND_LOOKUP_OFFSET
+from ..vertex_snow import DEPTH_EPSILON_STEPS, DEPTH_STEP
 
 #: Texture units, fixed for every program.
 UNIT_ALBEDO, UNIT_SKY, UNIT_NOISE, UNIT_CONTROL, UNIT_CUBE, UNIT_RING0 = 0, 1, 2, 3, 4, 5
-#: One step of the 24-bit occlusion map's depth, depth units.
-DEPTH_STEP = 2.0 ** -24
-#: Depth epsilon added to every comparison, in depth steps (rounding of the rasteriser).
-DEPTH_EPSILON_STEPS = 64
 
 
 @dataclass
@@ -28,16 +25,19 @@ class SurfaceInputs:
     ring_packed: list           # textures of passes.sky.pack_ring, or []
     noise: moderngl.Texture     # 3D RGBA8, repeat, linear
     noise_frequency: float      # base-octave tiles per world unit
+    thickness: float            # snow depth where f_p = 1, world units (0: no displacement)
     control: moderngl.Texture   # 2D R, [0, 1]
     white: moderngl.Texture     # 1x1 white, for meshes without a texture
     cube: moderngl.Texture | None
 
 
-def defines(params, write_aovs: bool, snow: bool = True) -> dict:
+def defines(params, write_aovs: bool, snow: bool = True, displace: int = 0, layer: int = 0) -> dict:
     """The compile-time switches of surface.glsl for these parameters."""
     return {
         "WRITE_AOVS": int(write_aovs),
         "SNOW": int(snow),
+        "DISPLACE": displace,
+        "LAYER": layer,
         "RING_SAMPLES": params.ring_samples,
         "NOISE_OCTAVES": params.noise_octaves,
         "CUBE_NORMALIZE": int(params.cube_map_normalize),
@@ -88,6 +88,7 @@ def set_uniforms(prog, camera, aspect: float, params, inputs: SurfaceInputs):
     _set(prog, "u_light_color", params.light_color)
     _set(prog, "u_ambient", params.ambient)
     _set(prog, "u_noise_frequency", inputs.noise_frequency)
+    _set(prog, "u_thickness", inputs.thickness)
     _set(prog, "u_noise_offset", tuple(SECOND_LOOKUP_OFFSET))
     # textures
     sky.depth.use(UNIT_SKY)

@@ -1,7 +1,4 @@
-// §3: the snow accumulation prediction function and the snow's colour.
-
-uniform vec3 u_snow_up;              // towards the sky: minus the snow direction, unit
-uniform float u_inclination_noise;   // SnowParams.inclination_noise
+// §3.2, §3.3: the snow's colour and the blend (f_inc and f_p are in accumulation.glsl).
 uniform float u_diffuse_alpha;       // SnowParams.diffuse_distortion (α = 0.4)
 uniform float u_specular_alpha;      // SnowParams.specular_distortion (α = 0.8)
 uniform float u_gradient_scale;      // SnowParams.exposure_gradient (scale of dE)
@@ -11,15 +8,6 @@ uniform float u_snow_shininess;
 uniform vec3 u_light_dir;            // towards the light, unit
 uniform vec3 u_light_color;
 uniform vec3 u_ambient;
-
-// §3.1: f_inc = cos θ + n for θ < 90°, else 0; θ between the normal and up.
-float inclination(vec3 normal, float noise01) {
-    float c = dot(normal, u_snow_up);
-    return c > 0.0 ? c + u_inclination_noise * noise01 : 0.0;
-}
-
-// §3.1: f_p = f_e · f_inc, clamped to [0, 1].
-float prediction(float fe, float finc) { return clamp(fe * finc, 0.0, 1.0); }
 
 // Sky light from above: full on faces looking up, half on faces looking down.
 vec3 ambient_light(vec3 n) { return u_ambient * (0.75 + 0.25 * dot(n, u_snow_up)); }

@@ -1,18 +1,36 @@
 #version 330 core
 // The surface pass: the scene from the camera with the paper's snow (§3, §4).
-// Defines: WRITE_AOVS (1: also write f_p/f_e/f_inc, position and normal targets),
-// SNOW (0: plain Phong surfaces, the benchmark's floor), plus those of the includes.
+// Defines:
+//   WRITE_AOVS  1: also write f_p/f_e/f_inc, position and normal targets
+//   SNOW        0: plain Phong surfaces, the benchmark's floor
+//   DISPLACE    0: none; 1: method 1 (§4.1.1), offset attribute from the read-back map;
+//               2: method 2 (§4.1.2), offset by f_inc computed here
+//   LAYER       0: one pass; 1: method 2's first pass (surfaces without snow);
+//               2: method 2's snow layer (colour with f_e as alpha, blended over pass 1)
 #ifndef WRITE_AOVS
 #define WRITE_AOVS 1
 #endif
 #ifndef SNOW
 #define SNOW 1
 #endif
+#ifndef DISPLACE
+#define DISPLACE 0
+#endif
+#ifndef LAYER
+#define LAYER 0
+#endif
 
 uniform mat4 u_view_proj;
 uniform mat4 u_sky_matrix;           // world -> sky clip space
 uniform vec3 u_eye;                  // camera position, world
 uniform vec3 u_eye_forward;          // camera viewing direction, unit
+uniform float u_thickness;           // snow depth where f_p = 1, world units
+uniform float u_noise_frequency;     // base-octave tiles per world unit
+uniform vec3 u_noise_offset;         // second lookup offset, tiles
+
+#include "common.glsl"
+#include "noise.glsl"
+#include "accumulation.glsl"
 
 #if defined VERTEX_SHADER
 
@@ -20,46 +38,60 @@ in vec3 in_position;
 in vec3 in_normal;
 in vec2 in_uv;
 in vec4 in_color;
+#if DISPLACE == 1
+in vec3 in_offset;                   // f_p times a unit direction, per vertex
+#endif
 
-out vec3 v_world;
+out vec3 v_world;                    // displaced position
+out vec3 v_base;                     // position on the surface, where the snow lies
 out vec3 v_normal;
 out vec2 v_uv;
 out vec4 v_color;
 out vec3 v_sky;
+out float v_thickness;
 
 void main() {
-    v_world = in_position;
+#if DISPLACE == 1
+    vec3 offset = u_thickness * in_offset;
+#elif DISPLACE == 2
+    vec3 n = NORMALIZE(in_normal);
+    float finc = inclination(n, scalar_noise(octave_noise(in_position * u_noise_frequency)));
+    vec3 offset = u_thickness * clamp(finc, 0.0, 1.0) * n;
+#else
+    vec3 offset = vec3(0.0);
+#endif
+    v_base = in_position;
+    v_world = in_position + offset;
+    v_thickness = length(offset);
     v_normal = in_normal;
     v_uv = in_uv;
     v_color = in_color;
     v_sky = (u_sky_matrix * vec4(in_position, 1.0)).xyz * 0.5 + 0.5;
-    gl_Position = u_view_proj * vec4(in_position, 1.0);
+    gl_Position = u_view_proj * vec4(v_world, 1.0);
 }
 
 #elif defined FRAGMENT_SHADER
 
-#include "common.glsl"
-#include "noise.glsl"
 #include "exposure.glsl"
 #include "snow.glsl"
 
 uniform sampler2D u_albedo;          // base-colour texture, sRGB-decoded by the sampler
 uniform float u_alpha_cutoff;        // < 0: opaque
 uniform bool u_double_sided;
-uniform float u_noise_frequency;     // base-octave tiles per world unit
-uniform vec3 u_noise_offset;         // second lookup offset, tiles
 
 in vec3 v_world;
+in vec3 v_base;
 in vec3 v_normal;
 in vec2 v_uv;
 in vec4 v_color;
 in vec3 v_sky;
+in float v_thickness;
 
-layout(location = 0) out vec4 out_color;     // linear RGB, alpha = coverage
+layout(location = 0) out vec4 out_color;     // linear RGB (alpha: coverage, or f_e in LAYER 2)
 #if WRITE_AOVS
 layout(location = 1) out vec4 out_snow;      // f_p, f_e, f_inc, coverage
 layout(location = 2) out vec4 out_position;  // world xyz, view depth
-layout(location = 3) out vec4 out_normal;    // world unit normal, 0
+layout(location = 3) out vec4 out_normal;    // world unit normal, snow thickness
 #endif
 
 void main() {
@@ -73,14 +105,21 @@ void main() {
     vec3 lit = surface_color(albedo.rgb, n);
 
 #if SNOW
-    vec3 p = v_world * u_noise_frequency;
+    vec3 p = v_base * u_noise_frequency;
     vec3 noise_a = octave_noise(p);
     vec3 noise_b = octave_noise(p + u_noise_offset);
     float fe = exposure(v_sky, n, scalar_noise(noise_b));
     float finc = inclination(n, scalar_noise(noise_a));
     float fp = prediction(fe, finc);
     vec3 snow = snow_color(n, view_dir, fe, vector_noise(noise_a), vector_noise(noise_b));
+#if LAYER == 1
+    out_color = vec4(lit, 1.0);
+#elif LAYER == 2
+    // blended with (f_e, 1 - f_e) over LAYER 1: f_e (f_inc C_s + (1 - f_inc) C_n) + (1 - f_e) C_n
+    out_color = vec4(blend(clamp(finc, 0.0, 1.0), snow, lit), fe);
+#else
     out_color = vec4(blend(fp, snow, lit), 1.0);
+#endif
 #else
     float fe = 0.0, finc = 0.0, fp = 0.0;
     vec3 r = reflect(-u_light_dir, n);
@@ -90,7 +129,11 @@ void main() {
 #if WRITE_AOVS
     out_snow = vec4(fp, fe, finc, 1.0);
     out_position = vec4(v_world, dot(v_world - u_eye, u_eye_forward));
-    out_normal = vec4(n, 0.0);
+#if LAYER == 1
+    out_normal = vec4(n, u_thickness * fp);  // method 2: the layer's depth where it shows
+#else
+    out_normal = vec4(n, v_thickness);
+#endif
 #endif
 }
 

@@ -1,0 +1,136 @@
+"""The snow-covered scene as a mesh file: "two scenes for the price of one" (§1).
+
+Every vertex is moved along its (welded) normal by thickness × f_p, the per-vertex snow
+of method 1 (§4.1.1). The snow amount travels as a vertex attribute (glTF ``_SNOW``,
+PLY property ``snow``) and, blended with the surface colour, as the vertex colour.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import numpy as np
+import trimesh
+
+from .errors import OutputError
+from .frame import linear_to_srgb, srgb_to_linear, to_uint8
+from .outputs import atomic_path, check_output
+
+#: Mesh formats written, by extension -> trimesh file type.
+MESH_EXTENSIONS = {".glb": "glb", ".ply": "ply", ".obj": "obj"}
+#: Name of the per-vertex snow attribute (glTF writes it as ``_SNOW``).
+SNOW_ATTRIBUTE = "snow"
+#: A face belongs to the snow layer of ``--snow-only`` when f_p exceeds this at all three
+#: corners (the layer then has a positive thickness everywhere, also at its rim).
+SNOW_LAYER_MIN = 0.02
+
+
+@dataclass
+class SnowyMesh:
+    """One exported mesh: displaced positions (n, 3) float32, faces (m, 3) int64, snow
+    f_p (n,) float32 in [0, 1], colours (n, 4) uint8 sRGB, name."""
+
+    positions: np.ndarray
+    faces: np.ndarray
+    snow: np.ndarray
+    colors: np.ndarray
+    name: str
+
+
+def _albedo(mesh) -> np.ndarray:
+    """(n, 3) linear surface colour per vertex: vertex colour times the texture at its UV."""
+    rgb = mesh.colors[:, :3].astype(np.float64)
+    if mesh.texture is not None and mesh.uvs is not None:
+        h, w = mesh.texture.shape[:2]
+        u = np.mod(mesh.uvs[:, 0], 1.0)
+        v = np.mod(mesh.uvs[:, 1], 1.0)
+        px = np.clip((u * w).astype(int), 0, w - 1)
+        py = np.clip(((1.0 - v) * h).astype(int), 0, h - 1)  # texture rows: top first
+        rgb = rgb * srgb_to_linear(mesh.texture[py, px, :3] / 255.0)
+    return rgb
+
+
+def snowy_meshes(scene, renderer, params, control=None) -> list[SnowyMesh]:
+    """Displace every mesh of ``scene`` by its method-1 snow (renderer: any Renderer)."""
+    snow = renderer.vertex_snow(scene, params, control)
+    thickness = renderer.thickness(scene, params)
+    out = []
+    for mesh, vs in zip(scene.meshes, snow):
+        colour = (1.0 - vs.snow[:, None]) * _albedo(mesh) + vs.snow[:, None] * np.asarray(params.snow_color)
+        rgba = np.concatenate([to_uint8(linear_to_srgb(colour)),
+                               to_uint8(mesh.colors[:, 3:4])], axis=1)
+        out.append(SnowyMesh(mesh.positions + thickness * vs.offset, mesh.faces.astype(np.int64),
+                             vs.snow, rgba, mesh.name))
+    return out
+
+
+def snow_layer(mesh, vs, thickness: float, snow_color, name: str) -> SnowyMesh | None:
+    """The snow alone as a closed solid: the displaced snowy faces on top, the surface
+    under them (reversed) below, and the two stitched along the layer's rim.
+
+    Vertices at one position are welded first, so the solid is watertight wherever the
+    snowy part of the surface is edge-manifold."""
+    positions, inverse = np.unique(mesh.positions, axis=0, return_inverse=True)
+    inverse = inverse.ravel()
+    faces = inverse[mesh.faces.astype(np.int64)]
+    n = len(positions)
+    fp = np.zeros(n, np.float32)
+    np.maximum.at(fp, inverse, vs.snow)
+    offset = np.zeros((n, 3), np.float32)
+    offset[inverse] = vs.offset  # welded vertices share one offset
+    keep = np.all(fp[faces] > SNOW_LAYER_MIN, axis=1)
+    keep &= (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 2] != faces[:, 0])
+    top = faces[keep]
+    if not len(top):
+        return None
+    edges = np.concatenate([top[:, [0, 1]], top[:, [1, 2]], top[:, [2, 0]]])
+    key = np.sort(edges, axis=1)
+    _, idx, counts = np.unique(key, axis=0, return_index=True, return_counts=True)
+    rim = edges[idx[counts == 1]]  # oriented as in their top face
+    a, b = rim[:, 0], rim[:, 1]
+    sides = np.concatenate([np.stack([b, a, a + n], 1), np.stack([b, a + n, b + n], 1)])
+    all_faces = np.concatenate([top, top[:, ::-1] + n, sides])
+    verts = np.concatenate([positions + thickness * offset, positions]).astype(np.float32)
+    used, remap = np.unique(all_faces, return_inverse=True)
+    snow = np.concatenate([fp, np.zeros(n, np.float32)])[used]
+    colour = to_uint8(np.concatenate([linear_to_srgb(np.tile(np.float32(snow_color), (len(used), 1))),
+                                      np.ones((len(used), 1))], axis=1))
+    return SnowyMesh(verts[used], remap.reshape(-1, 3), snow, colour, name)
+
+
+def _trimesh(m: SnowyMesh) -> trimesh.Trimesh:
+    t = trimesh.Trimesh(m.positions, m.faces, vertex_colors=m.colors, process=False)
+    t.vertex_attributes[SNOW_ATTRIBUTE] = m.snow.astype(np.float32)
+    return t
+
+
+def export(scene, path, renderer, params, control=None, snow_only: bool = False) -> dict:
+    """Write the snowy scene (or its snow layer alone) to ``path`` (.glb, .ply, .obj).
+
+    PLY and OBJ hold one mesh, so the meshes are concatenated there. OBJ has no place for
+    a per-vertex value: it gets the blended colours only. Returns counts for a report.
+    """
+    path = check_output(path, MESH_EXTENSIONS)
+    kind = MESH_EXTENSIONS[path.suffix.lower()]
+    meshes = snowy_meshes(scene, renderer, params, control)
+    if snow_only:
+        snow = renderer.vertex_snow(scene, params, control)
+        thickness = renderer.thickness(scene, params)
+        meshes = [s for s in (snow_layer(m, vs, thickness, params.snow_color, m.name) for m, vs in zip(scene.meshes, snow))
+                  if s is not None]
+        if not meshes:
+            raise OutputError(path, "no snow lies anywhere in the scene, so there is no layer to write")
+    parts = [_trimesh(m) for m in meshes]
+    if kind == "glb":
+        out = trimesh.Scene()
+        for m, t in zip(meshes, parts):
+            out.add_geometry(t, geom_name=m.name)
+    else:
+        out = trimesh.util.concatenate(parts) if len(parts) > 1 else parts[0]
+        out.vertex_attributes[SNOW_ATTRIBUTE] = np.concatenate([m.snow for m in meshes]).astype(np.float32)
+    try:
+        with atomic_path(path) as tmp:
+            out.export(tmp, file_type=kind)
+    except OSError as e:
+        raise OutputError(path, e.strerror or str(e)) from None
+    return {"meshes": len(parts), "vertices": sum(len(m.positions) for m in meshes),
+            "triangles": sum(len(m.faces) for m in meshes)}

@@ -1,0 +1,13 @@
+// §3.1: the snow accumulation prediction function, for vertex and fragment stages.
+
+uniform vec3 u_snow_up;              // towards the sky: minus the snow direction, unit
+uniform float u_inclination_noise;   // SnowParams.inclination_noise
+
+// f_inc = cos θ + n for θ < 90°, else 0; θ between the normal and up.
+float inclination(vec3 normal, float noise01) {
+    float c = dot(normal, u_snow_up);
+    return c > 0.0 ? c + u_inclination_noise * noise01 : 0.0;
+}
+
+// f_p = f_e · f_inc, clamped to [0, 1].
+float prediction(float fe, float finc) { return clamp(fe * finc, 0.0, 1.0); }

@@ -1,0 +1,248 @@
+"""Snow with thickness: method 1 and 2 of the paper, subdivision, and the mesh export."""
+
+import numpy as np
+import pytest
+import trimesh
+
+from snowcover import Camera, Mesh, Scene, SnowParams, demo_scene
+from snowcover.cli import main
+from snowcover.demo import TABLE_HALF_SIZE_M, slope_scene, table_scene
+from snowcover.export import export, snow_layer
+from snowcover.scene import subdivide
+
+THICK = 0.2
+
+
+@pytest.fixture(scope="module")
+def fine_tables():
+    return subdivide(table_scene(), 0.2)
+
+
+def test_subdivide_splits_long_edges_and_keeps_attributes():
+    s = table_scene()
+    fine = subdivide(s, 0.3)
+    for m in fine.meshes:
+        e = m.positions[m.faces[:, [1, 2, 0]]] - m.positions[m.faces]
+        assert np.linalg.norm(e, axis=-1).max() <= 0.3 + 1e-6
+        np.testing.assert_allclose(np.linalg.norm(m.normals, axis=1), 1.0, atol=1e-5)
+    np.testing.assert_allclose(fine.bounds, s.bounds)
+    assert fine.triangle_count > 10 * s.triangle_count
+
+
+def test_vertices_under_the_table_stay_and_open_ground_rises_by_the_thickness(renderer, fine_tables):
+    params = SnowParams(thickness=THICK)
+    snow = renderer.vertex_snow(fine_tables, params)
+    ground, vs = fine_tables.meshes[0], snow[0]
+    cheb = np.abs(ground.positions[:, [0, 2]]).max(axis=1)
+    radius = renderer.ring_radius(params)
+    under = cheb < TABLE_HALF_SIZE_M - radius - 0.05
+    far = cheb > TABLE_HALF_SIZE_M + radius + 0.05
+    assert under.sum() > 20 and far.sum() > 500
+    assert np.all(vs.offset[under] == 0.0) and np.all(vs.snow[under] == 0.0)
+    np.testing.assert_allclose(vs.offset[far], np.tile([0.0, 1.0, 0.0], (far.sum(), 1)), atol=1e-6)
+    # the table top's upper face rises by the thickness too
+    top = fine_tables.meshes[1]
+    upper = top.positions[:, 1] > 1.099  # the upper face and the rim it shares with the sides
+    np.testing.assert_allclose(np.linalg.norm(snow[1].offset[upper], axis=1), 1.0, atol=1e-6)
+
+
+def test_displacement_is_along_the_normal_and_proportional_to_snow(renderer):
+    ball = trimesh.creation.icosphere(subdivisions=3, radius=1.0)
+    ball.apply_translation((0, 1.5, 0))
+    ground = trimesh.creation.box((8, 0.1, 8))
+    scene = Scene([Mesh(ball.vertices, ball.faces, normals=ball.vertex_normals),
+                   Mesh(*_flat(ground))])
+    vs = renderer.vertex_snow(scene, SnowParams(thickness=THICK))[0]
+    n = scene.meshes[0].normals
+    np.testing.assert_allclose(vs.offset, vs.snow[:, None] * n, atol=1e-5)
+    assert vs.snow.max() > 0.9 and np.all(vs.snow[n[:, 1] < 0] == 0.0)
+    # snow = exposure * inclination at the vertices too
+    np.testing.assert_allclose(vs.snow, np.clip(vs.exposure * vs.inclination, 0, 1), atol=1e-6)
+
+
+def test_vertex_snow_matches_the_fragment_snow(renderer):
+    """The CPU pre-processing and the fragment shader agree on open slopes."""
+    scene = subdivide(slope_scene(30.0), 0.5)
+    params = SnowParams(thickness=0.0, slope_bias="normal")
+    renderer.resize((200, 150))
+    f = renderer.render(scene, Camera.orbit(scene, elevation=60, aspect=200 / 150), params)
+    vs = renderer.vertex_snow(scene, params)[1]
+    board = scene.meshes[1]
+    up = board.normals[:, 1] > 0.8
+    assert np.median(vs.snow[up]) > 0.8
+    seen = f.mask & (f.normal[..., 1] > 0.8) & (f.position[..., 1] > 0.5)
+    assert abs(np.median(f.snow[seen]) - np.median(vs.snow[up])) < 0.05
+
+
+def test_methods_agree_where_nothing_is_sheltered(renderer, fine_tables):
+    renderer.resize((160, 120))
+    cam = Camera.orbit(fine_tables, elevation=35, aspect=160 / 120)
+    one = renderer.render(fine_tables, cam, SnowParams(thickness=THICK, displacement="method1"))
+    two = renderer.render(fine_tables, cam, SnowParams(thickness=THICK, displacement="method2"))
+    cheb = np.abs(one.position[..., [0, 2]]).max(axis=-1)
+    open_ground = one.mask & two.mask & (np.nan_to_num(cheb, nan=0) > 2.0)
+    assert open_ground.sum() > 3000
+    assert np.abs(one.color[open_ground] - two.color[open_ground]).mean() < 0.01
+
+
+def test_method2_floats_snow_over_sheltered_ground_and_method1_does_not(renderer, fine_tables):
+    """§4.1.2's artefact: method 2's layer is raised by f_inc alone, so at a sheltered
+    edge it hangs over ground that has no snow. Method 1 never shows snow where the
+    visible surface has f_e = 0."""
+    renderer.resize((200, 150))
+    cam = Camera((2.6, 0.9, 1.6), (0.4, 0.1, 0.2), fov=50.0, near=0.05, far=30.0)
+    one = renderer.render(fine_tables, cam, SnowParams(thickness=0.3, displacement="method1"))
+    two = renderer.render(fine_tables, cam, SnowParams(thickness=0.3, displacement="method2"))
+
+    def sheltered_ground(f):
+        return f.mask & (f.exposure == 0.0) & (np.abs(f.position[..., 1]) < 1e-3) & (f.normal[..., 1] > 0.99)
+
+    def snowy(f):  # the ground is green (blue channel < 0.1); snow is white
+        return f.color[..., 2] > 0.3
+
+    s1, s2 = sheltered_ground(one), sheltered_ground(two)
+    assert s1.sum() > 500 and s2.sum() > 500
+    assert not np.any(snowy(one) & s1)
+    assert np.sum(snowy(two) & s2) > 100
+
+
+def test_thickness_aov(renderer, fine_tables):
+    renderer.resize((160, 120))
+    f = renderer.render(fine_tables, Camera.orbit(fine_tables, elevation=50, aspect=160 / 120),
+                        SnowParams(thickness=THICK))
+    top = f.mask & (f.position[..., 1] > 1.1 + THICK * 0.5) & (f.normal[..., 1] > 0.999)
+    assert top.sum() > 50
+    np.testing.assert_allclose(f.thickness[top], THICK, atol=1e-4)
+    assert np.all(f.thickness[~f.mask] == 0.0) and f.thickness.max() <= THICK + 1e-5
+
+
+def test_vertex_snow_is_cached_with_the_occlusion_map(renderer, fine_tables):
+    renderer.vertex_snow(fine_tables, SnowParams())
+    n = renderer.stats["vertex_snow"]
+    renderer.vertex_snow(fine_tables, SnowParams(thickness=1.0, diffuse_distortion=1.0))
+    assert renderer.stats["vertex_snow"] == n
+    renderer.vertex_snow(fine_tables, SnowParams(seed=9))
+    assert renderer.stats["vertex_snow"] == n + 1
+
+
+@pytest.mark.parametrize("ext", ["glb", "ply"])
+def test_export_round_trips_with_the_snow_attribute(renderer, fine_tables, tmp_path, ext):
+    path = tmp_path / f"snowy.{ext}"
+    export(fine_tables, path, renderer, SnowParams(thickness=THICK))
+    loaded = trimesh.load(path, process=False, force="mesh")
+    assert len(loaded.vertices) == fine_tables.vertex_count
+    assert np.all(np.isfinite(loaded.vertices))
+    if ext == "glb":
+        snow = loaded.vertex_attributes["_snow"]
+    else:
+        snow = loaded.metadata["_ply_raw"]["vertex"]["data"]["snow"]
+    snow = np.asarray(snow).ravel()
+    assert len(snow) == fine_tables.vertex_count and 0.0 <= snow.min() and snow.max() <= 1.0
+    assert snow.max() > 0.9 and snow.min() == 0.0
+    # snowy vertices are white-ish, bare ones keep the ground's colour
+    colours = loaded.visual.vertex_colors[:, :3].astype(int)
+    assert colours[snow > 0.99].min() > 200
+    ys = loaded.vertices[:, 1]
+    assert ys.max() == pytest.approx(1.1 + THICK, abs=1e-4)
+
+
+def test_export_obj_writes_colours(renderer, fine_tables, tmp_path):
+    path = tmp_path / "snowy.obj"
+    export(fine_tables, path, renderer, SnowParams(thickness=THICK))
+    loaded = trimesh.load(path, process=False, force="mesh")
+    assert np.all(np.isfinite(loaded.vertices)) and len(loaded.faces) == fine_tables.triangle_count
+
+
+@pytest.mark.parametrize("make", [lambda: subdivide(table_scene(), 0.2), lambda: subdivide(slope_scene(35), 0.25),
+                                  demo_scene])
+def test_snow_only_is_a_closed_solid(renderer, make):
+    scene = make()
+    params = SnowParams(thickness=THICK)
+    snow = renderer.vertex_snow(scene, params)
+    solids = 0
+    for m, vs in zip(scene.meshes, snow):
+        layer = snow_layer(m, vs, THICK, params.snow_color, m.name)
+        if layer is None:
+            continue
+        t = trimesh.Trimesh(layer.positions, layer.faces, process=False)
+        if not _edge_manifold(m):
+            continue
+        assert t.is_watertight and t.is_winding_consistent, m.name
+        assert t.volume > 0, m.name
+        solids += 1
+    assert solids >= 2
+
+
+def test_export_cli_snow_only_and_errors(tmp_path, capsys):
+    src = tmp_path / "tables.ply"
+    s = subdivide(table_scene(), 0.25)
+    trimesh.util.concatenate([trimesh.Trimesh(m.positions, m.faces, process=False) for m in s.meshes]).export(src)
+    out = tmp_path / "layer.glb"
+    assert main(["export", str(src), "-o", str(out), "--snow-only"]) == 0
+    t = trimesh.load(out, force="mesh")
+    assert t.is_watertight
+    assert main(["export", str(src), "-o", str(tmp_path / "x.stl")]) == 2
+    assert "unsupported output type" in capsys.readouterr().err
+    assert main(["export", str(src), "-o", str(tmp_path / "y.glb"), "--max-edge", "0"]) == 2
+    assert not (tmp_path / "y.glb").exists()
+
+
+def _edge_manifold(mesh) -> bool:
+    _, inv = np.unique(mesh.positions, axis=0, return_inverse=True)
+    f = inv.ravel()[mesh.faces]
+    e = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
+    return np.unique(e, axis=0, return_counts=True)[1].max() <= 2
+
+
+def _flat(tm):
+    tm = tm.copy()
+    tm.unmerge_vertices()
+    return tm.vertices, tm.faces
+
+
+SCENES = __import__("pathlib").Path(__file__).resolve().parents[2] / "shared" / "scenes"
+
+
+def two_bunnies_on_a_ground():
+    """The peer's test: a ground plane and two 16k-triangle objects (Blender Real Snow puts
+    snow under them; we must not)."""
+    from snowcover import load
+
+    bunny = load(SCENES / "bunny_stanford_16k.ply").meshes[0]
+    lo, hi = bunny.bounds
+    ground = trimesh.creation.box((0.5, 0.005, 0.3))
+    ground.apply_translation((0.03, lo[1] + 0.004 - 0.0025, 0.0))
+    g = subdivide(Scene([Mesh(*_flat(ground))]), 0.004).meshes[0]
+    other = Mesh(bunny.positions + np.float32([0.16, 0, 0]), bunny.faces, bunny.normals)
+    return Scene([bunny, other, g])
+
+
+@pytest.mark.skipif(not SCENES.is_dir(), reason="../shared/scenes is not there")
+@pytest.mark.parametrize("method", ["method1", "method2"])
+def test_bunnies_render_with_either_method_without_nan(renderer, method):
+    scene = two_bunnies_on_a_ground()
+    renderer.resize((160, 120))
+    f = renderer.render(scene, Camera.orbit(scene, aspect=160 / 120), SnowParams(displacement=method))
+    for a in (f.color, f.snow, f.exposure, f.inclination, f.thickness):
+        assert np.all(np.isfinite(a))
+    assert f.snow.max() > 0.9
+
+
+@pytest.mark.skipif(not SCENES.is_dir(), reason="../shared/scenes is not there")
+def test_no_snow_where_the_sky_is_hidden_under_the_bunnies(renderer):
+    scene = two_bunnies_on_a_ground()
+    params = SnowParams()
+    snow = renderer.vertex_snow(scene, params)
+    sky = renderer.sky_map(scene, params).data()
+    ground, vs = scene.meshes[2], snow[2]
+    top = ground.positions[:, 1] > ground.positions[:, 1].max() - 1e-6
+    # ground vertices whose sky view, all ring samples included, is blocked by a bunny
+    from snowcover.vertex_snow import exposure_share, sky_coordinates
+
+    ring, _ = renderer._ring(params)
+    share = exposure_share(sky, sky_coordinates(sky, ground.positions), ground.normals, ring, params,
+                           renderer.ring_radius(params))
+    hidden = top & (share == 0.0)
+    assert hidden.sum() > 100
+    assert np.all(vs.snow[hidden] == 0.0) and np.all(vs.offset[hidden] == 0.0)
+    assert np.mean(vs.snow[top & (share == 1.0)] > 0.9) > 0.99
