@@ -229,11 +229,12 @@ def test_bunnies_render_with_either_method_without_nan(renderer, method):
 
 
 @pytest.mark.skipif(not SCENES.is_dir(), reason="../shared/scenes is not there")
-def test_no_snow_where_the_sky_is_hidden_under_the_bunnies(renderer):
+@pytest.mark.parametrize("source", ["readback", "gpu"])
+def test_no_snow_where_the_sky_is_hidden_under_the_bunnies(renderer, source):
     scene = two_bunnies_on_a_ground()
-    params = SnowParams()
+    params = SnowParams(vertex_snow=source)
     snow = renderer.vertex_snow(scene, params)
-    sky = renderer.sky_map(scene, params).data()
+    sky = renderer.sky_data(scene, params)
     ground, vs = scene.meshes[2], snow[2]
     top = ground.positions[:, 1] > ground.positions[:, 1].max() - 1e-6
     # ground vertices whose sky view, all ring samples included, is blocked by a bunny
@@ -243,6 +244,27 @@ def test_no_snow_where_the_sky_is_hidden_under_the_bunnies(renderer):
     share = exposure_share(sky, sky_coordinates(sky, ground.positions), ground.normals, ring, params,
                            renderer.ring_radius(params))
     hidden = top & (share == 0.0)
+    if source == "gpu":  # the GPU's float rounding may flip a comparison on the rim
+        hidden &= ~_near_open(ground.positions, top & ~hidden, renderer.ring_radius(params))
     assert hidden.sum() > 100
     assert np.all(vs.snow[hidden] == 0.0) and np.all(vs.offset[hidden] == 0.0)
     assert np.mean(vs.snow[top & (share == 1.0)] > 0.9) > 0.99
+
+
+def _near_open(positions, open_, distance):
+    """Vertices within ``distance`` (horizontally) of an ``open_`` vertex."""
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(positions[open_][:, [0, 2]])
+    d, _ = tree.query(positions[:, [0, 2]], k=1)
+    return d < distance
+
+
+def test_gpu_and_readback_vertex_snow_agree(renderer):
+    scene = subdivide(table_scene(), 0.2)
+    gpu = renderer.vertex_snow(scene, SnowParams(vertex_snow="gpu"))
+    cpu = renderer.vertex_snow(scene, SnowParams(vertex_snow="readback"))
+    for a, b in zip(gpu, cpu):
+        for name in ("exposure", "inclination", "snow"):
+            diff = np.abs(getattr(a, name) - getattr(b, name))
+            assert np.mean(diff < 5e-3) > 0.995, name

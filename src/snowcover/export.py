@@ -14,6 +14,7 @@ import trimesh
 from .errors import OutputError
 from .frame import linear_to_srgb, srgb_to_linear, to_uint8
 from .outputs import atomic_path, check_output
+from .vertex_snow import weld
 
 #: Mesh formats written, by extension -> trimesh file type.
 MESH_EXTENSIONS = {".glb": "glb", ".ply": "ply", ".obj": "obj"}
@@ -69,8 +70,8 @@ def snow_layer(mesh, vs, thickness: float, snow_color, name: str) -> SnowyMesh |
 
     Vertices at one position are welded first, so the solid is watertight wherever the
     snowy part of the surface is edge-manifold."""
-    positions, inverse = np.unique(mesh.positions, axis=0, return_inverse=True)
-    inverse = inverse.ravel()
+    first, inverse = weld(mesh.positions)
+    positions = mesh.positions[first]
     faces = inverse[mesh.faces.astype(np.int64)]
     n = len(positions)
     fp = np.zeros(n, np.float32)

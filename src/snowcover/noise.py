@@ -26,34 +26,44 @@ def noise_volume(seed: int, size: int) -> np.ndarray:
     return vol
 
 
-def sample_trilinear(volume: np.ndarray, coords: np.ndarray) -> np.ndarray:
+def _texels(volume: np.ndarray) -> np.ndarray:
+    """(s³, 3) float32 texel values in [0, 1], flattened [z, y, x]."""
+    return (volume[..., :3].reshape(-1, 3).astype(np.float32) / 255.0)
+
+
+def sample_trilinear(volume: np.ndarray, coords: np.ndarray, _texel_cache=None) -> np.ndarray:
     """Sample ``volume`` (s, s, s, 4) uint8 at texture coordinates ``coords`` (..., 3)
     (x, y, z in tiles, wrapping) as GL_LINEAR + GL_REPEAT does. Returns (..., 3) float64
     in [0, 1]."""
     s = volume.shape[0]
-    vol = volume[..., :3].astype(np.float64) / 255.0
-    t = np.asarray(coords, dtype=np.float64) * s - 0.5
+    flat = _texels(volume) if _texel_cache is None else _texel_cache
+    c = np.asarray(coords, dtype=np.float64)
+    t = c.reshape(-1, 3) * s - 0.5
     i0 = np.floor(t).astype(np.int64)
-    w = t - i0
-    out = np.zeros(t.shape[:-1] + (3,))
+    w = (t - i0).astype(np.float32)
+    i0 %= s
+    i1 = (i0 + 1) % s
+    out = np.zeros((len(t), 3), np.float32)
     for dz in (0, 1):
+        z = (i1 if dz else i0)[:, 2] * (s * s)
+        wz = w[:, 2] if dz else 1 - w[:, 2]
         for dy in (0, 1):
+            zy = z + (i1 if dy else i0)[:, 1] * s
+            wzy = wz * (w[:, 1] if dy else 1 - w[:, 1])
             for dx in (0, 1):
-                ix, iy, iz = ((i0[..., k] + d) % s for k, d in enumerate((dx, dy, dz)))
-                weight = ((w[..., 0] if dx else 1 - w[..., 0])
-                          * (w[..., 1] if dy else 1 - w[..., 1])
-                          * (w[..., 2] if dz else 1 - w[..., 2]))
-                out += weight[..., None] * vol[iz, iy, ix]
-    return out
+                weight = wzy * (w[:, 0] if dx else 1 - w[:, 0])
+                out += weight[:, None] * flat[zy + (i1 if dx else i0)[:, 0]]
+    return out.astype(np.float64).reshape(c.shape[:-1] + (3,))
 
 
 def octave_noise(volume: np.ndarray, coords: np.ndarray, octaves: int) -> np.ndarray:
     """Sum of ``octaves`` lookups, each at double the frequency and half the amplitude of
     the last, divided by the sum of amplitudes. (..., 3) float64 in [0, 1]."""
+    flat = _texels(volume)
     total = np.zeros(np.shape(coords)[:-1] + (3,))
     amplitude, norm = 1.0, 0.0
     for k in range(octaves):
-        total += amplitude * sample_trilinear(volume, np.asarray(coords) * (2.0 ** k))
+        total += amplitude * sample_trilinear(volume, np.asarray(coords) * (2.0 ** k), flat)
         norm += amplitude
         amplitude *= 0.5
     return total / norm

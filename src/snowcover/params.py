@@ -76,6 +76,10 @@ class SnowParams:
                            paper="§4.1.1, §4.1.2",
                            help="method1: per-vertex f_p from the read-back map as an attribute; "
                                 "method2: a second pass displaced by f_inc, blended by f_e; off")
+    vertex_snow: str = _p("gpu", "", choices=("gpu", "readback"), paper="§4.1.1",
+                          help="method 1's per-vertex snow: computed by a vertex shader that reads "
+                               "the map, or the paper's way: the map read back, the CPU finds "
+                               "each vertex in it")
     thickness: float | None = _p(None, "world units", 0.0, None, paper="§3.3",
                                  help="snow depth where f_p = 1 "
                                       f"(None: {AUTO_THICKNESS_FRACTION:g} of the scene radius)")

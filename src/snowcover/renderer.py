@@ -21,7 +21,8 @@ from .gl.meshes import GpuScene
 from .noise import noise_volume
 from .params import (AUTO_NOISE_TILE_FRACTION, AUTO_RING_RADIUS_FRACTION, AUTO_THICKNESS_FRACTION,
                      SnowParams)
-from .vertex_snow import vertex_snow
+from .passes.displace import gpu_vertex_snow
+from .vertex_snow import from_values, vertex_snow
 from .passes import readback, surface
 from .passes.sky import pack_ring, render_sky_map, ring_offsets
 
@@ -46,19 +47,14 @@ def normalize_cube_faces(size: int) -> bytes:
 
 
 def _current(method):
-    """Run ``method`` with this renderer's context current: several renderers (or a
-    window) may live in one process, and GL calls go to whichever context is current."""
+    """Make this renderer's context current before ``method``: several renderers (or a
+    window) may live in one process, and GL calls go to whichever context is current.
+    The context stays current afterwards (so GL objects a caller holds keep working)."""
 
     @functools.wraps(method)
     def wrapper(self, *args, **kwargs):
-        if self._entered:  # already current: GL contexts do not nest their enter/exit
-            return method(self, *args, **kwargs)
-        self._entered = True
-        try:
-            with self.ctx:
-                return method(self, *args, **kwargs)
-        finally:
-            self._entered = False
+        self.ctx.__enter__()  # eglMakeCurrent; deliberately not undone on return
+        return method(self, *args, **kwargs)
 
     return wrapper
 
@@ -72,7 +68,6 @@ class Renderer:
 
     def __init__(self, size=(800, 600), ctx: moderngl.Context | None = None):
         self.ctx = ctx if ctx is not None else create_context()
-        self._entered = False
         self._setup(size)
 
     @_current
@@ -161,6 +156,11 @@ class Renderer:
             return params.ring_radius
         return AUTO_RING_RADIUS_FRACTION * max(self._sky.view.extent)
 
+    @_current
+    def sky_data(self, scene, params: SnowParams):
+        """The occlusion map read back for the CPU (vertex_snow.SkyData), cached."""
+        return self.sky_map(scene, params).data()
+
     def thickness(self, scene, params: SnowParams) -> float:
         """Snow depth where f_p = 1, world units (params.thickness or the automatic one)."""
         if params.displacement == "off":
@@ -182,13 +182,19 @@ class Renderer:
         ring, _ = self._ring(params)
         key = (self._sky_key, ring.tobytes(), params.exposure_noise, params.inclination_noise,
                params.depth_bias, params.curvature_bias, params.seed, params.noise_size,
-               params.noise_octaves, self.noise_frequency(scene, params), id(control))
+               params.noise_octaves, self.noise_frequency(scene, params), id(control),
+               params.vertex_snow, params.packed_ring)
         if key != self._vertex_key:
-            volume = noise_volume(params.seed, params.noise_size)
-            self._vertex_snow = [
-                vertex_snow(m, sky.data(), params, ring, self.ring_radius(params), volume,
-                            self.noise_frequency(scene, params), control)
-                for m in scene.meshes]
+            if params.vertex_snow == "gpu":
+                inputs = self.surface_inputs(scene, params, control)
+                values = gpu_vertex_snow(self.ctx, self.programs, self._gpu_scene, params, inputs, self._fbo)
+                self._vertex_snow = [from_values(m, v) for m, v in zip(scene.meshes, values)]
+            else:
+                volume = noise_volume(params.seed, params.noise_size)
+                self._vertex_snow = [
+                    vertex_snow(m, sky.data(), params, ring, self.ring_radius(params), volume,
+                                self.noise_frequency(scene, params), control)
+                    for m in scene.meshes]
             self._gpu_scene.write_offsets([v.offset for v in self._vertex_snow])
             self._vertex_key = key
             self._vertex_control = control  # keep it alive so id() stays unique

@@ -7,6 +7,7 @@ These objects know nothing of OpenGL. Arrays are made read-only when a
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -97,7 +98,7 @@ class Mesh:
     def triangle_count(self) -> int:
         return len(self.faces)
 
-    @property
+    @cached_property
     def bounds(self) -> np.ndarray:
         """(2, 3) float64: min and max corner of the vertices used by faces."""
         used = self.positions[np.unique(self.faces)] if len(self.faces) else self.positions
@@ -127,7 +128,7 @@ class Scene:
     def vertex_count(self) -> int:
         return sum(len(m.positions) for m in self.meshes)
 
-    @property
+    @cached_property
     def bounds(self) -> np.ndarray:
         """(2, 3) float64 axis-aligned bounds of every mesh, world units."""
         b = np.array([m.bounds for m in self.meshes])

@@ -96,11 +96,19 @@ def sample_control(control: np.ndarray | None, coords: np.ndarray) -> np.ndarray
     return ndimage.map_coordinates(c, [rows, cols], order=1, mode="nearest")
 
 
+def weld(positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Group vertices at bit-identical positions. Returns (first, group): the index of one
+    vertex per group, and each vertex's group number, both int64."""
+    p = np.ascontiguousarray(positions, dtype=np.float32) + np.float32(0.0)  # -0.0 -> 0.0
+    _, first, group = np.unique(p.view(np.dtype((np.void, 12))).ravel(), return_index=True,
+                                return_inverse=True)
+    return first, group.ravel()
+
+
 def weld_offsets(positions: np.ndarray, normals: np.ndarray, snow: np.ndarray) -> np.ndarray:
     """(n, 3) float32 unit-thickness offsets: vertices at one position move together, by the
     largest f_p among them, along their normals weighted by their f_p."""
-    _, group = np.unique(positions, axis=0, return_inverse=True)
-    group = group.ravel()
+    _, group = weld(positions)
     count = group.max() + 1 if len(group) else 0
     amount = np.zeros(count)
     np.maximum.at(amount, group, snow)
@@ -116,14 +124,25 @@ def vertex_snow(mesh, sky: SkyData, params, ring: np.ndarray, ring_radius: float
     """f_e, f_inc, f_p and the displacement offset of every vertex of ``mesh``."""
     coords = sky_coordinates(sky, mesh.positions)
     p = mesh.positions.astype(np.float64) * noise_frequency
-    noise_a = scalar_noise(octave_noise(noise_volume, p, params.noise_octaves))
-    noise_b = scalar_noise(octave_noise(noise_volume, p + SECOND_LOOKUP_OFFSET, params.noise_octaves))
-    share = exposure_share(sky, coords, mesh.normals, ring, params, ring_radius)
-    fe = np.where(share > 0, np.clip(share + params.exposure_noise * noise_b, 0.0, 1.0), 0.0)
-    fe = fe * sample_control(control, coords)
     up = -np.asarray(params.direction, dtype=np.float64)
     c = mesh.normals.astype(np.float64) @ up
-    finc = np.where(c > 0, c + params.inclination_noise * noise_a, 0.0)
+    share = exposure_share(sky, coords, mesh.normals, ring, params, ring_radius)
+    # the noise is only looked up where it can matter (the shader computes it everywhere)
+    lit, open_ = c > 0, share > 0
+    noise_a, noise_b = np.zeros(len(p)), np.zeros(len(p))
+    noise_a[lit] = scalar_noise(octave_noise(noise_volume, p[lit], params.noise_octaves))
+    noise_b[open_] = scalar_noise(octave_noise(noise_volume, p[open_] + SECOND_LOOKUP_OFFSET,
+                                               params.noise_octaves))
+    fe = np.where(open_, np.clip(share + params.exposure_noise * noise_b, 0.0, 1.0), 0.0)
+    fe = fe * sample_control(control, coords)
+    finc = np.where(lit, c + params.inclination_noise * noise_a, 0.0)
     fp = np.clip(fe * finc, 0.0, 1.0)
     return VertexSnow(fe.astype(np.float32), finc.astype(np.float32), fp.astype(np.float32),
                       weld_offsets(mesh.positions, mesh.normals.astype(np.float64), fp))
+
+
+def from_values(mesh, values: np.ndarray) -> VertexSnow:
+    """VertexSnow from (n, 3) float32 (f_e, f_inc, f_p) computed elsewhere (the GPU)."""
+    fe, finc, fp = (np.ascontiguousarray(values[:, k]) for k in range(3))
+    return VertexSnow(fe, finc, fp, weld_offsets(mesh.positions, mesh.normals.astype(np.float64),
+                                                  fp.astype(np.float64)))

@@ -42,6 +42,7 @@ class GpuMesh:
     alpha_cutoff: float
     double_sided: bool
     triangles: int
+    vertices: int
 
     def release(self):
         for r in (self.vbo, self.ibo, self.offsets, self.texture):
@@ -66,12 +67,14 @@ class GpuScene:
                 alpha_cutoff=-1.0 if m.alpha_cutoff is None else float(m.alpha_cutoff),
                 double_sided=bool(m.double_sided),
                 triangles=m.triangle_count,
+                vertices=len(m.positions),
             ))
         self._vaos: dict = {}
 
-    def vertex_arrays(self, program: moderngl.Program) -> list[moderngl.VertexArray]:
-        """One VAO per mesh for ``program`` (attributes it does not use are skipped)."""
-        key = program.glo
+    def vertex_arrays(self, program: moderngl.Program, indexed: bool = True) -> list[moderngl.VertexArray]:
+        """One VAO per mesh for ``program`` (attributes it does not use are skipped);
+        ``indexed`` False gives one vertex per mesh vertex (for transform feedback)."""
+        key = (program.glo, indexed)
         vaos = self._vaos.get(key)
         if vaos is None:
             used = [a if a in program else None for a in VERTEX_ATTRIBUTES]
@@ -82,7 +85,7 @@ class GpuScene:
                 content = [(m.vbo, fmt, *names)]
                 if "in_offset" in program:
                     content.append((m.offsets, "3f", "in_offset"))
-                vaos.append(self.ctx.vertex_array(program, content, index_buffer=m.ibo,
+                vaos.append(self.ctx.vertex_array(program, content, index_buffer=m.ibo if indexed else None,
                                                   index_element_size=4))
             self._vaos[key] = vaos
         return vaos

@@ -81,14 +81,16 @@ class ProgramCache:
         self.ctx = ctx
         self._cache: dict = {}
 
-    def get(self, name: str, **defines) -> moderngl.Program:
-        key = (name, tuple(sorted(defines.items())))
+    def get(self, name: str, varyings: tuple = (), **defines) -> moderngl.Program:
+        """The program of file ``name``; with ``varyings``, a vertex-only program whose
+        outputs of those names are captured by transform feedback."""
+        key = (name, tuple(varyings), tuple(sorted(defines.items())))
         prog = self._cache.get(key)
         if prog is None:
             vs, files = compose(name, "VERTEX_SHADER", defines)
-            fs, _ = compose(name, "FRAGMENT_SHADER", defines)
+            fs = None if varyings else compose(name, "FRAGMENT_SHADER", defines)[0]
             try:
-                prog = self.ctx.program(vertex_shader=vs, fragment_shader=fs)
+                prog = self.ctx.program(vertex_shader=vs, fragment_shader=fs, varyings=tuple(varyings))
             except moderngl.Error as e:
                 raise GLError(f"shader {name} failed to compile:\n{_rewrite_log(str(e), files)}") from None
             self._cache[key] = prog

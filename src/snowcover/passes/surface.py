@@ -61,11 +61,16 @@ def set_uniforms(prog, camera, aspect: float, params, inputs: SurfaceInputs):
     eye = np.asarray(camera.eye, dtype=np.float64)
     forward = np.asarray(camera.target, dtype=np.float64) - eye
     forward /= np.linalg.norm(forward)
-    sky = inputs.sky
     _set(prog, "u_view_proj", gl_bytes(view_proj))
-    _set(prog, "u_sky_matrix", gl_bytes(sky.view.matrix))
     _set(prog, "u_eye", tuple(eye))
     _set(prog, "u_eye_forward", tuple(forward))
+    set_snow_uniforms(prog, params, inputs)
+
+
+def set_snow_uniforms(prog, params, inputs: SurfaceInputs):
+    """The uniforms and textures of the snow itself (no camera): exposure, noise, shading."""
+    sky = inputs.sky
+    _set(prog, "u_sky_matrix", gl_bytes(sky.view.matrix))
     _set(prog, "u_sky_rotation", np.ascontiguousarray(sky.view.rotation.T, dtype=np.float32).tobytes())
     w, h = sky.view.extent
     _set(prog, "u_sky_depth_per_view", (w / sky.view.depth_range, h / sky.view.depth_range))

@@ -1,0 +1,32 @@
+#version 330 core
+// Method 1's per-vertex snow (§4.1.1) computed on the GPU: a vertex stage that reads the
+// occlusion map (which the paper's 2004 vertex programs could not) and writes f_e, f_inc
+// and f_p of every vertex to a buffer by transform feedback. Same code as the fragment
+// stage; the receiver slope comes from the normal (a vertex has no screen derivatives).
+#define SLOPE_FROM_DERIVATIVES 0
+
+uniform float u_noise_frequency;     // base-octave tiles per world unit
+uniform vec3 u_noise_offset;         // second lookup offset, tiles
+uniform mat4 u_sky_matrix;           // world -> sky clip space
+
+#include "common.glsl"
+#include "noise.glsl"
+#include "accumulation.glsl"
+#include "exposure.glsl"
+
+#if defined VERTEX_SHADER
+
+in vec3 in_position;
+in vec3 in_normal;
+out vec3 out_snow;                   // f_e, f_inc, f_p
+
+void main() {
+    vec3 n = normalize(in_normal);
+    vec3 p = in_position * u_noise_frequency;
+    vec3 sky = (u_sky_matrix * vec4(in_position, 1.0)).xyz * 0.5 + 0.5;
+    float finc = inclination(n, scalar_noise(octave_noise(p)));
+    float fe = exposure(sky, n, scalar_noise(octave_noise(p + u_noise_offset)));
+    out_snow = vec3(fe, finc, prediction(fe, finc));
+}
+
+#endif
