@@ -1,0 +1,54 @@
+"""SnowParams: the paper's defaults, validation, TOML, and the README's table."""
+
+from pathlib import Path
+
+import pytest
+
+from snowcover import SnowParams
+from snowcover.errors import InputError, ParamError
+
+
+def test_paper_defaults():
+    p = SnowParams()
+    assert p.direction == (0.0, -1.0, 0.0)
+    assert p.ring_samples + 1 == 9            # §4.1: 5 or 9 samples
+    assert p.exposure_noise == 0.5            # §4.1: noise in [0, 0.5]
+    assert p.inclination_noise == 0.4         # §3.1: n in [0, 0.4]
+    assert p.noise_octaves == 3               # §4.2
+    assert (p.diffuse_distortion, p.specular_distortion) == (0.4, 0.8)   # §3.2
+    assert p.snow_color[2] > p.snow_color[0]  # §3.2: blue slightly raised
+    assert p.map_size == 2048 and p.cube_map_size in (64, 128)
+    assert p.displacement == "method1"
+
+
+@pytest.mark.parametrize("change", [dict(map_size=3), dict(ring_samples=-1), dict(exposure_noise=1.5),
+                                    dict(direction=(0, 1, 0)), dict(direction=(0, 0, 0)),
+                                    dict(seed=1.5), dict(slope_bias="magic"), dict(thickness=-1.0),
+                                    dict(packed_ring="yes"), dict(snow_color=(1, 1)),
+                                    dict(ring_radius=float("nan")), dict(nonsense=1)])
+def test_out_of_range_is_a_clear_error(change):
+    with pytest.raises(ParamError) as e:
+        SnowParams().replace(**change)
+    assert next(iter(change)) in str(e.value)
+
+
+def test_direction_is_normalised_and_numbers_coerced():
+    p = SnowParams(direction=(1, -1, 0), map_size=1024.0)
+    assert p.direction == pytest.approx((2 ** -0.5, -(2 ** -0.5), 0.0))
+    assert isinstance(p.map_size, int)
+
+
+def test_toml(tmp_path):
+    f = tmp_path / "p.toml"
+    f.write_text('ring_samples = 16\ndirection = [0.3, -1.0, 0.0]\n[extra]\n')
+    with pytest.raises(InputError):
+        SnowParams.from_toml(f)
+    f.write_text('[snow]\nring_samples = 16\nthickness = 0.25\n')
+    p = SnowParams.from_toml(f)
+    assert p.ring_samples == 16 and p.thickness == 0.25
+
+
+def test_readme_lists_every_parameter():
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    for d in SnowParams.describe():
+        assert f"| `{d['name']}` |" in readme, d["name"]
