@@ -67,15 +67,17 @@ def orthographic(left, right, bottom, top, near, far) -> np.ndarray:
     return m
 
 
-def _framing_distance(bounds, offset, fov_deg, aspect) -> float:
-    """Smallest distance along ``offset`` from which all 8 corners of ``bounds`` (2, 3),
-    relative to the look-at point, lie inside the frustum, times FRAMING_MARGIN."""
+#: Most vertices looked at when framing a scene (an even sample of larger scenes).
+FRAMING_MAX_POINTS = 100_000
+
+
+def _framing_distance(points, offset, fov_deg, aspect) -> float:
+    """Smallest distance along ``offset`` from which all ``points`` (n, 3), relative to
+    the look-at point, lie inside the frustum, times FRAMING_MARGIN."""
     view = look_at(offset, np.zeros(3))[:3, :3]
     tan_v = math.tan(math.radians(fov_deg) / 2.0)
     tan_h = tan_v * aspect
-    corners = np.array([[bounds[i, 0], bounds[j, 1], bounds[k, 2]]
-                        for i in (0, 1) for j in (0, 1) for k in (0, 1)])
-    local = corners @ view.T  # x right, y up, z towards the camera
+    local = np.asarray(points, dtype=np.float64) @ view.T  # x right, y up, z towards the camera
     need = np.maximum(np.abs(local[:, 0]) / tan_h, np.abs(local[:, 1]) / tan_v) + local[:, 2]
     return FRAMING_MARGIN * max(float(need.max()), 1e-9)
 
@@ -95,14 +97,16 @@ class Camera:
               distance=None, fov=DEFAULT_FOV_DEG, aspect=DEFAULT_ASPECT) -> "Camera":
         """Orbit the scene's bounding-box centre, looking at it.
 
-        distance: world units; None moves in until the bounding box just fits the frame
+        distance: world units; None moves in until every vertex fits the frame
         (``aspect`` = image width / height) with FRAMING_MARGIN to spare.
         """
         center, radius = scene.center, scene.radius
         az, el = math.radians(azimuth), math.radians(elevation)
         offset = np.array([math.cos(el) * math.sin(az), math.sin(el), math.cos(el) * math.cos(az)])
         if distance is None:
-            distance = _framing_distance(scene.bounds - center, offset, fov, aspect)
+            pts = scene.all_positions()
+            pts = pts[:: max(1, len(pts) // FRAMING_MAX_POINTS)]
+            distance = _framing_distance(pts - center, offset, fov, aspect)
         eye = center + distance * offset
         near = max((distance - radius) * NEAR_FRACTION, distance * 1e-4)
         far = distance + 2.0 * radius
