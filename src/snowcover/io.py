@@ -7,6 +7,7 @@ Files are read with trimesh; the scene graph is flattened so every geometry
 from __future__ import annotations
 
 import json
+import struct
 import warnings
 from pathlib import Path
 
@@ -172,6 +173,65 @@ def _reason(exc: BaseException) -> str:
     return text if len(text) <= MAX_REASON_CHARS else text[: MAX_REASON_CHARS - 3] + "..."
 
 
+#: GLB container: magic, supported version, header and chunk-header sizes in bytes.
+GLB_MAGIC, GLB_VERSION, GLB_HEADER_BYTES, GLB_CHUNK_HEADER_BYTES = b"glTF", 2, 12, 8
+
+
+def _check_glb(p: Path, data: bytes):
+    """Fail clearly on a GLB whose header or chunk lengths do not match the file."""
+    if len(data) < GLB_HEADER_BYTES + GLB_CHUNK_HEADER_BYTES or data[:4] != GLB_MAGIC:
+        raise InputError(p, "cannot read GLB file: no glTF binary header")
+    version, total = struct.unpack_from("<II", data, 4)
+    if version != GLB_VERSION:
+        raise InputError(p, f"cannot read GLB file: version {version}, only {GLB_VERSION} is supported")
+    if total != len(data):
+        raise InputError(p, f"cannot read GLB file: header says {total} bytes, the file has {len(data)} "
+                            "(truncated or corrupt)")
+    offset = GLB_HEADER_BYTES
+    while offset < len(data):
+        if offset + GLB_CHUNK_HEADER_BYTES > len(data):
+            raise InputError(p, "cannot read GLB file: a chunk header runs past the end of the file")
+        length = struct.unpack_from("<I", data, offset)[0]
+        offset += GLB_CHUNK_HEADER_BYTES + length
+        if offset > len(data):
+            raise InputError(p, f"cannot read GLB file: a chunk claims {length} bytes, more than the file "
+                                "has left (its lengths lie)")
+
+
+def _image_uris(p: Path, file_type: str) -> list[str]:
+    """External image files a glTF or an OBJ's materials name (relative to the file)."""
+    uris = []
+    if file_type == "gltf":
+        doc = json.loads(p.read_bytes())
+        uris = [im["uri"] for im in doc.get("images", []) if "uri" in im and not im["uri"].startswith("data:")]
+    elif file_type == "obj":
+        for line in p.read_text(errors="replace").splitlines():
+            if line.startswith("mtllib"):
+                mtl = p.parent / line.split(None, 1)[1].strip()
+                if mtl.is_file():
+                    uris += [m.split()[-1] for m in mtl.read_text(errors="replace").splitlines()
+                             if m.strip().startswith("map_Kd")]
+    return uris
+
+
+def _warn_bad_textures(p: Path, file_type: str):
+    """A missing or corrupt texture is drawn without (with a warning), as other viewers do."""
+    from PIL import Image, UnidentifiedImageError
+
+    for uri in _image_uris(p, file_type):
+        f = p.parent / uri
+        if not f.is_file():
+            warnings.warn(f"{p}: texture {uri} is missing; drawing that surface without it",
+                          SnowcoverWarning, stacklevel=3)
+            continue
+        try:
+            with Image.open(f) as im:
+                im.load()
+        except (UnidentifiedImageError, OSError, ValueError):
+            warnings.warn(f"{p}: texture {uri} is corrupt; drawing that surface without it",
+                          SnowcoverWarning, stacklevel=3)
+
+
 def _read(p: Path, file_type: str) -> trimesh.Scene:
     """Parse the file with trimesh, unprocessed (so NaN vertices and file normals survive)."""
     label = file_type.upper()
@@ -182,6 +242,9 @@ def _read(p: Path, file_type: str) -> trimesh.Scene:
             json.loads(p.read_bytes())
         except (ValueError, OSError) as exc:
             raise InputError(p, f"cannot read GLTF file: invalid JSON ({_reason(exc)})") from None
+    if file_type == "glb":
+        _check_glb(p, p.read_bytes())
+    _warn_bad_textures(p, file_type)
     try:
         return trimesh.load(str(p), file_type=file_type, force="scene", process=False)
     except Exception as exc:  # trimesh readers raise anything from IndexError to struct.error

@@ -29,6 +29,8 @@ from .passes.sky import pack_ring, render_sky_map, ring_offsets
 #: Largest image side accepted, pixels (GL_MAX_RENDERBUFFER_SIZE is at least this on
 #: every driver we target; llvmpipe allows 16384).
 MAX_IMAGE_SIDE = 16384
+#: Most GPU memory the §6 packed ring textures may take, bytes (RGBA float32 per block).
+MAX_PACKED_RING_BYTES = 2 * 1024 ** 3
 
 
 def normalize_cube_faces(size: int) -> bytes:
@@ -262,8 +264,20 @@ class Renderer:
         return self._control
 
     # --- rendering ------------------------------------------------------------------------------
+    @staticmethod
+    def check_limits(params: SnowParams):
+        """Refuse, before any work, parameter combinations too big for the GPU's memory."""
+        if params.packed_ring and params.ring_samples > 0:
+            need = params.map_size ** 2 * 16 * ((params.ring_samples + 3) // 4)
+            if need > MAX_PACKED_RING_BYTES:
+                raise ParamError(f"packed_ring with map_size {params.map_size} and {params.ring_samples} "
+                                 f"ring samples needs {need / 1024 ** 3:.1f} GB of textures (limit "
+                                 f"{MAX_PACKED_RING_BYTES / 1024 ** 3:.0f} GB); use a smaller map or "
+                                 "fewer samples")
+
     @_current
     def surface_inputs(self, scene, params: SnowParams, control=None) -> surface.SurfaceInputs:
+        self.check_limits(params)
         sky = self.sky_map(scene, params)
         ring, packed = self._ring(params)
         return surface.SurfaceInputs(

@@ -1,0 +1,77 @@
+"""GL problems are clear errors: too old a context, a shader that does not compile."""
+
+import pytest
+
+from snowcover.errors import GLError
+from snowcover.gl import programs as gl_programs
+from snowcover.gl.context import create_context
+
+
+def test_a_context_too_old_for_the_request_says_so():
+    with pytest.raises(GLError) as e:
+        create_context(require=990)  # no driver offers OpenGL 9.9
+    msg = str(e.value)
+    assert "OpenGL 9.9" in msg and "install" in msg
+
+
+BROKEN = """#version 330 core
+// a program with a mistake on line 7 of this file
+#include "helper.glsl"
+#if defined VERTEX_SHADER
+void main() { gl_Position = vec4(helper(), 1.0); }
+#elif defined FRAGMENT_SHADER
+out vec4 c; void main() { c = vec4(undefined_name, 1.0); }
+#endif
+"""
+HELPER = """// helper with a mistake on line 3 when BREAK_HELPER is set
+#if BREAK_HELPER
+vec3 helper() { return not_declared; }
+#else
+vec3 helper() { return vec3(0.0); }
+#endif
+"""
+
+
+@pytest.fixture
+def fake_shaders(monkeypatch):
+    real = gl_programs._read
+
+    def read(name):
+        return {"broken.glsl": BROKEN, "helper.glsl": HELPER}.get(name) or real(name)
+
+    monkeypatch.setattr(gl_programs, "_read", read)
+
+
+def test_compile_error_names_the_file_and_line(renderer, fake_shaders):
+    cache = gl_programs.ProgramCache(renderer.ctx)
+    with pytest.raises(GLError) as e:
+        cache.get("broken.glsl", BREAK_HELPER=0)
+    assert "broken.glsl:7" in str(e.value)
+    with pytest.raises(GLError) as e:
+        cache.get("broken.glsl", BREAK_HELPER=1)
+    assert "helper.glsl:3" in str(e.value)
+
+
+def test_every_shipped_program_compiles(renderer):
+    from snowcover import SnowParams
+    from snowcover.passes.surface import defines
+
+    cache = gl_programs.ProgramCache(renderer.ctx)
+    for snow in (0, 1):
+        for displace, layer in ((0, 0), (1, 0), (2, 2), (0, 1)):
+            for p in (SnowParams(), SnowParams(cube_map_normalize=True, packed_ring=True, slope_bias="normal")):
+                cache.get("surface.glsl", **defines(p, True, snow, displace, layer))
+    cache.get("sky.glsl")
+    cache.get("ring_pack.glsl", RING_SAMPLES=5)
+    cache.get("vertex_snow.glsl", varyings=("out_snow",), RING_SAMPLES=8, NOISE_OCTAVES=3, PACKED_RING=1)
+
+
+def test_too_much_packed_ring_memory_is_refused_before_any_work(renderer):
+    from snowcover import SnowParams
+    from snowcover.demo import table_scene
+    from snowcover.errors import ParamError
+
+    before = renderer.stats["sky"]
+    with pytest.raises(ParamError, match="packed_ring"):
+        renderer.render(table_scene(), None, SnowParams(map_size=8192, ring_samples=32, packed_ring=True))
+    assert renderer.stats["sky"] == before
