@@ -89,6 +89,17 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--snow-only", action="store_true",
                    help="write the snow layer alone, as a closed solid")
     _snow_options(e)
+    v = sub.add_parser("view", help="open the interactive viewer (the demo scene without SCENE)")
+    v.add_argument("scene", nargs="?", help="OBJ, PLY, STL, OFF, GLB or glTF file")
+    v.add_argument("--up", choices=("y", "z"), default="y", help="the file's up axis (default y)")
+    v.add_argument("--size", type=_size, default=(1280, 800), metavar="WxH", help="window size (default 1280x800)")
+    for flag, meta, text in (("--azimuth", "DEG", "start azimuth"), ("--elevation", "DEG", "start elevation"),
+                             ("--distance", "M", "start distance"), ("--fov", "DEG", "field of view")):
+        v.add_argument(flag, type=float, default=None, metavar=meta, help=text)
+    v.add_argument("--frames", type=int, default=None, metavar="N", help="render N frames, then exit")
+    v.add_argument("--screenshot", metavar="FILE.png", help="with --frames: save the last frame")
+    v.add_argument("--no-ui", action="store_true", help="hide the parameter panel")
+    _snow_options(v)
     d = sub.add_parser("demo", help="render the built-in demo scene")
     _camera_options(d)
     d.set_defaults(output="demo.png")
@@ -162,6 +173,25 @@ def _run_export(args):
           f"{counts['triangles']} triangles, {time.perf_counter() - t0:.2f} s)")
 
 
+def _run_view(args):
+    from . import outputs
+
+    if args.screenshot:
+        outputs.check_output(args.screenshot, outputs.IMAGE_EXTENSIONS)
+        if args.frames is None:
+            raise ParamError("--screenshot needs --frames N (press S in the window for screenshots)")
+    if args.frames is not None and args.frames < 1:
+        raise ParamError(f"--frames must be at least 1, not {args.frames}")
+    params = _params(args)
+    control = load_control(args.control) if args.control else None
+    scene = _scene(args, args.scene)
+    orbit = {k: getattr(args, k) for k in ("azimuth", "elevation", "distance", "fov") if getattr(args, k) is not None}
+    from .viewer import view  # the window toolkit loads only now
+
+    view(scene, params, args.size, control, frames=args.frames, screenshot=args.screenshot,
+         ui=not args.no_ui, **orbit)
+
+
 def _run_render(args, scene_path):
     from . import outputs
     from .camera import Camera
@@ -209,6 +239,8 @@ def main(argv=None) -> int:
             _run_render(args, None)
         elif args.command == "export":
             _run_export(args)
+        elif args.command == "view":
+            _run_view(args)
     except SnowcoverError as e:
         if args.debug:
             raise

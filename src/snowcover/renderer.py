@@ -86,6 +86,7 @@ class Renderer:
         self._cube_size = None
         self._control = None
         self._control_key = None
+        self._control_version = 0
         self._white = self.ctx.texture((1, 1), 4, bytes([255, 255, 255, 255]))
         self._fbo = None
         self._layer_fbo = None
@@ -184,7 +185,7 @@ class Renderer:
         ring, _ = self._ring(params)
         key = (self._sky_key, ring.tobytes(), params.exposure_noise, params.inclination_noise,
                params.depth_bias, params.curvature_bias, params.seed, params.noise_size,
-               params.noise_octaves, self.noise_frequency(scene, params), id(control),
+               params.noise_octaves, self.noise_frequency(scene, params), id(control), self._control_version,
                params.vertex_snow, params.packed_ring)
         if key != self._vertex_key:
             if params.vertex_snow == "gpu":
@@ -262,6 +263,35 @@ class Renderer:
             self._control_key = key
             self._control_ref = control  # keep it alive so id() stays unique
         return self._control
+
+    @_current
+    def update_control(self, control):
+        """Upload new contents of the control map ``control`` (the same array object the
+        renderer was given, changed in place, e.g. by a brush): no new texture, and the
+        per-vertex snow is recomputed at the next draw."""
+        tex = self._control_texture(control)
+        c = np.clip(np.asarray(control, dtype=np.float32), 0.0, 1.0)
+        tex.write(np.ascontiguousarray(c[::-1]).tobytes())
+        self._control_version += 1
+
+    @property
+    def targets(self) -> dict:
+        """The render targets of the last draw: color (linear RGB), snow (f_p, f_e, f_inc,
+        coverage), position (xyz, view depth), normal (xyz, thickness). Textures, GL origin."""
+        return dict(zip(("color", "snow", "position", "normal"), self._targets[:4]))
+
+    @_current
+    def pick(self, x: int, y: int):
+        """World position (3,) under pixel (x, y) (top row 0) of the last draw made with
+        AOVs, or None on background."""
+        w, h = self.size
+        if not (0 <= x < w and 0 <= y < h):
+            return None
+        raw = self._fbo.read(viewport=(int(x), h - 1 - int(y), 1, 1), components=4, attachment=2, dtype="f4")
+        cov = self._fbo.read(viewport=(int(x), h - 1 - int(y), 1, 1), components=4, attachment=1, dtype="f4")
+        if np.frombuffer(cov, np.float32)[3] < 0.5:
+            return None
+        return np.frombuffer(raw, np.float32)[:3].astype(np.float64)
 
     # --- rendering ------------------------------------------------------------------------------
     @staticmethod

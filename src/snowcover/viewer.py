@@ -1,0 +1,430 @@
+"""The interactive viewer: the same Renderer and passes as ``snowcover render``, in a window.
+
+Imported lazily (``snowcover view``): the window toolkit (moderngl-window on pyglet) and
+the panel (Dear ImGui through imgui-bundle) are optional; without them, or without a
+display, the command says what to install or how to run headless.
+
+Mouse: left-drag orbits, right- or middle-drag pans, the wheel zooms; with painting on
+(P, or the panel), left-drag presses the snow away into the control map (§8).
+Keys: R reset view, F frame all, S screenshot, P paint, H hide the panel, 1-7 view modes,
+Esc quit.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .camera import DEFAULT_AZIMUTH_DEG, DEFAULT_ELEVATION_DEG, DEFAULT_FOV_DEG, Camera
+from .errors import GLError, SnowcoverError
+from .frame import to_uint8
+from .params import SnowParams
+
+#: View modes, in the order of the keys 1..7 and of display.glsl's u_mode.
+VIEW_MODES = ("final", "f_p", "f_e", "f_inc", "thickness", "occlusion map", "control map")
+#: Side of the control map the brush paints into, texels.
+CONTROL_SIZE = 1024
+#: Orbit speed, degrees per pixel of mouse motion; zoom factor per wheel step.
+ORBIT_DEG_PER_PX = 0.4
+ZOOM_PER_STEP = 0.9
+#: Default brush: radius as a share of the sky map's extent, and strength (share of snow
+#: pressed away at the centre of one stamp).
+BRUSH_RADIUS_FRACTION = 0.01
+BRUSH_STRENGTH = 0.8
+#: How often the title's frame rate is refreshed, seconds.
+TITLE_REFRESH_S = 0.5
+
+INSTALL_HINT = ("the viewer needs its extras: pip install 'snowcover[view]' "
+                "(moderngl-window, pyglet, imgui-bundle)")
+DISPLAY_HINT = ("no display to open a window on: run it under a virtual display "
+                "(xvfb-run -a snowcover view ...), or use 'snowcover render' for headless images")
+
+
+@dataclass
+class Orbit:
+    """Where the camera is: angles in degrees, distance in world units, a look-at point."""
+
+    azimuth: float
+    elevation: float
+    distance: float
+    target: np.ndarray
+    fov: float = DEFAULT_FOV_DEG
+
+    def camera(self, scene) -> Camera:
+        c = Camera.orbit(scene, self.azimuth, self.elevation, self.distance, self.fov)
+        offset = np.asarray(c.eye) - scene.center
+        return Camera(tuple(self.target + offset), tuple(self.target), self.fov, c.near, c.far)
+
+
+def _toolkit():
+    try:
+        import moderngl_window  # noqa: F401
+        from imgui_bundle import imgui  # noqa: F401
+    except ImportError as e:
+        raise GLError(f"{INSTALL_HINT} ({e.name} is missing)") from None
+
+
+class Viewer:
+    """A window showing ``scene`` with live snow. ``frames``-driven for scripts and tests."""
+
+    def __init__(self, scene, params: SnowParams | None = None, size=(1280, 800), control=None,
+                 azimuth=DEFAULT_AZIMUTH_DEG, elevation=DEFAULT_ELEVATION_DEG, distance=None,
+                 fov=DEFAULT_FOV_DEG, ui=True):
+        _toolkit()
+        import moderngl_window as mglw
+        from imgui_bundle import imgui
+        from moderngl_window.conf import settings
+        from moderngl_window.integrations.imgui_bundle import ModernglWindowRenderer
+
+        from .renderer import Renderer
+
+        settings.WINDOW.update({"class": "moderngl_window.context.pyglet.Window", "gl_version": (3, 3),
+                                "size": tuple(size), "title": "snowcover", "vsync": False,
+                                "resizable": True, "aspect_ratio": None, "samples": 0})
+        try:
+            self.window = mglw.create_window_from_settings()
+        except Exception as e:  # pyglet raises its own NoSuchDisplayException and friends
+            text = str(e).strip() or type(e).__name__
+            if "display" in text.lower() or "connect to" in text.lower():
+                raise GLError(f"{DISPLAY_HINT} ({text})") from None
+            raise GLError(f"cannot open an OpenGL 3.3 window ({text}): {DISPLAY_HINT}") from None
+        self.ctx = self.window.ctx
+        self.scene = scene
+        self.params = params or SnowParams()
+        self.renderer = Renderer(self.window.buffer_size, ctx=self.ctx)
+        self.control = (np.ones((CONTROL_SIZE, CONTROL_SIZE), np.float32) if control is None
+                        else np.array(control, dtype=np.float32))
+        self._home = dict(azimuth=azimuth, elevation=elevation, distance=distance, fov=fov)
+        self.reset_view()
+        self.mode = 0
+        self.paint = False
+        self.show_ui = ui
+        self.brush_radius = None  # world units; None: BRUSH_RADIUS_FRACTION of the map
+        self.brush_strength = BRUSH_STRENGTH
+        self.frame_ms = 0.0
+        self.frames = 0
+        self._title_at = 0.0
+        self._shots = 0
+        self._display = self.renderer.programs.get("display.glsl")
+        self._quad = self.ctx.vertex_array(self._display, [])
+        self.imgui = imgui
+        imgui.create_context()
+        imgui.get_io().set_ini_filename("")  # no imgui.ini left in the user's folder
+        self.ui = ModernglWindowRenderer(self.window)
+        w = self.window
+        w.mouse_drag_event_func = self._on_drag
+        w.mouse_press_event_func = self._on_press
+        w.mouse_release_event_func = self._on_release
+        w.mouse_position_event_func = self.ui.mouse_position_event
+        w.mouse_scroll_event_func = self._on_scroll
+        w.key_event_func = self._on_key
+        w.unicode_char_entered_func = self.ui.unicode_char_entered
+        w.resize_func = self._on_resize
+
+    # --- state ----------------------------------------------------------------------------------
+    def reset_view(self):
+        aspect = self.renderer.size[0] / self.renderer.size[1]
+        h = self._home
+        cam = Camera.orbit(self.scene, h["azimuth"], h["elevation"], h["distance"], h["fov"], aspect)
+        dist = float(np.linalg.norm(np.asarray(cam.eye) - self.scene.center))
+        self.orbit = Orbit(h["azimuth"], h["elevation"], dist, self.scene.center.copy(), h["fov"])
+
+    def frame_all(self):
+        aspect = self.renderer.size[0] / self.renderer.size[1]
+        o = self.orbit
+        cam = Camera.orbit(self.scene, o.azimuth, o.elevation, None, o.fov, aspect)
+        self.orbit = Orbit(o.azimuth, o.elevation, float(np.linalg.norm(np.asarray(cam.eye) - self.scene.center)),
+                           self.scene.center.copy(), o.fov)
+
+    def set_params(self, **changes):
+        """Change parameters (validated); they show in the next frame."""
+        self.params = self.params.replace(**changes)
+
+    @property
+    def camera(self) -> Camera:
+        return self.orbit.camera(self.scene)
+
+    # --- painting (§8) --------------------------------------------------------------------------
+    def _brush_radius(self) -> float:
+        if self.brush_radius is not None:
+            return self.brush_radius
+        return BRUSH_RADIUS_FRACTION * max(self.renderer.sky_map(self.scene, self.params).view.extent)
+
+    def paint_at(self, world):
+        """Press the snow away in a round stamp centred on ``world`` (3,) world coordinates."""
+        sky = self.renderer.sky_map(self.scene, self.params).view
+        uv = (sky.matrix[:3, :3] @ np.asarray(world, dtype=np.float64) + sky.matrix[:3, 3])[:2] * 0.5 + 0.5
+        h, w = self.control.shape
+        cx, cy = uv[0] * w, (1.0 - uv[1]) * h
+        rx = self._brush_radius() / sky.extent[0] * w
+        ry = self._brush_radius() / sky.extent[1] * h
+        x0, x1 = int(max(cx - rx - 1, 0)), int(min(cx + rx + 2, w))
+        y0, y1 = int(max(cy - ry - 1, 0)), int(min(cy + ry + 2, h))
+        if x0 >= x1 or y0 >= y1:
+            return
+        yy, xx = np.mgrid[y0:y1, x0:x1]
+        d2 = ((xx + 0.5 - cx) / rx) ** 2 + ((yy + 0.5 - cy) / ry) ** 2
+        falloff = np.clip(1.0 - d2, 0.0, 1.0) ** 2  # smooth edge, zero outside the radius
+        self.control[y0:y1, x0:x1] *= 1.0 - self.brush_strength * falloff
+        self.renderer.update_control(self.control)
+
+    def paint_stroke(self, points, spacing=None):
+        """Stamps along a polyline of world points, ``spacing`` world units apart
+        (default half the brush radius)."""
+        step = spacing or self._brush_radius() * 0.5
+        pts = [np.asarray(p, dtype=np.float64) for p in points]
+        for a, b in zip(pts[:-1], pts[1:]):
+            n = max(1, int(math.ceil(np.linalg.norm(b - a) / step)))
+            for t in np.linspace(0.0, 1.0, n, endpoint=False):
+                self.paint_at(a + (b - a) * t)
+        self.paint_at(pts[-1])
+
+    def save_control(self, path):
+        from .outputs import write_image
+
+        write_image(path, to_uint8(self.control))
+
+    # --- events ---------------------------------------------------------------------------------
+    def _ui_wants_mouse(self) -> bool:
+        return self.show_ui and self.imgui.get_io().want_capture_mouse
+
+    def _on_press(self, x, y, button):
+        self.ui.mouse_press_event(x, y, button)
+        if self.paint and button == 1 and not self._ui_wants_mouse():
+            self._paint_pixel(x, y)
+
+    def _on_release(self, x, y, button):
+        self.ui.mouse_release_event(x, y, button)
+
+    def _paint_pixel(self, x, y):
+        scale = self.window.pixel_ratio
+        world = self.renderer.pick(int(x * scale), int(y * scale))
+        if world is not None:
+            self.paint_at(world)
+
+    def _on_drag(self, x, y, dx, dy):
+        self.ui.mouse_drag_event(x, y, dx, dy)
+        if self._ui_wants_mouse():
+            return
+        states = self.window.mouse_states
+        o = self.orbit
+        if states.left and self.paint:
+            self._paint_pixel(x, y)
+        elif states.left:
+            o.azimuth -= dx * ORBIT_DEG_PER_PX
+            o.elevation = float(np.clip(o.elevation + dy * ORBIT_DEG_PER_PX, -89.0, 89.0))
+        elif states.right or states.middle:
+            cam = o.camera(self.scene)
+            view = cam.view()
+            right, up = view[0, :3], view[1, :3]
+            per_px = 2.0 * o.distance * math.tan(math.radians(o.fov) / 2.0) / self.renderer.size[1]
+            o.target = o.target + (-dx * right + dy * up) * per_px
+
+    def _on_scroll(self, x_offset, y_offset):
+        self.ui.mouse_scroll_event(x_offset, y_offset)
+        if not self._ui_wants_mouse():
+            self.orbit.distance *= ZOOM_PER_STEP ** y_offset
+
+    def _on_key(self, key, action, modifiers):
+        self.ui.key_event(key, action, modifiers)
+        keys = self.window.keys
+        if action != keys.ACTION_PRESS or (self.show_ui and self.imgui.get_io().want_capture_keyboard):
+            return
+        digits = [keys.NUMBER_1, keys.NUMBER_2, keys.NUMBER_3, keys.NUMBER_4, keys.NUMBER_5,
+                  keys.NUMBER_6, keys.NUMBER_7]
+        if key in digits:
+            self.mode = digits.index(key)
+        elif key == keys.R:
+            self.reset_view()
+        elif key == keys.F:
+            self.frame_all()
+        elif key == keys.P:
+            self.paint = not self.paint
+        elif key == keys.H:
+            self.show_ui = not self.show_ui
+        elif key == keys.S:
+            self._shots += 1
+            self.save_screenshot(Path(f"snowcover-screenshot-{self._shots}.png"))
+        elif key == keys.ESCAPE:
+            self.window.close()
+
+    def _on_resize(self, width, height):
+        self.ui.resize(width, height)
+        self.renderer.resize(self.window.buffer_size)
+
+    # --- drawing --------------------------------------------------------------------------------
+    def draw_scene(self):
+        """Render the snow into the renderer's targets and show the chosen view mode."""
+        r = self.renderer
+        aovs = self.mode != 0 or self.paint
+        r.draw(self.scene, self.camera, self.params, self.control, write_aovs=aovs)
+        t = r.targets
+        prog = self._display
+        for unit, (name, tex) in enumerate((("u_color", t["color"]), ("u_snow", t["snow"]),
+                                             ("u_normal", t["normal"]),
+                                             ("u_sky_depth", r.sky_map(self.scene, self.params).depth),
+                                             ("u_control", r._control_texture(self.control)))):
+            tex.use(unit)
+            if name in prog:
+                prog[name].value = unit
+        if "u_mode" in prog:
+            prog["u_mode"].value = self.mode
+        if "u_thickness_max" in prog:
+            prog["u_thickness_max"].value = max(r.thickness(self.scene, self.params), 1e-12)
+        self.window.use()
+        self.ctx.viewport = (0, 0, *self.window.buffer_size)
+        self.ctx.disable(self.ctx.DEPTH_TEST | self.ctx.BLEND)
+        self._quad.render(vertices=3)
+
+    def screenshot(self) -> np.ndarray:
+        """(h, w, 3) uint8 of the window's image as shown (without the panel), top row first."""
+        w, h = self.window.buffer_size
+        raw = self.window.fbo.read(viewport=(0, 0, w, h), components=3)
+        return np.frombuffer(raw, np.uint8).reshape(h, w, 3)[::-1].copy()
+
+    def save_screenshot(self, path):
+        from .outputs import write_image
+
+        write_image(path, self.screenshot())
+
+    def frame(self, screenshot=False):
+        """Draw one frame: scene, panel, title; swap. Returns the screenshot if asked."""
+        t0 = time.perf_counter()
+        self.draw_scene()
+        self.ctx.finish()
+        self.frame_ms = (time.perf_counter() - t0) * 1000.0
+        shot = self.screenshot() if screenshot else None
+        if self.show_ui:
+            self._panel()
+        now = time.perf_counter()
+        if now - self._title_at > TITLE_REFRESH_S:
+            self.window.title = (f"snowcover - {Path(self.scene.source).name} - {self.renderer.info['renderer']}"
+                                 f" - {self.frame_ms:.1f} ms ({1000.0 / max(self.frame_ms, 1e-3):.0f} fps)")
+            self._title_at = now
+        self.window.swap_buffers()
+        self.frames += 1
+        return shot
+
+    def run(self, frames: int | None = None, screenshot=None):
+        """Until the window closes, or for ``frames`` frames; then save ``screenshot``."""
+        last = None
+        while not self.window.is_closing and (frames is None or self.frames < frames):
+            last = self.frame(screenshot=screenshot is not None and frames is not None
+                              and self.frames == frames - 1)
+        if screenshot is not None and last is not None:
+            from .outputs import write_image
+
+            write_image(screenshot, last)
+        return last
+
+    def close(self):
+        self.window.destroy()
+
+    # --- the panel ------------------------------------------------------------------------------
+    def _panel(self):
+        imgui = self.imgui
+        imgui.new_frame()
+        imgui.set_next_window_pos(imgui.ImVec2(8, 8), imgui.Cond_.first_use_ever)
+        imgui.set_next_window_size(imgui.ImVec2(340, 620), imgui.Cond_.first_use_ever)
+        imgui.begin("snowcover")
+        imgui.text(f"{self.renderer.info['renderer']}")
+        imgui.text(f"{self.frame_ms:.1f} ms  ({1000.0 / max(self.frame_ms, 1e-3):.0f} fps)  "
+                   f"sky maps made: {self.renderer.stats['sky']}")
+        _, self.mode = imgui.combo("view", self.mode, list(VIEW_MODES))
+        _, self.paint = imgui.checkbox("paint footprints (P)", self.paint)
+        auto_r = self.brush_radius is None
+        radius = self._brush_radius()
+        changed, radius = imgui.slider_float("brush radius", radius, radius * 0.1 if auto_r else 1e-6,
+                                             max(self.renderer.sky_map(self.scene, self.params).view.extent) * 0.1)
+        if changed:
+            self.brush_radius = radius
+        _, self.brush_strength = imgui.slider_float("brush strength", self.brush_strength, 0.0, 1.0)
+        if imgui.button("clear footprints"):
+            self.control[:] = 1.0
+            self.renderer.update_control(self.control)
+        imgui.same_line()
+        if imgui.button("save control.png"):
+            self.save_control("control.png")
+        changes = {}
+        for d in SnowParams.describe():
+            changes.update(self._field(d))
+        imgui.end()
+        imgui.render()
+        self.ui.render(imgui.get_draw_data())
+        if changes:
+            try:
+                self.set_params(**changes)
+            except SnowcoverError:
+                pass  # a slider cannot leave its range; a typed value might: keep the last good
+
+    def _field(self, d) -> dict:
+        imgui = self.imgui
+        name, value = d["name"], getattr(self.params, d["name"])
+        lo, hi = d["range"]
+        if d["choices"]:
+            items = list(d["choices"])
+            changed, i = imgui.combo(name, items.index(value), items)
+            return {name: items[i]} if changed else {}
+        if isinstance(d["default"], bool):
+            changed, v = imgui.checkbox(name, value)
+            return {name: v} if changed else {}
+        if name == "direction":
+            tilt = math.degrees(math.acos(max(-1.0, min(1.0, -value[1]))))
+            az = math.degrees(math.atan2(value[0], value[2])) if tilt > 1e-6 else 0.0
+            c1, tilt = imgui.slider_float("wind tilt (deg)", tilt, 0.0, 80.0)
+            c2, az = imgui.slider_float("wind towards (deg)", az, -180.0, 180.0)
+            if c1 or c2:
+                t, a = math.radians(tilt), math.radians(az)
+                return {name: (math.sin(t) * math.sin(a), -math.cos(t), math.sin(t) * math.cos(a))}
+            return {}
+        if isinstance(d["default"], tuple):
+            if "RGB" in d["unit"]:
+                changed, v = imgui.color_edit3(name, list(value))
+            else:
+                changed, v = imgui.drag_float3(name, list(value), 0.01)
+            return {name: tuple(v)} if changed else {}
+        if name == "seed":
+            changed, v = imgui.input_int(name, value)
+            return {name: max(0, v)} if changed else {}
+        if name == "map_size":
+            sizes = [256, 512, 1024, 2048, 4096, 8192]
+            i = sizes.index(value) if value in sizes else 3
+            changed, i = imgui.combo(name, i, [str(s) for s in sizes])
+            return {name: sizes[i]} if changed else {}
+        if isinstance(d["default"], int):
+            changed, v = imgui.slider_int(name, value, lo, hi)
+            return {name: v} if changed else {}
+        # floats; open-ended ones (None = automatic) get a checkbox and a scene-sized range
+        span = {"ring_radius": 0.1, "thickness": 0.1, "noise_tile": 2.0}.get(name)
+        if d["default"] is None:
+            auto = value is None
+            c1, auto = imgui.checkbox(f"auto {name}", auto)
+            if auto:
+                return {name: None} if c1 else {}
+            current = value if value is not None else self._auto_value(name)
+            c2, v = imgui.slider_float(name, current, 0.0, span * self.scene.radius * 2.0)
+            return {name: v} if (c1 or c2) else {}
+        top = hi if hi is not None else value * 4 + 1
+        changed, v = imgui.slider_float(name, value, lo if lo is not None else 0.0, top)
+        return {name: v} if changed else {}
+
+    def _auto_value(self, name) -> float:
+        r = self.renderer
+        if name == "ring_radius":
+            return r.ring_radius(self.params)
+        if name == "thickness":
+            return r.thickness(self.scene, self.params.replace(displacement="method1"))
+        return 1.0 / r.noise_frequency(self.scene, self.params)
+
+
+def view(scene, params=None, size=(1280, 800), control=None, frames=None, screenshot=None, ui=True, **orbit):
+    """Open the viewer on ``scene``; with ``frames``, render that many and return."""
+    v = Viewer(scene, params, size, control, ui=ui, **orbit)
+    try:
+        v.run(frames, screenshot)
+    finally:
+        v.close()
