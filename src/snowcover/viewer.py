@@ -85,6 +85,9 @@ class Viewer:
         settings.WINDOW.update({"class": "moderngl_window.context.pyglet.Window", "gl_version": (3, 3),
                                 "size": tuple(size), "title": "snowcover", "vsync": False,
                                 "resizable": True, "aspect_ratio": None, "samples": 0})
+        from .gl.context import release_headless_current
+
+        release_headless_current()
         try:
             self.window = mglw.create_window_from_settings()
         except Exception as e:  # pyglet raises its own NoSuchDisplayException and friends

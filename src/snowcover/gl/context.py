@@ -38,3 +38,24 @@ def describe(ctx: moderngl.Context) -> dict:
     return {"renderer": ctx.info.get("GL_RENDERER", "?"),
             "vendor": ctx.info.get("GL_VENDOR", "?"),
             "gl_version": ctx.info.get("GL_VERSION", "?")}
+
+
+def release_headless_current() -> None:
+    """Make no EGL context current in this thread.
+
+    A window toolkit creating a GLX context finds nothing while an EGL context is current
+    (libglvnd keeps one API current per thread); headless renderers make theirs current
+    again on their next call, so releasing it here costs nothing.
+    """
+    import ctypes
+
+    try:
+        egl = ctypes.CDLL("libEGL.so.1")
+    except OSError:
+        return
+    egl.eglGetCurrentDisplay.restype = ctypes.c_void_p
+    egl.eglGetCurrentContext.restype = ctypes.c_void_p
+    egl.eglMakeCurrent.argtypes = [ctypes.c_void_p] * 4
+    display = egl.eglGetCurrentDisplay()
+    if display and egl.eglGetCurrentContext():
+        egl.eglMakeCurrent(display, None, None, None)
