@@ -206,3 +206,14 @@ def _box_arrays(center, half):
     b = b.copy()
     b.unmerge_vertices()  # flat normals per face
     return b.vertices, b.faces
+
+
+def test_the_fast_image_path_matches_the_full_frame(renderer):
+    scene = demo_scene()
+    renderer.resize((160, 120))
+    cam = Camera.orbit(scene, aspect=160 / 120)
+    for params in (SnowParams(), P()):
+        full = renderer.render(scene, cam, params).image().astype(int)
+        fast = renderer.image(scene, cam, params).astype(int)
+        assert fast.shape == full.shape and fast.dtype == np.int64
+        assert np.abs(full - fast).max() <= 1  # the GPU's sRGB encoding rounds like ours

@@ -17,7 +17,7 @@ from .errors import ParamError
 from .frame import Frame
 from .gl import programs as gl_programs
 from .gl.context import create_context, describe
-from .gl.meshes import GpuScene
+from .gl.meshes import GL_SRGB8_ALPHA8, GpuScene
 from .noise import noise_volume
 from .params import (AUTO_NOISE_TILE_FRACTION, AUTO_RING_RADIUS_FRACTION, AUTO_THICKNESS_FRACTION,
                      SnowParams)
@@ -29,6 +29,8 @@ from .passes.sky import pack_ring, render_sky_map, ring_offsets
 #: Largest image side accepted, pixels (GL_MAX_RENDERBUFFER_SIZE is at least this on
 #: every driver we target; llvmpipe allows 16384).
 MAX_IMAGE_SIDE = 16384
+#: GL_FRAMEBUFFER_SRGB: writes to an sRGB target are encoded (and blended) by the GPU.
+GL_FRAMEBUFFER_SRGB = 0x8DB9
 #: Most GPU memory the §6 packed ring textures may take, bytes (RGBA float32 per block).
 MAX_PACKED_RING_BYTES = 2 * 1024 ** 3
 
@@ -116,10 +118,8 @@ class Renderer:
         if self.size == (w, h):
             return
         if self._fbo is not None:
-            self._fbo.release()
-            self._layer_fbo.release()
-            for t in self._targets:
-                t.release()
+            for r in (self._fbo, self._layer_fbo, self._image_fbo, self._image_tex, *self._targets):
+                r.release()
         self.size = (w, h)
         self._targets = [self.ctx.texture((w, h), 4, dtype="f4") for _ in range(4)]
         self._depth = self.ctx.depth_renderbuffer((w, h))
@@ -127,6 +127,11 @@ class Renderer:
         self._fbo = self.ctx.framebuffer(color_attachments=self._targets[:4], depth_attachment=self._depth)
         # method 2's snow layer writes colour only, over the first pass's depth
         self._layer_fbo = self.ctx.framebuffer(color_attachments=self._targets[:1], depth_attachment=self._depth)
+        # the image alone (no intermediates): 8-bit sRGB, encoded by the GPU, a quarter of
+        # the bytes to clear, write and read back
+        self._image_tex = self.ctx.texture((w, h), 4, internal_format=GL_SRGB8_ALPHA8)
+        self._image_fbo = self.ctx.framebuffer(color_attachments=[self._image_tex], depth_attachment=self._depth)
+        self._last_color = self._targets[0]
 
     def _scene(self, scene) -> GpuScene:
         if self._gpu_scene is None or self._gpu_scene.scene is not scene:
@@ -278,7 +283,7 @@ class Renderer:
     def targets(self) -> dict:
         """The render targets of the last draw: color (linear RGB), snow (f_p, f_e, f_inc,
         coverage), position (xyz, view depth), normal (xyz, thickness). Textures, GL origin."""
-        return dict(zip(("color", "snow", "position", "normal"), self._targets[:4]))
+        return {"color": self._last_color, **dict(zip(("snow", "position", "normal"), self._targets[1:4]))}
 
     @_current
     def pick(self, x: int, y: int):
@@ -327,13 +332,18 @@ class Renderer:
             self.vertex_snow(scene, params, control)
         w, h = self.size
         bg = params.background
-        with self.ctx.scope(self._fbo, enable=moderngl.DEPTH_TEST):
+        fbo = self._fbo if write_aovs else self._image_fbo
+        layer_fbo = self._layer_fbo if write_aovs else self._image_fbo
+        self._last_color = self._targets[0] if write_aovs else self._image_tex
+        if not write_aovs:
+            self.ctx.enable_direct(GL_FRAMEBUFFER_SRGB)
+        with self.ctx.scope(fbo, enable=moderngl.DEPTH_TEST):
             self.ctx.viewport = (0, 0, w, h)
             # every target starts as (background, alpha 0); alpha 0 marks "no surface"
-            self._fbo.clear(*bg, 0.0, depth=1.0)
+            fbo.clear(*bg, 0.0, depth=1.0)
             if method == "method2":  # §4.1.2: surfaces first, then the snow layer over them
                 self._pass(gpu, camera, params, inputs, write_aovs=write_aovs, snow=True, displace=0, layer=1)
-                with self.ctx.scope(self._layer_fbo, enable=moderngl.DEPTH_TEST | moderngl.BLEND):
+                with self.ctx.scope(layer_fbo, enable=moderngl.DEPTH_TEST | moderngl.BLEND):
                     self.ctx.viewport = (0, 0, w, h)
                     self.ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
                     self.ctx.depth_func = "<="
@@ -342,6 +352,24 @@ class Renderer:
             else:
                 self._pass(gpu, camera, params, inputs, write_aovs=write_aovs, snow=snow,
                            displace=1 if method == "method1" else 0, layer=0)
+        if not write_aovs:
+            self.ctx.disable_direct(GL_FRAMEBUFFER_SRGB)
+
+    @_current
+    def read_image(self) -> np.ndarray:
+        """(h, w, 3) uint8 sRGB image of the last draw made without intermediates."""
+        w, h = self.size
+        raw = self._image_fbo.read(components=3)
+        return np.frombuffer(raw, np.uint8).reshape(h, w, 3)[::-1]
+
+    @_current
+    def image(self, scene, camera: Camera | None = None, params: SnowParams | None = None,
+              control=None) -> np.ndarray:
+        """The image alone, the fast way: (h, w, 3) uint8 sRGB, top row first."""
+        params = params or SnowParams()
+        camera = camera or Camera.orbit(scene, aspect=self.size[0] / self.size[1])
+        self.draw(scene, camera, params, control, write_aovs=False)
+        return self.read_image()
 
     def _pass(self, gpu, camera, params, inputs, **switches):
         prog = self.programs.get("surface.glsl", **surface.defines(params, **switches))
@@ -380,7 +408,7 @@ class Renderer:
     @_current
     def release(self):
         for r in [self._gpu_scene, self._sky, self._noise, self._cube, self._control, self._white,
-                  self._fbo, self._layer_fbo, *self._targets, *self._ring_packed]:
+                  self._fbo, self._layer_fbo, self._image_fbo, self._image_tex, *self._targets, *self._ring_packed]:
             if r is not None:
                 r.release()
         self.programs.release()
