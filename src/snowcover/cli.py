@@ -15,6 +15,8 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError, ParamError, SnowcoverError
+from .params import SnowParams
+from .scene import Scene
 
 #: Exit status for bad input, bad parameters, no GL, unwritable output.
 EXIT_USER_ERROR = 2
@@ -100,6 +102,13 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--screenshot", metavar="FILE.png", help="with --frames: save the last frame")
     v.add_argument("--no-ui", action="store_true", help="hide the parameter panel")
     _snow_options(v)
+    b = sub.add_parser("bench", help="time the paper's benchmark and its variants")
+    b.add_argument("--mesh", help="model to use twice (default: a generated closed 16k-triangle stand-in)")
+    b.add_argument("--sizes", default="600x600,900x900,1920x1080", help="image sizes, comma-separated")
+    b.add_argument("--frames", type=int, default=30, metavar="N", help="timed frames per variant (default 30)")
+    b.add_argument("--variants", help="only these variants, comma-separated (default: all)")
+    b.add_argument("--json", metavar="FILE", help="also write every figure as JSON")
+    b.add_argument("--params", metavar="FILE.toml", help="SnowParams of the full effect")
     d = sub.add_parser("demo", help="render the built-in demo scene")
     _camera_options(d)
     d.set_defaults(output="demo.png")
@@ -192,6 +201,40 @@ def _run_view(args):
          ui=not args.no_ui, **orbit)
 
 
+def _run_bench(args):
+    import json
+
+    from . import bench, outputs
+
+    sizes = [_size(t) for t in args.sizes.split(",") if t.strip()]
+    if not sizes or args.frames < 1:
+        raise ParamError("--sizes needs at least one WxH and --frames at least 1")
+    if args.json:
+        outputs.check_output(args.json, {".json"})
+    full = SnowParams.from_toml(args.params) if args.params else SnowParams()
+    if args.mesh:
+        from .io import load
+
+        model = load(args.mesh)
+        if len(model.meshes) > 1:
+            from .scene import Mesh
+            model = Scene([Mesh(np.concatenate([m.positions for m in model.meshes]),
+                                np.concatenate([m.faces + off for m, off in
+                                                zip(model.meshes, np.cumsum([0] + [len(m.positions) for m in model.meshes[:-1]]))]))])
+        mesh = model.meshes[0]
+    else:
+        mesh = bench.standin_mesh()
+    scene = bench.bench_scene(mesh)
+    scene.source = args.mesh or "<stand-in>"
+    only = set(args.variants.split(",")) if args.variants else None
+    report = bench.run(scene, sizes, args.frames, full, only)
+    print(bench.table(report))
+    if args.json:
+        with outputs.atomic_path(Path(args.json)) as tmp:
+            tmp.write_text(json.dumps(report, indent=2))
+        print(f"wrote {args.json}")
+
+
 def _run_render(args, scene_path):
     from . import outputs
     from .camera import Camera
@@ -241,6 +284,8 @@ def main(argv=None) -> int:
             _run_export(args)
         elif args.command == "view":
             _run_view(args)
+        elif args.command == "bench":
+            _run_bench(args)
     except SnowcoverError as e:
         if args.debug:
             raise

@@ -164,6 +164,11 @@ class Renderer:
             return params.ring_radius
         return AUTO_RING_RADIUS_FRACTION * max(self._sky.view.extent)
 
+    def invalidate_sky(self):
+        """Forget the occlusion map (and what was made from it): the next draw re-renders it."""
+        self._sky_key = None
+        self._vertex_key = None
+
     @_current
     def sky_data(self, scene, params: SnowParams):
         """The occlusion map read back for the CPU (vertex_snow.SkyData), cached."""

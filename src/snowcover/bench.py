@@ -1,0 +1,197 @@
+"""The paper's benchmark (§5): two 16k-triangle models on a ground, the camera orbiting.
+
+``snowcover bench`` measures frames per second as the median over N frames after a
+warm-up, each frame finished (``ctx.finish()``), and the time of each pass: the
+occlusion map (only when a variant re-renders it every frame), method 1's per-vertex
+snow (ditto), the surface pass and the read-back of the image. Variants run in the same
+process, one after another per image size, so their ratios are comparable; absolute
+figures from another day or machine are not.
+
+The JSON written by ``--json`` is documented in docs/benchmarks.md.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import platform
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .camera import Camera
+from .params import SnowParams
+from .scene import Mesh, Scene
+
+#: Triangles of the generated stand-in for the Stanford bunny (the paper used 16k).
+STANDIN_TRIANGLES = 16_000
+#: Stand-in size (world units) and the gap between the two copies, as the bunny's.
+MODEL_HEIGHT_M = 0.155
+#: Ground: cells per side (so the snow can show where the models shelter it).
+GROUND_CELLS = 96
+#: Warm-up frames before timing (program compilation, first uploads).
+WARMUP_FRAMES = 3
+#: Degrees the camera moves round the scene between two timed frames.
+ORBIT_STEP_DEG = 7.0
+DEFAULT_SIZES = ((600, 600), (900, 900), (1920, 1080))
+
+
+def standin_mesh(triangles: int = STANDIN_TRIANGLES) -> Mesh:
+    """A closed, lumpy, bunny-sized blob of about ``triangles`` triangles, with overhangs
+    (so it shelters the ground and itself), made in code."""
+    import trimesh
+
+    rings = max(8, int(round(math.sqrt(triangles / 8.0))))  # a uv sphere has about 8 rings² triangles
+    sphere = trimesh.creation.uv_sphere(radius=1.0, count=[rings, 2 * rings])
+    v = sphere.vertices.copy()
+    lon = np.arctan2(v[:, 2], v[:, 0])
+    lat = np.arcsin(np.clip(v[:, 1], -1.0, 1.0))
+    bump = 1.0 + 0.18 * np.sin(3 * lon) * np.cos(2 * lat) + 0.1 * np.sin(5 * lat + lon)
+    v *= bump[:, None]
+    scale = MODEL_HEIGHT_M / (v[:, 1].max() - v[:, 1].min())
+    v = v * scale
+    v[:, 1] -= v[:, 1].min()
+    return Mesh(v, sphere.faces, colors=(0.72, 0.66, 0.58, 1.0), name="standin")
+
+
+def bench_scene(model: Mesh) -> Scene:
+    """Two copies of ``model`` side by side on a square ground, as in the paper's fig. 7."""
+    lo, hi = model.bounds
+    width = hi[0] - lo[0]
+    centre = (lo + hi) / 2.0
+    def placed(dx, name):
+        shift = np.float32([dx - centre[0], -lo[1], -centre[2]])
+        return Mesh(model.positions + shift, model.faces, model.normals, model.colors, name=name)
+
+    a, b = placed(-0.6 * width, "model_a"), placed(0.6 * width, "model_b")
+    side = 3.5 * width
+    t = np.linspace(-side / 2, side / 2, GROUND_CELLS + 1)
+    x, z = np.meshgrid(t, t)
+    pos = np.stack([x, np.zeros_like(x), z], -1).reshape(-1, 3)
+    n = GROUND_CELLS + 1
+    i = np.arange(GROUND_CELLS)
+    q = (i[:, None] * n + i[None, :]).ravel()
+    faces = np.concatenate([np.stack([q, q + n, q + 1], 1), np.stack([q + 1, q + n, q + n + 1], 1)])
+    ground = Mesh(pos, faces, normals=np.tile([0.0, 1.0, 0.0], (len(pos), 1)),
+                  colors=(0.35, 0.42, 0.28, 1.0), name="ground")
+    return Scene([a, b, ground], source="<bench>")
+
+
+@dataclass
+class Variant:
+    """One configuration to time. ``snow`` False is the floor: plain Phong, no snow."""
+
+    name: str
+    params: SnowParams
+    snow: bool = True
+    sky_every_frame: bool = False
+
+
+def variants(full: SnowParams) -> list[Variant]:
+    """The default full effect, the floor, and one change each from the full effect."""
+    v = [Variant("full", full), Variant("plain", full.replace(displacement="off"), snow=False)]
+    for k in (4, 8, 16):
+        v.append(Variant(f"ring{k + 1}", full.replace(ring_samples=k)))
+    v.append(Variant("packed_ring", full.replace(packed_ring=not full.packed_ring)))
+    v.append(Variant("cube_map", full.replace(cube_map_normalize=not full.cube_map_normalize)))
+    v.append(Variant("method2", full.replace(displacement="method2")))
+    v.append(Variant("no_displacement", full.replace(displacement="off")))
+    v.append(Variant("vertex_snow_readback", full.replace(vertex_snow="readback"), sky_every_frame=True))
+    v.append(Variant("sky_every_frame", full, sky_every_frame=True))
+    return v
+
+
+@dataclass
+class Result:
+    size: tuple
+    variant: str
+    fps: float
+    ms: dict = field(default_factory=dict)
+    frames: int = 0
+    triangles: int = 0
+
+    def to_json(self) -> dict:
+        return {"size": f"{self.size[0]}x{self.size[1]}", "variant": self.variant, "fps": self.fps,
+                "ms": self.ms, "frames": self.frames, "triangles": self.triangles}
+
+
+def _timed(fn, ctx) -> float:
+    t = time.perf_counter()
+    fn()
+    ctx.finish()
+    return (time.perf_counter() - t) * 1000.0
+
+
+def time_variant(renderer, scene, variant: Variant, frames: int) -> Result:
+    """Median per-pass milliseconds and fps of ``variant`` over ``frames`` orbiting frames."""
+    ctx = renderer.ctx
+    aspect = renderer.size[0] / renderer.size[1]
+    passes = {"sky": [], "vertex_snow": [], "surface": [], "readback": [], "frame": []}
+    for i in range(WARMUP_FRAMES + frames):
+        cam = Camera.orbit(scene, azimuth=30.0 + ORBIT_STEP_DEG * i, elevation=25.0, aspect=aspect)
+        sky = vs = 0.0
+        if variant.sky_every_frame:
+            renderer.invalidate_sky()
+            sky = _timed(lambda: renderer.sky_map(scene, variant.params), ctx)
+            if variant.snow and variant.params.displacement == "method1":
+                vs = _timed(lambda: renderer.vertex_snow(scene, variant.params), ctx)
+        surf = _timed(lambda: renderer.draw(scene, cam, variant.params, write_aovs=False, snow=variant.snow), ctx)
+        read = _timed(renderer.read_image, ctx)
+        if i >= WARMUP_FRAMES:
+            for k, v in (("sky", sky), ("vertex_snow", vs), ("surface", surf), ("readback", read),
+                         ("frame", sky + vs + surf + read)):
+                passes[k].append(v)
+    ms = {k: float(np.median(v)) for k, v in passes.items()}
+    return Result(renderer.size, variant.name, 1000.0 / ms["frame"], ms, frames, scene.triangle_count)
+
+
+def environment(renderer) -> dict:
+    info = renderer.info
+    return {"renderer": info["renderer"], "gl_version": info["gl_version"], "vendor": info["vendor"],
+            "cpus": os.cpu_count() or 0, "llvmpipe_threads": os.environ.get("LP_NUM_THREADS"),
+            "python": platform.python_version(), "machine": platform.machine()}
+
+
+def run(scene, sizes, frames: int, full: SnowParams | None = None, only=None, progress=True) -> dict:
+    """Time every variant at every size. Returns the JSON-ready report."""
+    from tqdm import tqdm
+
+    from .renderer import Renderer
+
+    full = full or SnowParams()
+    todo = [v for v in variants(full) if only is None or v.name in only]
+    renderer = Renderer(sizes[0])
+    report = {**environment(renderer), "scene": scene.source, "results": []}
+    steps = tqdm(total=len(sizes) * len(todo), disable=not progress, desc="bench", unit="variant")
+    for size in sizes:
+        renderer.resize(size)
+        for v in todo:
+            steps.set_postfix_str(f"{size[0]}x{size[1]} {v.name}")
+            report["results"].append(time_variant(renderer, scene, v, frames).to_json())
+            steps.update()
+    steps.close()
+    renderer.release()
+    return report
+
+
+def table(report: dict) -> str:
+    """The report as a plain-text table with the snow/plain ratio per size."""
+    lines = [f"renderer: {report['renderer']}  |  OpenGL {report['gl_version']}  |  "
+             f"{report['cpus']} CPUs  |  LP_NUM_THREADS={report['llvmpipe_threads'] or '(default)'}",
+             f"{'size':>10} {'variant':<22} {'fps':>8} {'frame ms':>9} {'sky':>7} {'vsnow':>7} "
+             f"{'surface':>8} {'read':>7} {'vs full':>8}"]
+    by_size: dict = {}
+    for r in report["results"]:
+        by_size.setdefault(r["size"], []).append(r)
+    for size, rows in by_size.items():
+        full = next((r for r in rows if r["variant"] == "full"), None)
+        plain = next((r for r in rows if r["variant"] == "plain"), None)
+        for r in rows:
+            m = r["ms"]
+            rel = f"{m['frame'] / full['ms']['frame']:.2f}" if full else ""
+            lines.append(f"{size:>10} {r['variant']:<22} {r['fps']:>8.1f} {m['frame']:>9.2f} {m['sky']:>7.2f} "
+                         f"{m['vertex_snow']:>7.2f} {m['surface']:>8.2f} {m['readback']:>7.2f} {rel:>8}")
+        if full and plain:
+            lines.append(f"{size:>10} snow / plain frame time: {full['ms']['frame'] / plain['ms']['frame']:.2f}")
+    return "\n".join(lines)

@@ -1,0 +1,40 @@
+"""`snowcover bench` runs and writes JSON other tools can rely on (no timings are checked)."""
+
+import json
+
+from snowcover.bench import bench_scene, standin_mesh
+from snowcover.cli import main
+
+
+def test_standin_is_closed_and_about_16k_triangles():
+    import trimesh
+
+    m = standin_mesh()
+    t = trimesh.Trimesh(m.positions, m.faces)
+    assert 15_000 <= len(m.faces) <= 17_000
+    assert t.is_watertight
+    scene = bench_scene(m)
+    assert len(scene.meshes) == 3 and scene.bounds[0][1] == 0.0
+
+
+def test_bench_runs_and_writes_valid_json(tmp_path, capsys):
+    out = tmp_path / "bench.json"
+    assert main(["bench", "--frames", "3", "--sizes", "64x64,96x64", "--json", str(out)]) == 0
+    report = json.loads(out.read_text())
+    for key, kind in (("renderer", str), ("gl_version", str), ("cpus", int), ("results", list)):
+        assert isinstance(report[key], kind), key
+    variants = {r["variant"] for r in report["results"]}
+    assert {"full", "plain", "ring5", "ring9", "ring17", "packed_ring", "cube_map", "method2",
+            "sky_every_frame"} <= variants
+    assert {r["size"] for r in report["results"]} == {"64x64", "96x64"}
+    for r in report["results"]:
+        assert r["fps"] > 0 and r["frames"] == 3 and r["triangles"] > 30_000
+        assert set(r["ms"]) >= {"sky", "surface", "readback", "frame"}
+        assert abs(sum(r["ms"][k] for k in ("sky", "vertex_snow", "surface", "readback")) - r["ms"]["frame"]) \
+            < 0.5 * r["ms"]["frame"]  # medians of parts need not add up exactly
+    assert "snow / plain" in capsys.readouterr().out
+
+
+def test_bench_refuses_bad_arguments(tmp_path, capsys):
+    assert main(["bench", "--frames", "0"]) == 2
+    assert main(["bench", "--json", str(tmp_path / "nope" / "x.json"), "--frames", "1"]) == 2
