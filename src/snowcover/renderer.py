@@ -390,7 +390,7 @@ class Renderer:
         [0, 1] stretched over the occlusion map (row 0 = north, world -z) that multiplies f_e.
         """
         params = params or SnowParams()
-        camera = camera or Camera.orbit(scene)
+        camera = camera or Camera.orbit(scene, aspect=self.size[0] / self.size[1])
         self.draw(scene, camera, params, control)
         size = self.size
         color = readback.read_rgba(self._fbo, 0, size)
