@@ -107,3 +107,61 @@ def test_debug_shows_the_traceback(tmp_path):
                         "-o", str(tmp_path / "x.png")], capture_output=True, text=True,
                        env={**os.environ, "PYTHONIOENCODING": "utf-8"})
     assert r.returncode != 0 and "Traceback" in r.stderr and "InputError" in r.stderr
+
+
+@pytest.mark.parametrize("flag,value", [("--elevation", "inf"), ("--azimuth", "nan"), ("--distance", "1e300"),
+                                        ("--distance", "-3"), ("--fov", "0"), ("--fov", "nan")])
+@pytest.mark.parametrize("command", ["render", "demo", "view"])
+def test_bad_camera_values_are_one_line(tmp_path, capsys, flag, value, command):
+    out = tmp_path / "x.png"
+    args = [command] + ([str(BAD / FINE)] if command != "demo" else [])
+    args += ([f"{flag}={value}", "--size", "32x24"] + (["-o", str(out)] if command != "view" else ["--frames", "1"]))
+    assert main(args) == 2
+    _one_error_line(capsys.readouterr().err, flag.lstrip("-"))
+    assert not out.exists()
+
+
+def test_view_refuses_a_zero_size_before_opening_a_window(capsys):
+    assert main(["view", "--frames", "1", "--size", "0x0"]) == 2
+    _one_error_line(capsys.readouterr().err, "0x0", "out of range")
+
+
+def test_image_and_aov_on_the_same_path_is_refused(tmp_path, capsys):
+    out = tmp_path / "x.png"
+    assert main(["render", str(BAD / FINE), "-o", str(out), "--aov", str(out), "--size", "32x24"]) == 2
+    _one_error_line(capsys.readouterr().err, "different paths")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_coordinates_beyond_float32_drop_only_their_faces(tmp_path):
+    f = tmp_path / "huge.obj"
+    f.write_text("v 1e39 0 0\nv 0 1 0\nv 0 0 1\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf 4 5 6\n")
+    with pytest.warns(SnowcoverWarning, match="dropped 1 faces"):
+        scene = snowcover.load(f)
+    assert scene.triangle_count == 1
+
+
+def test_mtl_texture_names_with_spaces_are_found(tmp_path):
+    from PIL import Image
+
+    Image.new("RGB", (4, 4), (220, 0, 0)).save(tmp_path / "my tex é.png")
+    (tmp_path / "wall.mtl").write_text("newmtl m\nKd 1 1 1\nmap_Kd my tex é.png\n")
+    (tmp_path / "wall.obj").write_text("mtllib wall.mtl\nv 0 0 0\nv 1 0 0\nv 1 1 0\nvt 0 0\nvt 1 0\nvt 1 1\n"
+                                        "usemtl m\nf 1/1 2/2 3/3\n")
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", SnowcoverWarning)
+        scene = snowcover.load(tmp_path / "wall.obj")
+    assert scene.meshes[0].texture is not None
+
+
+def test_sixteen_bit_control_maps_keep_their_grey(tmp_path):
+    import numpy as np
+    from PIL import Image
+
+    from snowcover.cli import load_control
+
+    path = tmp_path / "c16.png"
+    Image.fromarray(np.full((8, 8), 32768, np.uint16)).save(path)
+    assert abs(float(load_control(path).mean()) - 0.5) < 1e-3

@@ -268,3 +268,35 @@ def test_gpu_and_readback_vertex_snow_agree(renderer):
         for name in ("exposure", "inclination", "snow"):
             diff = np.abs(getattr(a, name) - getattr(b, name))
             assert np.mean(diff < 5e-3) > 0.995, name
+
+
+@pytest.mark.parametrize("ext", ["glb", "ply"])
+def test_exported_colours_come_back_as_they_went_in(renderer, fine_tables, tmp_path, ext):
+    """glTF colours are linear, PLY's sRGB bytes: either way a bare vertex keeps its colour."""
+    from snowcover import load
+
+    path = tmp_path / f"c.{ext}"
+    export(fine_tables, path, renderer, SnowParams(thickness=THICK))
+    back = load(path)
+    vs = renderer.vertex_snow(fine_tables, SnowParams(thickness=THICK))
+    if ext == "glb":  # one mesh per input mesh, by name
+        by_name = {m.name: m for m in back.meshes}
+        colours = np.concatenate([by_name[m.name].colors for m in fine_tables.meshes])
+    else:
+        colours = np.concatenate([m.colors for m in back.meshes])
+    snow = np.concatenate([v.snow for v in vs])
+    want = np.concatenate([m.colors for m in fine_tables.meshes])
+    bare = snow == 0.0
+    assert bare.sum() > 50
+    np.testing.assert_allclose(colours[bare, :3], want[bare, :3], atol=0.012)
+
+
+def test_export_keeps_a_z_up_file_z_up(tmp_path, capsys):
+    src = tmp_path / "zup.ply"
+    box = trimesh.creation.box((1.0, 2.0, 3.0))  # tallest along z
+    box.export(src)
+    out = tmp_path / "out.ply"
+    assert main(["export", str(src), "-o", str(out), "--up", "z"]) == 0
+    back = trimesh.load(out, process=False)
+    ext = back.bounds[1] - back.bounds[0]
+    assert ext[2] > 3.0 and ext[1] < 2.5  # z is still the tall axis (plus the snow on top)

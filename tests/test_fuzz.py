@@ -1,7 +1,6 @@
 """Hypothesis: random meshes at any scale and place, and parameters at and past their
 bounds. Never a crash, never NaN in a Frame's values, snow always in [0, 1]."""
 
-import math
 
 import numpy as np
 import pytest
@@ -9,7 +8,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from snowcover import Camera, Mesh, Scene, SnowParams
-from snowcover.errors import ParamError, SnowcoverError
+from snowcover.errors import ParamError
 from snowcover.params import SnowParams as P
 
 FUZZ = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])

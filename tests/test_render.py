@@ -8,7 +8,7 @@ import pytest
 from functools import partial
 
 from snowcover import Camera, Mesh, Scene, SnowParams, demo_scene
-from snowcover.demo import (BOARD_CENTER, BOARD_SIZE_M, TABLE_HALF_SIZE_M, TABLE_UNDERSIDE_M,
+from snowcover.demo import (TABLE_HALF_SIZE_M, TABLE_UNDERSIDE_M,
                             slope_scene, table_scene)
 from snowcover.noise import noise_volume, octave_noise, scalar_noise
 

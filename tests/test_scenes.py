@@ -149,3 +149,19 @@ def test_leaf_coverage_does_not_depend_on_image_size(scenes):
     small, large = _leaf_coverage(scenes, SIZE), _leaf_coverage(scenes, (512, 384))
     assert large > 0.02
     assert small > 0.5 * large, f"leaves cover {small:.4f} of a {SIZE} image but {large:.4f} of a 512x384 one"
+
+
+def test_snow_only_layer_of_the_armadillo_is_watertight(tmp_path, capsys):
+    """A closed, edge-manifold real mesh: its snow layer must be a closed solid too
+    (snowy patches touching at one vertex are trimmed so the rim does not pinch)."""
+    import trimesh
+
+    from snowcover.cli import main
+
+    src = SCENES / "armadillo_29k.obj"
+    if not src.exists():
+        pytest.skip("armadillo_29k.obj is not in ../shared/scenes")
+    out = tmp_path / "layer.glb"
+    assert main(["export", str(src), "-o", str(out), "--snow-only"]) == 0
+    t = trimesh.load(out, force="mesh")
+    assert t.is_watertight and t.is_winding_consistent and t.volume > 0

@@ -71,6 +71,26 @@ def orthographic(left, right, bottom, top, near, far) -> np.ndarray:
 FRAMING_MAX_POINTS = 100_000
 
 
+#: Field of view accepted, degrees; and the farthest camera, in scene radii.
+FOV_RANGE_DEG = (1.0, 170.0)
+MAX_DISTANCE_RADII = 1e6
+
+
+def _check_orbit(azimuth, elevation, distance, fov, aspect, radius):
+    from .errors import ParamError
+
+    for name, v in (("azimuth", azimuth), ("elevation", elevation), ("aspect", aspect)):
+        if not math.isfinite(v):
+            raise ParamError(f"{name} must be a finite number, not {v}")
+    if not aspect > 0:
+        raise ParamError(f"aspect must be > 0, not {aspect}")
+    if not (FOV_RANGE_DEG[0] <= fov <= FOV_RANGE_DEG[1]):
+        raise ParamError(f"fov must be in [{FOV_RANGE_DEG[0]:g}, {FOV_RANGE_DEG[1]:g}] degrees, not {fov}")
+    if distance is not None and not (0 < distance <= MAX_DISTANCE_RADII * radius):
+        raise ParamError(f"distance must be > 0 and at most {MAX_DISTANCE_RADII:g} scene radii "
+                         f"({MAX_DISTANCE_RADII * radius:g} world units), not {distance}")
+
+
 def _framing_distance(points, offset, fov_deg, aspect) -> float:
     """Smallest distance along ``offset`` from which all ``points`` (n, 3), relative to
     the look-at point, lie inside the frustum, times FRAMING_MARGIN."""
@@ -100,6 +120,7 @@ class Camera:
         distance: world units; None moves in until every vertex fits the frame
         (``aspect`` = image width / height) with FRAMING_MARGIN to spare.
         """
+        _check_orbit(azimuth, elevation, distance, fov, aspect, scene.radius)
         center, radius = scene.center, scene.radius
         az, el = math.radians(azimuth), math.radians(elevation)
         offset = np.array([math.cos(el) * math.sin(az), math.sin(el), math.cos(el) * math.cos(az)])

@@ -143,10 +143,25 @@ def load_control(path) -> np.ndarray:
         raise InputError(path, "file not found" if not path.exists() else "is not a file")
     try:
         with Image.open(path) as im:
-            grey = np.asarray(im.convert("L"), dtype=np.float32) / 255.0
+            if im.mode in ("I;16", "I;16B", "I;16L", "I"):  # 16-bit greys keep their precision
+                grey = np.clip(np.asarray(im, dtype=np.float32) / 65535.0, 0.0, 1.0)
+            elif im.mode == "F":
+                grey = np.clip(np.asarray(im, dtype=np.float32), 0.0, 1.0)
+            else:
+                grey = np.asarray(im.convert("L"), dtype=np.float32) / 255.0
     except (UnidentifiedImageError, OSError, ValueError) as e:
         raise InputError(path, f"cannot read the control image: {e}") from None
     return grey
+
+
+def _orbit(scene, aspect, kwargs):
+    """Camera.orbit, its complaints phrased as the command-line options they came from."""
+    from .camera import Camera
+
+    try:
+        return Camera.orbit(scene, aspect=aspect, **kwargs)
+    except ParamError as e:
+        raise ParamError(f"--{e}") from None
 
 
 def _scene(args, scene_path):
@@ -177,13 +192,18 @@ def _run_export(args):
     t0 = time.perf_counter()
     scene = _scene(args, args.scene)
     renderer = Renderer((1, 1))  # only the occlusion map is drawn
-    counts = export.export(scene, out, renderer, params, control=control, snow_only=args.snow_only)
+    counts = export.export(scene, out, renderer, params, control=control, snow_only=args.snow_only,
+                           up=args.up)
     print(f"wrote {out} ({counts['meshes']} meshes, {counts['vertices']} vertices, "
           f"{counts['triangles']} triangles, {time.perf_counter() - t0:.2f} s)")
 
 
 def _run_view(args):
     from . import outputs
+    from .renderer import MAX_IMAGE_SIDE
+
+    if not all(1 <= v <= MAX_IMAGE_SIDE for v in args.size):
+        raise ParamError(f"--size {args.size[0]}x{args.size[1]} is out of range [1, {MAX_IMAGE_SIDE}] pixels a side")
 
     if args.screenshot:
         outputs.check_output(args.screenshot, outputs.IMAGE_EXTENSIONS)
@@ -195,6 +215,7 @@ def _run_view(args):
     control = load_control(args.control) if args.control else None
     scene = _scene(args, args.scene)
     orbit = {k: getattr(args, k) for k in ("azimuth", "elevation", "distance", "fov") if getattr(args, k) is not None}
+    _orbit(scene, args.size[0] / args.size[1], orbit)  # refuse a bad camera before the window
     from .viewer import view  # the window toolkit loads only now
 
     view(scene, params, args.size, control, frames=args.frames, screenshot=args.screenshot,
@@ -237,7 +258,6 @@ def _run_bench(args):
 
 def _run_render(args, scene_path):
     from . import outputs
-    from .camera import Camera
     from .renderer import MAX_IMAGE_SIDE, Renderer
 
     w, h = args.size
@@ -245,17 +265,15 @@ def _run_render(args, scene_path):
         raise ParamError(f"--size {w}x{h}: width and height must be in [1, {MAX_IMAGE_SIDE}] pixels")
     out = outputs.check_output(args.output, outputs.IMAGE_EXTENSIONS)
     if args.aov:
+        if Path(args.aov).resolve() == out.resolve():
+            raise ParamError(f"--aov {args.aov} and -o {args.output} must be different paths")
         outputs.check_folder(args.aov)
     params = _params(args)
     control = load_control(args.control) if args.control else None
     scene = _scene(args, scene_path)
     cam_kwargs = {k: v for k, v in (("azimuth", args.azimuth), ("elevation", args.elevation),
                                     ("distance", args.distance), ("fov", args.fov)) if v is not None}
-    if "distance" in cam_kwargs and not cam_kwargs["distance"] > 0:
-        raise ParamError(f"--distance must be > 0, not {args.distance}")
-    if "fov" in cam_kwargs and not 1.0 <= cam_kwargs["fov"] <= 170.0:
-        raise ParamError(f"--fov must be in [1, 170] degrees, not {args.fov}")
-    camera = Camera.orbit(scene, aspect=args.size[0] / args.size[1], **cam_kwargs)
+    camera = _orbit(scene, args.size[0] / args.size[1], cam_kwargs)
     t0 = time.perf_counter()
     renderer = Renderer(args.size)
     frame = renderer.render(scene, camera, params, control=control)

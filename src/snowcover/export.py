@@ -14,6 +14,7 @@ import trimesh
 from .errors import OutputError
 from .frame import linear_to_srgb, srgb_to_linear, to_uint8
 from .outputs import atomic_path, check_output
+from .scene import Z_UP_TO_Y_UP
 from .vertex_snow import weld
 
 #: Mesh formats written, by extension -> trimesh file type.
@@ -28,7 +29,7 @@ SNOW_LAYER_MIN = 0.02
 @dataclass
 class SnowyMesh:
     """One exported mesh: displaced positions (n, 3) float32, faces (m, 3) int64, snow
-    f_p (n,) float32 in [0, 1], colours (n, 4) uint8 sRGB, name."""
+    f_p (n,) float32 in [0, 1], colours (n, 4) float linear RGBA in [0, 1], name."""
 
     positions: np.ndarray
     faces: np.ndarray
@@ -57,8 +58,7 @@ def snowy_meshes(scene, renderer, params, control=None) -> list[SnowyMesh]:
     out = []
     for mesh, vs in zip(scene.meshes, snow):
         colour = (1.0 - vs.snow[:, None]) * _albedo(mesh) + vs.snow[:, None] * np.asarray(params.snow_color)
-        rgba = np.concatenate([to_uint8(linear_to_srgb(colour)),
-                               to_uint8(mesh.colors[:, 3:4])], axis=1)
+        rgba = np.concatenate([colour, mesh.colors[:, 3:4]], axis=1)
         out.append(SnowyMesh(mesh.positions + thickness * vs.offset, mesh.faces.astype(np.int64),
                              vs.snow, rgba, mesh.name))
     return out
@@ -80,35 +80,63 @@ def snow_layer(mesh, vs, thickness: float, snow_color, name: str) -> SnowyMesh |
     offset[inverse] = vs.offset  # welded vertices share one offset
     keep = np.all(fp[faces] > SNOW_LAYER_MIN, axis=1)
     keep &= (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 2] != faces[:, 0])
-    top = faces[keep]
-    if not len(top):
+    top, rim = _layer_faces(faces[keep], n)
+    if top is None:
         return None
-    edges = np.concatenate([top[:, [0, 1]], top[:, [1, 2]], top[:, [2, 0]]])
-    key = np.sort(edges, axis=1)
-    _, idx, counts = np.unique(key, axis=0, return_index=True, return_counts=True)
-    rim = edges[idx[counts == 1]]  # oriented as in their top face
     a, b = rim[:, 0], rim[:, 1]
     sides = np.concatenate([np.stack([b, a, a + n], 1), np.stack([b, a + n, b + n], 1)])
     all_faces = np.concatenate([top, top[:, ::-1] + n, sides])
     verts = np.concatenate([positions + thickness * offset, positions]).astype(np.float32)
     used, remap = np.unique(all_faces, return_inverse=True)
     snow = np.concatenate([fp, np.zeros(n, np.float32)])[used]
-    colour = to_uint8(np.concatenate([linear_to_srgb(np.tile(np.float32(snow_color), (len(used), 1))),
-                                      np.ones((len(used), 1))], axis=1))
+    colour = np.concatenate([np.tile(np.float32(snow_color), (len(used), 1)), np.ones((len(used), 1))], axis=1)
     return SnowyMesh(verts[used], remap.reshape(-1, 3), snow, colour, name)
 
 
-def _trimesh(m: SnowyMesh) -> trimesh.Trimesh:
-    t = trimesh.Trimesh(m.positions, m.faces, vertex_colors=m.colors, process=False)
+#: Rounds of trimming bow-tie rim vertices before a snow layer is given up on.
+MAX_RIM_TRIMS = 32
+
+
+def _rim(top: np.ndarray) -> np.ndarray:
+    """Edges used by one face of ``top`` (m, 3), oriented as in that face: (k, 2)."""
+    edges = np.concatenate([top[:, [0, 1]], top[:, [1, 2]], top[:, [2, 0]]])
+    _, idx, counts = np.unique(np.sort(edges, axis=1), axis=0, return_index=True, return_counts=True)
+    return edges[idx[counts == 1]]
+
+
+def _layer_faces(top: np.ndarray, n: int):
+    """The snowy faces and their rim, without rim vertices where two snowy patches touch
+    at one point (a bow-tie there would pinch the stitched sides into 4-face edges):
+    faces at such vertices are dropped until none is left. (None, None) when nothing is."""
+    for _ in range(MAX_RIM_TRIMS):
+        if not len(top):
+            return None, None
+        rim = _rim(top)
+        degree = np.bincount(rim.ravel(), minlength=n)
+        pinched = degree > 2
+        if not pinched.any():
+            return top, rim
+        top = top[~pinched[top].any(axis=1)]
+    return None, None
+
+
+def _trimesh(m: SnowyMesh, linear_colours: bool, to_file=None) -> trimesh.Trimesh:
+    """``linear_colours``: glTF's COLOR_0 is linear; PLY and OBJ readers take sRGB bytes.
+    ``to_file``: (3, 3) rotation from snowcover's y-up world back to the file's axes."""
+    rgb = m.colors[:, :3] if linear_colours else linear_to_srgb(m.colors[:, :3])
+    colours = np.concatenate([to_uint8(rgb), to_uint8(m.colors[:, 3:4])], axis=1)
+    pos = m.positions if to_file is None else (m.positions.astype(np.float64) @ to_file.T).astype(np.float32)
+    t = trimesh.Trimesh(pos, m.faces, vertex_colors=colours, process=False)
     t.vertex_attributes[SNOW_ATTRIBUTE] = m.snow.astype(np.float32)
     return t
 
 
-def export(scene, path, renderer, params, control=None, snow_only: bool = False) -> dict:
+def export(scene, path, renderer, params, control=None, snow_only: bool = False, up: str = "y") -> dict:
     """Write the snowy scene (or its snow layer alone) to ``path`` (.glb, .ply, .obj).
 
     PLY and OBJ hold one mesh, so the meshes are concatenated there. OBJ has no place for
-    a per-vertex value: it gets the blended colours only. Returns counts for a report.
+    a per-vertex value: it gets the blended colours only. ``up`` "z" turns the result back
+    into the z-up axes the scene was read with. Returns counts for a report.
     """
     path = check_output(path, MESH_EXTENSIONS)
     kind = MESH_EXTENSIONS[path.suffix.lower()]
@@ -120,7 +148,8 @@ def export(scene, path, renderer, params, control=None, snow_only: bool = False)
                   if s is not None]
         if not meshes:
             raise OutputError(path, "no snow lies anywhere in the scene, so there is no layer to write")
-    parts = [_trimesh(m) for m in meshes]
+    to_file = Z_UP_TO_Y_UP.T if up == "z" else None  # write in the axes the file came in
+    parts = [_trimesh(m, kind == "glb", to_file) for m in meshes]
     if kind == "glb":
         out = trimesh.Scene()
         for m, t in zip(meshes, parts):

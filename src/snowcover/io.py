@@ -133,8 +133,11 @@ def _instance(geom, matrix: np.ndarray, name: str, srgb: bool, path, textures: d
     if np.linalg.det(a) < 0:
         faces = faces[:, ::-1]
 
-    bad = (~np.isfinite(pos).all(axis=1))[faces].any(axis=1)
-    p = pos.astype(np.float32).astype(np.float64)
+    # a coordinate beyond float32's range is as unusable as inf (snowcover stores float32)
+    finite = np.isfinite(pos).all(axis=1) & (np.abs(pos) <= np.finfo(np.float32).max).all(axis=1)
+    bad = (~finite)[faces].any(axis=1)
+    with np.errstate(over="ignore", invalid="ignore"):
+        p = pos.astype(np.float32).astype(np.float64)
     with np.errstate(invalid="ignore", over="ignore"):
         area = 0.5 * np.linalg.norm(np.cross(p[faces[:, 1]] - p[faces[:, 0]], p[faces[:, 2]] - p[faces[:, 0]]), axis=1)
     used = p[np.unique(faces[~bad])] if (~bad).any() else np.zeros((1, 3))
@@ -209,8 +212,11 @@ def _image_uris(p: Path, file_type: str) -> list[str]:
             if line.startswith("mtllib"):
                 mtl = p.parent / line.split(None, 1)[1].strip()
                 if mtl.is_file():
-                    uris += [m.split()[-1] for m in mtl.read_text(errors="replace").splitlines()
-                             if m.strip().startswith("map_Kd")]
+                    for m in mtl.read_text(errors="replace").splitlines():
+                        if m.strip().startswith("map_Kd"):
+                            rest = m.strip().split(None, 1)[1] if len(m.split()) > 1 else ""
+                            # options (-s 1 1 1 …) come first; without them the rest is the name
+                            uris.append(rest.split()[-1] if rest.startswith("-") else rest.strip())
     return uris
 
 

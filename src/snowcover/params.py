@@ -43,7 +43,7 @@ class SnowParams:
                        help="resolution of the sky occlusion map")
     ring_samples: int = _p(8, "samples", 0, 32, paper="§4.1, fig. 4b (5 or 9 samples in all)",
                            help="samples on the ring around the centre sample")
-    ring_radius: float | None = _p(None, "world units", 0.0, None, paper="§4.1",
+    ring_radius: float | None = _p(None, "world units", 0.0, 1e9, paper="§4.1",
                                    help="ring radius; sets the width of the soft rim "
                                         f"(None: {AUTO_RING_RADIUS_FRACTION:g} of the map's extent)")
     exposure_noise: float = _p(0.5, "f_e units", 0.0, 1.0, paper="§4.1",
@@ -68,7 +68,7 @@ class SnowParams:
                          help="side of the 3D random texture")
     noise_octaves: int = _p(3, "octaves", 1, 8, paper="§4.2",
                             help="octaves summed, each double the frequency and half the amplitude")
-    noise_tile: float | None = _p(None, "world units", 0.0, None,
+    noise_tile: float | None = _p(None, "world units", 0.0, 1e12,
                                   help="world size of one tile of the base octave "
                                        f"(None: {AUTO_NOISE_TILE_FRACTION:g} of the scene radius)")
     # --- thickness (§3.3, §4.1.1, §4.1.2) ----------------------------------------------------
@@ -80,7 +80,7 @@ class SnowParams:
                           help="method 1's per-vertex snow: computed by a vertex shader that reads "
                                "the map, or the paper's way: the map read back, the CPU finds "
                                "each vertex in it")
-    thickness: float | None = _p(None, "world units", 0.0, None, paper="§3.3",
+    thickness: float | None = _p(None, "world units", 0.0, 1e9, paper="§3.3",
                                  help="snow depth where f_p = 1 "
                                       f"(None: {AUTO_THICKNESS_FRACTION:g} of the scene radius)")
     # --- snow shading (§3.2) -----------------------------------------------------------------

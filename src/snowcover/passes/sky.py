@@ -78,7 +78,8 @@ def ring_offsets(ring_samples: int, radius_world: float, extent, size: int) -> n
     angle = 2.0 * math.pi * k / max(ring_samples, 1)
     texels = np.array([size / extent[0], size / extent[1]]) * radius_world
     off = np.stack([np.cos(angle) * texels[0], np.sin(angle) * texels[1]], axis=1)
-    return np.rint(off).astype(np.int32)
+    # a sample more than a map away lands outside it either way (and int32 must not overflow)
+    return np.rint(np.clip(off, -2 * size, 2 * size)).astype(np.int32)
 
 
 def pack_ring(ctx: moderngl.Context, programs, sky: SkyMap, offsets: np.ndarray) -> list:
