@@ -4,6 +4,7 @@
 # The machine has no network: it must already hold Python with the dependencies, or be
 # handed this repository's .venv. Through the device tool, from the repository root:
 #     bash scripts/gpu_bench.sh            # writes $OUT/bench_gpu.json and bench_gpu.txt
+# (SIZES=… FRAMES=… override the defaults; a quick local check: OUT=/tmp/g FRAMES=2 SIZES=64x64)
 # then copy the figures into docs/benchmarks.md with the card's name.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -17,5 +18,5 @@ nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader > 
   | tee -a "$OUT/gpu.txt"
 MESH=""
 [ -f ../shared/scenes/bunny_stanford_16k.ply ] && MESH="--mesh ../shared/scenes/bunny_stanford_16k.ply"
-"$PY" -m snowcover.cli bench $MESH --sizes 600x600,900x900,1920x1080,3840x2160 --frames 200 \
+"$PY" -m snowcover.cli bench $MESH --sizes "${SIZES:-600x600,900x900,1920x1080,3840x2160}" --frames "${FRAMES:-200}" \
   --json "$OUT/bench_gpu.json" | tee "$OUT/bench_gpu.txt"
