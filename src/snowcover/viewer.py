@@ -157,8 +157,9 @@ class Viewer:
             return self.brush_radius
         return BRUSH_RADIUS_FRACTION * max(self.renderer.sky_map(self.scene, self.params).view.extent)
 
-    def paint_at(self, world):
-        """Press the snow away in a round stamp centred on ``world`` (3,) world coordinates."""
+    def paint_at(self, world, upload: bool = True):
+        """Press the snow away in a round stamp centred on ``world`` (3,) world coordinates
+        (``upload`` False: leave the GPU copy for a later upload, as a stroke does)."""
         sky = self.renderer.sky_map(self.scene, self.params).view
         uv = (sky.matrix[:3, :3] @ np.asarray(world, dtype=np.float64) + sky.matrix[:3, 3])[:2] * 0.5 + 0.5
         h, w = self.control.shape
@@ -173,7 +174,8 @@ class Viewer:
         d2 = ((xx + 0.5 - cx) / rx) ** 2 + ((yy + 0.5 - cy) / ry) ** 2
         falloff = np.clip(1.0 - d2, 0.0, 1.0) ** 2  # smooth edge, zero outside the radius
         self.control[y0:y1, x0:x1] *= 1.0 - self.brush_strength * falloff
-        self.renderer.update_control(self.control)
+        if upload:
+            self.renderer.update_control(self.control)
 
     def paint_stroke(self, points, spacing=None):
         """Stamps along a polyline of world points, ``spacing`` world units apart
@@ -183,8 +185,8 @@ class Viewer:
         for a, b in zip(pts[:-1], pts[1:]):
             n = max(1, int(math.ceil(np.linalg.norm(b - a) / step)))
             for t in np.linspace(0.0, 1.0, n, endpoint=False):
-                self.paint_at(a + (b - a) * t)
-        self.paint_at(pts[-1])
+                self.paint_at(a + (b - a) * t, upload=False)
+        self.paint_at(pts[-1])  # one upload for the whole stroke
 
     def save_control(self, path):
         from .outputs import write_image
