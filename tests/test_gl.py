@@ -1,5 +1,7 @@
 """GL problems are clear errors: too old a context, a shader that does not compile."""
 
+import itertools
+
 import pytest
 
 from snowcover.errors import GLError
@@ -60,8 +62,12 @@ def test_every_shipped_program_compiles(renderer):
     for snow in (0, 1):
         for displace, layer in ((0, 0), (1, 0), (2, 2), (0, 1)):
             for p in (SnowParams(), SnowParams(cube_map_normalize=True, packed_ring=True, slope_bias="normal")):
-                cache.get("surface.glsl", **defines(p, True, snow, displace, layer))
-    cache.get("sky.glsl")
+                for aovs, control in ((True, True), (False, False)):
+                    for mesh in itertools.product((0, 1), repeat=3):
+                        cache.get("surface.glsl", **defines(p, aovs, snow, displace, layer, control),
+                                  **dict(zip(("HAS_TEXTURE", "ALPHA_CUTOUT", "VERTEX_COLORS"), mesh)))
+    cache.get("sky.glsl", ALPHA_CUTOUT=0)
+    cache.get("sky.glsl", ALPHA_CUTOUT=1)
     cache.get("ring_pack.glsl", RING_SAMPLES=5)
     cache.get("vertex_snow.glsl", varyings=("out_snow",), RING_SAMPLES=8, NOISE_OCTAVES=3, PACKED_RING=1)
 

@@ -324,7 +324,7 @@ class Renderer:
             sky=sky, ring=ring, ring_radius=self.ring_radius(params), ring_packed=packed,
             noise=self._noise_texture(params), noise_frequency=self.noise_frequency(scene, params),
             thickness=self.thickness(scene, params), control=self._control_texture(control),
-            white=self._white, cube=self._cube_texture(params))
+            has_control=control is not None, white=self._white, cube=self._cube_texture(params))
 
     @_current
     def draw(self, scene, camera: Camera, params: SnowParams, control=None, *,
@@ -377,9 +377,9 @@ class Renderer:
         return self.read_image()
 
     def _pass(self, gpu, camera, params, inputs, **switches):
-        prog = self.programs.get("surface.glsl", **surface.defines(params, **switches))
-        surface.set_uniforms(prog, camera, self.size[0] / self.size[1], params, inputs)
-        surface.draw(self.ctx, prog, gpu, inputs)
+        aspect = self.size[0] / self.size[1]
+        surface.draw(self.programs, gpu, surface.defines(params, control=inputs.has_control, **switches),
+                     lambda prog: surface.set_uniforms(prog, camera, aspect, params, inputs))
 
     @_current
     def render(self, scene, camera: Camera | None = None, params: SnowParams | None = None,

@@ -39,10 +39,18 @@ class GpuMesh:
     ibo: moderngl.Buffer
     offsets: moderngl.Buffer         # (n, 3) float32 method-1 displacement per unit thickness
     texture: moderngl.Texture | None
-    alpha_cutoff: float
+    alpha_cutoff: float              # < 0: opaque
     double_sided: bool
     triangles: int
     vertices: int
+    vertex_colors: bool              # False: every vertex has ``color``
+    color: tuple                     # linear RGBA of the first vertex
+
+    @property
+    def defines(self) -> dict:
+        """The per-mesh switches of surface.glsl and sky.glsl: what this mesh has."""
+        return {"HAS_TEXTURE": int(self.texture is not None), "ALPHA_CUTOUT": int(self.alpha_cutoff >= 0.0),
+                "VERTEX_COLORS": int(self.vertex_colors)}
 
     def release(self):
         for r in (self.vbo, self.ibo, self.offsets, self.texture):
@@ -68,27 +76,32 @@ class GpuScene:
                 double_sided=bool(m.double_sided),
                 triangles=m.triangle_count,
                 vertices=len(m.positions),
+                vertex_colors=bool(len(m.colors) and np.any(m.colors != m.colors[0])),
+                color=tuple(float(c) for c in (m.colors[0] if len(m.colors) else (1, 1, 1, 1))),
             ))
         self._vaos: dict = {}
 
-    def vertex_arrays(self, program: moderngl.Program, indexed: bool = True) -> list[moderngl.VertexArray]:
-        """One VAO per mesh for ``program`` (attributes it does not use are skipped);
-        ``indexed`` False gives one vertex per mesh vertex (for transform feedback)."""
-        key = (program.glo, indexed)
-        vaos = self._vaos.get(key)
-        if vaos is None:
+    def vertex_array(self, index: int, program: moderngl.Program, indexed: bool = True) -> moderngl.VertexArray:
+        """The VAO of mesh ``index`` for ``program`` (attributes it does not use are
+        skipped), cached; ``indexed`` False gives one vertex per mesh vertex (for
+        transform feedback)."""
+        key = (program.glo, index, indexed)
+        vao = self._vaos.get(key)
+        if vao is None:
+            m = self.meshes[index]
             used = [a if a in program else None for a in VERTEX_ATTRIBUTES]
             fmt = " ".join(f if a else f"{int(f[0]) * 4}x" for f, a in zip(VERTEX_FORMAT.split(), used))
-            names = [a for a in used if a]
-            vaos = []
-            for m in self.meshes:
-                content = [(m.vbo, fmt, *names)]
-                if "in_offset" in program:
-                    content.append((m.offsets, "3f", "in_offset"))
-                vaos.append(self.ctx.vertex_array(program, content, index_buffer=m.ibo if indexed else None,
-                                                  index_element_size=4))
-            self._vaos[key] = vaos
-        return vaos
+            content = [(m.vbo, fmt, *[a for a in used if a])]
+            if "in_offset" in program:
+                content.append((m.offsets, "3f", "in_offset"))
+            vao = self.ctx.vertex_array(program, content, index_buffer=m.ibo if indexed else None,
+                                        index_element_size=4)
+            self._vaos[key] = vao
+        return vao
+
+    def vertex_arrays(self, program: moderngl.Program, indexed: bool = True) -> list[moderngl.VertexArray]:
+        """One VAO per mesh for ``program`` (see ``vertex_array``)."""
+        return [self.vertex_array(i, program, indexed) for i in range(len(self.meshes))]
 
     def write_offsets(self, offsets: list):
         """Method 1: upload each mesh's (n, 3) float32 unit-thickness displacement."""
@@ -96,9 +109,8 @@ class GpuScene:
             m.offsets.write(np.ascontiguousarray(o, dtype=np.float32).tobytes())
 
     def release(self):
-        for vaos in self._vaos.values():
-            for v in vaos:
-                v.release()
+        for vao in self._vaos.values():
+            vao.release()
         self._vaos.clear()
         for m in self.meshes:
             m.release()

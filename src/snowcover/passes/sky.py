@@ -52,23 +52,20 @@ def render_sky_map(ctx: moderngl.Context, programs, gpu_scene, direction, size: 
     depth.filter = (moderngl.NEAREST, moderngl.NEAREST)
     depth.repeat_x = depth.repeat_y = False
     fbo = ctx.framebuffer(depth_attachment=depth)
-    prog = programs.get("sky.glsl")
-    prog["u_sky_matrix"].write(gl_bytes(view.matrix))
     with ctx.scope(fbo, enable=moderngl.DEPTH_TEST):
         ctx.viewport = (0, 0, size, size)
         fbo.clear(depth=1.0)
-        _draw_meshes(prog, gpu_scene, white)
+        for i, mesh in enumerate(gpu_scene.meshes):
+            cutout = mesh.alpha_cutoff >= 0.0
+            prog = programs.get("sky.glsl", ALPHA_CUTOUT=int(cutout))
+            prog["u_sky_matrix"].write(gl_bytes(view.matrix))
+            if cutout:
+                (mesh.texture if mesh.texture is not None else white).use(0)
+                prog["u_albedo"].value = 0
+                prog["u_alpha_cutoff"].value = mesh.alpha_cutoff
+            gpu_scene.vertex_array(i, prog).render(moderngl.TRIANGLES)
     fbo.release()
     return SkyMap(depth, view, size)
-
-
-def _draw_meshes(prog, gpu_scene, white):
-    for mesh, vao in zip(gpu_scene.meshes, gpu_scene.vertex_arrays(prog)):
-        if "u_alpha_cutoff" in prog:  # absent when the compiler proves it unused
-            prog["u_alpha_cutoff"].value = mesh.alpha_cutoff
-            (mesh.texture if mesh.texture is not None else white).use(0)
-            prog["u_albedo"].value = 0
-        vao.render(moderngl.TRIANGLES)
 
 
 def ring_offsets(ring_samples: int, radius_world: float, extent, size: int) -> np.ndarray:

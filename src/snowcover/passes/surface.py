@@ -27,13 +27,17 @@ class SurfaceInputs:
     noise_frequency: float      # base-octave tiles per world unit
     thickness: float            # snow depth where f_p = 1, world units (0: no displacement)
     control: moderngl.Texture   # 2D R, [0, 1]
+    has_control: bool           # False: ``control`` is the 1x1 white stand-in
     white: moderngl.Texture     # 1x1 white, for meshes without a texture
     cube: moderngl.Texture | None
 
 
-def defines(params, write_aovs: bool, snow: bool = True, displace: int = 0, layer: int = 0) -> dict:
-    """The compile-time switches of surface.glsl for these parameters."""
+def defines(params, write_aovs: bool, snow: bool = True, displace: int = 0, layer: int = 0,
+            control: bool = True) -> dict:
+    """The compile-time switches of surface.glsl for these parameters (the per-mesh ones
+    are ``GpuMesh.defines``)."""
     return {
+        "HAS_CONTROL": int(control),
         "WRITE_AOVS": int(write_aovs),
         "SNOW": int(snow),
         "DISPLACE": displace,
@@ -112,12 +116,20 @@ def set_snow_uniforms(prog, params, inputs: SurfaceInputs):
         _set(prog, "u_ring_packed", units.tobytes())
 
 
-def draw(ctx, prog, gpu_scene, inputs: SurfaceInputs):
-    """Draw every mesh with ``prog`` (uniforms already set) into the bound framebuffer."""
-    for mesh, vao in zip(gpu_scene.meshes, gpu_scene.vertex_arrays(prog)):
-        tex = mesh.texture if mesh.texture is not None else inputs.white
-        tex.use(UNIT_ALBEDO)
-        _set(prog, "u_albedo", UNIT_ALBEDO)
+def draw(programs, gpu_scene, pass_defines: dict, setup):
+    """Draw every mesh, in scene order, into the bound framebuffer, each with the variant
+    of surface.glsl made for what it has (``GpuMesh.defines``). ``setup(prog)`` sets the
+    per-pass uniforms, once for each program used."""
+    ready = set()
+    for i, mesh in enumerate(gpu_scene.meshes):
+        prog = programs.get("surface.glsl", **pass_defines, **mesh.defines)
+        if prog.glo not in ready:
+            setup(prog)
+            ready.add(prog.glo)
+        if mesh.texture is not None:
+            mesh.texture.use(UNIT_ALBEDO)
+            _set(prog, "u_albedo", UNIT_ALBEDO)
         _set(prog, "u_alpha_cutoff", mesh.alpha_cutoff)
+        _set(prog, "u_color", mesh.color)
         _set(prog, "u_double_sided", mesh.double_sided)
-        vao.render(moderngl.TRIANGLES)
+        gpu_scene.vertex_array(i, prog).render(moderngl.TRIANGLES)

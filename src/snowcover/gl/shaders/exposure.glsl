@@ -10,6 +10,9 @@
 #ifndef PACKED_RING
 #define PACKED_RING 0
 #endif
+#ifndef HAS_CONTROL
+#define HAS_CONTROL 1                 // 0: no control map (all ones), no texture read
+#endif
 #ifndef SLOPE_FROM_DERIVATIVES
 #define SLOPE_FROM_DERIVATIVES 0
 #endif
@@ -115,5 +118,9 @@ float exposure_share(vec3 sky, vec3 normal) {
 float exposure(vec3 sky, vec3 normal, float noise01) {
     float share = exposure_share(sky, normal);
     float fe = share > 0.0 ? clamp(share + u_exposure_noise * noise01, 0.0, 1.0) : 0.0;
+#if HAS_CONTROL
     return fe * texture(u_control, sky.xy).r;
+#else
+    return fe;
+#endif
 }

@@ -2,6 +2,10 @@
 // The sky pass (§4.1): scene depth seen along the snow direction with a parallel
 // projection. Only depth is written; alpha-masked texels (leaf cards) are cut out.
 
+#ifndef ALPHA_CUTOUT
+#define ALPHA_CUTOUT 1               // 0 for opaque meshes: no texture read, no discard
+#endif
+
 uniform mat4 u_sky_matrix;
 
 #if defined VERTEX_SHADER
@@ -21,12 +25,14 @@ void main() {
 #elif defined FRAGMENT_SHADER
 
 uniform sampler2D u_albedo;
-uniform float u_alpha_cutoff;        // < 0: opaque
+uniform float u_alpha_cutoff;        // cut out below this alpha
 in vec2 v_uv;
 in float v_alpha;
 
 void main() {
-    if (u_alpha_cutoff >= 0.0 && v_alpha * textureLod(u_albedo, v_uv, 0.0).a < u_alpha_cutoff) discard;
+#if ALPHA_CUTOUT
+    if (v_alpha * textureLod(u_albedo, v_uv, 0.0).a < u_alpha_cutoff) discard;
+#endif
 }
 
 #endif
