@@ -22,13 +22,20 @@ PIXEL_TOLERANCE = 6
 #: Share of pixels allowed to differ (rasterisation and rounding across Mesa builds).
 MAX_DIFFERING = 0.01
 
+# The first four were made with the forward pass, before the deferred one existed: they
+# pin that the forward path (the paper's) did not change. The "_deferred" ones pin the default.
+FORWARD = SnowParams(shading="forward")
 CASES = {
-    "demo": (demo_scene, dict(), SnowParams()),
-    "table": (table_scene, dict(elevation=35.0, azimuth=20.0), SnowParams(ring_radius=0.3, displacement="off")),
+    "demo": (demo_scene, dict(), FORWARD),
+    "demo_deferred": (demo_scene, dict(), SnowParams()),
+    "table": (table_scene, dict(elevation=35.0, azimuth=20.0),
+              FORWARD.replace(ring_radius=0.3, displacement="off")),
+    "table_deferred": (table_scene, dict(elevation=35.0, azimuth=20.0),
+                       SnowParams(ring_radius=0.3, displacement="off")),
     "table_method2": (lambda: subdivide(table_scene(), 0.25), dict(elevation=30.0, azimuth=20.0),
                       SnowParams(displacement="method2", thickness=0.25)),
     "slope45_wind": (lambda: slope_scene(45.0), dict(elevation=40.0),
-                     SnowParams(direction=(0.3, -1.0, 0.2), seed=11, cube_map_normalize=True)),
+                     FORWARD.replace(direction=(0.3, -1.0, 0.2), seed=11, cube_map_normalize=True)),
 }
 
 

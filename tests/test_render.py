@@ -36,8 +36,10 @@ def ground_from_below(renderer, scene, params):
     return f, ground, np.max(np.nan_to_num(xz, nan=np.inf), axis=-1)
 
 
-def test_open_flat_ground_is_fully_exposed(renderer, tables):
-    for params in (P(), P(packed_ring=True), P(slope_bias="normal")):
+@pytest.mark.parametrize("shading", ["deferred", "forward"])
+def test_open_flat_ground_is_fully_exposed(renderer, tables, shading):
+    for params in (P(shading=shading), P(shading=shading, packed_ring=True),
+                   P(shading=shading, slope_bias="normal")):
         f, ground, cheb = ground_from_below(renderer, tables, params)
         radius = renderer.ring_radius(params)
         far = ground & (cheb > TABLE_HALF_SIZE_M + radius + 0.1)
@@ -45,10 +47,11 @@ def test_open_flat_ground_is_fully_exposed(renderer, tables):
         assert np.all(f.exposure[far] == 1.0), params
 
 
+@pytest.mark.parametrize("shading", ["deferred", "forward"])
 @pytest.mark.parametrize("ring_radius,map_size", [(0.15, 2048), (0.35, 2048), (0.35, 1024)])
 def test_ground_under_table_is_bare_but_for_a_rim_as_wide_as_the_ring(renderer, tables, ring_radius,
-                                                                      map_size):
-    params = P(ring_radius=ring_radius, map_size=map_size)
+                                                                      map_size, shading):
+    params = P(ring_radius=ring_radius, map_size=map_size, shading=shading)
     f, ground, cheb = ground_from_below(renderer, tables, params)
     margin = 0.06  # map texels and pixel footprint, metres
     inner = ground & (cheb < TABLE_HALF_SIZE_M - ring_radius - margin)
@@ -71,10 +74,11 @@ def test_table_top_is_exposed_and_snowed(renderer, tables):
     assert np.median(f.snow[top]) > 0.95
 
 
+@pytest.mark.parametrize("shading", ["deferred", "forward"])
 @pytest.mark.parametrize("angle", [0.0, 30.0, 60.0, 80.0])
-def test_inclination_follows_cos_theta_plus_noise(renderer, angle):
+def test_inclination_follows_cos_theta_plus_noise(renderer, angle, shading):
     scene = slope_scene(angle)
-    f = render(renderer, scene, elevation=70, size=(200, 150))
+    f = render(renderer, scene, P(shading=shading), elevation=70, size=(200, 150))
     a = math.radians(angle)
     top_normal = np.array([0.0, math.cos(a), math.sin(a)])
     on_top = f.mask & (f.normal @ top_normal > 0.999) & (f.position[..., 1] > 0.5)
@@ -94,8 +98,9 @@ def test_faces_looking_down_get_no_snow(renderer):
     assert np.all(f.inclination[down] == 0.0) and np.all(f.snow[down] == 0.0)
 
 
-def test_snow_is_exposure_times_inclination(renderer):
-    f = render(renderer, demo_scene())
+@pytest.mark.parametrize("shading", ["deferred", "forward"])
+def test_snow_is_exposure_times_inclination(renderer, shading):
+    f = render(renderer, demo_scene(), P(shading=shading))
     expected = np.clip(f.exposure * f.inclination, 0.0, 1.0)
     np.testing.assert_allclose(f.snow, expected, atol=1e-6)
     assert f.snow.max() > 0.9 and f.snow[f.mask].min() == 0.0
@@ -212,8 +217,31 @@ def test_the_fast_image_path_matches_the_full_frame(renderer):
     scene = demo_scene()
     renderer.resize((160, 120))
     cam = Camera.orbit(scene, aspect=160 / 120)
-    for params in (SnowParams(), P()):
+    for params in (SnowParams(), P(), SnowParams(shading="forward")):
         full = renderer.render(scene, cam, params).image().astype(int)
         fast = renderer.image(scene, cam, params).astype(int)
         assert fast.shape == full.shape and fast.dtype == np.int64
         assert np.abs(full - fast).max() <= 1  # the GPU's sRGB encoding rounds like ours
+
+
+@pytest.mark.parametrize("displacement", ["method1", "off"])
+def test_deferred_shading_matches_the_forward_pass(renderer, displacement):
+    """The same equations, once per pixel instead of once per fragment: equal but for
+    rounding, and for dE on the one-pixel seams where a pixel's neighbour is another surface."""
+    scene = demo_scene()
+    renderer.resize((320, 240))
+    cam = Camera.orbit(scene, aspect=320 / 240)
+    fwd = renderer.render(scene, cam, SnowParams(displacement=displacement, shading="forward"))
+    dfr = renderer.render(scene, cam, SnowParams(displacement=displacement, shading="deferred"))
+    assert np.array_equal(fwd.mask, dfr.mask) and fwd.mask.sum() > 15000
+    m = fwd.mask
+    for a, b in ((fwd.snow, dfr.snow), (fwd.exposure, dfr.exposure), (fwd.inclination, dfr.inclination)):
+        err = np.abs(a - b)[m]
+        assert np.percentile(err, 99.9) < 2e-3 and err.mean() < 1e-4
+    np.testing.assert_array_equal(fwd.position, dfr.position)
+    np.testing.assert_array_equal(fwd.normal, dfr.normal)
+    np.testing.assert_array_equal(fwd.thickness, dfr.thickness)
+    colour = np.abs(fwd.color - dfr.color).max(axis=-1)
+    assert colour.mean() < 2e-3 and np.mean(colour > 0.02) < 0.01
+    # deferred shading skips pixels where nothing was drawn
+    np.testing.assert_array_equal(dfr.color[~m], fwd.color[~m])

@@ -95,6 +95,8 @@ def variants(full: SnowParams) -> list[Variant]:
         v.append(Variant(f"ring{k + 1}", full.replace(ring_samples=k)))
     v.append(Variant("packed_ring", full.replace(packed_ring=not full.packed_ring)))
     v.append(Variant("cube_map", full.replace(cube_map_normalize=not full.cube_map_normalize)))
+    other = "forward" if full.shading == "deferred" else "deferred"
+    v.append(Variant(other, full.replace(shading=other)))
     v.append(Variant("method2", full.replace(displacement="method2")))
     v.append(Variant("no_displacement", full.replace(displacement="off")))
     v.append(Variant("vertex_snow_readback", full.replace(vertex_snow="readback"), sky_every_frame=True))

@@ -112,6 +112,11 @@ class SnowParams:
     packed_ring: bool = _p(False, "", paper="§6",
                            help="fetch four ring samples at once from an RGBA texture made with "
                                 "the occlusion map")
+    shading: str = _p("deferred", "", choices=("deferred", "forward"), paper="§5 (forward)",
+                      help="deferred: a geometry pass stores position, normal, slope and albedo, "
+                           "then one full-screen pass shades each pixel once; forward: the "
+                           "paper's single pass, every fragment shaded as it is drawn (method 2 "
+                           "and the plain floor are always forward)")
 
     def __post_init__(self):
         for f in fields(self):

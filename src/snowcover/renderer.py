@@ -94,6 +94,9 @@ class Renderer:
         self._layer_fbo = None
         self._vertex_key = None
         self._vertex_snow = None
+        self._gbuffer = None
+        self._gbuffer_fbo = None
+        self._empty_vaos: dict = {}
         self.size = None
         self.resize(size)
         #: How many times each cached thing was (re)made, for tests and the viewer.
@@ -120,6 +123,7 @@ class Renderer:
         if self._fbo is not None:
             for r in (self._fbo, self._layer_fbo, self._image_fbo, self._image_tex, *self._targets):
                 r.release()
+        self._release_gbuffer()
         self.size = (w, h)
         self._targets = [self.ctx.texture((w, h), 4, dtype="f4") for _ in range(4)]
         self._depth = self.ctx.depth_renderbuffer((w, h))
@@ -132,6 +136,30 @@ class Renderer:
         self._image_tex = self.ctx.texture((w, h), 4, internal_format=GL_SRGB8_ALPHA8)
         self._image_fbo = self.ctx.framebuffer(color_attachments=[self._image_tex], depth_attachment=self._depth)
         self._last_color = self._targets[0]
+
+    def _gbuffer_fbos(self):
+        """Deferred shading's targets, made on first use at this size: (G-buffer alone,
+        G-buffer + position and normal targets, colour + snow targets) framebuffers. The G-buffer is
+        position (RGBA32F), normal + slope (RGBA16F) and albedo (sRGB8), 28 bytes a pixel."""
+        if self._gbuffer is None:
+            size = self.size
+            tex = [self.ctx.texture(size, 4, dtype="f4"), self.ctx.texture(size, 4, dtype="f2"),
+                   self.ctx.texture(size, 4, internal_format=GL_SRGB8_ALPHA8)]
+            for t in tex:
+                t.filter = (moderngl.NEAREST, moderngl.NEAREST)
+            self._gbuffer = tex
+            d = self._depth
+            fb = self.ctx.framebuffer
+            self._gbuffer_fbo = (fb(color_attachments=tex, depth_attachment=d),
+                                 fb(color_attachments=[*tex, *self._targets[2:4]], depth_attachment=d),
+                                 fb(color_attachments=self._targets[:2], depth_attachment=d))
+        return self._gbuffer_fbo
+
+    def _release_gbuffer(self):
+        for r in [*(getattr(self, "_gbuffer", None) or []), *(getattr(self, "_gbuffer_fbo", None) or [])]:
+            r.release()
+        self._gbuffer = None
+        self._gbuffer_fbo = None
 
     def _scene(self, scene) -> GpuScene:
         if self._gpu_scene is None or self._gpu_scene.scene is not scene:
@@ -340,13 +368,18 @@ class Renderer:
         fbo = self._fbo if write_aovs else self._image_fbo
         layer_fbo = self._layer_fbo if write_aovs else self._image_fbo
         self._last_color = self._targets[0] if write_aovs else self._image_tex
-        if not write_aovs:
+        deferred = snow and method != "method2" and params.shading == "deferred"
+        if not write_aovs or deferred:
+            # sRGB targets are encoded on write (float targets are not affected)
             self.ctx.enable_direct(GL_FRAMEBUFFER_SRGB)
         with self.ctx.scope(fbo, enable=moderngl.DEPTH_TEST):
             self.ctx.viewport = (0, 0, w, h)
             # every target starts as (background, alpha 0); alpha 0 marks "no surface"
             fbo.clear(*bg, 0.0, depth=1.0)
-            if method == "method2":  # §4.1.2: surfaces first, then the snow layer over them
+            if deferred:
+                self._deferred(gpu, camera, params, inputs, write_aovs,
+                               displace=1 if method == "method1" else 0)
+            elif method == "method2":  # §4.1.2: surfaces first, then the snow layer over them
                 self._pass(gpu, camera, params, inputs, write_aovs=write_aovs, snow=True, displace=0, layer=1)
                 with self.ctx.scope(layer_fbo, enable=moderngl.DEPTH_TEST | moderngl.BLEND):
                     self.ctx.viewport = (0, 0, w, h)
@@ -357,8 +390,35 @@ class Renderer:
             else:
                 self._pass(gpu, camera, params, inputs, write_aovs=write_aovs, snow=snow,
                            displace=1 if method == "method1" else 0, layer=0)
-        if not write_aovs:
+        if not write_aovs or deferred:
             self.ctx.disable_direct(GL_FRAMEBUFFER_SRGB)
+
+    def _deferred(self, gpu, camera, params, inputs, write_aovs, displace):
+        """Deferred shading: the geometry pass into the G-buffer (and, with AOVs, straight
+        into the position and normal targets), then the full-screen resolve."""
+        image_geometry, aov_geometry, aov_resolve = self._gbuffer_fbos()
+        w, h = self.size
+        aspect = w / h
+        with self.ctx.scope(image_geometry, enable=moderngl.DEPTH_TEST):
+            self.ctx.viewport = (0, 0, w, h)
+            image_geometry.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)  # coverage 0 where nothing is drawn
+        geometry = aov_geometry if write_aovs else image_geometry
+        with self.ctx.scope(geometry, enable=moderngl.DEPTH_TEST):
+            self.ctx.viewport = (0, 0, w, h)
+            surface.draw(self.programs, gpu,
+                         surface.defines(params, write_aovs, displace=displace, control=inputs.has_control),
+                         lambda prog: surface.set_uniforms(prog, camera, aspect, params, inputs),
+                         program="gbuffer.glsl")
+        target = aov_resolve if write_aovs else self._image_fbo
+        with self.ctx.scope(target, enable=moderngl.DEPTH_TEST):
+            self.ctx.viewport = (0, 0, w, h)
+            # only where the geometry pass drew (depth < 1): the triangle lies at depth 1
+            self.ctx.depth_func = ">"
+            target.depth_mask = False
+            surface.resolve(self.ctx, self.programs, camera, aspect, self.size, params, inputs,
+                            self._gbuffer, write_aovs, self._empty_vaos)
+            target.depth_mask = True
+            self.ctx.depth_func = "<"
 
     @_current
     def read_image(self) -> np.ndarray:
@@ -412,8 +472,10 @@ class Renderer:
 
     @_current
     def release(self):
+        self._release_gbuffer()
         for r in [self._gpu_scene, self._sky, self._noise, self._cube, self._control, self._white,
-                  self._fbo, self._layer_fbo, self._image_fbo, self._image_tex, *self._targets, *self._ring_packed]:
+                  self._fbo, self._layer_fbo, self._image_fbo, self._image_tex, *self._targets, *self._ring_packed,
+                  *self._empty_vaos.values()]:
             if r is not None:
                 r.release()
         self.programs.release()

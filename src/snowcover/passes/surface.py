@@ -11,8 +11,11 @@ from ..camera import gl_bytes
 from ..noise import SECOND_LOOKUP_OFFSET
 from ..vertex_snow import DEPTH_EPSILON_STEPS, DEPTH_STEP
 
-#: Texture units, fixed for every program.
+#: Texture units, fixed for every program (units 5..12 hold up to 8 packed ring blocks).
 UNIT_ALBEDO, UNIT_SKY, UNIT_NOISE, UNIT_CONTROL, UNIT_CUBE, UNIT_RING0 = 0, 1, 2, 3, 4, 5
+#: The deferred G-buffer's three textures, read by resolve.glsl.
+UNIT_GBUFFER = (13, 14, 15)
+GBUFFER_SAMPLERS = ("u_gbuffer_base", "u_gbuffer_geometry", "u_gbuffer_albedo")
 
 
 @dataclass
@@ -116,13 +119,14 @@ def set_snow_uniforms(prog, params, inputs: SurfaceInputs):
         _set(prog, "u_ring_packed", units.tobytes())
 
 
-def draw(programs, gpu_scene, pass_defines: dict, setup):
+def draw(programs, gpu_scene, pass_defines: dict, setup, program: str = "surface.glsl"):
     """Draw every mesh, in scene order, into the bound framebuffer, each with the variant
-    of surface.glsl made for what it has (``GpuMesh.defines``). ``setup(prog)`` sets the
-    per-pass uniforms, once for each program used."""
+    of ``program`` (surface.glsl, or gbuffer.glsl for deferred shading) made for what it
+    has (``GpuMesh.defines``). ``setup(prog)`` sets the per-pass uniforms, once for each
+    program used."""
     ready = set()
     for i, mesh in enumerate(gpu_scene.meshes):
-        prog = programs.get("surface.glsl", **pass_defines, **mesh.defines)
+        prog = programs.get(program, **pass_defines, **mesh.defines)
         if prog.glo not in ready:
             setup(prog)
             ready.add(prog.glo)
@@ -133,3 +137,23 @@ def draw(programs, gpu_scene, pass_defines: dict, setup):
         _set(prog, "u_color", mesh.color)
         _set(prog, "u_double_sided", mesh.double_sided)
         gpu_scene.vertex_array(i, prog).render(moderngl.TRIANGLES)
+
+
+def resolve(ctx, programs, camera, aspect: float, size, params, inputs: SurfaceInputs, gbuffer,
+            write_aovs: bool, empty_vao_cache: dict):
+    """Deferred shading's second pass into the bound framebuffer (whose depth is the
+    geometry pass's): one full-screen triangle, the snow of each covered pixel.
+    ``gbuffer``: the three textures written by gbuffer.glsl."""
+    d = defines(params, write_aovs, control=inputs.has_control)
+    prog = programs.get("resolve.glsl", **{k: v for k, v in d.items() if k not in ("SNOW", "DISPLACE", "LAYER")})
+    view_proj = camera.projection(aspect) @ camera.view()
+    _set(prog, "u_inverse_view_proj", gl_bytes(np.linalg.inv(view_proj)))
+    _set(prog, "u_viewport", (float(size[0]), float(size[1])))
+    set_snow_uniforms(prog, params, inputs)
+    for unit, name, tex in zip(UNIT_GBUFFER, GBUFFER_SAMPLERS, gbuffer):
+        tex.use(unit)
+        _set(prog, name, unit)
+    vao = empty_vao_cache.get(prog.glo)
+    if vao is None:
+        vao = empty_vao_cache[prog.glo] = ctx.vertex_array(prog, [])
+    vao.render(moderngl.TRIANGLES, vertices=3)

@@ -71,8 +71,8 @@ float packed_block(sampler2D block, int b, ivec2 texel, float depth, vec2 g, flo
 #endif
 
 // The raw share of open samples, in [0, 1] (before noise and the control map).
-float exposure_share(vec3 sky, vec3 normal) {
-    vec2 g = receiver_slope(sky, normal);
+// g: the receiver's slope, receiver_slope().
+float exposure_share(vec3 sky, vec2 g) {
     float bias = u_bias_texels * dot(abs(g), u_sky_texel) + u_depth_epsilon;
     ivec2 size = textureSize(u_sky_depth, 0);
     ivec2 texel = clamp(ivec2(sky.xy * vec2(size)), ivec2(0), size - 1);
@@ -114,13 +114,18 @@ float exposure_share(vec3 sky, vec3 normal) {
 }
 
 // f_e: share, plus noise in [0, exposure_noise] where the share is > 0, clamped to
-// [0, 1], times the control map.
-float exposure(vec3 sky, vec3 normal, float noise01) {
-    float share = exposure_share(sky, normal);
+// [0, 1], times the control map. g: the receiver's slope, receiver_slope().
+float exposure_with_slope(vec3 sky, vec2 g, float noise01) {
+    float share = exposure_share(sky, g);
     float fe = share > 0.0 ? clamp(share + u_exposure_noise * noise01, 0.0, 1.0) : 0.0;
 #if HAS_CONTROL
     return fe * texture(u_control, sky.xy).r;
 #else
     return fe;
 #endif
+}
+
+// f_e of a receiver at sky with this normal.
+float exposure(vec3 sky, vec3 normal, float noise01) {
+    return exposure_with_slope(sky, receiver_slope(sky, normal), noise01);
 }

@@ -6,6 +6,8 @@
 #endif
 
 uniform sampler3D u_noise;
+uniform float u_noise_frequency;     // base-octave tiles per world unit
+uniform vec3 u_noise_offset;         // second lookup offset, tiles
 
 // p: position in base-octave tiles. Returns the normalised octave sum in [0, 1]^3.
 vec3 octave_noise(vec3 p) {

@@ -18,9 +18,9 @@ vec3 surface_color(vec3 albedo, vec3 n) {
 }
 
 // §3.2: Phong snow with distorted normals N_α = N + α n − dE, renormalised.
-// dE carries the screen-space derivatives of f_e: d/dx into x, d/dy into z.
-vec3 snow_color(vec3 n, vec3 view_dir, float fe, vec3 noise_a, vec3 noise_b) {
-    vec3 dE = u_gradient_scale * vec3(dFdx(fe), 0.0, dFdy(fe));
+// dfe: the screen-space derivatives of f_e (d/dx, d/dy), which dE carries into x and z.
+vec3 snow_color(vec3 n, vec3 view_dir, vec2 dfe, vec3 noise_a, vec3 noise_b) {
+    vec3 dE = u_gradient_scale * vec3(dfe.x, 0.0, dfe.y);
     vec3 nd = NORMALIZE(n + u_diffuse_alpha * noise_a - dE);
     vec3 ns = NORMALIZE(n + u_specular_alpha * noise_b - dE);
     vec3 diffuse = u_snow_color * (ambient_light(nd) + u_light_color * max(dot(nd, u_light_dir), 0.0));

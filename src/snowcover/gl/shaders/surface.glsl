@@ -1,127 +1,15 @@
 #version 330 core
-// The surface pass: the scene from the camera with the paper's snow (§3, §4).
-// Defines:
-//   WRITE_AOVS  1: also write f_p/f_e/f_inc, position and normal targets
-//   SNOW        0: plain Phong surfaces, the benchmark's floor
-//   DISPLACE    0: none; 1: method 1 (§4.1.1), offset attribute from the read-back map;
-//               2: method 2 (§4.1.2), offset by f_inc computed here
-//   LAYER       0: one pass; 1: method 2's first pass (surfaces without snow);
-//               2: method 2's snow layer (colour with f_e as alpha, blended over pass 1)
-// Per mesh (so a mesh pays only for what it has; llvmpipe runs both sides of a branch):
-//   HAS_TEXTURE    1: a base-colour texture and uvs
-//   ALPHA_CUTOUT   1: glTF MASK cut-outs (a shader that can discard loses early depth tests)
-//   VERTEX_COLORS  1: colours vary per vertex; 0: one colour for the mesh, u_color
-#ifndef WRITE_AOVS
-#define WRITE_AOVS 1
-#endif
-#ifndef SNOW
-#define SNOW 1
-#endif
-#ifndef DISPLACE
-#define DISPLACE 0
-#endif
-#ifndef LAYER
-#define LAYER 0
-#endif
-#ifndef HAS_TEXTURE
-#define HAS_TEXTURE 1
-#endif
-#ifndef ALPHA_CUTOUT
-#define ALPHA_CUTOUT 1
-#endif
-#ifndef VERTEX_COLORS
-#define VERTEX_COLORS 1
-#endif
+// The forward surface pass: the scene from the camera with the paper's snow (§3, §4),
+// every fragment shaded as it is drawn, as in the paper. The switches and the vertex
+// stage are in surface_common.glsl; the deferred alternative is gbuffer.glsl + resolve.glsl.
 
-uniform mat4 u_view_proj;
-uniform mat4 u_sky_matrix;           // world -> sky clip space
-uniform vec3 u_eye;                  // camera position, world
-uniform vec3 u_eye_forward;          // camera viewing direction, unit
-uniform float u_thickness;           // snow depth where f_p = 1, world units
-uniform float u_noise_frequency;     // base-octave tiles per world unit
-uniform vec3 u_noise_offset;         // second lookup offset, tiles
+#include "surface_common.glsl"
 
-#include "common.glsl"
-#include "noise.glsl"
-#include "accumulation.glsl"
-
-#if defined VERTEX_SHADER
-
-in vec3 in_position;
-in vec3 in_normal;
-#if HAS_TEXTURE
-in vec2 in_uv;
-#endif
-#if VERTEX_COLORS
-in vec4 in_color;
-#endif
-#if DISPLACE == 1
-in vec3 in_offset;                   // f_p times a unit direction, per vertex
-#endif
-
-out vec3 v_world;                    // displaced position
-out vec3 v_base;                     // position on the surface, where the snow lies
-out vec3 v_normal;
-#if HAS_TEXTURE
-out vec2 v_uv;
-#endif
-#if VERTEX_COLORS
-out vec4 v_color;
-#endif
-out vec3 v_sky;
-#if WRITE_AOVS
-out float v_thickness;
-#endif
-
-void main() {
-#if DISPLACE == 1
-    vec3 offset = u_thickness * in_offset;
-#elif DISPLACE == 2
-    vec3 n = NORMALIZE(in_normal);
-    float finc = inclination(n, scalar_noise(octave_noise(in_position * u_noise_frequency)));
-    vec3 offset = u_thickness * clamp(finc, 0.0, 1.0) * n;
-#else
-    vec3 offset = vec3(0.0);
-#endif
-    v_base = in_position;
-    v_world = in_position + offset;
-#if WRITE_AOVS
-    v_thickness = length(offset);
-#endif
-    v_normal = in_normal;
-#if HAS_TEXTURE
-    v_uv = in_uv;
-#endif
-#if VERTEX_COLORS
-    v_color = in_color;
-#endif
-    v_sky = (u_sky_matrix * vec4(in_position, 1.0)).xyz * 0.5 + 0.5;
-    gl_Position = u_view_proj * vec4(v_world, 1.0);
-}
-
-#elif defined FRAGMENT_SHADER
+#if defined FRAGMENT_SHADER
 
 #include "exposure.glsl"
 #include "snow.glsl"
-
-uniform sampler2D u_albedo;          // base-colour texture, sRGB-decoded by the sampler
-uniform float u_alpha_cutoff;        // cut out below this alpha (ALPHA_CUTOUT)
-uniform vec4 u_color;                // the mesh's linear RGBA colour (VERTEX_COLORS 0)
-uniform bool u_double_sided;
-
-in vec3 v_world;
-in vec3 v_base;
-in vec3 v_normal;
-#if HAS_TEXTURE
-in vec2 v_uv;
-#endif
-#if VERTEX_COLORS
-in vec4 v_color;
-#endif
-in vec3 v_sky;
-#if WRITE_AOVS
-in float v_thickness;
-#endif
+#include "snow_terms.glsl"
 
 layout(location = 0) out vec4 out_color;     // linear RGB (alpha: coverage, or f_e in LAYER 2)
 #if WRITE_AOVS
@@ -131,39 +19,16 @@ layout(location = 3) out vec4 out_normal;    // world unit normal, snow thicknes
 #endif
 
 void main() {
-#if VERTEX_COLORS
-    vec4 color = v_color;
-#else
-    vec4 color = u_color;
-#endif
-#if HAS_TEXTURE
-    vec4 albedo = color * texture(u_albedo, v_uv);
-#else
-    vec4 albedo = color;
-#endif
-#if ALPHA_CUTOUT
-    // cut-outs test the full-resolution alpha: mipmaps would average leaves away
-#if HAS_TEXTURE
-    float coverage = color.a * textureLod(u_albedo, v_uv, 0.0).a;
-#else
-    float coverage = color.a;
-#endif
-    if (coverage < u_alpha_cutoff) discard;
-#endif
-
-    vec3 n = NORMALIZE(v_normal);
-    if (u_double_sided && !gl_FrontFacing) n = -n;
+    vec4 albedo = material();
+    vec3 n = shading_normal();
     vec3 view_dir = NORMALIZE(u_eye - v_world);
     vec3 lit = surface_color(albedo.rgb, n);
 
 #if SNOW
-    vec3 p = v_base * u_noise_frequency;
-    vec3 noise_a = octave_noise(p);
-    vec3 noise_b = octave_noise(p + u_noise_offset);
-    float fe = exposure(v_sky, n, scalar_noise(noise_b));
-    float finc = inclination(n, scalar_noise(noise_a));
-    float fp = prediction(fe, finc);
-    vec3 snow = snow_color(n, view_dir, fe, vector_noise(noise_a), vector_noise(noise_b));
+    vec3 noise_a, noise_b;
+    vec3 f = snow_terms(v_base, v_sky, n, receiver_slope(v_sky, n), noise_a, noise_b);
+    float fe = f.x, finc = f.y, fp = f.z;
+    vec3 snow = snow_color(n, view_dir, vec2(dFdx(fe), dFdy(fe)), vector_noise(noise_a), vector_noise(noise_b));
 #if LAYER == 1
     out_color = vec4(lit, 1.0);
 #elif LAYER == 2

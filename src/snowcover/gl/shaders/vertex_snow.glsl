@@ -5,8 +5,6 @@
 // stage; the receiver slope comes from the normal (a vertex has no screen derivatives).
 #define SLOPE_FROM_DERIVATIVES 0
 
-uniform float u_noise_frequency;     // base-octave tiles per world unit
-uniform vec3 u_noise_offset;         // second lookup offset, tiles
 uniform mat4 u_sky_matrix;           // world -> sky clip space
 
 #include "common.glsl"

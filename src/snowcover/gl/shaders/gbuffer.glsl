@@ -1,0 +1,35 @@
+#version 330 core
+// Deferred shading, pass 1 of 2: the geometry pass. Each fragment stores only what the
+// snow needs (no texture of the occlusion map or the noise is read here); resolve.glsl
+// then shades every pixel once. The switches and the vertex stage are in
+// surface_common.glsl (SNOW is 1 and LAYER 0 here: method 2 and the plain floor are
+// forward only).
+
+#include "surface_common.glsl"
+
+#if defined FRAGMENT_SHADER
+
+#include "exposure.glsl"
+
+layout(location = 0) out vec4 out_base;      // point on the surface (world xyz), 1
+layout(location = 1) out vec4 out_geometry;  // octahedral unit normal (xy), receiver slope (zw)
+layout(location = 2) out vec4 out_albedo;    // linear albedo (sRGB-encoded target), coverage 1
+#if WRITE_AOVS
+layout(location = 3) out vec4 out_position;  // world xyz, view depth
+layout(location = 4) out vec4 out_normal;    // world unit normal, snow thickness
+#endif
+
+void main() {
+    vec4 albedo = material();
+    vec3 n = shading_normal();
+    // the slope is taken here, where screen derivatives run along this triangle's plane
+    out_base = vec4(v_base, 1.0);
+    out_geometry = vec4(oct_encode(n), receiver_slope(v_sky, n));
+    out_albedo = vec4(albedo.rgb, 1.0);
+#if WRITE_AOVS
+    out_position = vec4(v_world, dot(v_world - u_eye, u_eye_forward));
+    out_normal = vec4(n, v_thickness);
+#endif
+}
+
+#endif

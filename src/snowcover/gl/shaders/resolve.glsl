@@ -1,0 +1,77 @@
+#version 330 core
+// Deferred shading, pass 2 of 2: the snow of every covered pixel, once, from the G-buffer
+// of gbuffer.glsl, drawn as one full-screen triangle at the far plane with the depth test
+// "greater", so pixels where nothing was drawn are skipped by the early depth test.
+// Why: meshes of a few pixels per triangle waste most of a CPU's (or GPU's) shading lanes
+// on the edges of triangles; here every lane is a pixel. Same equations as surface.glsl.
+// Defines: WRITE_AOVS 1: also write the snow target (f_p, f_e, f_inc, coverage).
+#ifndef WRITE_AOVS
+#define WRITE_AOVS 1
+#endif
+// A screen derivative of f_e is kept only between pixels within this angle's sine of
+// one another's tangent plane (else the neighbour is another surface: dE there is 0).
+#define SAME_SURFACE_SINE 0.5
+
+uniform mat4 u_sky_matrix;           // world -> sky clip space
+uniform mat4 u_inverse_view_proj;    // camera clip space -> world
+uniform vec2 u_viewport;             // image size, pixels
+uniform sampler2D u_gbuffer_base;
+uniform sampler2D u_gbuffer_geometry;
+uniform sampler2D u_gbuffer_albedo;
+
+#include "common.glsl"
+#include "noise.glsl"
+#include "accumulation.glsl"
+
+#if defined VERTEX_SHADER
+
+void main() {
+    vec2 p = vec2((gl_VertexID << 1) & 2, gl_VertexID & 2);
+    gl_Position = vec4(p * 2.0 - 1.0, 1.0, 1.0);
+}
+
+#elif defined FRAGMENT_SHADER
+
+#include "exposure.glsl"
+#include "snow.glsl"
+#include "snow_terms.glsl"
+
+layout(location = 0) out vec4 out_color;     // linear RGB, coverage
+#if WRITE_AOVS
+layout(location = 1) out vec4 out_snow;      // f_p, f_e, f_inc, coverage
+#endif
+
+// The screen derivative d(f_e) along one axis, or 0 where the neighbour in the pixel
+// quad is not on this surface (background, or another surface across a silhouette).
+float surface_derivative(float dfe, vec3 dbase, float dcoverage, vec3 n) {
+    bool same = dcoverage == 0.0 && abs(dot(dbase, n)) <= SAME_SURFACE_SINE * length(dbase);
+    return same ? dfe : 0.0;
+}
+
+void main() {
+    ivec2 px = ivec2(gl_FragCoord.xy);
+    vec4 base = texelFetch(u_gbuffer_base, px, 0);
+    vec4 geometry = texelFetch(u_gbuffer_geometry, px, 0);
+    vec4 albedo = texelFetch(u_gbuffer_albedo, px, 0);
+    vec3 n = oct_decode(geometry.xy);
+    vec3 sky = (u_sky_matrix * vec4(base.xyz, 1.0)).xyz * 0.5 + 0.5;
+    // towards the eye along this pixel's ray (as v_world lies on it in the forward pass)
+    vec2 ndc = gl_FragCoord.xy / u_viewport * 2.0 - 1.0;
+    vec4 near = u_inverse_view_proj * vec4(ndc, -1.0, 1.0);
+    vec4 far = u_inverse_view_proj * vec4(ndc, 1.0, 1.0);
+    vec3 view_dir = NORMALIZE(near.xyz / near.w - far.xyz / far.w);
+    vec3 lit = surface_color(albedo.rgb, n);
+
+    vec3 noise_a, noise_b;
+    vec3 f = snow_terms(base.xyz, sky, n, geometry.zw, noise_a, noise_b);
+    float fe = f.x, finc = f.y, fp = f.z;
+    vec2 dfe = vec2(surface_derivative(dFdx(fe), dFdx(base.xyz), dFdx(base.w), n),
+                    surface_derivative(dFdy(fe), dFdy(base.xyz), dFdy(base.w), n));
+    vec3 snow = snow_color(n, view_dir, dfe, vector_noise(noise_a), vector_noise(noise_b));
+    out_color = vec4(blend(fp, snow, lit), 1.0);
+#if WRITE_AOVS
+    out_snow = vec4(fp, fe, finc, 1.0);
+#endif
+}
+
+#endif
