@@ -260,10 +260,11 @@ def _near_open(positions, open_, distance):
     return d < distance
 
 
-def test_gpu_and_readback_vertex_snow_agree(renderer):
+@pytest.mark.parametrize("lookups", [1, 2])
+def test_gpu_and_readback_vertex_snow_agree(renderer, lookups):
     scene = subdivide(table_scene(), 0.2)
-    gpu = renderer.vertex_snow(scene, SnowParams(vertex_snow="gpu"))
-    cpu = renderer.vertex_snow(scene, SnowParams(vertex_snow="readback"))
+    gpu = renderer.vertex_snow(scene, SnowParams(vertex_snow="gpu", noise_lookups=lookups))
+    cpu = renderer.vertex_snow(scene, SnowParams(vertex_snow="readback", noise_lookups=lookups))
     for a, b in zip(gpu, cpu):
         for name in ("exposure", "inclination", "snow"):
             diff = np.abs(getattr(a, name) - getattr(b, name))

@@ -23,8 +23,9 @@ PIXEL_TOLERANCE = 6
 MAX_DIFFERING = 0.01
 
 # The first four were made with the forward pass, before the deferred one existed: they
-# pin that the forward path (the paper's) did not change. The "_deferred" ones pin the default.
-FORWARD = SnowParams(shading="forward")
+# pin that the forward path (the paper's) with two noise lookups did not change. The
+# "_deferred" ones pin the defaults.
+FORWARD = SnowParams(shading="forward", noise_lookups=2)
 CASES = {
     "demo": (demo_scene, dict(), FORWARD),
     "demo_deferred": (demo_scene, dict(), SnowParams()),

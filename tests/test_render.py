@@ -245,3 +245,22 @@ def test_deferred_shading_matches_the_forward_pass(renderer, displacement):
     assert colour.mean() < 2e-3 and np.mean(colour > 0.02) < 0.01
     # deferred shading skips pixels where nothing was drawn
     np.testing.assert_array_equal(dfr.color[~m], fwd.color[~m])
+
+
+def test_one_noise_lookup_drives_exposure_and_inclination_alike(renderer, tables):
+    """The paper's one noise vector (noise_lookups = 1): f_e = share + 0.5 n and
+    f_inc = 1 + 0.4 n on flat ground carry the same n, so the share recovered from them is
+    a whole number of ninths; with a second lookup it is not. f_inc is the same either way."""
+    def fitted_share(lookups):
+        f = render(renderer, tables, P(noise_lookups=lookups, seed=5), elevation=-89.5, azimuth=0.0,
+                   fov=50, size=(200, 200))
+        rim = f.mask & (np.abs(f.position[..., 1]) < 1e-3) & (f.exposure > 0) & (f.exposure < 0.99)
+        assert rim.sum() > 50
+        n = (f.inclination[rim] - 1.0) / P().inclination_noise
+        k = (f.exposure[rim] - P().exposure_noise * n) * 9
+        return f, np.mean(np.abs(k - np.round(k)) < 0.02)
+
+    one, whole_one = fitted_share(1)
+    two, whole_two = fitted_share(2)
+    np.testing.assert_array_equal(one.inclination, two.inclination)
+    assert whole_one > 0.95 and whole_two < 0.5, (whole_one, whole_two)

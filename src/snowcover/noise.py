@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-#: Offset, in base-octave tiles, between the two independent noise lookups the shader
-#: makes (one for f_inc and the diffuse normal, one for f_e and the specular normal).
+#: Offset, in base-octave tiles, of the second noise lookup (``noise_lookups = 2``: the
+#: first serves f_inc and the diffuse normal, the second f_e and the specular normal).
 SECOND_LOOKUP_OFFSET = np.array([0.37, 0.61, 0.13])
 
 

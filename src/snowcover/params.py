@@ -68,6 +68,10 @@ class SnowParams:
                          help="side of the 3D random texture")
     noise_octaves: int = _p(3, "octaves", 1, 8, paper="§4.2",
                             help="octaves summed, each double the frequency and half the amplitude")
+    noise_lookups: int = _p(1, "lookups", 1, 2, paper="§4.2, §3.2",
+                            help="1: the paper's one noise vector per point, for f_inc, f_e and both "
+                                 "normal distortions; 2: a second, offset lookup for f_e and the "
+                                 "specular distortion (decorrelated; as many fetches again)")
     noise_tile: float | None = _p(None, "world units", 0.0, 1e12,
                                   help="world size of one tile of the base octave "
                                        f"(None: {AUTO_NOISE_TILE_FRACTION:g} of the scene radius)")
@@ -87,7 +91,8 @@ class SnowParams:
     diffuse_distortion: float = _p(0.4, "", 0.0, 4.0, paper="§3.2 (α = 0.4)",
                                    help="α for the diffuse normal N + α n − dE")
     specular_distortion: float = _p(0.8, "", 0.0, 4.0, paper="§3.2 (α = 0.8)",
-                                    help="α for the specular normal (second noise vector)")
+                                    help="α for the specular normal (the same noise vector, or "
+                                         "the second lookup's with noise_lookups = 2)")
     exposure_gradient: float = _p(6.0, "normal units per (f_e per pixel)", 0.0, 100.0,
                                   paper="§3.2 (dE)",
                                   help="scale of dE, the screen-space derivative of f_e")

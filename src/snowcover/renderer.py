@@ -223,7 +223,7 @@ class Renderer:
         ring, _ = self._ring(params)
         key = (self._sky_key, ring.tobytes(), params.exposure_noise, params.inclination_noise,
                params.depth_bias, params.curvature_bias, params.seed, params.noise_size,
-               params.noise_octaves, self.noise_frequency(scene, params), id(control), self._control_version,
+               params.noise_octaves, params.noise_lookups, self.noise_frequency(scene, params), id(control), self._control_version,
                params.vertex_snow, params.packed_ring)
         if key != self._vertex_key:
             if params.vertex_snow == "gpu":

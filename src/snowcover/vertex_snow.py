@@ -131,8 +131,11 @@ def vertex_snow(mesh, sky: SkyData, params, ring: np.ndarray, ring_radius: float
     lit, open_ = c > 0, share > 0
     noise_a, noise_b = np.zeros(len(p)), np.zeros(len(p))
     noise_a[lit] = scalar_noise(octave_noise(noise_volume, p[lit], params.noise_octaves))
-    noise_b[open_] = scalar_noise(octave_noise(noise_volume, p[open_] + SECOND_LOOKUP_OFFSET,
-                                               params.noise_octaves))
+    if params.noise_lookups == 2:
+        noise_b[open_] = scalar_noise(octave_noise(noise_volume, p[open_] + SECOND_LOOKUP_OFFSET,
+                                                   params.noise_octaves))
+    else:  # the paper's one noise vector serves f_e too
+        noise_b[open_] = scalar_noise(octave_noise(noise_volume, p[open_], params.noise_octaves))
     fe = np.where(open_, np.clip(share + params.exposure_noise * noise_b, 0.0, 1.0), 0.0)
     fe = fe * sample_control(control, coords)
     finc = np.where(lit, c + params.inclination_noise * noise_a, 0.0)

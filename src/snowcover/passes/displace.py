@@ -19,7 +19,8 @@ def gpu_vertex_snow(ctx: moderngl.Context, programs, gpu_scene, params, inputs, 
     complete framebuffer (a headless context has none by default, and a draw needs one
     bound even when nothing is rasterised)."""
     defines = surface.defines(params, write_aovs=False, control=inputs.has_control)
-    defines = {k: defines[k] for k in ("RING_SAMPLES", "NOISE_OCTAVES", "PACKED_RING", "HAS_CONTROL")}
+    defines = {k: defines[k] for k in ("RING_SAMPLES", "NOISE_OCTAVES", "NOISE_LOOKUPS", "PACKED_RING",
+                                         "HAS_CONTROL")}
     prog = programs.get("vertex_snow.glsl", varyings=("out_snow",), **defines)
     surface.set_snow_uniforms(prog, params, inputs)
     out = []

@@ -47,6 +47,7 @@ def defines(params, write_aovs: bool, snow: bool = True, displace: int = 0, laye
         "LAYER": layer,
         "RING_SAMPLES": params.ring_samples,
         "NOISE_OCTAVES": params.noise_octaves,
+        "NOISE_LOOKUPS": params.noise_lookups,
         "CUBE_NORMALIZE": int(params.cube_map_normalize),
         "PACKED_RING": int(params.packed_ring and params.ring_samples > 0),
         "SLOPE_FROM_DERIVATIVES": int(params.slope_bias == "derivatives"),

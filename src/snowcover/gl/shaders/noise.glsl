@@ -4,6 +4,9 @@
 #ifndef NOISE_OCTAVES
 #define NOISE_OCTAVES 3
 #endif
+#ifndef NOISE_LOOKUPS
+#define NOISE_LOOKUPS 1              // 1: the paper's one noise vector; 2: a second, offset one
+#endif
 
 uniform sampler3D u_noise;
 uniform float u_noise_frequency;     // base-octave tiles per world unit

@@ -22,8 +22,14 @@ void main() {
     vec3 n = normalize(in_normal);
     vec3 p = in_position * u_noise_frequency;
     vec3 sky = (u_sky_matrix * vec4(in_position, 1.0)).xyz * 0.5 + 0.5;
-    float finc = inclination(n, scalar_noise(octave_noise(p)));
-    float fe = exposure(sky, n, scalar_noise(octave_noise(p + u_noise_offset)));
+    vec3 noise = octave_noise(p);
+#if NOISE_LOOKUPS == 2
+    vec3 noise_b = octave_noise(p + u_noise_offset);
+#else
+    vec3 noise_b = noise;
+#endif
+    float finc = inclination(n, scalar_noise(noise));
+    float fe = exposure(sky, n, scalar_noise(noise_b));
     out_snow = vec3(fe, finc, prediction(fe, finc));
 }
 
