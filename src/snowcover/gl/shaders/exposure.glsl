@@ -20,6 +20,7 @@
 // from the sky do not get an unbounded bias.
 #define MAX_SLOPE_DEPTH_PER_UV 64.0
 
+uniform mat4 u_sky_matrix;            // world -> sky clip space
 uniform sampler2D u_sky_depth;        // the occlusion map, nearest filtering
 uniform vec2 u_sky_texel;             // 1 / map size, uv units
 uniform mat3 u_sky_rotation;          // world -> sky view rotation
@@ -36,6 +37,11 @@ uniform ivec2 u_ring[RING_SAMPLES];   // ring offsets, whole texels
 // §6: ring depths packed four to a texel when the map is made.
 uniform sampler2D u_ring_packed[(RING_SAMPLES + 3) / 4];
 #endif
+
+// A world point's place in the map: xy in [0, 1], z its depth from the sky in [0, 1].
+vec3 sky_coordinates(vec3 world) {
+    return (u_sky_matrix * vec4(world, 1.0)).xyz * 0.5 + 0.5;
+}
 
 // Receiver depth change per uv unit: d(depth)/d(u, v).
 vec2 receiver_slope(vec3 sky, vec3 normal) {

@@ -23,8 +23,9 @@ void main() {
     vec4 albedo = material();
     vec3 n = shading_normal();
     // the slope is taken here, where screen derivatives run along this triangle's plane
+    vec3 sky = sky_coordinates(v_base);
     out_base = vec4(v_base, 1.0);
-    out_geometry = vec4(oct_encode(n), receiver_slope(v_sky, n));
+    out_geometry = vec4(oct_encode(n), receiver_slope(sky, n));
     out_albedo = vec4(albedo.rgb, 1.0);
 #if WRITE_AOVS
     out_position = vec4(v_world, dot(v_world - u_eye, u_eye_forward));

@@ -12,7 +12,6 @@
 // one another's tangent plane (else the neighbour is another surface: dE there is 0).
 #define SAME_SURFACE_SINE 0.5
 
-uniform mat4 u_sky_matrix;           // world -> sky clip space
 uniform mat4 u_inverse_view_proj;    // camera clip space -> world
 uniform vec2 u_viewport;             // image size, pixels
 uniform sampler2D u_gbuffer_base;
@@ -54,7 +53,7 @@ void main() {
     vec4 geometry = texelFetch(u_gbuffer_geometry, px, 0);
     vec4 albedo = texelFetch(u_gbuffer_albedo, px, 0);
     vec3 n = oct_decode(geometry.xy);
-    vec3 sky = (u_sky_matrix * vec4(base.xyz, 1.0)).xyz * 0.5 + 0.5;
+    vec3 sky = sky_coordinates(base.xyz);
     // towards the eye along this pixel's ray (as v_world lies on it in the forward pass)
     vec2 ndc = gl_FragCoord.xy / u_viewport * 2.0 - 1.0;
     vec4 near = u_inverse_view_proj * vec4(ndc, -1.0, 1.0);

@@ -26,7 +26,8 @@ void main() {
 
 #if SNOW
     vec3 noise_a, noise_b;
-    vec3 f = snow_terms(v_base, v_sky, n, receiver_slope(v_sky, n), noise_a, noise_b);
+    vec3 sky = sky_coordinates(v_base);
+    vec3 f = snow_terms(v_base, sky, n, receiver_slope(sky, n), noise_a, noise_b);
     float fe = f.x, finc = f.y, fp = f.z;
     vec3 snow = snow_color(n, view_dir, vec2(dFdx(fe), dFdy(fe)), vector_noise(noise_a), vector_noise(noise_b));
 #if LAYER == 1

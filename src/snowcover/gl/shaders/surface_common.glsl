@@ -35,7 +35,6 @@
 #endif
 
 uniform mat4 u_view_proj;
-uniform mat4 u_sky_matrix;           // world -> sky clip space
 uniform vec3 u_eye;                  // camera position, world
 uniform vec3 u_eye_forward;          // camera viewing direction, unit
 uniform float u_thickness;           // snow depth where f_p = 1, world units
@@ -67,7 +66,6 @@ out vec2 v_uv;
 #if VERTEX_COLORS
 out vec4 v_color;
 #endif
-out vec3 v_sky;
 #if WRITE_AOVS
 out float v_thickness;
 #endif
@@ -94,7 +92,6 @@ void main() {
 #if VERTEX_COLORS
     v_color = in_color;
 #endif
-    v_sky = (u_sky_matrix * vec4(in_position, 1.0)).xyz * 0.5 + 0.5;
     gl_Position = u_view_proj * vec4(v_world, 1.0);
 }
 
@@ -114,7 +111,6 @@ in vec2 v_uv;
 #if VERTEX_COLORS
 in vec4 v_color;
 #endif
-in vec3 v_sky;
 #if WRITE_AOVS
 in float v_thickness;
 #endif

@@ -5,7 +5,6 @@
 // stage; the receiver slope comes from the normal (a vertex has no screen derivatives).
 #define SLOPE_FROM_DERIVATIVES 0
 
-uniform mat4 u_sky_matrix;           // world -> sky clip space
 
 #include "common.glsl"
 #include "noise.glsl"
@@ -21,7 +20,7 @@ out vec3 out_snow;                   // f_e, f_inc, f_p
 void main() {
     vec3 n = normalize(in_normal);
     vec3 p = in_position * u_noise_frequency;
-    vec3 sky = (u_sky_matrix * vec4(in_position, 1.0)).xyz * 0.5 + 0.5;
+    vec3 sky = sky_coordinates(in_position);
     vec3 noise = octave_noise(p);
 #if NOISE_LOOKUPS == 2
     vec3 noise_b = octave_noise(p + u_noise_offset);
