@@ -264,3 +264,46 @@ def test_one_noise_lookup_drives_exposure_and_inclination_alike(renderer, tables
     two, whole_two = fitted_share(2)
     np.testing.assert_array_equal(one.inclination, two.inclination)
     assert whole_one > 0.95 and whole_two < 0.5, (whole_one, whole_two)
+
+
+def test_back_faces_of_closed_meshes_are_skipped_without_changing_a_pixel(renderer):
+    from snowcover.bench import bench_scene, standin_mesh
+    from snowcover.gl.meshes import GpuScene
+    from snowcover.passes.surface import near_reach
+
+    blob = standin_mesh(4000)
+    assert blob.closed
+    flipped = Mesh(blob.positions, blob.faces[:, ::-1], -blob.normals)
+    assert not flipped.closed  # inward winding: its front faces are the far ones
+    opened = Mesh(blob.positions, blob.faces[:-10])
+    assert not opened.closed
+    culled = bench_scene(blob)
+    two_sided = Scene([Mesh(m.positions, m.faces, m.normals, m.colors, double_sided=True, name=m.name)
+                       for m in culled.meshes])
+    renderer.resize((200, 150))
+    for shading in ("deferred", "forward"):
+        params = SnowParams(shading=shading)
+        cam = Camera.orbit(culled, aspect=200 / 150, elevation=20)
+        a = renderer.render(culled, cam, params)
+        b = renderer.render(two_sided, cam, params)
+        np.testing.assert_array_equal(a.color, b.color)
+        np.testing.assert_array_equal(a.snow, b.snow)
+    # ... and the back faces really are skipped: fewer fragments pass the depth test
+    passed = []
+    for scene in (culled, two_sided):
+        params = SnowParams(displacement="off")
+        renderer.sky_map(scene, params)
+        query = renderer.ctx.query(samples=True)
+        with query:
+            renderer.draw(scene, cam, params, write_aovs=False)
+        passed.append(query.samples)
+    assert passed[0] < passed[1], passed
+    gpu = GpuScene(renderer.ctx, culled)
+    try:
+        blob_gpu, ground_gpu = gpu.meshes[0], gpu.meshes[2]
+        margin = near_reach(cam, 200 / 150)
+        assert blob_gpu.may_cull(cam.eye, margin) and not ground_gpu.may_cull(cam.eye, margin)
+        inside = blob_gpu.bounds.mean(axis=0)
+        assert not blob_gpu.may_cull(inside, margin)
+    finally:
+        gpu.release()

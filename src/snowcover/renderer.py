@@ -405,10 +405,10 @@ class Renderer:
         geometry = aov_geometry if write_aovs else image_geometry
         with self.ctx.scope(geometry, enable=moderngl.DEPTH_TEST):
             self.ctx.viewport = (0, 0, w, h)
-            surface.draw(self.programs, gpu,
+            surface.draw(self.ctx, self.programs, gpu,
                          surface.defines(params, write_aovs, displace=displace, control=inputs.has_control),
                          lambda prog: surface.set_uniforms(prog, camera, aspect, params, inputs),
-                         program="gbuffer.glsl")
+                         camera=camera, aspect=aspect, program="gbuffer.glsl")
         target = aov_resolve if write_aovs else self._image_fbo
         with self.ctx.scope(target, enable=moderngl.DEPTH_TEST):
             self.ctx.viewport = (0, 0, w, h)
@@ -438,8 +438,12 @@ class Renderer:
 
     def _pass(self, gpu, camera, params, inputs, **switches):
         aspect = self.size[0] / self.size[1]
-        surface.draw(self.programs, gpu, surface.defines(params, control=inputs.has_control, **switches),
-                     lambda prog: surface.set_uniforms(prog, camera, aspect, params, inputs))
+        # method 2's layer is displaced along f_inc-weighted normals and may fold: no culling
+        cull = camera if switches.get("layer", 0) != 2 else None
+        surface.draw(self.ctx, self.programs, gpu,
+                     surface.defines(params, control=inputs.has_control, **switches),
+                     lambda prog: surface.set_uniforms(prog, camera, aspect, params, inputs),
+                     camera=cull, aspect=aspect)
 
     @_current
     def render(self, scene, camera: Camera | None = None, params: SnowParams | None = None,

@@ -99,6 +99,25 @@ class Mesh:
         return len(self.faces)
 
     @cached_property
+    def closed(self) -> bool:
+        """True when the faces enclose a volume and wind outward: every edge is run once in
+        each direction by two faces, and the signed volume is positive. From outside such a
+        mesh no back face can be seen (the renderer then skips them)."""
+        f = self.faces.astype(np.int64)
+        if len(f) < 4:
+            return False
+        n = len(self.positions)
+        a, b = f.ravel(), f[:, [1, 2, 0]].ravel()
+        edges = np.sort(a * n + b)
+        if np.any(edges[1:] == edges[:-1]):  # an edge run twice the same way
+            return False
+        if not np.array_equal(edges, np.sort(b * n + a)):  # an edge without its twin
+            return False
+        v = self.positions.astype(np.float64)
+        volume = np.einsum("ij,ij->", v[f[:, 0]], np.cross(v[f[:, 1]], v[f[:, 2]])) / 6.0
+        return bool(volume > 0.0)
+
+    @cached_property
     def bounds(self) -> np.ndarray:
         """(2, 3) float64: min and max corner of the vertices used by faces."""
         used = self.positions[np.unique(self.faces)] if len(self.faces) else self.positions

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import moderngl
@@ -120,13 +121,26 @@ def set_snow_uniforms(prog, params, inputs: SurfaceInputs):
         _set(prog, "u_ring_packed", units.tobytes())
 
 
-def draw(programs, gpu_scene, pass_defines: dict, setup, program: str = "surface.glsl"):
+def near_reach(camera, aspect: float) -> float:
+    """How far from the eye the near plane's corners lie, world units."""
+    t = math.tan(math.radians(camera.fov) / 2.0)
+    return camera.near * math.sqrt(1.0 + t * t * (1.0 + aspect * aspect))
+
+
+def draw(ctx, programs, gpu_scene, pass_defines: dict, setup, camera=None, aspect: float = 1.0,
+         program: str = "surface.glsl"):
     """Draw every mesh, in scene order, into the bound framebuffer, each with the variant
     of ``program`` (surface.glsl, or gbuffer.glsl for deferred shading) made for what it
     has (``GpuMesh.defines``). ``setup(prog)`` sets the per-pass uniforms, once for each
-    program used."""
+    program used. With ``camera``, back faces of closed meshes seen from outside are
+    skipped (``GpuMesh.may_cull``): the image is the same, the work smaller."""
     ready = set()
+    margin = near_reach(camera, aspect) if camera is not None else 0.0
     for i, mesh in enumerate(gpu_scene.meshes):
+        if camera is not None and mesh.may_cull(camera.eye, margin):
+            ctx.enable(moderngl.CULL_FACE)
+        else:
+            ctx.disable(moderngl.CULL_FACE)
         prog = programs.get(program, **pass_defines, **mesh.defines)
         if prog.glo not in ready:
             setup(prog)
@@ -138,6 +152,7 @@ def draw(programs, gpu_scene, pass_defines: dict, setup, program: str = "surface
         _set(prog, "u_color", mesh.color)
         _set(prog, "u_double_sided", mesh.double_sided)
         gpu_scene.vertex_array(i, prog).render(moderngl.TRIANGLES)
+    ctx.disable(moderngl.CULL_FACE)
 
 
 def resolve(ctx, programs, camera, aspect: float, size, params, inputs: SurfaceInputs, gbuffer,
