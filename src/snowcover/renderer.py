@@ -140,11 +140,12 @@ class Renderer:
     def _gbuffer_fbos(self):
         """Deferred shading's targets, made on first use at this size: (G-buffer alone,
         G-buffer + position and normal targets, colour + snow targets) framebuffers. The G-buffer is
-        position (RGBA32F), normal + slope (RGBA16F) and albedo (sRGB8), 28 bytes a pixel."""
+        position (RGBA32F), normal + slope (RGBA16F) and the albedo's square root (RGBA8),
+        28 bytes a pixel."""
         if self._gbuffer is None:
             size = self.size
             tex = [self.ctx.texture(size, 4, dtype="f4"), self.ctx.texture(size, 4, dtype="f2"),
-                   self.ctx.texture(size, 4, internal_format=GL_SRGB8_ALPHA8)]
+                   self.ctx.texture(size, 4)]
             for t in tex:
                 t.filter = (moderngl.NEAREST, moderngl.NEAREST)
             self._gbuffer = tex
@@ -369,8 +370,7 @@ class Renderer:
         layer_fbo = self._layer_fbo if write_aovs else self._image_fbo
         self._last_color = self._targets[0] if write_aovs else self._image_tex
         deferred = snow and method != "method2" and params.shading == "deferred"
-        if not write_aovs or deferred:
-            # sRGB targets are encoded on write (float targets are not affected)
+        if not write_aovs:  # the 8-bit image is sRGB, encoded by the GPU as it is written
             self.ctx.enable_direct(GL_FRAMEBUFFER_SRGB)
         with self.ctx.scope(fbo, enable=moderngl.DEPTH_TEST):
             self.ctx.viewport = (0, 0, w, h)
@@ -390,7 +390,7 @@ class Renderer:
             else:
                 self._pass(gpu, camera, params, inputs, write_aovs=write_aovs, snow=snow,
                            displace=1 if method == "method1" else 0, layer=0)
-        if not write_aovs or deferred:
+        if not write_aovs:
             self.ctx.disable_direct(GL_FRAMEBUFFER_SRGB)
 
     def _deferred(self, gpu, camera, params, inputs, write_aovs, displace):

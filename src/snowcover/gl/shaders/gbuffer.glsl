@@ -13,7 +13,7 @@
 
 layout(location = 0) out vec4 out_base;      // point on the surface (world xyz), 1
 layout(location = 1) out vec4 out_geometry;  // octahedral unit normal (xy), receiver slope (zw)
-layout(location = 2) out vec4 out_albedo;    // linear albedo (sRGB-encoded target), coverage 1
+layout(location = 2) out vec4 out_albedo;    // square root of the linear albedo (8-bit target), coverage 1
 #if WRITE_AOVS
 layout(location = 3) out vec4 out_position;  // world xyz, view depth
 layout(location = 4) out vec4 out_normal;    // world unit normal, snow thickness
@@ -26,7 +26,7 @@ void main() {
     vec3 sky = sky_coordinates(v_base);
     out_base = vec4(v_base, 1.0);
     out_geometry = vec4(oct_encode(n), receiver_slope(sky, n));
-    out_albedo = vec4(albedo.rgb, 1.0);
+    out_albedo = vec4(sqrt(albedo.rgb), 1.0);
 #if WRITE_AOVS
     out_position = vec4(v_world, dot(v_world - u_eye, u_eye_forward));
     out_normal = vec4(n, v_thickness);

@@ -59,7 +59,7 @@ void main() {
     vec4 near = u_inverse_view_proj * vec4(ndc, -1.0, 1.0);
     vec4 far = u_inverse_view_proj * vec4(ndc, 1.0, 1.0);
     vec3 view_dir = NORMALIZE(near.xyz / near.w - far.xyz / far.w);
-    vec3 lit = surface_color(albedo.rgb, n);
+    vec3 lit = surface_color(albedo.rgb * albedo.rgb, n);  // stored as its square root
 
     vec3 noise_a, noise_b;
     vec3 f = snow_terms(base.xyz, sky, n, geometry.zw, noise_a, noise_b);
