@@ -140,12 +140,11 @@ class Renderer:
     def _gbuffer_fbos(self):
         """Deferred shading's targets, made on first use at this size: (G-buffer alone,
         G-buffer + position and normal targets, colour + snow targets) framebuffers. The G-buffer is
-        position (RGBA32F), normal + slope (RGBA16F) and the albedo's square root (RGBA8),
-        28 bytes a pixel."""
+        the surface point (RGBA32F) and normal, slope and albedo packed in RGBA32UI,
+        32 bytes a pixel."""
         if self._gbuffer is None:
             size = self.size
-            tex = [self.ctx.texture(size, 4, dtype="f4"), self.ctx.texture(size, 4, dtype="f2"),
-                   self.ctx.texture(size, 4)]
+            tex = [self.ctx.texture(size, 4, dtype="f4"), self.ctx.texture(size, 4, dtype="u4")]
             for t in tex:
                 t.filter = (moderngl.NEAREST, moderngl.NEAREST)
             self._gbuffer = tex

@@ -14,9 +14,9 @@ from ..vertex_snow import DEPTH_EPSILON_STEPS, DEPTH_STEP
 
 #: Texture units, fixed for every program (units 5..12 hold up to 8 packed ring blocks).
 UNIT_ALBEDO, UNIT_SKY, UNIT_NOISE, UNIT_CONTROL, UNIT_CUBE, UNIT_RING0 = 0, 1, 2, 3, 4, 5
-#: The deferred G-buffer's three textures, read by resolve.glsl.
-UNIT_GBUFFER = (13, 14, 15)
-GBUFFER_SAMPLERS = ("u_gbuffer_base", "u_gbuffer_geometry", "u_gbuffer_albedo")
+#: The deferred G-buffer's two textures, read by resolve.glsl.
+UNIT_GBUFFER = (13, 14)
+GBUFFER_SAMPLERS = ("u_gbuffer_base", "u_gbuffer_surface")
 
 
 @dataclass
@@ -159,7 +159,7 @@ def resolve(ctx, programs, camera, aspect: float, size, params, inputs: SurfaceI
             write_aovs: bool, empty_vao_cache: dict):
     """Deferred shading's second pass into the bound framebuffer (whose depth is the
     geometry pass's): one full-screen triangle, the snow of each covered pixel.
-    ``gbuffer``: the three textures written by gbuffer.glsl."""
+    ``gbuffer``: the two textures written by gbuffer.glsl."""
     d = defines(params, write_aovs, control=inputs.has_control)
     prog = programs.get("resolve.glsl", **{k: v for k, v in d.items() if k not in ("SNOW", "DISPLACE", "LAYER")})
     view_proj = camera.projection(aspect) @ camera.view()

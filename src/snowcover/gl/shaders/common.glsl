@@ -25,3 +25,25 @@ vec3 oct_decode(vec2 e) {
     n.xy += vec2(n.x >= 0.0 ? -t : t, n.y >= 0.0 ? -t : t);
     return normalize(n);
 }
+
+// Two numbers in [-1, 1] as signed 16-bit fractions in one uint (0 stays exactly 0), and
+// four in [0, 1] as 8-bit ones (the packing built-ins need GLSL 4.00; these are the same
+// with 3.30's bit operations).
+uint pack_snorm16x2(vec2 v) {
+    ivec2 q = ivec2(round(clamp(v, -1.0, 1.0) * 32767.0));
+    return (uint(q.x) & 0xFFFFu) | (uint(q.y) << 16u);
+}
+
+vec2 unpack_snorm16x2(uint p) {
+    ivec2 q = ivec2(int(p << 16u) >> 16, int(p) >> 16);  // sign-extending shifts
+    return vec2(q) * (1.0 / 32767.0);
+}
+
+uint pack_unorm8x4(vec4 v) {
+    uvec4 q = uvec4(round(clamp(v, 0.0, 1.0) * 255.0));
+    return q.x | (q.y << 8u) | (q.z << 16u) | (q.w << 24u);
+}
+
+vec4 unpack_unorm8x4(uint p) {
+    return vec4(uvec4(p, p >> 8u, p >> 16u, p >> 24u) & 0xFFu) * (1.0 / 255.0);
+}

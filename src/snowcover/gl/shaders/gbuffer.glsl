@@ -11,12 +11,13 @@
 
 #include "exposure.glsl"
 
-layout(location = 0) out vec4 out_base;      // point on the surface (world xyz), 1
-layout(location = 1) out vec4 out_geometry;  // octahedral unit normal (xy), receiver slope (zw)
-layout(location = 2) out vec4 out_albedo;    // square root of the linear albedo (8-bit target), coverage 1
+layout(location = 0) out vec4 out_base;      // point on the surface (world xyz), coverage 1
+// x: octahedral unit normal, 16 bits a number; y, z: receiver slope (float bits);
+// w: square root of the linear albedo, 8 bits a channel
+layout(location = 1) out uvec4 out_surface;
 #if WRITE_AOVS
-layout(location = 3) out vec4 out_position;  // world xyz, view depth
-layout(location = 4) out vec4 out_normal;    // world unit normal, snow thickness
+layout(location = 2) out vec4 out_position;  // world xyz, view depth
+layout(location = 3) out vec4 out_normal;    // world unit normal, snow thickness
 #endif
 
 void main() {
@@ -24,9 +25,10 @@ void main() {
     vec3 n = shading_normal();
     // the slope is taken here, where screen derivatives run along this triangle's plane
     vec3 sky = sky_coordinates(v_base);
+    vec2 slope = receiver_slope(sky, n);
     out_base = vec4(v_base, 1.0);
-    out_geometry = vec4(oct_encode(n), receiver_slope(sky, n));
-    out_albedo = vec4(sqrt(albedo.rgb), 1.0);
+    out_surface = uvec4(pack_snorm16x2(oct_encode(n)), floatBitsToUint(slope),
+                        pack_unorm8x4(vec4(sqrt(albedo.rgb), 1.0)));
 #if WRITE_AOVS
     out_position = vec4(v_world, dot(v_world - u_eye, u_eye_forward));
     out_normal = vec4(n, v_thickness);

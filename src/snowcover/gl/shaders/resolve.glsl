@@ -14,9 +14,8 @@
 
 uniform mat4 u_inverse_view_proj;    // camera clip space -> world
 uniform vec2 u_viewport;             // image size, pixels
-uniform sampler2D u_gbuffer_base;
-uniform sampler2D u_gbuffer_geometry;
-uniform sampler2D u_gbuffer_albedo;
+uniform sampler2D u_gbuffer_base;    // surface point xyz, coverage
+uniform usampler2D u_gbuffer_surface; // packed normal, slope, albedo (gbuffer.glsl)
 
 #include "common.glsl"
 #include "noise.glsl"
@@ -50,19 +49,20 @@ float surface_derivative(float dfe, vec3 dbase, float dcoverage, vec3 n) {
 void main() {
     ivec2 px = ivec2(gl_FragCoord.xy);
     vec4 base = texelFetch(u_gbuffer_base, px, 0);
-    vec4 geometry = texelFetch(u_gbuffer_geometry, px, 0);
-    vec4 albedo = texelFetch(u_gbuffer_albedo, px, 0);
-    vec3 n = oct_decode(geometry.xy);
+    uvec4 surface = texelFetch(u_gbuffer_surface, px, 0);
+    vec3 n = oct_decode(unpack_snorm16x2(surface.x));
+    vec2 slope = uintBitsToFloat(surface.yz);
+    vec3 albedo = unpack_unorm8x4(surface.w).rgb;
     vec3 sky = sky_coordinates(base.xyz);
     // towards the eye along this pixel's ray (as v_world lies on it in the forward pass)
     vec2 ndc = gl_FragCoord.xy / u_viewport * 2.0 - 1.0;
     vec4 near = u_inverse_view_proj * vec4(ndc, -1.0, 1.0);
     vec4 far = u_inverse_view_proj * vec4(ndc, 1.0, 1.0);
     vec3 view_dir = NORMALIZE(near.xyz / near.w - far.xyz / far.w);
-    vec3 lit = surface_color(albedo.rgb * albedo.rgb, n);  // stored as its square root
+    vec3 lit = surface_color(albedo * albedo, n);  // stored as its square root
 
     vec3 noise_a, noise_b;
-    vec3 f = snow_terms(base.xyz, sky, n, geometry.zw, noise_a, noise_b);
+    vec3 f = snow_terms(base.xyz, sky, n, slope, noise_a, noise_b);
     float fe = f.x, finc = f.y, fp = f.z;
     vec2 dfe = vec2(surface_derivative(dFdx(fe), dFdx(base.xyz), dFdx(base.w), n),
                     surface_derivative(dFdy(fe), dFdy(base.xyz), dFdy(base.w), n));
