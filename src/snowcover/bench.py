@@ -95,6 +95,7 @@ def variants(full: SnowParams) -> list[Variant]:
         v.append(Variant(f"ring{k + 1}", full.replace(ring_samples=k)))
     v.append(Variant("packed_ring", full.replace(packed_ring=not full.packed_ring)))
     v.append(Variant("cube_map", full.replace(cube_map_normalize=not full.cube_map_normalize)))
+    v.append(Variant("noise_lookups", full.replace(noise_lookups=3 - full.noise_lookups)))
     other = "forward" if full.shading == "deferred" else "deferred"
     v.append(Variant(other, full.replace(shading=other)))
     v.append(Variant("method2", full.replace(displacement="method2")))
@@ -129,7 +130,9 @@ def time_variant(renderer, scene, variant: Variant, frames: int) -> Result:
     """Median per-pass milliseconds and fps of ``variant`` over ``frames`` orbiting frames."""
     ctx = renderer.ctx
     aspect = renderer.size[0] / renderer.size[1]
-    passes = {"sky": [], "vertex_snow": [], "surface": [], "readback": [], "frame": []}
+    passes = {"sky": [], "vertex_snow": [], "surface": [], "geometry": [], "resolve": [], "readback": [],
+              "frame": []}
+    renderer.profile = True
     for i in range(WARMUP_FRAMES + frames):
         cam = Camera.orbit(scene, azimuth=30.0 + ORBIT_STEP_DEG * i, elevation=25.0, aspect=aspect)
         sky = vs = 0.0
@@ -139,12 +142,17 @@ def time_variant(renderer, scene, variant: Variant, frames: int) -> Result:
             if variant.snow and variant.params.displacement == "method1":
                 vs = _timed(lambda: renderer.vertex_snow(scene, variant.params), ctx)
         surf = _timed(lambda: renderer.draw(scene, cam, variant.params, write_aovs=False, snow=variant.snow), ctx)
+        split = dict(renderer.pass_ms)
         read = _timed(renderer.read_image, ctx)
         if i >= WARMUP_FRAMES:
             for k, v in (("sky", sky), ("vertex_snow", vs), ("surface", surf), ("readback", read),
                          ("frame", sky + vs + surf + read)):
                 passes[k].append(v)
-    ms = {k: float(np.median(v)) for k, v in passes.items()}
+            for k in ("geometry", "resolve"):  # deferred shading's two passes
+                if k in split:
+                    passes[k].append(split[k])
+    renderer.profile = False
+    ms = {k: float(np.median(v)) for k, v in passes.items() if v}
     return Result(renderer.size, variant.name, 1000.0 / ms["frame"], ms, frames, scene.triangle_count)
 
 
@@ -182,7 +190,7 @@ def table(report: dict) -> str:
     lines = [f"renderer: {report['renderer']}  |  OpenGL {report['gl_version']}  |  "
              f"{report['cpus']} CPUs  |  LP_NUM_THREADS={report['llvmpipe_threads'] or '(default)'}",
              f"{'size':>10} {'variant':<22} {'fps':>8} {'frame ms':>9} {'sky':>7} {'vsnow':>7} "
-             f"{'surface':>8} {'read':>7} {'vs full':>8}"]
+             f"{'surface':>8} {'(geom':>7} {'resolve)':>8} {'read':>7} {'vs full':>8}"]
     by_size: dict = {}
     for r in report["results"]:
         by_size.setdefault(r["size"], []).append(r)
@@ -192,8 +200,9 @@ def table(report: dict) -> str:
         for r in rows:
             m = r["ms"]
             rel = f"{m['frame'] / full['ms']['frame']:.2f}" if full else ""
+            geom = f"{m['geometry']:>7.2f} {m['resolve']:>8.2f}" if "geometry" in m else f"{'':>7} {'':>8}"
             lines.append(f"{size:>10} {r['variant']:<22} {r['fps']:>8.1f} {m['frame']:>9.2f} {m['sky']:>7.2f} "
-                         f"{m['vertex_snow']:>7.2f} {m['surface']:>8.2f} {m['readback']:>7.2f} {rel:>8}")
+                         f"{m['vertex_snow']:>7.2f} {m['surface']:>8.2f} {geom} {m['readback']:>7.2f} {rel:>8}")
         if full and plain:
             lines.append(f"{size:>10} snow / plain frame time: {full['ms']['frame'] / plain['ms']['frame']:.2f}")
     return "\n".join(lines)

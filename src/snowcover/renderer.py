@@ -8,6 +8,7 @@ the packed ring by (map, ring offsets), programs by (file, defines).
 from __future__ import annotations
 
 import functools
+import time
 
 import moderngl
 import numpy as np
@@ -97,6 +98,11 @@ class Renderer:
         self._gbuffer = None
         self._gbuffer_fbo = None
         self._empty_vaos: dict = {}
+        #: When True, draw() finishes the GPU's work after each pass and records its
+        #: milliseconds in ``pass_ms`` (the benchmark's per-pass figures; slower).
+        self.profile = False
+        self.pass_ms: dict = {}
+        self._mark_time = 0.0
         self.size = None
         self.resize(size)
         #: How many times each cached thing was (re)made, for tests and the viewer.
@@ -369,6 +375,8 @@ class Renderer:
         layer_fbo = self._layer_fbo if write_aovs else self._image_fbo
         self._last_color = self._targets[0] if write_aovs else self._image_tex
         deferred = snow and method != "method2" and params.shading == "deferred"
+        self.pass_ms = {}
+        self._mark(None)
         if not write_aovs:  # the 8-bit image is sRGB, encoded by the GPU as it is written
             self.ctx.enable_direct(GL_FRAMEBUFFER_SRGB)
         with self.ctx.scope(fbo, enable=moderngl.DEPTH_TEST):
@@ -391,6 +399,18 @@ class Renderer:
                            displace=1 if method == "method1" else 0, layer=0)
         if not write_aovs:
             self.ctx.disable_direct(GL_FRAMEBUFFER_SRGB)
+        if not deferred:
+            self._mark("surface")
+
+    def _mark(self, name):
+        """With ``profile``: finish the GPU's work and book the time since the last mark."""
+        if not self.profile:
+            return
+        self.ctx.finish()
+        now = time.perf_counter()
+        if name is not None:
+            self.pass_ms[name] = (now - self._mark_time) * 1000.0
+        self._mark_time = now
 
     def _deferred(self, gpu, camera, params, inputs, write_aovs, displace):
         """Deferred shading: the geometry pass into the G-buffer (and, with AOVs, straight
@@ -408,6 +428,7 @@ class Renderer:
                          surface.defines(params, write_aovs, displace=displace, control=inputs.has_control),
                          lambda prog: surface.set_uniforms(prog, camera, aspect, params, inputs),
                          camera=camera, aspect=aspect, program="gbuffer.glsl")
+        self._mark("geometry")
         target = aov_resolve if write_aovs else self._image_fbo
         with self.ctx.scope(target, enable=moderngl.DEPTH_TEST):
             self.ctx.viewport = (0, 0, w, h)
@@ -418,6 +439,7 @@ class Renderer:
                             self._gbuffer, write_aovs, self._empty_vaos)
             target.depth_mask = True
             self.ctx.depth_func = "<"
+        self._mark("resolve")
 
     @_current
     def read_image(self) -> np.ndarray:
