@@ -145,7 +145,8 @@ class Renderer:
 
     def _gbuffer_fbos(self):
         """Deferred shading's targets, made on first use at this size: (G-buffer alone,
-        G-buffer + position and normal targets, colour + snow targets) framebuffers. The G-buffer is
+        G-buffer + position and normal targets, colour + snow targets, the coverage
+        target alone) framebuffers. The G-buffer is
         the surface point (RGBA32F) and normal, slope and albedo packed in RGBA32UI,
         32 bytes a pixel."""
         if self._gbuffer is None:
@@ -158,7 +159,8 @@ class Renderer:
             fb = self.ctx.framebuffer
             self._gbuffer_fbo = (fb(color_attachments=tex, depth_attachment=d),
                                  fb(color_attachments=[*tex, *self._targets[2:4]], depth_attachment=d),
-                                 fb(color_attachments=self._targets[:2], depth_attachment=d))
+                                 fb(color_attachments=self._targets[:2], depth_attachment=d),
+                                 fb(color_attachments=tex[:1]))
         return self._gbuffer_fbo
 
     def _release_gbuffer(self):
@@ -415,12 +417,14 @@ class Renderer:
     def _deferred(self, gpu, camera, params, inputs, write_aovs, displace):
         """Deferred shading: the geometry pass into the G-buffer (and, with AOVs, straight
         into the position and normal targets), then the full-screen resolve."""
-        image_geometry, aov_geometry, aov_resolve = self._gbuffer_fbos()
+        image_geometry, aov_geometry, aov_resolve, coverage = self._gbuffer_fbos()
         w, h = self.size
         aspect = w / h
-        with self.ctx.scope(image_geometry, enable=moderngl.DEPTH_TEST):
+        # coverage 0 where nothing is drawn (the depth is cleared with the targets already,
+        # and the packed target is only read where something was drawn)
+        with self.ctx.scope(coverage):
             self.ctx.viewport = (0, 0, w, h)
-            image_geometry.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)  # coverage 0 where nothing is drawn
+            coverage.clear(0.0, 0.0, 0.0, 0.0)
         geometry = aov_geometry if write_aovs else image_geometry
         with self.ctx.scope(geometry, enable=moderngl.DEPTH_TEST):
             self.ctx.viewport = (0, 0, w, h)
