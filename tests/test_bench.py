@@ -21,6 +21,7 @@ def test_bench_runs_and_writes_valid_json(tmp_path, capsys):
     out = tmp_path / "bench.json"
     assert main(["bench", "--frames", "3", "--sizes", "64x64,96x64", "--json", str(out)]) == 0
     report = json.loads(out.read_text())
+    assert report["rounds"] == 3  # the default: variants visited in turn three times
     for key, kind in (("renderer", str), ("gl_version", str), ("cpus", int), ("results", list)):
         assert isinstance(report[key], kind), key
     variants = {r["variant"] for r in report["results"]}
@@ -40,4 +41,5 @@ def test_bench_runs_and_writes_valid_json(tmp_path, capsys):
 
 def test_bench_refuses_bad_arguments(tmp_path, capsys):
     assert main(["bench", "--frames", "0"]) == 2
+    assert main(["bench", "--rounds", "0", "--frames", "1"]) == 2
     assert main(["bench", "--json", str(tmp_path / "nope" / "x.json"), "--frames", "1"]) == 2

@@ -32,6 +32,8 @@ MODEL_HEIGHT_M = 0.155
 GROUND_CELLS = 96
 #: Warm-up frames before timing (program compilation, first uploads).
 WARMUP_FRAMES = 3
+#: Rounds in which every variant is visited in turn (see time_variants).
+ROUNDS = 3
 #: Degrees the camera moves round the scene between two timed frames.
 ORBIT_STEP_DEG = 7.0
 DEFAULT_SIZES = ((600, 600), (900, 900), (1920, 1080))
@@ -126,14 +128,13 @@ def _timed(fn, ctx) -> float:
     return (time.perf_counter() - t) * 1000.0
 
 
-def time_variant(renderer, scene, variant: Variant, frames: int) -> Result:
-    """Median per-pass milliseconds and fps of ``variant`` over ``frames`` orbiting frames."""
+def _frames(renderer, scene, variant: Variant, first: int, frames: int, passes: dict):
+    """Time ``frames`` orbiting frames of ``variant`` (from orbit step ``first``) after a
+    warm-up, appending each pass's milliseconds to ``passes``."""
     ctx = renderer.ctx
     aspect = renderer.size[0] / renderer.size[1]
-    passes = {"sky": [], "vertex_snow": [], "surface": [], "geometry": [], "resolve": [], "readback": [],
-              "frame": []}
     renderer.profile = True
-    for i in range(WARMUP_FRAMES + frames):
+    for i in range(first - WARMUP_FRAMES, first + frames):
         cam = Camera.orbit(scene, azimuth=30.0 + ORBIT_STEP_DEG * i, elevation=25.0, aspect=aspect)
         sky = vs = 0.0
         if variant.sky_every_frame:
@@ -144,16 +145,45 @@ def time_variant(renderer, scene, variant: Variant, frames: int) -> Result:
         surf = _timed(lambda: renderer.draw(scene, cam, variant.params, write_aovs=False, snow=variant.snow), ctx)
         split = dict(renderer.pass_ms)
         read = _timed(renderer.read_image, ctx)
-        if i >= WARMUP_FRAMES:
+        if i >= first:
             for k, v in (("sky", sky), ("vertex_snow", vs), ("surface", surf), ("readback", read),
                          ("frame", sky + vs + surf + read)):
-                passes[k].append(v)
+                passes.setdefault(k, []).append(v)
             for k in ("geometry", "resolve"):  # deferred shading's two passes
                 if k in split:
-                    passes[k].append(split[k])
+                    passes.setdefault(k, []).append(split[k])
     renderer.profile = False
+
+
+def _result(renderer, scene, variant: Variant, passes: dict) -> Result:
     ms = {k: float(np.median(v)) for k, v in passes.items() if v}
-    return Result(renderer.size, variant.name, 1000.0 / ms["frame"], ms, frames, scene.triangle_count)
+    return Result(renderer.size, variant.name, 1000.0 / ms["frame"], ms, len(passes["frame"]),
+                  scene.triangle_count)
+
+
+def time_variant(renderer, scene, variant: Variant, frames: int) -> Result:
+    """Median per-pass milliseconds and fps of ``variant`` over ``frames`` orbiting frames."""
+    passes: dict = {}
+    _frames(renderer, scene, variant, WARMUP_FRAMES, frames, passes)
+    return _result(renderer, scene, variant, passes)
+
+
+def time_variants(renderer, scene, todo: list, frames: int, rounds: int = 1, step=None) -> list:
+    """Time every variant of ``todo`` over ``frames`` frames, split into ``rounds`` rounds
+    that visit the variants in turn, so a machine whose speed drifts (a busy neighbour, a
+    clock that changes) slows them all alike and their ratios stay fair. ``step()`` is
+    called after each round of each variant (progress)."""
+    rounds = max(1, min(rounds, frames))
+    passes = {v.name: {} for v in todo}
+    done = {v.name: 0 for v in todo}
+    for r in range(rounds):
+        for v in todo:
+            n = frames * (r + 1) // rounds - done[v.name]
+            _frames(renderer, scene, v, WARMUP_FRAMES + done[v.name], n, passes[v.name])
+            done[v.name] += n
+            if step is not None:
+                step(v)
+    return [_result(renderer, scene, v, passes[v.name]) for v in todo]
 
 
 def environment(renderer) -> dict:
@@ -163,8 +193,10 @@ def environment(renderer) -> dict:
             "python": platform.python_version(), "machine": platform.machine()}
 
 
-def run(scene, sizes, frames: int, full: SnowParams | None = None, only=None, progress=True) -> dict:
-    """Time every variant at every size. Returns the JSON-ready report."""
+def run(scene, sizes, frames: int, full: SnowParams | None = None, only=None, progress=True,
+        rounds: int = ROUNDS) -> dict:
+    """Time every variant at every size (variants in turn, ``rounds`` times). Returns the
+    JSON-ready report."""
     from tqdm import tqdm
 
     from .renderer import Renderer
@@ -173,13 +205,18 @@ def run(scene, sizes, frames: int, full: SnowParams | None = None, only=None, pr
     todo = [v for v in variants(full) if only is None or v.name in only]
     renderer = Renderer(sizes[0])
     report = {**environment(renderer), "scene": scene.source, "results": []}
-    steps = tqdm(total=len(sizes) * len(todo), disable=not progress, desc="bench", unit="variant")
+    rounds = max(1, min(rounds, frames))
+    report["rounds"] = rounds
+    steps = tqdm(total=len(sizes) * len(todo) * rounds, disable=not progress, desc="bench", unit="run")
     for size in sizes:
         renderer.resize(size)
-        for v in todo:
+
+        def step(v):
             steps.set_postfix_str(f"{size[0]}x{size[1]} {v.name}")
-            report["results"].append(time_variant(renderer, scene, v, frames).to_json())
             steps.update()
+
+        for res in time_variants(renderer, scene, todo, frames, rounds, step):
+            report["results"].append(res.to_json())
     steps.close()
     renderer.release()
     return report
@@ -188,7 +225,8 @@ def run(scene, sizes, frames: int, full: SnowParams | None = None, only=None, pr
 def table(report: dict) -> str:
     """The report as a plain-text table with the snow/plain ratio per size."""
     lines = [f"renderer: {report['renderer']}  |  OpenGL {report['gl_version']}  |  "
-             f"{report['cpus']} CPUs  |  LP_NUM_THREADS={report['llvmpipe_threads'] or '(default)'}",
+             f"{report['cpus']} CPUs  |  LP_NUM_THREADS={report['llvmpipe_threads'] or '(default)'}  |  "
+             f"variants in turn, {report.get('rounds', 1)} rounds",
              f"{'size':>10} {'variant':<22} {'fps':>8} {'frame ms':>9} {'sky':>7} {'vsnow':>7} "
              f"{'surface':>8} {'(geom':>7} {'resolve)':>8} {'read':>7} {'vs full':>8}"]
     by_size: dict = {}

@@ -106,6 +106,9 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--mesh", help="model to use twice (default: a generated closed 16k-triangle stand-in)")
     b.add_argument("--sizes", default="600x600,900x900,1920x1080", help="image sizes, comma-separated")
     b.add_argument("--frames", type=int, default=30, metavar="N", help="timed frames per variant (default 30)")
+    b.add_argument("--rounds", type=int, default=None, metavar="R",
+                   help="visit the variants in turn R times, frames split between them, so a drifting "
+                        "machine slows all alike (default 3)")
     b.add_argument("--variants", help="only these variants, comma-separated (default: all)")
     b.add_argument("--json", metavar="FILE", help="also write every figure as JSON")
     b.add_argument("--params", metavar="FILE.toml", help="SnowParams of the full effect")
@@ -230,6 +233,9 @@ def _run_bench(args):
     sizes = [_size(t) for t in args.sizes.split(",") if t.strip()]
     if not sizes or args.frames < 1:
         raise ParamError("--sizes needs at least one WxH and --frames at least 1")
+    rounds = bench.ROUNDS if args.rounds is None else args.rounds
+    if rounds < 1:
+        raise ParamError(f"--rounds must be at least 1, not {rounds}")
     if args.json:
         outputs.check_output(args.json, {".json"})
     full = SnowParams.from_toml(args.params) if args.params else SnowParams()
@@ -248,7 +254,7 @@ def _run_bench(args):
     scene = bench.bench_scene(mesh)
     scene.source = args.mesh or "<stand-in>"
     only = set(args.variants.split(",")) if args.variants else None
-    report = bench.run(scene, sizes, args.frames, full, only)
+    report = bench.run(scene, sizes, args.frames, full, only, rounds=rounds)
     print(bench.table(report))
     if args.json:
         with outputs.atomic_path(Path(args.json)) as tmp:
