@@ -64,8 +64,13 @@ def test_every_shipped_program_compiles(renderer):
             for p in (SnowParams(), SnowParams(cube_map_normalize=True, packed_ring=True, slope_bias="normal")):
                 for aovs, control in ((True, True), (False, False)):
                     for mesh in itertools.product((0, 1), repeat=3):
-                        cache.get("surface.glsl", **defines(p, aovs, snow, displace, layer, control),
-                                  **dict(zip(("HAS_TEXTURE", "ALPHA_CUTOUT", "VERTEX_COLORS"), mesh)))
+                        per_mesh = dict(zip(("HAS_TEXTURE", "ALPHA_CUTOUT", "VERTEX_COLORS"), mesh))
+                        d = defines(p, aovs, snow, displace, layer, control)
+                        cache.get("surface.glsl", **d, **per_mesh)
+                        if snow and layer == 0 and displace < 2:  # deferred shading's two passes
+                            cache.get("gbuffer.glsl", **d, **per_mesh)
+                            cache.get("resolve.glsl", **{k: v for k, v in d.items()
+                                                         if k not in ("SNOW", "DISPLACE", "LAYER")})
     cache.get("sky.glsl", ALPHA_CUTOUT=0)
     cache.get("sky.glsl", ALPHA_CUTOUT=1)
     cache.get("ring_pack.glsl", RING_SAMPLES=5)
