@@ -307,3 +307,66 @@ def test_back_faces_of_closed_meshes_are_skipped_without_changing_a_pixel(render
         assert not blob_gpu.may_cull(inside, margin)
     finally:
         gpu.release()
+
+
+def test_no_culling_where_back_faces_can_show(renderer, monkeypatch):
+    """Cut-outs, an inward-wound part and a camera inside the snow layer keep back faces."""
+    import trimesh
+
+    from snowcover.gl.meshes import GpuMesh, GpuScene
+    from snowcover.scene import subdivide
+
+    box = trimesh.creation.box(extents=(2.0, 1.0, 2.0))
+    v, f = np.asarray(box.vertices) + (0.0, 0.5, 0.0), np.asarray(box.faces)
+    solid = Mesh(v, f, colors=(0.6, 0.4, 0.3, 1.0), name="box")
+    assert solid.closed
+    # a small inside-out box next to it: edges pair up, the total volume is positive
+    inner = Mesh(np.concatenate([v, v * 0.2 + (3.0, 0.0, 0.0)]), np.concatenate([f, f[:, ::-1] + len(v)]))
+    assert not inner.closed
+    cutout = Mesh(v, f, uvs=np.zeros((len(v), 2)), texture=np.full((2, 2, 4), 255, np.uint8), alpha_cutoff=0.5)
+    gpu = GpuScene(renderer.ctx, Scene([solid, cutout]))
+    try:
+        assert gpu.meshes[0].closed and not gpu.meshes[1].closed
+    finally:
+        gpu.release()
+    # the eye 0.12 above the box top, inside a 0.2 thick method-1 layer
+    ground = Mesh([[-4, 0, -4], [4, 0, -4], [4, 0, 4], [-4, 0, 4]], [[0, 2, 1], [0, 3, 2]], name="ground")
+    scene = subdivide(Scene([solid, ground]), 0.1)
+    cam = Camera(eye=(0.0, 1.12, 0.9), target=(0.0, 1.12, -1.0), fov=60.0, near=0.01, far=50.0)
+    renderer.resize((160, 120))
+    for shading in ("forward", "deferred"):
+        params = SnowParams(shading=shading, map_size=512, thickness=0.2)
+        a = renderer.render(scene, cam, params)
+        with monkeypatch.context() as m:  # the reference: culling never allowed
+            m.setattr(GpuMesh, "may_cull", lambda self, eye, margin: False)
+            b = renderer.render(scene, cam, params)
+        np.testing.assert_array_equal(a.mask, b.mask)
+        np.testing.assert_array_equal(a.color, b.color)
+
+
+def test_culling_ignores_the_hosts_winding_and_state_survives_an_error(renderer, monkeypatch):
+    from snowcover.bench import bench_scene, standin_mesh
+    from snowcover.passes import surface
+
+    scene = bench_scene(standin_mesh(2000))
+    renderer.resize((96, 72))
+    cam = Camera.orbit(scene, aspect=96 / 72, elevation=30)
+    ref = renderer.render(scene, cam, SnowParams(map_size=512))
+    renderer.ctx.front_face = "cw"  # as a host sharing its context might leave it
+    try:
+        np.testing.assert_array_equal(renderer.render(scene, cam, SnowParams(map_size=512)).color, ref.color)
+    finally:
+        renderer.ctx.front_face = "ccw"
+    real = surface.resolve
+
+    def interrupted(*args, **kwargs):
+        real(*args, **kwargs)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(surface, "resolve", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        renderer.render(scene, cam, SnowParams(map_size=512))
+    monkeypatch.setattr(surface, "resolve", real)
+    after = renderer.render(scene, cam, SnowParams(map_size=512))  # depth test and mask restored
+    np.testing.assert_array_equal(after.mask, ref.mask)
+    np.testing.assert_array_equal(after.color, ref.color)

@@ -130,10 +130,12 @@ def _timed(fn, ctx) -> float:
 
 def _frames(renderer, scene, variant: Variant, first: int, frames: int, passes: dict):
     """Time ``frames`` orbiting frames of ``variant`` (from orbit step ``first``) after a
-    warm-up, appending each pass's milliseconds to ``passes``."""
+    warm-up, appending each pass's milliseconds to ``passes``. The frames are drawn as an
+    application would; every other one is drawn once more with ``Renderer.profile`` on
+    (the GPU finished between passes), only for the split of deferred shading's geometry
+    and resolve passes, so that split's extra synchronisation is not in the fps."""
     ctx = renderer.ctx
     aspect = renderer.size[0] / renderer.size[1]
-    renderer.profile = True
     for i in range(first - WARMUP_FRAMES, first + frames):
         cam = Camera.orbit(scene, azimuth=30.0 + ORBIT_STEP_DEG * i, elevation=25.0, aspect=aspect)
         sky = vs = 0.0
@@ -142,17 +144,24 @@ def _frames(renderer, scene, variant: Variant, first: int, frames: int, passes: 
             sky = _timed(lambda: renderer.sky_map(scene, variant.params), ctx)
             if variant.snow and variant.params.displacement == "method1":
                 vs = _timed(lambda: renderer.vertex_snow(scene, variant.params), ctx)
-        surf = _timed(lambda: renderer.draw(scene, cam, variant.params, write_aovs=False, snow=variant.snow), ctx)
-        split = dict(renderer.pass_ms)
+        def draw():
+            renderer.draw(scene, cam, variant.params, write_aovs=False, snow=variant.snow)
+
+        surf = _timed(draw, ctx)
         read = _timed(renderer.read_image, ctx)
         if i >= first:
             for k, v in (("sky", sky), ("vertex_snow", vs), ("surface", surf), ("readback", read),
                          ("frame", sky + vs + surf + read)):
                 passes.setdefault(k, []).append(v)
-            for k in ("geometry", "resolve"):  # deferred shading's two passes
-                if k in split:
-                    passes.setdefault(k, []).append(split[k])
-    renderer.profile = False
+            if (i - first) % 2 == 0:
+                renderer.profile = True
+                try:
+                    draw()
+                finally:
+                    renderer.profile = False
+                for k in ("geometry", "resolve"):  # deferred shading's two passes
+                    if k in renderer.pass_ms:
+                        passes.setdefault(k, []).append(renderer.pass_ms[k])
 
 
 def _result(renderer, scene, variant: Variant, passes: dict) -> Result:

@@ -371,7 +371,6 @@ class Renderer:
         method = params.displacement if (snow and inputs.thickness > 0) else "off"
         if method == "method1":
             self.vertex_snow(scene, params, control)
-        w, h = self.size
         bg = params.background
         fbo = self._fbo if write_aovs else self._image_fbo
         layer_fbo = self._layer_fbo if write_aovs else self._image_fbo
@@ -381,6 +380,19 @@ class Renderer:
         self._mark(None)
         if not write_aovs:  # the 8-bit image is sRGB, encoded by the GPU as it is written
             self.ctx.enable_direct(GL_FRAMEBUFFER_SRGB)
+        try:
+            self._draw_passes(gpu, camera, params, inputs, fbo, layer_fbo, bg, method, deferred,
+                              write_aovs, snow)
+        finally:
+            if not write_aovs:
+                self.ctx.disable_direct(GL_FRAMEBUFFER_SRGB)
+            self.ctx.disable(moderngl.CULL_FACE)
+        if not deferred:
+            self._mark("surface")
+
+    def _draw_passes(self, gpu, camera, params, inputs, fbo, layer_fbo, bg, method, deferred,
+                     write_aovs, snow):
+        w, h = self.size
         with self.ctx.scope(fbo, enable=moderngl.DEPTH_TEST):
             self.ctx.viewport = (0, 0, w, h)
             # every target starts as (background, alpha 0); alpha 0 marks "no surface"
@@ -394,15 +406,13 @@ class Renderer:
                     self.ctx.viewport = (0, 0, w, h)
                     self.ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
                     self.ctx.depth_func = "<="
-                    self._pass(gpu, camera, params, inputs, write_aovs=False, snow=True, displace=2, layer=2)
-                    self.ctx.depth_func = "<"
+                    try:
+                        self._pass(gpu, camera, params, inputs, write_aovs=False, snow=True, displace=2, layer=2)
+                    finally:
+                        self.ctx.depth_func = "<"
             else:
                 self._pass(gpu, camera, params, inputs, write_aovs=write_aovs, snow=snow,
                            displace=1 if method == "method1" else 0, layer=0)
-        if not write_aovs:
-            self.ctx.disable_direct(GL_FRAMEBUFFER_SRGB)
-        if not deferred:
-            self._mark("surface")
 
     def _mark(self, name):
         """With ``profile``: finish the GPU's work and book the time since the last mark."""
@@ -431,7 +441,8 @@ class Renderer:
             surface.draw(self.ctx, self.programs, gpu,
                          surface.defines(params, write_aovs, displace=displace, control=inputs.has_control),
                          lambda prog: surface.set_uniforms(prog, camera, aspect, params, inputs),
-                         camera=camera, aspect=aspect, program="gbuffer.glsl")
+                         camera=camera, aspect=aspect, program="gbuffer.glsl",
+                         thickness=inputs.thickness if displace == 1 else 0.0)
         self._mark("geometry")
         target = aov_resolve if write_aovs else self._image_fbo
         with self.ctx.scope(target, enable=moderngl.DEPTH_TEST):
@@ -439,10 +450,12 @@ class Renderer:
             # only where the geometry pass drew (depth < 1): the triangle lies at depth 1
             self.ctx.depth_func = ">"
             target.depth_mask = False
-            surface.resolve(self.ctx, self.programs, camera, aspect, self.size, params, inputs,
-                            self._gbuffer, write_aovs, self._empty_vaos)
-            target.depth_mask = True
-            self.ctx.depth_func = "<"
+            try:
+                surface.resolve(self.ctx, self.programs, camera, aspect, self.size, params, inputs,
+                                self._gbuffer, write_aovs, self._empty_vaos)
+            finally:  # the next draw must find the usual state even after an error here
+                target.depth_mask = True
+                self.ctx.depth_func = "<"
         self._mark("resolve")
 
     @_current
@@ -468,7 +481,8 @@ class Renderer:
         surface.draw(self.ctx, self.programs, gpu,
                      surface.defines(params, control=inputs.has_control, **switches),
                      lambda prog: surface.set_uniforms(prog, camera, aspect, params, inputs),
-                     camera=cull, aspect=aspect)
+                     camera=cull, aspect=aspect,
+                     thickness=inputs.thickness if switches.get("displace", 0) == 1 else 0.0)
 
     @_current
     def render(self, scene, camera: Camera | None = None, params: SnowParams | None = None,

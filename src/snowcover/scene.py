@@ -100,9 +100,10 @@ class Mesh:
 
     @cached_property
     def closed(self) -> bool:
-        """True when the faces enclose a volume and wind outward: every edge is run once in
-        each direction by two faces, and the signed volume is positive. From outside such a
-        mesh no back face can be seen (the renderer then skips them)."""
+        """True when the faces enclose volumes and wind outward: every edge is run once in
+        each direction by two faces, and every connected part has a positive signed volume.
+        From outside such a mesh no back face can be seen (the renderer then skips them,
+        unless the mesh has cut-outs or two sides)."""
         f = self.faces.astype(np.int64)
         if len(f) < 4:
             return False
@@ -113,9 +114,16 @@ class Mesh:
             return False
         if not np.array_equal(edges, np.sort(b * n + a)):  # an edge without its twin
             return False
+        from scipy.sparse import coo_matrix
+        from scipy.sparse.csgraph import connected_components
+
         v = self.positions.astype(np.float64)
-        volume = np.einsum("ij,ij->", v[f[:, 0]], np.cross(v[f[:, 1]], v[f[:, 2]])) / 6.0
-        return bool(volume > 0.0)
+        volume = np.einsum("ij,ij->i", v[f[:, 0]], np.cross(v[f[:, 1]], v[f[:, 2]])) / 6.0
+        graph = coo_matrix((np.ones(len(a), np.int8), (a, b)), shape=(n, n))
+        _, part = connected_components(graph, directed=False)
+        per_part = np.bincount(part[f[:, 0]], weights=volume)
+        used = np.bincount(part[f[:, 0]]) > 0
+        return bool(np.all(per_part[used] > 0.0))
 
     @cached_property
     def bounds(self) -> np.ndarray:

@@ -45,13 +45,14 @@ class GpuMesh:
     vertices: int
     vertex_colors: bool              # False: every vertex has ``color``
     color: tuple                     # linear RGBA of the first vertex
-    closed: bool                     # single-sided and Mesh.closed: back faces may be culled
+    closed: bool                     # single-sided, no cut-outs, Mesh.closed: back faces may be culled
     bounds: np.ndarray               # (2, 3) float64, Mesh.bounds
 
     def may_cull(self, eye, margin: float) -> bool:
         """Whether skipping back faces changes nothing seen from ``eye``: the mesh is
-        closed and the eye is more than ``margin`` (world units: the near plane's reach)
-        outside its bounds, so every back face lies behind a front face."""
+        closed and the eye is more than ``margin`` (world units: the near plane's reach,
+        plus the snow's thickness when the mesh is displaced) outside its bounds, so every
+        back face lies behind a front face."""
         if not self.closed:
             return False
         lo, hi = self.bounds
@@ -90,7 +91,7 @@ class GpuScene:
                 vertices=len(m.positions),
                 vertex_colors=bool(len(m.colors) and np.any(m.colors != m.colors[0])),
                 color=tuple(float(c) for c in (m.colors[0] if len(m.colors) else (1, 1, 1, 1))),
-                closed=bool(not m.double_sided and m.closed),
+                closed=bool(not m.double_sided and m.alpha_cutoff is None and m.closed),
                 bounds=m.bounds,
             ))
         self._vaos: dict = {}

@@ -128,14 +128,18 @@ def near_reach(camera, aspect: float) -> float:
 
 
 def draw(ctx, programs, gpu_scene, pass_defines: dict, setup, camera=None, aspect: float = 1.0,
-         program: str = "surface.glsl"):
+         program: str = "surface.glsl", thickness: float = 0.0):
     """Draw every mesh, in scene order, into the bound framebuffer, each with the variant
     of ``program`` (surface.glsl, or gbuffer.glsl for deferred shading) made for what it
     has (``GpuMesh.defines``). ``setup(prog)`` sets the per-pass uniforms, once for each
     program used. With ``camera``, back faces of closed meshes seen from outside are
-    skipped (``GpuMesh.may_cull``): the image is the same, the work smaller."""
+    skipped (``GpuMesh.may_cull``; ``thickness``: how far method 1 moves the surface out):
+    the image is the same, the work smaller."""
     ready = set()
-    margin = near_reach(camera, aspect) if camera is not None else 0.0
+    margin = near_reach(camera, aspect) + thickness if camera is not None else 0.0
+    if camera is not None:  # whatever a host application left set
+        ctx.front_face = "ccw"
+        ctx.cull_face = "back"
     for i, mesh in enumerate(gpu_scene.meshes):
         if camera is not None and mesh.may_cull(camera.eye, margin):
             ctx.enable(moderngl.CULL_FACE)
@@ -151,6 +155,7 @@ def draw(ctx, programs, gpu_scene, pass_defines: dict, setup, camera=None, aspec
         _set(prog, "u_alpha_cutoff", mesh.alpha_cutoff)
         _set(prog, "u_color", mesh.color)
         _set(prog, "u_double_sided", mesh.double_sided)
+        _set(prog, "u_mesh_index", i % 256)
         gpu_scene.vertex_array(i, prog).render(moderngl.TRIANGLES)
     ctx.disable(moderngl.CULL_FACE)
 
@@ -165,6 +170,8 @@ def resolve(ctx, programs, camera, aspect: float, size, params, inputs: SurfaceI
     view_proj = camera.projection(aspect) @ camera.view()
     _set(prog, "u_inverse_view_proj", gl_bytes(np.linalg.inv(view_proj)))
     _set(prog, "u_viewport", (float(size[0]), float(size[1])))
+    _set(prog, "u_eye", tuple(float(c) for c in camera.eye))
+    _set(prog, "u_pixel_angle", 2.0 * math.tan(math.radians(camera.fov) / 2.0) / size[1])
     set_snow_uniforms(prog, params, inputs)
     for unit, name, tex in zip(UNIT_GBUFFER, GBUFFER_SAMPLERS, gbuffer):
         tex.use(unit)

@@ -8,12 +8,18 @@
 #ifndef WRITE_AOVS
 #define WRITE_AOVS 1
 #endif
-// A screen derivative of f_e is kept only between pixels within this angle's sine of
-// one another's tangent plane (else the neighbour is another surface: dE there is 0).
+// A screen derivative of f_e is kept only between pixels of one surface: the same mesh,
+// the neighbour within this sine of the pixel's tangent plane, and no farther than this
+// many pixel footprints (a footprint widened as the surface turns from the eye, down to
+// a cosine of MIN_VIEW_COSINE). Elsewhere dE is 0.
 #define SAME_SURFACE_SINE 0.5
+#define SAME_SURFACE_FOOTPRINTS 4.0
+#define MIN_VIEW_COSINE 0.05
 
 uniform mat4 u_inverse_view_proj;    // camera clip space -> world
 uniform vec2 u_viewport;             // image size, pixels
+uniform vec3 u_eye;                  // camera position, world
+uniform float u_pixel_angle;         // world size of a pixel per unit of distance from the eye
 uniform sampler2D u_gbuffer_base;    // surface point xyz, coverage
 uniform usampler2D u_gbuffer_surface; // packed normal, slope, albedo (gbuffer.glsl)
 
@@ -40,19 +46,25 @@ layout(location = 1) out vec4 out_snow;      // f_p, f_e, f_inc, coverage
 #endif
 
 // The screen derivative d(f_e) along one axis, or 0 where the neighbour in the pixel
-// quad is not on this surface (background, or another surface across a silhouette).
-float surface_derivative(float dfe, vec3 dbase, float dcoverage, vec3 n) {
-    bool same = dcoverage == 0.0 && abs(dot(dbase, n)) <= SAME_SURFACE_SINE * length(dbase);
+// quad is not on this surface (background, another mesh, or a jump across a silhouette).
+// dbase, dcoverage, dmesh: the derivatives of the surface point, the coverage and the
+// mesh index; footprint: the largest in-plane step one pixel may make, world units.
+float surface_derivative(float dfe, vec3 dbase, float dcoverage, float dmesh, vec3 n, float footprint) {
+    float step = length(dbase);
+    bool same = dcoverage == 0.0 && dmesh == 0.0 && abs(dot(dbase, n)) <= SAME_SURFACE_SINE * step
+                && step <= footprint;
     return same ? dfe : 0.0;
 }
 
 void main() {
-    ivec2 px = ivec2(gl_FragCoord.xy);
+    // (pixels that only complete a 2 x 2 quad past the image's edge read its last texel)
+    ivec2 px = min(ivec2(gl_FragCoord.xy), ivec2(u_viewport) - 1);
     vec4 base = texelFetch(u_gbuffer_base, px, 0);
     uvec4 surface = texelFetch(u_gbuffer_surface, px, 0);
     vec3 n = oct_decode(unpack_snorm16x2(surface.x));
     vec2 slope = uintBitsToFloat(surface.yz);
     vec3 albedo = unpack_unorm8x4(surface.w).rgb;
+    float mesh = float(surface.w >> 24u);
     vec3 sky = sky_coordinates(base.xyz);
     // towards the eye along this pixel's ray (as v_world lies on it in the forward pass)
     vec2 ndc = gl_FragCoord.xy / u_viewport * 2.0 - 1.0;
@@ -64,8 +76,10 @@ void main() {
     vec3 noise_a, noise_b;
     vec3 f = snow_terms(base.xyz, sky, n, slope, noise_a, noise_b);
     float fe = f.x, finc = f.y, fp = f.z;
-    vec2 dfe = vec2(surface_derivative(dFdx(fe), dFdx(base.xyz), dFdx(base.w), n),
-                    surface_derivative(dFdy(fe), dFdy(base.xyz), dFdy(base.w), n));
+    float footprint = SAME_SURFACE_FOOTPRINTS * u_pixel_angle * distance(u_eye, base.xyz)
+                      / max(abs(dot(n, view_dir)), MIN_VIEW_COSINE);
+    vec2 dfe = vec2(surface_derivative(dFdx(fe), dFdx(base.xyz), dFdx(base.w), dFdx(mesh), n, footprint),
+                    surface_derivative(dFdy(fe), dFdy(base.xyz), dFdy(base.w), dFdy(mesh), n, footprint));
     vec3 snow = snow_color(n, view_dir, dfe, vector_noise(noise_a), vector_noise(noise_b));
     out_color = vec4(blend(fp, snow, lit), 1.0);
 #if WRITE_AOVS
