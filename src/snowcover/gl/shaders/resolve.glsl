@@ -68,9 +68,8 @@ void main() {
     vec3 sky = sky_coordinates(base.xyz);
     // towards the eye along this pixel's ray (as v_world lies on it in the forward pass)
     vec2 ndc = gl_FragCoord.xy / u_viewport * 2.0 - 1.0;
-    vec4 near = u_inverse_view_proj * vec4(ndc, -1.0, 1.0);
-    vec4 far = u_inverse_view_proj * vec4(ndc, 1.0, 1.0);
-    vec3 view_dir = NORMALIZE(near.xyz / near.w - far.xyz / far.w);
+    vec4 near = u_inverse_view_proj * vec4(ndc, -1.0, 1.0);  // the ray's point on the near plane
+    vec3 view_dir = NORMALIZE(u_eye - near.xyz / near.w);
     vec3 lit = surface_color(albedo * albedo, n);  // stored as its square root
 
     vec3 noise_a, noise_b;
