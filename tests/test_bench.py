@@ -26,7 +26,7 @@ def test_bench_runs_and_writes_valid_json(tmp_path, capsys):
         assert isinstance(report[key], kind), key
     variants = {r["variant"] for r in report["results"]}
     assert {"full", "plain", "ring5", "ring9", "ring17", "packed_ring", "cube_map", "method2",
-            "sky_every_frame", "forward"} <= variants
+            "sky_every_frame", "forward", "paper"} <= variants
     assert {r["size"] for r in report["results"]} == {"64x64", "96x64"}
     for r in report["results"]:
         assert r["fps"] > 0 and r["frames"] == 3 and r["triangles"] > 30_000
@@ -34,7 +34,7 @@ def test_bench_runs_and_writes_valid_json(tmp_path, capsys):
         assert abs(sum(r["ms"][k] for k in ("sky", "vertex_snow", "surface", "readback")) - r["ms"]["frame"]) \
             < 0.5 * r["ms"]["frame"]  # medians of parts need not add up exactly
         # deferred shading reports its two passes, the forward ones do not
-        deferred = r["variant"] not in ("plain", "forward", "method2")
+        deferred = r["variant"] not in ("plain", "forward", "method2", "paper")
         assert ("geometry" in r["ms"] and "resolve" in r["ms"]) == deferred, r
     assert "snow / plain" in capsys.readouterr().out
 

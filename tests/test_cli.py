@@ -423,6 +423,20 @@ def test_params_change_the_image(capsys, box_glb, tmp_path, out_dir):
     assert not np.array_equal(np.asarray(Image.open(default)), np.asarray(Image.open(flat)))
 
 
+def test_paper_flag_is_the_papers_set_up_with_params_on_top(capsys, box_glb, tmp_path, out_dir):
+    spelled = tmp_path / "paper.toml"
+    spelled.write_text('ring_samples = 4\ncube_map_normalize = true\nshading = "forward"\n'
+                       'vertex_snow = "readback"\nmap_size = 512\n')
+    small = tmp_path / "small.toml"
+    small.write_text("map_size = 512\n")
+    paper, by_hand, ours = out_dir / "paper.png", out_dir / "by_hand.png", out_dir / "ours.png"
+    assert run(capsys, "render", box_glb, "-o", paper, "--paper", "--params", small, *SIZE)[0] == 0
+    assert run(capsys, "render", box_glb, "-o", by_hand, "--params", spelled, *SIZE)[0] == 0
+    assert run(capsys, "render", box_glb, "-o", ours, "--params", small, *SIZE)[0] == 0
+    assert paper.read_bytes() == by_hand.read_bytes()
+    assert not np.array_equal(np.asarray(Image.open(paper)), np.asarray(Image.open(ours)))
+
+
 def test_params_valid_toml_in_snow_table(capsys, box_glb, tmp_path, out_dir):
     toml = tmp_path / "params.toml"
     toml.write_text("[snow]\nexposure_noise = 0\nmap_size = 512\n")

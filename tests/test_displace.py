@@ -85,6 +85,22 @@ def test_methods_agree_where_nothing_is_sheltered(renderer, fine_tables):
     assert np.abs(one.color[open_ground] - two.color[open_ground]).mean() < 0.01
 
 
+def test_method2_shows_as_much_snow_as_method1_at_occlusion_rims(renderer, fine_tables):
+    """§3.3's C = f_p C_s + (1 - f_p) C_n holds for method 2 too: its layer, blended by f_e,
+    carries f_p / f_e of snow, so where f_inc > 1 at a rim (0 < f_e < 1) it shows f_p and not
+    f_e. With a layer too thin to move anything, the two methods give the same picture."""
+    renderer.resize((160, 120))
+    cam = Camera.orbit(fine_tables, elevation=35, azimuth=20, aspect=160 / 120)
+    thin = 1e-4  # world units: nothing moves by a pixel
+    one = renderer.render(fine_tables, cam, SnowParams(thickness=thin, displacement="method1", shading="forward"))
+    two = renderer.render(fine_tables, cam, SnowParams(thickness=thin, displacement="method2"))
+    rim = one.mask & (one.exposure > 0.2) & (one.exposure < 0.8) & (one.inclination > 1.1) & (one.snow < 0.99)
+    assert rim.sum() > 30
+    diff = np.abs(one.color - two.color).max(axis=-1)
+    assert diff[rim].max() < 0.02, diff[rim].max()  # (it was 0.07 on average: f_e C_s, not f_p C_s)
+    assert np.mean(diff[one.mask] > 0.02) < 0.002  # a pixel or two where the layer z-fights
+
+
 def test_method2_floats_snow_over_sheltered_ground_and_method1_does_not(renderer, fine_tables):
     """§4.1.2's artefact: method 2's layer is raised by f_inc alone, so at a sheltered
     edge it hangs over ground that has no snow. Method 1 never shows snow where the

@@ -16,9 +16,23 @@ def test_paper_defaults():
     assert p.inclination_noise == 0.4         # §3.1: n in [0, 0.4]
     assert p.noise_octaves == 3               # §4.2
     assert (p.diffuse_distortion, p.specular_distortion) == (0.4, 0.8)   # §3.2
-    assert p.snow_color[2] > p.snow_color[0]  # §3.2: blue slightly raised
+    assert p.snow_color[2] > p.snow_color[0] == p.snow_color[1]  # §3.2: white, blue slightly raised
     assert p.map_size == 2048 and p.cube_map_size in (64, 128)
     assert p.displacement == "method1"
+
+
+def test_the_papers_own_set_up_is_one_call_away(tmp_path):
+    """SnowParams() departs from the paper in four measured choices; paper() undoes them."""
+    ours, paper = SnowParams(), SnowParams.paper()
+    differ = {k for k, v in ours.to_dict().items() if paper.to_dict()[k] != v}
+    assert differ == {"ring_samples", "cube_map_normalize", "shading", "vertex_snow"}
+    assert paper.ring_samples + 1 == 5 and paper.cube_map_normalize  # fig. 4, §4.3
+    assert (paper.shading, paper.vertex_snow, paper.displacement) == ("forward", "readback", "method1")
+    assert SnowParams.paper(seed=3).seed == 3
+    f = tmp_path / "p.toml"
+    f.write_text("ring_samples = 16\n")
+    p = SnowParams.from_toml(f, SnowParams.paper())
+    assert p.ring_samples == 16 and p.cube_map_normalize  # the file applies over the base
 
 
 @pytest.mark.parametrize("change", [dict(map_size=3), dict(ring_samples=-1), dict(exposure_noise=1.5),

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .camera import Camera
-from .params import SnowParams
+from .params import PAPER_SETUP, SnowParams
 from .scene import Mesh, Scene
 
 #: Triangles of the generated stand-in for the Stanford bunny (the paper used 16k).
@@ -95,6 +95,7 @@ def variants(full: SnowParams) -> list[Variant]:
     v = [Variant("full", full), Variant("plain", full.replace(displacement="off"), snow=False)]
     for k in (4, 8, 16):
         v.append(Variant(f"ring{k + 1}", full.replace(ring_samples=k)))
+    v.append(Variant("paper", full.replace(**PAPER_SETUP)))
     v.append(Variant("packed_ring", full.replace(packed_ring=not full.packed_ring)))
     v.append(Variant("cube_map", full.replace(cube_map_normalize=not full.cube_map_normalize)))
     v.append(Variant("noise_lookups", full.replace(noise_lookups=3 - full.noise_lookups)))

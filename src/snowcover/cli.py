@@ -44,6 +44,10 @@ def _vector(text: str) -> tuple[float, float, float]:
 def _snow_options(p: argparse.ArgumentParser):
     p.add_argument("--seed", type=int, default=None, help="noise seed (default 0)")
     p.add_argument("--params", metavar="FILE.toml", help="SnowParams from a TOML file")
+    p.add_argument("--paper", action="store_true",
+                   help="start from the paper's own set-up (SnowParams.paper(): 5 samples, cube-map "
+                        "normalisation, forward shading, per-vertex snow read back) instead of the "
+                        "defaults; --params and the other options apply on top")
     p.add_argument("--snow-dir", type=_vector, default=None, metavar="X,Y,Z",
                    help="direction the snow falls (default 0,-1,0; tilt it for wind)")
     p.add_argument("--control", metavar="FILE.png",
@@ -124,7 +128,8 @@ def build_parser() -> argparse.ArgumentParser:
 def _params(args):
     from .params import SnowParams
 
-    params = SnowParams.from_toml(args.params) if args.params else SnowParams()
+    base = SnowParams.paper() if args.paper else SnowParams()
+    params = SnowParams.from_toml(args.params, base) if args.params else base
     changes = {}
     if args.seed is not None:
         changes["seed"] = args.seed

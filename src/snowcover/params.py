@@ -24,6 +24,11 @@ AUTO_THICKNESS_FRACTION = 0.015
 AUTO_NOISE_TILE_FRACTION = 0.6
 
 
+#: Where SnowParams() departs from the paper's own set-up (see SnowParams.paper).
+PAPER_SETUP = {"ring_samples": 4, "cube_map_normalize": True, "shading": "forward",
+               "vertex_snow": "readback"}
+
+
 def _p(default, unit, lo=None, hi=None, paper="", help="", choices=None):
     return field(
         default=default,
@@ -33,7 +38,15 @@ def _p(default, unit, lo=None, hi=None, paper="", help="", choices=None):
 
 @dataclass(frozen=True)
 class SnowParams:
-    """All parameters of the snow. ``SnowParams()`` gives the paper's defaults."""
+    """All parameters of the snow.
+
+    ``SnowParams()`` is the paper's method with the paper's values wherever it gives one,
+    except four choices made by measurement (docs/benchmarks.md), each one switch away:
+    9 samples (``ring_samples = 8``; the paper's fig. 4 shows 5), plain ``normalize()``
+    (the paper used the cube map, §4.3), deferred shading (the paper shades forward) and
+    method 1's per-vertex snow on the GPU (the paper reads the map back, §4.1.1).
+    ``SnowParams.paper()`` gives the paper's own set-up.
+    """
 
     # --- where snow comes from -------------------------------------------------------------
     direction: tuple = _p((0.0, -1.0, 0.0), "unit vector, world", paper="§4.1, §8 (wind tilt)",
@@ -41,7 +54,7 @@ class SnowParams:
     # --- occlusion map and exposure f_e (§4.1) ---------------------------------------------
     map_size: int = _p(2048, "texels per side", 64, 8192, paper="§4.1",
                        help="resolution of the sky occlusion map")
-    ring_samples: int = _p(8, "samples", 0, 32, paper="§4.1, fig. 4b (5 or 9 samples in all)",
+    ring_samples: int = _p(8, "samples", 0, 32, paper="§4.1, fig. 4 (4: 5 samples in all)",
                            help="samples on the ring around the centre sample")
     ring_radius: float | None = _p(None, "world units", 0.0, 1e9, paper="§4.1",
                                    help="ring radius; sets the width of the soft rim "
@@ -78,7 +91,8 @@ class SnowParams:
     # --- thickness (§3.3, §4.1.1, §4.1.2) ----------------------------------------------------
     displacement: str = _p("method1", "", choices=("method1", "method2", "off"),
                            paper="§4.1.1, §4.1.2",
-                           help="method1: per-vertex f_p from the read-back map as an attribute; "
+                           help="method1: per-vertex f_p from the occlusion map (see vertex_snow) "
+                                "as an attribute; "
                                 "method2: a second pass displaced by f_inc, blended by f_e; off")
     vertex_snow: str = _p("gpu", "", choices=("gpu", "readback"), paper="§4.1.1",
                           help="method 1's per-vertex snow: computed by a vertex shader that reads "
@@ -96,7 +110,7 @@ class SnowParams:
     exposure_gradient: float = _p(6.0, "normal units per (f_e per pixel)", 0.0, 100.0,
                                   paper="§3.2 (dE)",
                                   help="scale of dE, the screen-space derivative of f_e")
-    snow_color: tuple = _p((0.90, 0.93, 1.0), "linear RGB", 0.0, 1.0, paper="§3.2",
+    snow_color: tuple = _p((0.92, 0.92, 1.0), "linear RGB", 0.0, 1.0, paper="§3.2",
                            help="snow albedo: white with blue slightly raised")
     snow_specular: float = _p(0.35, "", 0.0, 1.0, help="Phong specular strength of snow")
     snow_shininess: float = _p(48.0, "Phong exponent", 1.0, 1024.0, help="glitter sharpness")
@@ -174,6 +188,14 @@ class SnowParams:
             raise ParamError(f"direction {self.direction} must point downwards (negative y)")
 
     # --- construction helpers -------------------------------------------------------------------
+    @classmethod
+    def paper(cls, **changes) -> "SnowParams":
+        """The paper's own set-up, to compare with the defaults: the ring of fig. 4 (4
+        samples around the centre), cube-map normalisation (§4.3), the single forward
+        pass (§5), and method 1's per-vertex snow read back from the map (§4.1.1).
+        ``changes`` are applied on top (validated)."""
+        return cls().replace(**{**PAPER_SETUP, **changes})
+
     def replace(self, **changes) -> "SnowParams":
         """A copy with some fields changed (validated)."""
         unknown = set(changes) - {f.name for f in fields(self)}
@@ -182,9 +204,10 @@ class SnowParams:
         return replace(self, **changes)
 
     @classmethod
-    def from_toml(cls, path) -> "SnowParams":
+    def from_toml(cls, path, base: "SnowParams | None" = None) -> "SnowParams":
         """Read parameters from a TOML file: top-level keys named as the fields
-        (optionally inside a ``[snow]`` table). Unknown keys are an error."""
+        (optionally inside a ``[snow]`` table), applied over ``base`` (default
+        ``SnowParams()``). Unknown keys are an error."""
         path = Path(path)
         try:
             data = tomllib.loads(path.read_text(encoding="utf-8"))
@@ -197,7 +220,7 @@ class SnowParams:
         if set(data) == {"snow"} and isinstance(data["snow"], dict):
             data = data["snow"]
         try:
-            return cls().replace(**data)
+            return (base or cls()).replace(**data)
         except ParamError as e:
             raise InputError(path, str(e)) from None
 

@@ -3,7 +3,9 @@
 uniform vec3 u_snow_up;              // towards the sky: minus the snow direction, unit
 uniform float u_inclination_noise;   // SnowParams.inclination_noise
 
-// f_inc = cos θ + n for θ < 90°, else 0; θ between the normal and up.
+// f_inc = cos θ + n for θ < 90°, else 0; θ between the normal and up. The paper's two cases
+// overlap at exactly 90°; its text has f_inc fall "to 0 when the angle is 90 degrees", so a
+// vertical face gets nothing (and a wall whose normal rounds either way does not flicker).
 float inclination(vec3 normal, float noise01) {
     float c = dot(normal, u_snow_up);
     return c > 0.0 ? c + u_inclination_noise * noise01 : 0.0;

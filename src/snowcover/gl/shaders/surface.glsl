@@ -33,8 +33,9 @@ void main() {
 #if LAYER == 1
     out_color = vec4(lit, 1.0);
 #elif LAYER == 2
-    // blended with (f_e, 1 - f_e) over LAYER 1: f_e (f_inc C_s + (1 - f_inc) C_n) + (1 - f_e) C_n
-    out_color = vec4(blend(clamp(finc, 0.0, 1.0), snow, lit), fe);
+    // blended with (f_e, 1 - f_e) over LAYER 1: f_e (k C_s + (1 - k) C_n) + (1 - f_e) C_n, with
+    // k = f_p / f_e (f_inc, but no more than 1 / f_e), so the picture has f_p of snow, as method 1
+    out_color = vec4(blend(fe > 0.0 ? fp / fe : 0.0, snow, lit), fe);
 #else
     out_color = vec4(blend(fp, snow, lit), 1.0);
 #endif
