@@ -11,6 +11,7 @@ import pytest
 import trimesh
 from PIL import Image
 
+from snowcover import Mesh, Scene
 from snowcover.errors import InputError, ParamError
 from snowcover.io import SnowcoverWarning, load, srgb_to_linear
 
@@ -248,3 +249,23 @@ def test_shared_scenes():
     assert truck.triangle_count == 2856 + 768
     assert any(m.texture is not None and m.uvs is not None for m in truck.meshes)
     assert load(SHARED_SCENES / "bunny_stanford_16k.ply").triangle_count == 16301
+
+
+def test_mesh_normals_are_unit_length_on_the_cpu_and_the_gpu_alike(renderer):
+    """Library users may hand in unnormalised normals; the CPU mirror and the shaders then
+    see the same unit vectors (a zero one is replaced by the face normal)."""
+    from snowcover import Camera, SnowParams
+    from snowcover.demo import table_scene
+
+    scene = table_scene()
+    scaled = Scene([Mesh(m.positions, m.faces, m.normals * 3.0, m.colors, name=m.name) for m in scene.meshes])
+    for a, b in zip(scene.meshes, scaled.meshes):
+        np.testing.assert_allclose(b.normals, a.normals, atol=1e-6)
+    broken = np.array([[0, 0, 2.0], [0, 0, 0], [np.nan, 0, 0]])
+    tri = Mesh([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]], normals=broken)
+    np.testing.assert_allclose(tri.normals, [[0, 0, 1]] * 3, atol=1e-6)
+    renderer.resize((96, 72))
+    cam = Camera.orbit(scene, aspect=96 / 72, elevation=30)
+    for vertex_snow in ("gpu", "readback"):
+        p = SnowParams(vertex_snow=vertex_snow, map_size=512)
+        np.testing.assert_array_equal(renderer.render(scaled, cam, p).color, renderer.render(scene, cam, p).color)

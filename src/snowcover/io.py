@@ -19,7 +19,7 @@ from trimesh.visual.texture import TextureVisuals
 
 from .errors import InputError, ParamError, SnowcoverWarning
 from .frame import srgb_to_linear
-from .scene import UP_AXES, Z_UP_TO_Y_UP, Mesh, Scene, vertex_normals
+from .scene import UP_AXES, Z_UP_TO_Y_UP, Mesh, Scene
 
 #: File extension (lower case) -> trimesh file type.
 SUPPORTED = {".obj": "obj", ".ply": "ply", ".stl": "stl", ".off": "off", ".glb": "glb", ".gltf": "gltf"}
@@ -152,13 +152,8 @@ def _instance(geom, matrix: np.ndarray, name: str, srgb: bool, path, textures: d
     faces = faces.reshape(-1, 3)
     pos = pos[keep_v]
     colors = (_WHITE if colors is None else colors[keep_v]) * s["factor"]
-    if normals is not None:
+    if normals is not None:  # Mesh scales them to unit length and replaces broken ones
         normals = normals[keep_v]
-        length = np.linalg.norm(normals, axis=1, keepdims=True)
-        ok = np.isfinite(length[:, 0]) & (length[:, 0] > 0)
-        normals = np.where(ok[:, None], normals / np.where(ok[:, None], length, 1.0), 0.0)
-        if not ok.all():
-            normals[~ok] = vertex_normals(pos.astype(np.float32), faces.astype(np.uint32))[~ok]
     uvs = None if s["uvs"] is None else s["uvs"][keep_v]
     mesh = Mesh(pos, faces, normals, np.broadcast_to(colors, (len(pos), 4)), uvs, s["texture"],
                 s["alpha_cutoff"], s["double_sided"], name)

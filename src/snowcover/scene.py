@@ -40,13 +40,26 @@ def vertex_normals(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return out.astype(np.float32)
 
 
+def unit_normals(normals: np.ndarray, positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(n, 3) float32: ``normals`` scaled to unit length; where one is zero or not finite,
+    the face-computed normal (``vertex_normals``) instead."""
+    length = np.linalg.norm(normals, axis=1, keepdims=True)
+    ok = np.isfinite(length[:, 0]) & (length[:, 0] > 0)
+    out = np.where(ok[:, None], normals / np.where(ok[:, None], length, 1.0), 0.0)
+    if not ok.all():
+        out[~ok] = vertex_normals(positions, faces)[~ok]
+    return np.ascontiguousarray(out, dtype=np.float32)
+
+
 @dataclass(eq=False)
 class Mesh:
     """One triangle mesh with one material.
 
     positions: (n, 3) float32, world units, y up.
     faces:     (m, 3) uint32 indices into positions, all < n.
-    normals:   (n, 3) float32 unit vectors; computed from the faces when None.
+    normals:   (n, 3) float32 unit vectors (given ones are scaled to unit length, and a
+               zero or non-finite one is replaced by the face normal); computed from the
+               faces when None.
     colors:    (n, 4) float32 linear RGBA in [0, 1]: vertex colour times the material's
                base colour factor; white when None.
     uvs:       (n, 2) float32 texture coordinates (OpenGL convention, v up) or None.
@@ -74,7 +87,8 @@ class Mesh:
         if self.normals is None:
             self.normals = vertex_normals(self.positions, self.faces)
         else:
-            self.normals = np.ascontiguousarray(self.normals, dtype=np.float32).reshape(n, 3)
+            self.normals = unit_normals(np.asarray(self.normals, dtype=np.float64).reshape(n, 3),
+                                        self.positions, self.faces)
         if self.colors is None:
             self.colors = np.ones((n, 4), np.float32)
         else:
