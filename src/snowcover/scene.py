@@ -40,12 +40,17 @@ def vertex_normals(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return out.astype(np.float32)
 
 
+#: A given normal whose length is this close to 1 is already unit (float32 rounding).
+UNIT_LENGTH_TOLERANCE = 1e-6
+
+
 def unit_normals(normals: np.ndarray, positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """(n, 3) float32: ``normals`` scaled to unit length; where one is zero or not finite,
     the face-computed normal (``vertex_normals``) instead."""
     length = np.linalg.norm(normals, axis=1, keepdims=True)
     ok = np.isfinite(length[:, 0]) & (length[:, 0] > 0)
-    out = np.where(ok[:, None], normals / np.where(ok[:, None], length, 1.0), 0.0)
+    unit = np.abs(length[:, 0] - 1.0) <= UNIT_LENGTH_TOLERANCE  # kept as given, bit for bit
+    out = np.where(ok[:, None], normals / np.where(ok[:, None] & ~unit[:, None], length, 1.0), 0.0)
     if not ok.all():
         out[~ok] = vertex_normals(positions, faces)[~ok]
     return np.ascontiguousarray(out, dtype=np.float32)
