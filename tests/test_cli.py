@@ -515,3 +515,40 @@ def test_aov_bad_folder(capsys, box_glb, tmp_path, out_dir, kind):
     rc, _, err = run(capsys, "render", box_glb, "-o", out, "--aov", aov, *SIZE)
     assert_user_error(rc, err, out, aov, cause)
     assert not [p.name for p in tmp_path.iterdir() if p.name.startswith(".")]
+
+
+def test_sigterm_while_writing_leaves_nothing_half_written(tmp_path):
+    """SIGTERM (a timeout, a cancelled job) unwinds like Ctrl-C: one line, status 143, and
+    the staging folder of the AOVs is removed."""
+    import signal
+    import time
+
+    aov, out = tmp_path / "aov", tmp_path / "big.png"
+    proc = subprocess.Popen([sys.executable, "-m", "snowcover.cli", "demo", "-o", str(out), "--size", "2500x2500",
+                             "--aov", str(aov)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not list(tmp_path.glob(".aov.*")) and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.02)
+    assert proc.poll() is None, "finished before it could be stopped"
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == cli.EXIT_TERMINATED, err
+    assert err.strip().splitlines() == ["snowcover: stopped by SIGTERM; nothing half-written was kept"]
+    assert not list(tmp_path.glob(".*")) and not aov.exists() and not out.exists()
+
+
+def test_negative_vector_values_and_bad_bench_options(capsys, box_glb, out_dir):
+    # a wind towards -x, written as a user would
+    rc, _, err = run(capsys, "render", box_glb, "-o", out_dir / "w.png", "--snow-dir", "-1,-1,0", *SIZE)
+    assert rc == 0, err
+    rc, _, err = run(capsys, "render", box_glb, "-o", out_dir / "n.png", "--size", "-10x10")
+    assert rc == 2 and "--size -10x10" in err and len(err.strip().splitlines()) == 1
+    for argv, cause in ((("--sizes", "64"), "--sizes 64"), (("--sizes", "64x64,abc"), "'abc'"),
+                        (("--sizes", "64x64", "--variants", "full,nope"), "unknown nope")):
+        rc, _, err = run(capsys, "bench", "--frames", "1", *argv)
+        assert rc == 2 and cause in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_debug_shows_the_traceback_and_keeps_status_2(capsys, tmp_path):
+    rc, _, err = run(capsys, "--debug", "render", tmp_path / "missing.glb", "-o", tmp_path / "x.png")
+    assert rc == 2 and "Traceback" in err and "file not found" in err.splitlines()[-1]

@@ -162,6 +162,39 @@ def test_export_round_trips_with_the_snow_attribute(renderer, fine_tables, tmp_p
     assert ys.max() == pytest.approx(1.1 + THICK, abs=1e-4)
 
 
+@pytest.mark.parametrize("ext", ["glb", "ply", "obj"])
+def test_export_writes_the_displaced_surfaces_normals_and_double_sidedness(renderer, fine_tables, tmp_path, ext):
+    """Normals so smooth models stay smooth in other tools, from the displaced faces (a
+    table top's rim tilts outward where its snow thins); two-sided meshes say so in glTF."""
+    import json
+    import struct
+
+    from snowcover.scene import vertex_normals
+
+    card = Mesh([[-1, 2, -1], [1, 2, -1], [1, 2, 1], [-1, 2, 1]], [[0, 2, 1], [0, 3, 2]],
+                double_sided=True, name="card")
+    scene = Scene([*fine_tables.meshes, card])
+    path = tmp_path / f"snowy.{ext}"
+    export(scene, path, renderer, SnowParams(thickness=THICK))
+    loaded = trimesh.load(path, process=False, force="mesh")
+    raw = path.read_bytes()
+    if ext == "obj":  # the normals are in the file, not computed on load
+        assert sum(line.startswith("vn ") for line in path.read_text().splitlines()) == len(loaded.vertices)
+    elif ext == "ply":
+        assert b"property float nx" in raw[:1000]
+    else:
+        doc = json.loads(raw[20:20 + struct.unpack("<I", raw[12:16])[0]])
+        assert all("NORMAL" in p["attributes"] for m in doc["meshes"] for p in m["primitives"])
+    expected = vertex_normals(loaded.vertices.astype(np.float32), loaded.faces.astype(np.uint32))
+    assert np.mean(np.sum(loaded.vertex_normals * expected, axis=1) > 0.999) > 0.99
+    flat = vertex_normals(np.asarray(fine_tables.meshes[0].positions), fine_tables.meshes[0].faces)
+    assert not np.allclose(loaded.vertex_normals[: len(flat)], flat, atol=1e-3)  # the displaced ones
+    if ext == "glb":
+        sided = {m["name"]: doc["materials"][m["primitives"][0]["material"]].get("doubleSided", False)
+                 if "material" in m["primitives"][0] else False for m in doc["meshes"]}
+        assert sided["card"] is True and not any(v for k, v in sided.items() if k != "card")
+
+
 def test_export_obj_writes_colours(renderer, fine_tables, tmp_path):
     path = tmp_path / "snowy.obj"
     export(fine_tables, path, renderer, SnowParams(thickness=THICK))
@@ -201,6 +234,14 @@ def test_export_cli_snow_only_and_errors(tmp_path, capsys):
     assert "unsupported output type" in capsys.readouterr().err
     assert main(["export", str(src), "-o", str(tmp_path / "y.glb"), "--max-edge", "0"]) == 2
     assert not (tmp_path / "y.glb").exists()
+    capsys.readouterr()
+    for setting, cause in (('displacement = "off"', "displacement is off"), ("thickness = 0", "thickness is 0")):
+        (tmp_path / "flat.toml").write_text(setting + "\n")
+        assert main(["export", str(src), "-o", str(tmp_path / "z.glb"), "--snow-only",
+                     "--params", str(tmp_path / "flat.toml")]) == 2
+        err = capsys.readouterr().err
+        assert "z.glb" in err and cause in err and len(err.strip().splitlines()) == 1
+        assert not (tmp_path / "z.glb").exists()
 
 
 def _edge_manifold(mesh) -> bool:

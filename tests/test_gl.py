@@ -86,3 +86,37 @@ def test_too_much_packed_ring_memory_is_refused_before_any_work(renderer):
     with pytest.raises(ParamError, match="packed_ring"):
         renderer.render(table_scene(), None, SnowParams(map_size=8192, ring_samples=32, packed_ring=True))
     assert renderer.stats["sky"] == before
+
+
+def test_an_image_the_gl_cannot_hold_is_one_clear_error(renderer, monkeypatch, tmp_path, capsys):
+    """Past the driver's limits (or its memory), one GLError naming the size; the renderer
+    still works at a size it can hold, and the command line writes nothing."""
+    import moderngl
+
+    from snowcover import Renderer, cli, demo_scene
+    from snowcover.renderer import MAX_IMAGE_SIDE
+
+    assert 1024 <= renderer.max_image_side <= MAX_IMAGE_SIDE
+    monkeypatch.setattr(Renderer, "max_image_side", property(lambda self: 64))
+    with pytest.raises(GLError, match="at most 64 pixels a side, not 65x10"):
+        renderer.resize((65, 10))
+    out = tmp_path / "x.png"
+    assert cli.main(["demo", "-o", str(out), "--size", "100x100"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "at most 64 pixels a side" in err[0] and not out.exists()
+    monkeypatch.undo()
+
+    real = moderngl.Context.texture
+
+    def refuse_big(ctx, size, *args, **kwargs):
+        if size[0] * size[1] > 50_000:
+            raise moderngl.Error("the framebuffer is not complete (INCOMPLETE_ATTACHMENT)")
+        return real(ctx, size, *args, **kwargs)
+
+    scene = demo_scene()
+    monkeypatch.setattr(moderngl.Context, "texture", refuse_big)
+    with pytest.raises(GLError, match="cannot make the image at 400x300 pixels .*INCOMPLETE_ATTACHMENT"):
+        renderer.resize((400, 300))
+    renderer.resize((160, 120))  # a size it can hold still works
+    assert renderer.image(scene).shape == (120, 160, 3)
+    monkeypatch.setattr(moderngl.Context, "texture", real)

@@ -66,3 +66,17 @@ def test_readme_lists_every_parameter():
     readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
     for d in SnowParams.describe():
         assert f"| `{d['name']}` |" in readme, d["name"]
+
+
+def test_readme_table_gives_each_fields_real_default_and_range():
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    for d in SnowParams.describe():
+        row = next(line for line in readme.splitlines() if line.startswith(f"| `{d['name']}` |"))
+        cells = [c.strip() for c in row.strip("|").split("|")]
+        assert cells[1] == str(d["default"]), (d["name"], cells[1])
+        lo, hi = d["range"]
+        if d["choices"]:
+            assert cells[3] == ", ".join(d["choices"]), d["name"]
+        elif lo is not None:
+            shown = [float(v) for v in cells[3].strip("[]").split(",")]
+            assert shown == [lo, hi], (d["name"], cells[3])

@@ -370,3 +370,15 @@ def test_culling_ignores_the_hosts_winding_and_state_survives_an_error(renderer,
     after = renderer.render(scene, cam, SnowParams(map_size=512))  # depth test and mask restored
     np.testing.assert_array_equal(after.mask, ref.mask)
     np.testing.assert_array_equal(after.color, ref.color)
+
+
+@pytest.mark.parametrize("vertex_snow", ["gpu", "readback"])
+def test_a_control_map_outside_0_1_is_refused_not_clipped(renderer, tables, vertex_snow):
+    from snowcover.errors import ParamError
+
+    renderer.resize((64, 48))
+    cam = Camera.orbit(tables, aspect=64 / 48)
+    for bad, shown in ((np.full((8, 8), 255.0), "255"), (np.full((8, 8), -0.5), "-0.5")):
+        with pytest.raises(ParamError, match=rf"control map must lie in \[0, 1\], not \[{shown}"):
+            renderer.render(tables, cam, SnowParams(vertex_snow=vertex_snow, map_size=256), control=bad)
+    renderer.render(tables, cam, SnowParams(vertex_snow=vertex_snow, map_size=256), control=np.ones((8, 8)))

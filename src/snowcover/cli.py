@@ -20,6 +20,29 @@ from .scene import Scene
 
 #: Exit status for bad input, bad parameters, no GL, unwritable output.
 EXIT_USER_ERROR = 2
+#: Exit statuses when stopped by Ctrl-C (SIGINT) or SIGTERM: 128 + the signal's number.
+EXIT_INTERRUPTED, EXIT_TERMINATED = 130, 143
+#: Options whose value may begin with a minus sign (a wind towards -x: --snow-dir -1,-1,0),
+#: which argparse would otherwise take for an option.
+SIGNED_VALUE_OPTIONS = ("--snow-dir", "--size", "--sizes")
+
+
+class Terminated(BaseException):
+    """SIGTERM arrived: unwinds like Ctrl-C, so temporary outputs are removed."""
+
+
+def _join_signed_values(argv: list[str]) -> list[str]:
+    """``--snow-dir -1,-1,0`` -> ``--snow-dir=-1,-1,0`` (argparse reads the latter)."""
+    out, i = [], 0
+    while i < len(argv):
+        value = argv[i + 1] if i + 1 < len(argv) else ""
+        if argv[i] in SIGNED_VALUE_OPTIONS and value[:1] == "-" and (value[1:2].isdigit() or value[1:2] == "."):
+            out.append(f"{argv[i]}={value}")
+            i += 2
+        else:
+            out.append(argv[i])
+            i += 1
+    return out
 DEFAULT_SIZE = "960x640"
 
 
@@ -235,7 +258,10 @@ def _run_bench(args):
 
     from . import bench, outputs
 
-    sizes = [_size(t) for t in args.sizes.split(",") if t.strip()]
+    try:
+        sizes = [_size(t) for t in args.sizes.split(",") if t.strip()]
+    except argparse.ArgumentTypeError as e:
+        raise ParamError(f"--sizes {args.sizes}: {e}") from None
     if not sizes or args.frames < 1:
         raise ParamError("--sizes needs at least one WxH and --frames at least 1")
     rounds = bench.ROUNDS if args.rounds is None else args.rounds
@@ -258,7 +284,11 @@ def _run_bench(args):
         mesh = bench.standin_mesh()
     scene = bench.bench_scene(mesh)
     scene.source = args.mesh or "<stand-in>"
-    only = set(args.variants.split(",")) if args.variants else None
+    only = {n.strip() for n in args.variants.split(",") if n.strip()} if args.variants else None
+    known = [v.name for v in bench.variants(full)]
+    if only is not None and (not only or only - set(known)):
+        raise ParamError(f"--variants: unknown {', '.join(sorted(only - set(known))) or '(none given)'}; "
+                         f"choose from {', '.join(known)}")
     report = bench.run(scene, sizes, args.frames, full, only, rounds=rounds)
     print(bench.table(report))
     if args.json:
@@ -287,23 +317,35 @@ def _run_render(args, scene_path):
     camera = _orbit(scene, args.size[0] / args.size[1], cam_kwargs)
     t0 = time.perf_counter()
     renderer = Renderer(args.size)
-    frame = renderer.render(scene, camera, params, control=control)
+    if args.aov:  # every intermediate read back as float32 arrays
+        frame = renderer.render(scene, camera, params, control=control)
+        image = frame.image()
+    else:  # the picture alone: an 8-bit target, a fraction of the memory and time
+        image = renderer.image(scene, camera, params, control=control)
     elapsed = time.perf_counter() - t0
     if args.aov:
         outputs.write_aovs(args.aov, frame)
-    outputs.write_image(out, frame.image())
-    print(f"wrote {out} ({frame.size[0]}x{frame.size[1]}, {scene.triangle_count} triangles, "
+    outputs.write_image(out, image)
+    print(f"wrote {out} ({args.size[0]}x{args.size[1]}, {scene.triangle_count} triangles, "
           f"{elapsed:.2f} s on {renderer.info['renderer']})")
 
 
 def main(argv=None) -> int:
+    import signal
+    import traceback
+
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(_join_signed_values(list(sys.argv[1:] if argv is None else argv)))
 
     def show_warning(message, category, filename, lineno, file=None, line=None):
         print(f"snowcover: warning: {message}", file=sys.stderr)
 
     warnings.showwarning = show_warning
+
+    def on_sigterm(signum, frame):
+        raise Terminated()
+
+    previous = signal.signal(signal.SIGTERM, on_sigterm) if _main_thread() else None
     try:
         if args.command == "render":
             _run_render(args, args.scene)
@@ -317,10 +359,26 @@ def main(argv=None) -> int:
             _run_bench(args)
     except SnowcoverError as e:
         if args.debug:
-            raise
+            traceback.print_exc()
         print(f"snowcover: error: {str(e).strip()}", file=sys.stderr)
         return EXIT_USER_ERROR
+    except (KeyboardInterrupt, Terminated) as e:
+        if args.debug:
+            traceback.print_exc()
+        stopped = isinstance(e, Terminated)
+        print(f"snowcover: {'stopped by SIGTERM' if stopped else 'interrupted'}; nothing half-written was kept",
+              file=sys.stderr)
+        return EXIT_TERMINATED if stopped else EXIT_INTERRUPTED
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
     return 0
+
+
+def _main_thread() -> bool:
+    import threading
+
+    return threading.current_thread() is threading.main_thread()
 
 
 if __name__ == "__main__":

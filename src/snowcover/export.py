@@ -10,11 +10,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 import numpy as np
 import trimesh
+from trimesh.visual import TextureVisuals
+from trimesh.visual.material import PBRMaterial
 
 from .errors import OutputError
 from .frame import linear_to_srgb, srgb_to_linear, to_uint8
 from .outputs import atomic_path, check_output
-from .scene import Z_UP_TO_Y_UP
+from .scene import Z_UP_TO_Y_UP, vertex_normals
 from .vertex_snow import weld
 
 #: Mesh formats written, by extension -> trimesh file type.
@@ -29,13 +31,15 @@ SNOW_LAYER_MIN = 0.02
 @dataclass
 class SnowyMesh:
     """One exported mesh: displaced positions (n, 3) float32, faces (m, 3) int64, snow
-    f_p (n,) float32 in [0, 1], colours (n, 4) float linear RGBA in [0, 1], name."""
+    f_p (n,) float32 in [0, 1], colours (n, 4) float linear RGBA in [0, 1], name, and
+    whether both sides show (glTF doubleSided)."""
 
     positions: np.ndarray
     faces: np.ndarray
     snow: np.ndarray
     colors: np.ndarray
     name: str
+    double_sided: bool = False
 
 
 def _albedo(mesh) -> np.ndarray:
@@ -60,7 +64,7 @@ def snowy_meshes(scene, renderer, params, control=None) -> list[SnowyMesh]:
         colour = (1.0 - vs.snow[:, None]) * _albedo(mesh) + vs.snow[:, None] * np.asarray(params.snow_color)
         rgba = np.concatenate([colour, mesh.colors[:, 3:4]], axis=1)
         out.append(SnowyMesh(mesh.positions + thickness * vs.offset, mesh.faces.astype(np.int64),
-                             vs.snow, rgba, mesh.name))
+                             vs.snow, rgba, mesh.name, mesh.double_sided))
     return out
 
 
@@ -126,7 +130,15 @@ def _trimesh(m: SnowyMesh, linear_colours: bool, to_file=None) -> trimesh.Trimes
     rgb = m.colors[:, :3] if linear_colours else linear_to_srgb(m.colors[:, :3])
     colours = np.concatenate([to_uint8(rgb), to_uint8(m.colors[:, 3:4])], axis=1)
     pos = m.positions if to_file is None else (m.positions.astype(np.float64) @ to_file.T).astype(np.float32)
-    t = trimesh.Trimesh(pos, m.faces, vertex_colors=colours, process=False)
+    if m.double_sided and linear_colours:  # glTF: a material says so; the colours stay per vertex
+        material = PBRMaterial(name=m.name, baseColorFactor=[255, 255, 255, 255], doubleSided=True)
+        t = trimesh.Trimesh(pos, m.faces, visual=TextureVisuals(material=material), process=False)
+        t.visual.vertex_attributes["color"] = colours
+    else:
+        t = trimesh.Trimesh(pos, m.faces, vertex_colors=colours, process=False)
+    # the displaced surface's own normals (split vertices keep hard edges hard); every
+    # format writes the normals it is given
+    t.vertex_normals = vertex_normals(pos, m.faces.astype(np.uint32))
     t.vertex_attributes[SNOW_ATTRIBUTE] = m.snow.astype(np.float32)
     return t
 
@@ -142,8 +154,11 @@ def export(scene, path, renderer, params, control=None, snow_only: bool = False,
     kind = MESH_EXTENSIONS[path.suffix.lower()]
     meshes = snowy_meshes(scene, renderer, params, control)
     if snow_only:
-        snow = renderer.vertex_snow(scene, params, control)
         thickness = renderer.thickness(scene, params)
+        if thickness <= 0.0:
+            why = "displacement is off" if params.displacement == "off" else "thickness is 0"
+            raise OutputError(path, f"--snow-only needs snow with depth, and {why}")
+        snow = renderer.vertex_snow(scene, params, control)
         meshes = [s for s in (snow_layer(m, vs, thickness, params.snow_color, m.name) for m, vs in zip(scene.meshes, snow))
                   if s is not None]
         if not meshes:

@@ -85,7 +85,7 @@ class SnowParams:
                             help="1: the paper's one noise vector per point, for f_inc, f_e and both "
                                  "normal distortions; 2: a second, offset lookup for f_e and the "
                                  "specular distortion (decorrelated; as many fetches again)")
-    noise_tile: float | None = _p(None, "world units", 0.0, 1e12,
+    noise_tile: float | None = _p(None, "world units", 1e-9, 1e12,
                                   help="world size of one tile of the base octave "
                                        f"(None: {AUTO_NOISE_TILE_FRACTION:g} of the scene radius)")
     # --- thickness (§3.3, §4.1.1, §4.1.2) ----------------------------------------------------

@@ -9,12 +9,13 @@ from __future__ import annotations
 
 import functools
 import time
+from contextlib import contextmanager
 
 import moderngl
 import numpy as np
 
 from .camera import Camera
-from .errors import ParamError
+from .errors import GLError, ParamError
 from .frame import Frame
 from .gl import programs as gl_programs
 from .gl.context import create_context, describe
@@ -97,6 +98,8 @@ class Renderer:
         self._vertex_snow = None
         self._gbuffer = None
         self._gbuffer_fbo = None
+        self._gbuffer_aov_fbo = None
+        self._targets: list = []
         self._empty_vaos: dict = {}
         #: When True, draw() finishes the GPU's work after each pass and records its
         #: milliseconds in ``pass_ms`` (the benchmark's per-pass figures; slower).
@@ -126,22 +129,64 @@ class Renderer:
             raise ParamError(f"image size {w}x{h} is out of range [1, {MAX_IMAGE_SIDE}] pixels a side")
         if self.size == (w, h):
             return
-        if self._fbo is not None:
-            for r in (self._fbo, self._layer_fbo, self._image_fbo, self._image_tex, *self._targets):
-                r.release()
-        self._release_gbuffer()
+        limit = self.max_image_side
+        if w > limit or h > limit:
+            raise GLError(f"{self.info['renderer']} draws images of at most {limit} pixels a side, not {w}x{h}")
+        self._release_targets()
         self.size = (w, h)
-        self._targets = [self.ctx.texture((w, h), 4, dtype="f4") for _ in range(4)]
-        self._depth = self.ctx.depth_renderbuffer((w, h))
-        self._targets.append(self._depth)
-        self._fbo = self.ctx.framebuffer(color_attachments=self._targets[:4], depth_attachment=self._depth)
-        # method 2's snow layer writes colour only, over the first pass's depth
-        self._layer_fbo = self.ctx.framebuffer(color_attachments=self._targets[:1], depth_attachment=self._depth)
         # the image alone (no intermediates): 8-bit sRGB, encoded by the GPU, a quarter of
-        # the bytes to clear, write and read back
-        self._image_tex = self.ctx.texture((w, h), 4, internal_format=GL_SRGB8_ALPHA8)
-        self._image_fbo = self.ctx.framebuffer(color_attachments=[self._image_tex], depth_attachment=self._depth)
-        self._last_color = self._targets[0]
+        # the bytes to clear, write and read back; the float targets of render() are made
+        # on first use (_aov_fbos), so an image alone never pays for them
+        with self._allocating("the image"):
+            self._depth = self.ctx.depth_renderbuffer((w, h))
+            self._image_tex = self.ctx.texture((w, h), 4, internal_format=GL_SRGB8_ALPHA8)
+            self._image_fbo = self.ctx.framebuffer(color_attachments=[self._image_tex],
+                                                   depth_attachment=self._depth)
+        self._last_color = self._image_tex
+
+    @property
+    def max_image_side(self) -> int:
+        """The largest image side this GL draws: its texture, renderbuffer and viewport limits."""
+        info = self.ctx.info
+        dims = info.get("GL_MAX_VIEWPORT_DIMS", (MAX_IMAGE_SIDE, MAX_IMAGE_SIDE))
+        return int(min(MAX_IMAGE_SIDE, info.get("GL_MAX_TEXTURE_SIZE", MAX_IMAGE_SIDE),
+                       info.get("GL_MAX_RENDERBUFFER_SIZE", MAX_IMAGE_SIDE), *dims))
+
+    @contextmanager
+    def _allocating(self, what: str):
+        """Turn the driver's refusal to make a target into one clear GLError (the targets
+        made so far at this size are released, so a smaller size can be tried)."""
+        try:
+            yield
+        except moderngl.Error as e:
+            w, h = self.size
+            self._release_targets()
+            self.size = None
+            raise GLError(f"{self.info['renderer']} cannot make {what} at {w}x{h} pixels "
+                          f"({str(e).strip()}); try a smaller size") from None
+
+    def _aov_fbos(self):
+        """render()'s targets, made on first use at this size: colour, snow, position and
+        normal (RGBA32F each, 64 bytes a pixel) with the image's depth; (all four, the
+        colour alone for method 2's layer) framebuffers."""
+        if self._fbo is None:
+            w, h = self.size
+            with self._allocating("the intermediate arrays (64 bytes a pixel)"):
+                self._targets = [self.ctx.texture((w, h), 4, dtype="f4") for _ in range(4)]
+                self._fbo = self.ctx.framebuffer(color_attachments=self._targets, depth_attachment=self._depth)
+                # method 2's snow layer writes colour only, over the first pass's depth
+                self._layer_fbo = self.ctx.framebuffer(color_attachments=self._targets[:1],
+                                                       depth_attachment=self._depth)
+        return self._fbo, self._layer_fbo
+
+    def _release_targets(self):
+        self._release_gbuffer()
+        for r in (getattr(self, "_fbo", None), getattr(self, "_layer_fbo", None), *getattr(self, "_targets", []),
+                  getattr(self, "_image_fbo", None), getattr(self, "_image_tex", None), getattr(self, "_depth", None)):
+            if r is not None:
+                r.release()
+        self._fbo = self._layer_fbo = self._image_fbo = self._image_tex = self._depth = None
+        self._targets = []
 
     def _gbuffer_fbos(self):
         """Deferred shading's targets, made on first use at this size: (G-buffer alone,
@@ -151,23 +196,35 @@ class Renderer:
         32 bytes a pixel."""
         if self._gbuffer is None:
             size = self.size
-            tex = [self.ctx.texture(size, 4, dtype="f4"), self.ctx.texture(size, 4, dtype="u4")]
-            for t in tex:
-                t.filter = (moderngl.NEAREST, moderngl.NEAREST)
-            self._gbuffer = tex
-            d = self._depth
-            fb = self.ctx.framebuffer
-            self._gbuffer_fbo = (fb(color_attachments=tex, depth_attachment=d),
-                                 fb(color_attachments=[*tex, *self._targets[2:4]], depth_attachment=d),
-                                 fb(color_attachments=self._targets[:2], depth_attachment=d),
-                                 fb(color_attachments=tex[:1]))
+            with self._allocating("the G-buffer (32 bytes a pixel)"):
+                tex = [self.ctx.texture(size, 4, dtype="f4"), self.ctx.texture(size, 4, dtype="u4")]
+                for t in tex:
+                    t.filter = (moderngl.NEAREST, moderngl.NEAREST)
+                self._gbuffer = tex
+                fb = self.ctx.framebuffer
+                self._gbuffer_fbo = (fb(color_attachments=tex, depth_attachment=self._depth),
+                                     fb(color_attachments=tex[:1]))
         return self._gbuffer_fbo
 
+    def _gbuffer_aov_fbos(self):
+        """With intermediates: (G-buffer + position and normal targets, colour + snow
+        targets) framebuffers, made on first use."""
+        if self._gbuffer_aov_fbo is None:
+            self._gbuffer_fbos()
+            self._aov_fbos()
+            fb, d, tex = self.ctx.framebuffer, self._depth, self._gbuffer
+            with self._allocating("the G-buffer"):
+                self._gbuffer_aov_fbo = (fb(color_attachments=[*tex, *self._targets[2:4]], depth_attachment=d),
+                                         fb(color_attachments=self._targets[:2], depth_attachment=d))
+        return self._gbuffer_aov_fbo
+
     def _release_gbuffer(self):
-        for r in [*(getattr(self, "_gbuffer", None) or []), *(getattr(self, "_gbuffer_fbo", None) or [])]:
+        for r in [*(getattr(self, "_gbuffer_aov_fbo", None) or []), *(getattr(self, "_gbuffer", None) or []),
+                  *(getattr(self, "_gbuffer_fbo", None) or [])]:
             r.release()
         self._gbuffer = None
         self._gbuffer_fbo = None
+        self._gbuffer_aov_fbo = None
 
     def _scene(self, scene) -> GpuScene:
         if self._gpu_scene is None or self._gpu_scene.scene is not scene:
@@ -227,6 +284,7 @@ class Renderer:
     def vertex_snow(self, scene, params: SnowParams, control=None) -> list:
         """Method 1's pre-processing (§4.1.1): per-vertex snow of every mesh from the
         read-back occlusion map (a list of vertex_snow.VertexSnow), cached with the map."""
+        self._control_texture(control)  # checked (and uploaded) before any work
         sky = self.sky_map(scene, params)
         ring, _ = self._ring(params)
         key = (self._sky_key, ring.tobytes(), params.exposure_noise, params.inclination_noise,
@@ -236,7 +294,7 @@ class Renderer:
         if key != self._vertex_key:
             if params.vertex_snow == "gpu":
                 inputs = self.surface_inputs(scene, params, control)
-                values = gpu_vertex_snow(self.ctx, self.programs, self._gpu_scene, params, inputs, self._fbo)
+                values = gpu_vertex_snow(self.ctx, self.programs, self._gpu_scene, params, inputs, self._image_fbo)
                 self._vertex_snow = [from_values(m, v) for m, v in zip(scene.meshes, values)]
             else:
                 volume = noise_volume(params.seed, params.noise_size)
@@ -298,7 +356,9 @@ class Renderer:
             c = np.asarray(control, dtype=np.float32)
             if c.ndim != 2 or not np.all(np.isfinite(c)):
                 raise ParamError("the control map must be a finite (h, w) array")
-            c = np.clip(c, 0.0, 1.0)
+            if c.size and (c.min() < 0.0 or c.max() > 1.0):
+                raise ParamError(f"the control map must lie in [0, 1], not [{c.min():g}, {c.max():g}] "
+                                 "(an 8-bit image: divide by 255)")
             if self._control is not None:
                 self._control.release()
             h, w = c.shape
@@ -324,6 +384,7 @@ class Renderer:
     def targets(self) -> dict:
         """The render targets of the last draw: color (linear RGB), snow (f_p, f_e, f_inc,
         coverage), position (xyz, view depth), normal (xyz, thickness). Textures, GL origin."""
+        self._aov_fbos()
         return {"color": self._last_color, **dict(zip(("snow", "position", "normal"), self._targets[1:4]))}
 
     @_current
@@ -331,7 +392,7 @@ class Renderer:
         """World position (3,) under pixel (x, y) (top row 0) of the last draw made with
         AOVs, or None on background."""
         w, h = self.size
-        if not (0 <= x < w and 0 <= y < h):
+        if not (0 <= x < w and 0 <= y < h) or self._fbo is None:
             return None
         raw = self._fbo.read(viewport=(int(x), h - 1 - int(y), 1, 1), components=4, attachment=2, dtype="f4")
         cov = self._fbo.read(viewport=(int(x), h - 1 - int(y), 1, 1), components=4, attachment=1, dtype="f4")
@@ -372,8 +433,7 @@ class Renderer:
         if method == "method1":
             self.vertex_snow(scene, params, control)
         bg = params.background
-        fbo = self._fbo if write_aovs else self._image_fbo
-        layer_fbo = self._layer_fbo if write_aovs else self._image_fbo
+        fbo, layer_fbo = self._aov_fbos() if write_aovs else (self._image_fbo, self._image_fbo)
         self._last_color = self._targets[0] if write_aovs else self._image_tex
         deferred = snow and method != "method2" and params.shading == "deferred"
         self.pass_ms = {}
@@ -427,7 +487,8 @@ class Renderer:
     def _deferred(self, gpu, camera, params, inputs, write_aovs, displace):
         """Deferred shading: the geometry pass into the G-buffer (and, with AOVs, straight
         into the position and normal targets), then the full-screen resolve."""
-        image_geometry, aov_geometry, aov_resolve, coverage = self._gbuffer_fbos()
+        image_geometry, coverage = self._gbuffer_fbos()
+        aov_geometry, aov_resolve = self._gbuffer_aov_fbos() if write_aovs else (None, None)
         w, h = self.size
         aspect = w / h
         # coverage 0 where nothing is drawn (the depth is cleared with the targets already,
@@ -515,9 +576,8 @@ class Renderer:
 
     @_current
     def release(self):
-        self._release_gbuffer()
-        for r in [self._gpu_scene, self._sky, self._noise, self._cube, self._control, self._white,
-                  self._fbo, self._layer_fbo, self._image_fbo, self._image_tex, *self._targets, *self._ring_packed,
+        self._release_targets()
+        for r in [self._gpu_scene, self._sky, self._noise, self._cube, self._control, self._white, *self._ring_packed,
                   *self._empty_vaos.values()]:
             if r is not None:
                 r.release()
