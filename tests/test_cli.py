@@ -552,3 +552,13 @@ def test_negative_vector_values_and_bad_bench_options(capsys, box_glb, out_dir):
 def test_debug_shows_the_traceback_and_keeps_status_2(capsys, tmp_path):
     rc, _, err = run(capsys, "--debug", "render", tmp_path / "missing.glb", "-o", tmp_path / "x.png")
     assert rc == 2 and "Traceback" in err and "file not found" in err.splitlines()[-1]
+
+
+def test_empty_output_name_and_a_short_write_say_what_happened(capsys, box_glb):
+    from snowcover.outputs import os_cause
+
+    rc, _, err = run(capsys, "render", box_glb, "-o", "", *SIZE)
+    assert rc == 2 and err.strip() == "snowcover: error: -o '': an empty output name; give a file such as out.png"
+    # numpy reports a full disk (or a file-size limit) only as a short write, without errno
+    assert "disk is full" in os_cause(OSError("480000 requested and 5088 written"))
+    assert os_cause(OSError(28, "No space left on device")) == "no space left on the device"

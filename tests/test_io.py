@@ -269,3 +269,16 @@ def test_mesh_normals_are_unit_length_on_the_cpu_and_the_gpu_alike(renderer):
     for vertex_snow in ("gpu", "readback"):
         p = SnowParams(vertex_snow=vertex_snow, map_size=512)
         np.testing.assert_array_equal(renderer.render(scaled, cam, p).color, renderer.render(scene, cam, p).color)
+
+
+def test_coordinates_too_large_for_float32_drawing_are_one_clear_error(tmp_path):
+    from snowcover.io import MAX_COORDINATE
+
+    path = tmp_path / "huge.obj"
+    for scale, ok in ((1e20, False), (MAX_COORDINATE / 10, True)):
+        trimesh.creation.box(extents=(2 * scale, scale, scale)).export(path)
+        if ok:
+            assert load(path).meshes
+        else:
+            with pytest.raises(InputError, match=r"huge.obj: coordinates reach 1e\+20 world units"):
+                load(path)

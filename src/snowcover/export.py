@@ -15,7 +15,7 @@ from trimesh.visual.material import PBRMaterial
 
 from .errors import OutputError
 from .frame import linear_to_srgb, srgb_to_linear, to_uint8
-from .outputs import atomic_path, check_output
+from .outputs import atomic_path, check_output, os_cause
 from .scene import Z_UP_TO_Y_UP, vertex_normals
 from .vertex_snow import weld
 
@@ -176,6 +176,6 @@ def export(scene, path, renderer, params, control=None, snow_only: bool = False,
         with atomic_path(path) as tmp:
             out.export(tmp, file_type=kind)
     except OSError as e:
-        raise OutputError(path, e.strerror or str(e)) from None
+        raise OutputError(path, os_cause(e)) from None
     return {"meshes": len(parts), "vertices": sum(len(m.positions) for m in meshes),
             "triangles": sum(len(m.faces) for m in meshes)}

@@ -7,6 +7,7 @@ Files are read with trimesh; the scene graph is flattened so every geometry
 from __future__ import annotations
 
 import json
+import re
 import struct
 import warnings
 from pathlib import Path
@@ -31,6 +32,9 @@ DEFAULT_ALPHA_CUTOFF = 0.5
 #: A face whose area, at float32 precision, is at most this fraction of the squared
 #: bounding-box diagonal of its mesh counts as zero-area (about float32 epsilon squared).
 DEGENERATE_AREA_REL = 1e-14
+#: Largest coordinate accepted, world units. The GL works in float32: beyond this, squared
+#: distances and the sky map's depth lose all precision (and near 1e19 overflow).
+MAX_COORDINATE = 1e12
 #: Longest reader error message quoted to the user, characters.
 MAX_REASON_CHARS = 120
 _WHITE = np.ones(4)
@@ -166,6 +170,8 @@ def _reason(exc: BaseException) -> str:
         return "not UTF-8 text and not a recognised binary layout"
     if isinstance(exc, FileNotFoundError):  # from trimesh's resolver: a buffer or image the file refers to
         return f"a file it refers to is missing: {exc.filename or exc}"
+    if isinstance(exc, AssertionError) and not str(exc).strip():  # trimesh's internal checks
+        return "inconsistent data (a buffer or accessor shorter than the file says?)"
     text = (str(exc).strip().splitlines() or [""])[0]
     text = text if text else type(exc).__name__
     return text if len(text) <= MAX_REASON_CHARS else text[: MAX_REASON_CHARS - 3] + "..."
@@ -233,6 +239,34 @@ def _warn_bad_textures(p: Path, file_type: str):
                           SnowcoverWarning, stacklevel=3)
 
 
+#: How each binary-or-text format announces itself in its first bytes.
+SIGNATURES = {"glb": (b"glTF",), "ply": (b"ply\n", b"ply\r")}
+#: An OBJ face corner whose vertex index is 0 (OBJ counts from 1).
+_OBJ_ZERO_INDEX = re.compile(rb"(?m)^f[ \t](?:[^\n]*[ \t])?0(?:/|[ \t]|\r?$)")
+
+
+def _check_kind(p: Path, file_type: str):
+    """A file whose first bytes say it is another format than its extension: say so."""
+    with open(p, "rb") as f:
+        head = f.read(8)
+    for kind, signatures in SIGNATURES.items():
+        if kind != file_type and head.startswith(signatures) and not (kind == "glb" and file_type == "gltf"):
+            raise InputError(p, f"is a {kind.upper()} file, not {file_type.upper()}: rename it to .{kind}")
+
+
+def _check_obj_indices(p: Path):
+    if _OBJ_ZERO_INDEX.search(p.read_bytes()):
+        raise InputError(p, "a face uses vertex index 0; OBJ counts vertices from 1")
+
+
+def _ply_faces_promised(p: Path) -> int:
+    """The face count a PLY header declares (0 when there is none or it is unreadable)."""
+    with open(p, "rb") as f:
+        head = f.read(4096)
+    m = re.search(rb"element face (\d+)", head.split(b"end_header")[0])
+    return int(m.group(1)) if m else 0
+
+
 def _read(p: Path, file_type: str) -> trimesh.Scene:
     """Parse the file with trimesh, unprocessed (so NaN vertices and file normals survive)."""
     label = file_type.upper()
@@ -243,15 +277,19 @@ def _read(p: Path, file_type: str) -> trimesh.Scene:
             json.loads(p.read_bytes())
         except (ValueError, OSError) as exc:
             raise InputError(p, f"cannot read GLTF file: invalid JSON ({_reason(exc)})") from None
+    _check_kind(p, file_type)
     if file_type == "glb":
         _check_glb(p, p.read_bytes())
+    if file_type == "obj":
+        _check_obj_indices(p)
     _warn_bad_textures(p, file_type)
     try:
         return trimesh.load(str(p), file_type=file_type, force="scene", process=False)
     except Exception as exc:  # trimesh readers raise anything from IndexError to struct.error
         if file_type == "obj" and isinstance(exc, IndexError):  # its face-to-vertex lookup fails first
             raise InputError(p, f"face indices past the vertex array ({_reason(exc)})") from None
-        raise InputError(p, f"cannot read {label} file: {_reason(exc)}") from None
+        hint = " (truncated or corrupt?)" if file_type in ("ply", "stl", "off") else ""
+        raise InputError(p, f"cannot read {label} file{hint}: {_reason(exc)}") from None
 
 
 def load(path, up: str = "y") -> Scene:
@@ -293,10 +331,17 @@ def load(path, up: str = "y") -> Scene:
         n_bad, n_zero = n_bad + bad, n_zero + zero
         if mesh is not None:
             meshes.append(mesh)
+    promised = _ply_faces_promised(p) if file_type == "ply" else 0
+    if n_tri < promised:
+        raise InputError(p, f"truncated or corrupt: its header promises {promised} faces and {n_tri} could be read")
     if n_tri == 0:
         raise InputError(p, "contains no triangles (point cloud or empty mesh)")
     if not meshes:
         raise InputError(p, f"no usable triangles: {n_bad} faces touch NaN/inf coordinates, {n_zero} have zero area")
+    reach = max(float(np.abs(m.bounds).max()) for m in meshes)
+    if reach > MAX_COORDINATE:
+        raise InputError(p, f"coordinates reach {reach:.3g} world units; snowcover draws in float32 and "
+                            f"takes up to {MAX_COORDINATE:g}: scale the scene down")
     if n_bad or n_zero:
         warnings.warn(f"{p}: dropped {n_bad + n_zero} faces ({n_bad} touching NaN/inf vertices, "
                       f"{n_zero} of zero area)", SnowcoverWarning, stacklevel=2)

@@ -7,6 +7,7 @@ place only when complete (a rename within one folder is atomic on POSIX and Wind
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import shutil
 import tempfile
@@ -23,8 +24,22 @@ IMAGE_EXTENSIONS = {".png": "PNG", ".jpg": "JPEG", ".jpeg": "JPEG", ".tif": "TIF
                     ".tiff": "TIFF", ".bmp": "BMP", ".webp": "WEBP"}
 
 
+def os_cause(e: OSError) -> str:
+    """The cause of a failed write in words: numpy reports a full disk only as "N requested
+    and M written"."""
+    if e.errno == errno.ENOSPC:
+        return "no space left on the device"
+    if e.errno is None and "requested and" in str(e):
+        return f"the write stopped short ({e}): the disk is full or a file-size limit was reached"
+    if e.errno == errno.EFBIG:
+        return "file too large (the system's file-size limit)"
+    return e.strerror or str(e)
+
+
 def check_output(path, extensions=None) -> Path:
     """Fail early, before any rendering, if ``path`` cannot be written."""
+    if not str(path).strip():
+        raise OutputError("-o ''", "an empty output name; give a file such as out.png")
     path = Path(path)
     if extensions is not None and path.suffix.lower() not in extensions:
         raise OutputError(path, f"unsupported output type {path.suffix or '(none)'}; use one of "
@@ -73,7 +88,7 @@ def write_image(path, image: np.ndarray) -> Path:
         with atomic_path(path) as tmp:
             Image.fromarray(image).save(tmp, format=fmt)
     except OSError as e:
-        raise OutputError(path, e.strerror or str(e)) from None
+        raise OutputError(path, os_cause(e)) from None
     return path
 
 
@@ -113,7 +128,7 @@ def write_aovs(folder, frame: Frame) -> Path:
     try:
         staging = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=parent))
     except OSError as e:
-        raise OutputError(folder, e.strerror or str(e)) from None
+        raise OutputError(folder, os_cause(e)) from None
     try:
         for name in Frame.AOV_NAMES:
             np.save(staging / f"{name}.npy", np.ascontiguousarray(getattr(frame, name), dtype=np.float32))
@@ -126,7 +141,7 @@ def write_aovs(folder, frame: Frame) -> Path:
         for f in staging.iterdir():
             os.replace(f, folder / f.name)
     except OSError as e:
-        raise OutputError(folder, e.strerror or str(e)) from None
+        raise OutputError(folder, os_cause(e)) from None
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     return folder

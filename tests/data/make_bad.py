@@ -55,6 +55,17 @@ def _textured_gltf(folder: Path, name: str, texture: bytes | None):
         (folder / f"{name}.png").write_bytes(texture)
 
 
+def _short_buffer_gltf(folder: Path):
+    """A glTF whose binary buffers hold half the bytes its accessors read."""
+    files = trimesh.Scene(_box()).export(file_type="gltf")
+    doc = json.loads(files["model.gltf"])
+    for i, buffer in enumerate(doc["buffers"]):
+        blob = files[buffer["uri"]]
+        buffer["uri"] = f"short_buffer_{i}.bin"
+        (folder / buffer["uri"]).write_bytes(blob[: len(blob) // 2])
+    (folder / "short_buffer.gltf").write_text(json.dumps(doc))
+
+
 def main():
     if BAD.exists():
         shutil.rmtree(BAD)
@@ -71,6 +82,13 @@ def main():
     (BAD / "truncated.ply").write_bytes(ply[: len(ply) - 40])
     obj = box.export(file_type="obj")
     (BAD / "truncated.obj").write_text(obj[: obj.index("f ")] + "f 1 2\nf 3 4 99999999999999999999x\n")
+    sphere = trimesh.creation.icosphere(2)  # 320 faces: cut mid-way through the face list
+    ascii_ply = trimesh.exchange.ply.export_ply(sphere, encoding="ascii")
+    (BAD / "truncated_ascii.ply").write_bytes(ascii_ply[: len(ascii_ply) * 3 // 4])
+    (BAD / "ply_named.obj").write_bytes(ply)
+    (BAD / "zero_index.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n")
+    (BAD / "huge.obj").write_text("v -1e20 0 0\nv 1e20 0 0\nv 0 1e20 0\nf 1 2 3\n")
+    _short_buffer_gltf(BAD)
     (BAD / "lying_json.glb").write_bytes(_lying_glb())
     (BAD / "faces_past_vertices.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf 1 2 9\n")
     (BAD / "faces_past_vertices.ply").write_text(
