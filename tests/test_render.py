@@ -382,3 +382,19 @@ def test_a_control_map_outside_0_1_is_refused_not_clipped(renderer, tables, vert
         with pytest.raises(ParamError, match=rf"control map must lie in \[0, 1\], not \[{shown}"):
             renderer.render(tables, cam, SnowParams(vertex_snow=vertex_snow, map_size=256), control=bad)
     renderer.render(tables, cam, SnowParams(vertex_snow=vertex_snow, map_size=256), control=np.ones((8, 8)))
+
+
+def test_the_automatic_ring_radius_needs_only_the_scene(tables):
+    from snowcover import Renderer
+    from snowcover.errors import ParamError
+    from snowcover.params import AUTO_RING_RADIUS_FRACTION
+
+    fresh = Renderer((32, 24))
+    try:
+        with pytest.raises(ParamError, match="pass it"):
+            fresh.ring_radius(SnowParams())
+        r = fresh.ring_radius(SnowParams(), tables)
+        assert r == pytest.approx(AUTO_RING_RADIUS_FRACTION * max(fresh.sky_map(tables, SnowParams()).view.extent))
+        assert fresh.ring_radius(SnowParams(ring_radius=0.3)) == 0.3
+    finally:
+        fresh.release()

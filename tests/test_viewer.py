@@ -162,13 +162,16 @@ def test_control_map_round_trips_through_a_png(viewer, tmp_path, capsys):
     assert on.sum() > 3 and exp[on].mean() < 0.6
 
 
-def test_no_display_is_one_clear_line():
+@pytest.mark.parametrize("display, says", [(None, "DISPLAY is not set"), (":77", "cannot connect to display :77")])
+def test_no_display_is_one_clear_line(display, says):
     env = {k: v for k, v in os.environ.items() if k != "DISPLAY"}
+    if display:
+        env["DISPLAY"] = display  # no X server there
     r = subprocess.run([sys.executable, "-m", "snowcover.cli", "view", "--frames", "1"], env=env,
                        capture_output=True, text=True)
     assert r.returncode == 2
     lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and "xvfb-run" in lines[0] and "Traceback" not in r.stderr
+    assert len(lines) == 1 and "xvfb-run" in lines[0] and says in lines[0] and "Traceback" not in r.stderr
 
 
 def _scene_file(scene, folder: Path) -> str:

@@ -2,7 +2,8 @@
 
     import snowcover
     scene = snowcover.load("scene.glb")
-    frame = snowcover.Renderer((800, 600)).render(scene, snowcover.Camera.orbit(scene))
+    camera = snowcover.Camera.orbit(scene, aspect=800 / 600)   # the image's width / height
+    frame = snowcover.Renderer((800, 600)).render(scene, camera)
     frame.snow      # (600, 800) float32 in [0, 1]: where the snow lies
 """
 

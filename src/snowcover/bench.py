@@ -4,8 +4,9 @@
 warm-up, each frame finished (``ctx.finish()``), and the time of each pass: the
 occlusion map (only when a variant re-renders it every frame), method 1's per-vertex
 snow (ditto), the surface pass and the read-back of the image. Variants run in the same
-process, one after another per image size, so their ratios are comparable; absolute
-figures from another day or machine are not.
+process and take turns over ``rounds`` rounds per image size, so a machine whose speed
+drifts slows them all alike and their ratios are comparable; absolute figures from
+another day or machine are not.
 
 The JSON written by ``--json`` is documented in docs/benchmarks.md.
 """

@@ -1,4 +1,4 @@
-"""The command line: ``snowcover render | demo``.
+"""The command line: ``snowcover render | demo | export | view | bench``.
 
 Every failure a user can cause (a SnowcoverError) is one line on stderr and exit
 status 2; ``--debug`` shows the traceback instead.
@@ -81,7 +81,7 @@ def _snow_options(p: argparse.ArgumentParser):
 
 
 def _camera_options(p: argparse.ArgumentParser):
-    p.add_argument("-o", "--output", required=True, help="image to write (.png, .jpg, .tif, .webp)")
+    p.add_argument("-o", "--output", required=True, help="image to write (.png, .jpg, .tif, .webp, .bmp)")
     p.add_argument("--size", type=_size, default=_size(DEFAULT_SIZE), metavar="WxH",
                    help=f"image size in pixels (default {DEFAULT_SIZE})")
     p.add_argument("--azimuth", type=float, default=None, metavar="DEG",
@@ -93,14 +93,16 @@ def _camera_options(p: argparse.ArgumentParser):
     p.add_argument("--fov", type=float, default=None, metavar="DEG", help="vertical field of view (default 40)")
     _snow_options(p)
     p.add_argument("--aov", metavar="DIR", help="also write snow, exposure, inclination, position, "
-                                               "normal, depth (.npy) and previews into DIR")
+                                               "normal, depth and thickness (.npy), color.png and "
+                                               "previews into DIR")
 
 
 class _Parser(argparse.ArgumentParser):
     """argparse, but a usage mistake is one line like every other error."""
 
     def error(self, message):
-        self.exit(EXIT_USER_ERROR, f"snowcover: error: {self.prog}: {message} (see --help)\n")
+        where = "" if self.prog == "snowcover" else f"{self.prog.removeprefix('snowcover ')}: "
+        self.exit(EXIT_USER_ERROR, f"snowcover: error: {where}{message} (see --help)\n")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -122,8 +124,10 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("scene", nargs="?", help="OBJ, PLY, STL, OFF, GLB or glTF file")
     v.add_argument("--up", choices=("y", "z"), default="y", help="the file's up axis (default y)")
     v.add_argument("--size", type=_size, default=(1280, 800), metavar="WxH", help="window size (default 1280x800)")
-    for flag, meta, text in (("--azimuth", "DEG", "start azimuth"), ("--elevation", "DEG", "start elevation"),
-                             ("--distance", "M", "start distance"), ("--fov", "DEG", "field of view")):
+    for flag, meta, text in (("--azimuth", "DEG", "start azimuth (default 35)"),
+                             ("--elevation", "DEG", "start elevation (default 25)"),
+                             ("--distance", "M", "start distance (default: frame the scene)"),
+                             ("--fov", "DEG", "vertical field of view (default 40)")):
         v.add_argument(flag, type=float, default=None, metavar=meta, help=text)
     v.add_argument("--frames", type=int, default=None, metavar="N", help="render N frames, then exit")
     v.add_argument("--screenshot", metavar="FILE.png", help="with --frames: save the last frame")
@@ -131,7 +135,7 @@ def build_parser() -> argparse.ArgumentParser:
     _snow_options(v)
     b = sub.add_parser("bench", help="time the paper's benchmark and its variants")
     b.add_argument("--mesh", help="model to use twice (default: a generated closed 16k-triangle stand-in)")
-    b.add_argument("--sizes", default="600x600,900x900,1920x1080", help="image sizes, comma-separated")
+    b.add_argument("--sizes", default="600x600,900x900,1920x1080", help="image sizes, comma-separated (default 600x600,900x900,1920x1080)")
     b.add_argument("--frames", type=int, default=30, metavar="N", help="timed frames per variant (default 30)")
     b.add_argument("--rounds", type=int, default=None, metavar="R",
                    help="visit the variants in turn R times, frames split between them, so a drifting "

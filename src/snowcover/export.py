@@ -1,7 +1,7 @@
 """The snow-covered scene as a mesh file: "two scenes for the price of one" (§1).
 
 Every vertex is moved along its (welded) normal by thickness × f_p, the per-vertex snow
-of method 1 (§4.1.1). The snow amount travels as a vertex attribute (glTF ``_SNOW``,
+of method 1 (§4.1.1). The snow amount travels as a vertex attribute (glTF ``_snow``,
 PLY property ``snow``) and, blended with the surface colour, as the vertex colour.
 """
 

@@ -1,6 +1,6 @@
 """Frame: one rendered image and every intermediate, as numpy arrays (no GL).
 
-All arrays are (H, W[, C]) float32 with the top image row first (``img[0]``).
+All arrays are (H, W[, C]) float32 (``mask`` is bool) with the top image row first (``img[0]``).
 """
 
 from __future__ import annotations

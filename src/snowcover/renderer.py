@@ -251,10 +251,17 @@ class Renderer:
             self.stats["sky"] += 1
         return self._sky
 
-    def ring_radius(self, params: SnowParams) -> float:
-        """The ring radius in world units (params.ring_radius, or the automatic one)."""
+    def ring_radius(self, params: SnowParams, scene=None) -> float:
+        """The ring radius in world units: params.ring_radius, or the automatic one, a share
+        of the occlusion map's extent (of ``scene``'s map, made if need be; without
+        ``scene``, of the last map made)."""
         if params.ring_radius is not None:
             return params.ring_radius
+        if scene is not None:
+            self.sky_map(scene, params)
+        if self._sky is None:
+            raise ParamError("the automatic ring radius depends on the scene: pass it, "
+                             "ring_radius(params, scene)")
         return AUTO_RING_RADIUS_FRACTION * max(self._sky.view.extent)
 
     def invalidate_sky(self):
@@ -565,7 +572,7 @@ class Renderer:
         position = np.where(mask[..., None], pos[..., :3], np.nan).astype(np.float32)
         depth = np.where(mask, pos[..., 3], np.inf).astype(np.float32)
         normal = np.where(mask[..., None], nrm[..., :3], 0.0).astype(np.float32)
-        thickness = np.where(mask, nrm[..., 3], 0.0).astype(np.float32)
+        thickness = np.where(mask, np.maximum(nrm[..., 3], 0.0), 0.0).astype(np.float32)  # (rounding: -1e-6)
         return Frame(
             color=np.ascontiguousarray(np.clip(color[..., :3], 0.0, 1.0)),
             mask=mask,

@@ -13,6 +13,7 @@ Esc quit.
 from __future__ import annotations
 
 import math
+import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -93,7 +94,9 @@ class Viewer:
         except Exception as e:  # pyglet raises its own NoSuchDisplayException and friends
             text = str(e).strip() or type(e).__name__
             if "display" in text.lower() or "connect to" in text.lower():
-                raise GLError(f"{DISPLAY_HINT} ({text})") from None
+                shown = os.environ.get("DISPLAY")  # pyglet's own text says "None" either way
+                detail = f"cannot connect to display {shown}" if shown else "DISPLAY is not set"
+                raise GLError(f"{DISPLAY_HINT} ({detail})") from None
             raise GLError(f"cannot open an OpenGL 3.3 window ({text}): {DISPLAY_HINT}") from None
         self.ctx = self.window.ctx
         self.scene = scene
@@ -396,8 +399,8 @@ class Viewer:
             changed, v = imgui.input_int(name, value)
             return {name: max(0, v)} if changed else {}
         if name == "map_size":
-            sizes = [256, 512, 1024, 2048, 4096, 8192]
-            i = sizes.index(value) if value in sizes else 3
+            sizes = sorted({256, 512, 1024, 2048, 4096, 8192, value})  # the current one too
+            i = sizes.index(value)
             changed, i = imgui.combo(name, i, [str(s) for s in sizes])
             return {name: sizes[i]} if changed else {}
         if isinstance(d["default"], int):
