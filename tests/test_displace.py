@@ -320,12 +320,37 @@ def _near_open(positions, open_, distance):
 @pytest.mark.parametrize("lookups", [1, 2])
 def test_gpu_and_readback_vertex_snow_agree(renderer, lookups):
     scene = subdivide(table_scene(), 0.2)
-    gpu = renderer.vertex_snow(scene, SnowParams(vertex_snow="gpu", noise_lookups=lookups))
-    cpu = renderer.vertex_snow(scene, SnowParams(vertex_snow="readback", noise_lookups=lookups))
-    for a, b in zip(gpu, cpu):
-        for name in ("exposure", "inclination", "snow"):
-            diff = np.abs(getattr(a, name) - getattr(b, name))
-            assert np.mean(diff < 5e-3) > 0.995, name
+    # a control map that is bare in its north-west quarter (row 0 = world -z, column 0 = -x)
+    control = np.ones((32, 32), np.float32)
+    control[:16, :16] = 0.0
+    for ctl in (None, control):
+        gpu = renderer.vertex_snow(scene, SnowParams(vertex_snow="gpu", noise_lookups=lookups), ctl)
+        cpu = renderer.vertex_snow(scene, SnowParams(vertex_snow="readback", noise_lookups=lookups), ctl)
+        for a, b in zip(gpu, cpu):
+            for name in ("exposure", "inclination", "snow"):
+                diff = np.abs(getattr(a, name) - getattr(b, name))
+                assert np.mean(diff < 5e-3) > 0.995, name
+    ground = scene.meshes[-1] if scene.meshes[-1].name == "ground" else max(scene.meshes, key=lambda m: np.ptp(m.positions[:, 0]))
+    i = scene.meshes.index(ground)
+    x, z = ground.positions[:, 0], ground.positions[:, 2]
+    lo, hi = ground.bounds
+    north_west = (x < lo[0] + 0.4 * (hi[0] - lo[0])) & (z < lo[2] + 0.4 * (hi[2] - lo[2]))
+    south_east = (x > lo[0] + 0.6 * (hi[0] - lo[0])) & (z > lo[2] + 0.6 * (hi[2] - lo[2]))
+    assert north_west.sum() > 10 and south_east.sum() > 10
+    assert np.all(cpu[i].exposure[north_west] == 0.0) and cpu[i].exposure[south_east].mean() > 0.9
+
+
+def test_per_vertex_snow_follows_every_parameter_it_depends_on(renderer):
+    """The cached per-vertex snow is made again when a parameter it uses changes, and each
+    bias or noise moves f_e the way it should: without it, less of a 50° slope is open."""
+    scene = subdivide(slope_scene(50), 0.25)
+    for vertex_snow in ("gpu", "readback"):
+        base = SnowParams(vertex_snow=vertex_snow, map_size=512)
+        exposure = lambda p: np.concatenate([v.exposure for v in renderer.vertex_snow(scene, p)])
+        first = exposure(base)
+        for change in (dict(exposure_noise=0.0), dict(depth_bias=0.0), dict(curvature_bias=0.0)):
+            again = exposure(base.replace(**change))
+            assert np.all(again <= first + 1e-6) and again.mean() < first.mean() - 0.005, (vertex_snow, change)
 
 
 @pytest.mark.parametrize("ext", ["glb", "ply"])

@@ -398,3 +398,57 @@ def test_the_automatic_ring_radius_needs_only_the_scene(tables):
         assert fresh.ring_radius(SnowParams(ring_radius=0.3)) == 0.3
     finally:
         fresh.release()
+
+
+@pytest.mark.parametrize("shading", ["deferred", "forward"])
+def test_each_shading_parameter_reaches_the_picture_as_it_should(renderer, tables, shading):
+    """Every fragment-stage parameter moves the picture the way its definition says."""
+    base = P(shading=shading, map_size=512)
+    slope = slope_scene(40)
+    look = dict(elevation=70, size=(200, 150))
+
+    # inclination_noise: 0 leaves exactly cos θ (§3.1); 1 spreads f_inc past the default 0.4
+    f = render(renderer, slope, base.replace(inclination_noise=0.0), **look)
+    up = f.mask & (f.inclination > 0)
+    np.testing.assert_allclose(f.inclination[up], f.normal[up] @ np.array([0.0, 1.0, 0.0]), atol=1e-4)
+    wide = render(renderer, slope, base.replace(inclination_noise=1.0), **look)
+    flat = wide.mask & (wide.normal[..., 1] > 0.999)
+    assert np.ptp(wide.inclination[flat]) > np.ptp(render(renderer, slope, base, **look).inclination[flat]) * 2
+
+    # noise_octaves: the octaves' sum, scaled back to [0, 1], spreads less than one octave
+    # (the octaves are independent, so their variances add with weights 1/4, 1/16, ...)
+    def spread_of_noise(params):
+        g = render(renderer, slope, params, **look)
+        return np.std(g.inclination[g.mask & (g.normal[..., 1] > 0.999)])
+    assert spread_of_noise(base) < 0.9 * spread_of_noise(base.replace(noise_octaves=1))
+
+    # snow_specular: the glitter only ever adds light, and shows towards where the sun's
+    # reflection goes (azimuth 132°, low)
+    snowy = lambda g: g.mask & (g.snow > 0.9)
+    mirror = dict(elevation=20, azimuth=132, size=(200, 150))
+    lit, matte = (render(renderer, tables, base.replace(snow_specular=k), **mirror) for k in (0.35, 0.0))
+    s = snowy(lit)
+    assert np.all(lit.color[s] >= matte.color[s] - 1e-6) and np.max(lit.color[s] - matte.color[s]) > 0.05
+    lit = render(renderer, tables, base, **look)
+
+    # diffuse_distortion: α = 0 gives an undistorted normal, so flat snow is evenly lit
+    def spread(alpha):
+        g = render(renderer, tables, base.replace(diffuse_distortion=alpha, snow_specular=0.0,
+                                                   exposure_gradient=0.0), **look)
+        on = snowy(g) & (g.normal[..., 1] > 0.999)
+        return g.color[on].std()
+    assert spread(0.0) < 1e-3 < spread(0.4)
+
+    # the specular normal takes the second lookup's noise vector with noise_lookups = 2: with
+    # f_e's noise off, the two settings differ by the glitter alone
+    quiet = base.replace(exposure_noise=0.0)
+    one, two = (render(renderer, tables, quiet.replace(noise_lookups=k), **mirror) for k in (1, 2))
+    assert np.max(np.abs(one.color - two.color)[snowy(one)]) > 0.02
+    one, two = (render(renderer, tables, quiet.replace(noise_lookups=k, snow_specular=0.0), **mirror) for k in (1, 2))
+    np.testing.assert_allclose(one.color, two.color, atol=1e-6)
+
+    # exposure_gradient: dE tilts the normal where f_e changes across the screen, so the rim
+    # of the shelter under the table shades differently with and without it
+    flat_de = render(renderer, tables, base.replace(exposure_gradient=0.0), **look)
+    rim = lit.mask & (lit.exposure > 0.1) & (lit.exposure < 0.9)
+    assert np.max(np.abs(lit.color - flat_de.color)[rim]) > 0.02
