@@ -108,7 +108,7 @@ def test_debug_shows_the_traceback(tmp_path):
     r = subprocess.run([sys.executable, "-m", "snowcover.cli", "--debug", "render", str(BAD / "nan.obj"),
                         "-o", str(tmp_path / "x.png")], capture_output=True, text=True,
                        env={**os.environ, "PYTHONIOENCODING": "utf-8"})
-    assert r.returncode != 0 and "Traceback" in r.stderr and "InputError" in r.stderr
+    assert r.returncode == 2 and "Traceback" in r.stderr and "InputError" in r.stderr
 
 
 @pytest.mark.parametrize("flag,value", [("--elevation", "inf"), ("--azimuth", "nan"), ("--distance", "1e300"),

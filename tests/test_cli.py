@@ -250,7 +250,7 @@ def test_subprocess_bad_scene_exit_status(tmp_path, out_dir):
 def test_subprocess_debug_shows_traceback(tmp_path, out_dir):
     scene, out = tmp_path / "nothere.obj", out_dir / "o.png"
     res = run_subprocess("--debug", "render", scene, "-o", out, *SIZE)
-    assert res.returncode != 0
+    assert res.returncode == 2
     assert "Traceback" in res.stderr
     assert "InputError" in res.stderr and str(scene) in res.stderr
     assert not out.exists() and list(out_dir.iterdir()) == []
@@ -524,7 +524,11 @@ def test_sigterm_while_writing_leaves_nothing_half_written(tmp_path):
     import time
 
     aov, out = tmp_path / "aov", tmp_path / "big.png"
-    proc = subprocess.Popen([sys.executable, "-m", "snowcover.cli", "demo", "-o", str(out), "--size", "2500x2500",
+    # each array written takes a while, so the signal surely lands mid-way, however busy the machine
+    slow = ("import sys, time, numpy as np\nsave = np.save\n"
+            "np.save = lambda *a, **k: (save(*a, **k), time.sleep(0.5))\n"
+            "from snowcover import cli\nsys.exit(cli.main(sys.argv[1:]))\n")
+    proc = subprocess.Popen([sys.executable, "-c", slow, "demo", "-o", str(out), "--size", "160x120",
                              "--aov", str(aov)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 120
     while not list(tmp_path.glob(".aov.*")) and proc.poll() is None and time.monotonic() < deadline:
@@ -562,3 +566,66 @@ def test_empty_output_name_and_a_short_write_say_what_happened(capsys, box_glb):
     # numpy reports a full disk (or a file-size limit) only as a short write, without errno
     assert "disk is full" in os_cause(OSError("480000 requested and 5088 written"))
     assert os_cause(OSError(28, "No space left on device")) == "no space left on the device"
+
+
+def test_a_write_that_fails_midway_leaves_the_old_file_and_no_part(capsys, box_glb, tmp_path, monkeypatch):
+    """Outputs are written to a temporary file beside the target and renamed only when
+    complete: a failure mid-write keeps what was there and leaves no partial file."""
+    from PIL import Image as PILImage
+
+    out = tmp_path / "keep.png"
+    out.write_bytes(b"the old picture")
+
+    def half_then_fail(self, fp, *args, **kwargs):
+        with open(fp, "wb") as f:
+            f.write(b"\x89PNG half")
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(PILImage.Image, "save", half_then_fail)
+    rc, _, err = run(capsys, "render", box_glb, "-o", out, *SIZE)
+    assert rc == 2 and "keep.png: no space left on the device" in err
+    assert out.read_bytes() == b"the old picture"
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
+
+
+def test_ctrl_c_is_one_line_and_status_130(capsys, box_glb, tmp_path, monkeypatch):
+    from snowcover import renderer as renderer_module
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(renderer_module.Renderer, "image", interrupted)
+    rc, _, err = run(capsys, "render", box_glb, "-o", tmp_path / "x.png", *SIZE)
+    assert rc == cli.EXIT_INTERRUPTED == 130
+    assert err.strip().splitlines() == ["snowcover: interrupted; nothing half-written was kept"]
+    assert not (tmp_path / "x.png").exists()
+
+
+def test_camera_and_geometry_options_do_what_they_say(capsys, box_glb, tmp_path, out_dir):
+    """--azimuth and friends give the library's Camera.orbit image; --max-edge splits the
+    faces (more triangles in the export); export --control presses the snow away."""
+    from snowcover import Camera, Renderer, SnowParams, load
+
+    scene = load(box_glb)
+    path = out_dir / "az.png"
+    assert run(capsys, "render", box_glb, "-o", path, "--azimuth", "120", "--elevation", "40",
+               "--fov", "30", "--size", "64x48")[0] == 0
+    r = Renderer((64, 48))
+    try:
+        want = r.image(scene, Camera.orbit(scene, azimuth=120, elevation=40, fov=30, aspect=64 / 48), SnowParams())
+    finally:
+        r.release()
+    np.testing.assert_array_equal(np.asarray(Image.open(path)), want)
+    coarse, fine = out_dir / "coarse.ply", out_dir / "fine.ply"
+    assert run(capsys, "export", box_glb, "-o", coarse)[0] == 0
+    assert run(capsys, "export", box_glb, "-o", fine, "--max-edge", "0.2")[0] == 0
+    n_coarse = len(trimesh.load(coarse, process=False).faces)
+    n_fine = len(trimesh.load(fine, process=False).faces)
+    assert n_fine >= 16 * n_coarse
+    bare = tmp_path / "zero.png"
+    Image.fromarray(np.zeros((8, 8), np.uint8)).save(bare)
+    snowy = out_dir / "snowy.ply"
+    assert run(capsys, "export", box_glb, "-o", snowy, "--control", bare)[0] == 0
+    snow = trimesh.load(snowy, process=False).metadata["_ply_raw"]["vertex"]["data"]["snow"]
+    plain = trimesh.load(coarse, process=False).metadata["_ply_raw"]["vertex"]["data"]["snow"]
+    assert np.max(plain) > 0.5 and np.max(snow) == 0.0

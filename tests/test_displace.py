@@ -27,6 +27,14 @@ def test_subdivide_splits_long_edges_and_keeps_attributes():
         np.testing.assert_allclose(np.linalg.norm(m.normals, axis=1), 1.0, atol=1e-5)
     np.testing.assert_allclose(fine.bounds, s.bounds)
     assert fine.triangle_count > 10 * s.triangle_count
+    # colours and UVs are interpolated with the position: a gradient stays a gradient
+    quad = Mesh([[0, 0, 0], [4, 0, 0], [4, 0, 4], [0, 0, 4]], [[0, 2, 1], [0, 3, 2]],
+                colors=[[0, 0, 0, 1], [1, 0, 0, 1], [1, 0, 0, 1], [0, 0, 0, 1]],
+                uvs=[[0, 0], [1, 0], [1, 1], [0, 1]], texture=np.full((2, 2, 4), 255, np.uint8))
+    split = subdivide(Scene([quad]), 0.5).meshes[0]
+    x, z = split.positions[:, 0], split.positions[:, 2]
+    np.testing.assert_allclose(split.colors[:, 0], x / 4.0, atol=1e-6)  # red grows with x
+    np.testing.assert_allclose(split.uvs, np.stack([x, z], 1) / 4.0, atol=1e-6)
 
 
 def test_vertices_under_the_table_stay_and_open_ground_rises_by_the_thickness(renderer, fine_tables):
@@ -200,6 +208,13 @@ def test_export_obj_writes_colours(renderer, fine_tables, tmp_path):
     export(fine_tables, path, renderer, SnowParams(thickness=THICK))
     loaded = trimesh.load(path, process=False, force="mesh")
     assert np.all(np.isfinite(loaded.vertices)) and len(loaded.faces) == fine_tables.triangle_count
+    # the colours are in the file (OBJ's "v x y z r g b"), snowy white and bare ground green
+    rows = [line.split() for line in path.read_text().splitlines() if line.startswith("v ")]
+    assert len(rows) == len(loaded.vertices) and all(len(r) == 7 for r in rows)
+    rgb = np.array([[float(c) for c in r[4:7]] for r in rows])
+    snow = np.concatenate([v.snow for v in renderer.vertex_snow(fine_tables, SnowParams(thickness=THICK))])
+    assert rgb[snow > 0.99].min() > 0.8
+    assert rgb[snow == 0.0, 1].mean() > rgb[snow == 0.0, 2].mean() + 0.1  # green ground
 
 
 @pytest.mark.parametrize("make", [lambda: subdivide(table_scene(), 0.2), lambda: subdivide(slope_scene(35), 0.25),
@@ -383,3 +398,31 @@ def test_export_keeps_a_z_up_file_z_up(tmp_path, capsys):
     back = trimesh.load(out, process=False)
     ext = back.bounds[1] - back.bounds[0]
     assert ext[2] > 3.0 and ext[1] < 2.5  # z is still the tall axis (plus the snow on top)
+    # and +z is still up: the snow lies on the top face, whose corners alone moved, upwards
+    moved = np.asarray(back.vertices) - np.asarray(box.vertices)
+    top = np.asarray(box.vertices)[:, 2] > 1.4
+    assert np.all(moved[top, 2] > 1e-3)  # (sideways too: this box has smooth corner normals)
+    np.testing.assert_allclose(moved[~top], 0.0, atol=1e-6)
+
+
+def test_method2_layer_rises_by_f_inc_so_walls_do_not_swell(renderer):
+    """§4.1.2: the layer is displaced by f_inc alone. A box's walls (f_inc = 0) stay where
+    they are, so beside the box, seen level from the side, nothing new appears; its top's
+    layer does rise above it."""
+    import trimesh
+
+    box = trimesh.creation.box(extents=(1.0, 1.0, 1.0))
+    box.unmerge_vertices()  # a vertex per face corner: flat faces, hard edges
+    scene = Scene([Mesh(np.asarray(box.vertices) + (0.0, 1.0, 0.0), np.asarray(box.faces), name="box")])
+    renderer.resize((160, 120))
+    cam = Camera(eye=(0.0, 1.0, 6.0), target=(0.0, 1.0, 0.0), fov=30.0, near=0.1, far=30.0)
+    thick = 0.3
+    bare = renderer.render(scene, cam, SnowParams(displacement="off", map_size=512))
+    two = renderer.render(scene, cam, SnowParams(displacement="method2", thickness=thick, map_size=512))
+    changed = np.abs(two.color - bare.color).max(axis=-1) > 1e-3
+    rows = np.nonzero(bare.mask.any(axis=1))[0]
+    top_row, bottom_row = rows.min(), rows.max()
+    beside = ~bare.mask
+    beside[: top_row + 1] = False  # above the box's top edge the risen layer may show
+    assert changed[: top_row].any()  # it does: the top's layer stands above the box
+    assert not changed[beside].any(), np.argwhere(changed & beside)[:5]

@@ -394,6 +394,8 @@ def test_the_automatic_ring_radius_needs_only_the_scene(tables):
         with pytest.raises(ParamError, match="pass it"):
             fresh.ring_radius(SnowParams())
         r = fresh.ring_radius(SnowParams(), tables)
+        # the README's 1.2 % of the map's extent: the 10 m ground plus the map's small margin
+        assert 0.012 * 10.0 <= r <= 0.012 * 10.0 * 1.06
         assert r == pytest.approx(AUTO_RING_RADIUS_FRACTION * max(fresh.sky_map(tables, SnowParams()).view.extent))
         assert fresh.ring_radius(SnowParams(ring_radius=0.3)) == 0.3
     finally:
