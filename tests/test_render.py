@@ -141,10 +141,12 @@ def test_packed_ring_gives_the_same_exposure(renderer):
 
 def test_cube_map_normalisation_looks_like_normalize(renderer):
     scene = demo_scene()
-    a = render(renderer, scene, P()).color
+    f = render(renderer, scene, P())
     b = render(renderer, scene, P(cube_map_normalize=True, cube_map_size=128)).color
-    diff = np.abs(a - b)
-    assert diff.mean() < 0.01 and diff.max() > 0.0  # close, but really a different path
+    diff = np.abs(f.color - b).max(axis=-1)[f.mask]  # over the scene, not the background
+    # a 128² cube map interpolates directions to about 1e-3: within 0.02 everywhere, most
+    # pixels far closer; and really a different path
+    assert diff.max() < 0.02 and np.percentile(diff, 99) < 0.01 and diff.max() > 0.0
 
 
 def test_control_map_presses_snow_away(renderer, tables):
@@ -454,3 +456,27 @@ def test_each_shading_parameter_reaches_the_picture_as_it_should(renderer, table
     flat_de = render(renderer, tables, base.replace(exposure_gradient=0.0), **look)
     rim = lit.mask & (lit.exposure > 0.1) & (lit.exposure < 0.9)
     assert np.max(np.abs(lit.color - flat_de.color)[rim]) > 0.02
+
+
+def test_the_normalisation_cube_map_follows_the_gl_face_layout():
+    """§4.3's cube map, checked against the GL specification's face table (sc, tc, ma per
+    major axis): looking a direction up the way GL does returns that direction."""
+    from snowcover.renderer import normalize_cube_faces
+
+    size = 32
+    faces = np.frombuffer(normalize_cube_faces(size), np.uint8).reshape(6, size, size, 3)
+    rng = np.random.default_rng(4)
+    dirs = rng.normal(size=(2000, 3))
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    for rx, ry, rz in dirs:
+        axis = int(np.argmax(np.abs([rx, ry, rz])))
+        if axis == 0:
+            face, sc, tc, ma = (0, -rz, -ry, rx) if rx > 0 else (1, rz, -ry, rx)
+        elif axis == 1:
+            face, sc, tc, ma = (2, rx, rz, ry) if ry > 0 else (3, rx, -rz, ry)
+        else:
+            face, sc, tc, ma = (4, rx, -ry, rz) if rz > 0 else (5, -rx, -ry, rz)
+        s, t = (sc / abs(ma) + 1) / 2, (tc / abs(ma) + 1) / 2
+        texel = faces[face, min(int(t * size), size - 1), min(int(s * size), size - 1)]
+        decoded = texel / 255.0 * 2.0 - 1.0
+        assert np.dot(decoded, (rx, ry, rz)) > 0.99, (face, (rx, ry, rz), decoded)
