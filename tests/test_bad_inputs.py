@@ -25,7 +25,7 @@ FAILING = {
     "faces_past_vertices.ply": "past the vertex array", "nan.obj": "NaN/inf",
     "inf.obj": "NaN/inf", "degenerate.obj": "zero area", "no_faces.ply": "no triangles",
     "point_cloud.ply": "no triangles", "a_directory.obj": "is a directory",
-    "truncated_ascii.ply": "header promises 320 faces", "ply_named.obj": "is a PLY file, not OBJ",
+    "truncated_ascii.ply": "320 face records, and it has", "ply_named.obj": "is a PLY file, not OBJ",
     "zero_index.obj": "vertex index 0", "short_buffer.gltf": "shorter than the file says", "huge.obj": "coordinates reach 1e+20",
 }
 WARNING = {"partly_nan.obj": "dropped 5 faces", "texture_missing.gltf": "is missing",

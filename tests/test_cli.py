@@ -629,3 +629,8 @@ def test_camera_and_geometry_options_do_what_they_say(capsys, box_glb, tmp_path,
     snow = trimesh.load(snowy, process=False).metadata["_ply_raw"]["vertex"]["data"]["snow"]
     plain = trimesh.load(coarse, process=False).metadata["_ply_raw"]["vertex"]["data"]["snow"]
     assert np.max(plain) > 0.5 and np.max(snow) == 0.0
+
+
+def test_bench_sizes_are_all_checked_before_any_run(capsys):
+    rc, out, err = run(capsys, "bench", "--frames", "1", "--sizes", "64x48,-1x3", "--variants", "full")
+    assert rc == 2 and "--sizes -1x3" in err and "full" not in out

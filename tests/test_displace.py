@@ -94,9 +94,10 @@ def test_methods_agree_where_nothing_is_sheltered(renderer, fine_tables):
 
 
 def test_method2_shows_as_much_snow_as_method1_at_occlusion_rims(renderer, fine_tables):
-    """§3.3's C = f_p C_s + (1 - f_p) C_n holds for method 2 too: its layer, blended by f_e,
-    carries f_p / f_e of snow, so where f_inc > 1 at a rim (0 < f_e < 1) it shows f_p and not
-    f_e. With a layer too thin to move anything, the two methods give the same picture."""
+    """§3.3's C = f_p C_s + (1 - f_p) C_n holds for method 2 too: its layer is the snow,
+    blended with alpha f_p, so where f_inc > 1 at a rim (0 < f_e < 1) it shows f_p and not
+    f_e. With a layer too thin to move anything, the two methods give the same picture, in
+    the float image and in the 8-bit one (which clamps each layer before blending)."""
     renderer.resize((160, 120))
     cam = Camera.orbit(fine_tables, elevation=35, azimuth=20, aspect=160 / 120)
     thin = 1e-4  # world units: nothing moves by a pixel
@@ -107,6 +108,11 @@ def test_method2_shows_as_much_snow_as_method1_at_occlusion_rims(renderer, fine_
     diff = np.abs(one.color - two.color).max(axis=-1)
     assert diff[rim].max() < 0.02, diff[rim].max()  # (it was 0.07 on average: f_e C_s, not f_p C_s)
     assert np.mean(diff[one.mask] > 0.02) < 0.002  # a pixel or two where the layer z-fights
+    for params, frame in ((SnowParams(thickness=thin, displacement="method2"), two),
+                          (SnowParams(thickness=thin, displacement="method2", inclination_noise=1.0), None)):
+        frame = frame or renderer.render(fine_tables, cam, params)
+        levels = np.abs(renderer.image(fine_tables, cam, params).astype(int) - frame.image().astype(int)).max(axis=-1)
+        assert np.mean(levels > 2) < 0.001 and levels.max() <= 24, (np.mean(levels > 2), levels.max())
 
 
 def test_method2_floats_snow_over_sheltered_ground_and_method1_does_not(renderer, fine_tables):
@@ -201,6 +207,42 @@ def test_export_writes_the_displaced_surfaces_normals_and_double_sidedness(rende
         sided = {m["name"]: doc["materials"][m["primitives"][0]["material"]].get("doubleSided", False)
                  if "material" in m["primitives"][0] else False for m in doc["meshes"]}
         assert sided["card"] is True and not any(v for k, v in sided.items() if k != "card")
+
+
+def test_exported_normals_stay_smooth_across_a_uv_seam_and_hard_at_an_edge(renderer, tmp_path):
+    """A sphere cut along a UV seam (vertices doubled there, same normals) exports one normal
+    per seam point; a box's split corners keep one normal per face."""
+    from snowcover.export import snowy_meshes
+
+    sphere = trimesh.creation.icosphere(3)
+    v, f, n = np.asarray(sphere.vertices), np.asarray(sphere.faces), np.asarray(sphere.vertex_normals)
+    east = v[f].mean(axis=1)[:, 0] > 0  # the east half's faces get their own copies of its vertices
+    f = f.copy()
+    f[east] += len(v)
+    s = Mesh(np.concatenate([v, v]) + (0, 1.5, 0), f, normals=np.concatenate([n, n]), name="sphere")
+    box = trimesh.creation.box(extents=(1.0, 1.0, 1.0))
+    box.unmerge_vertices()
+    b = Mesh(np.asarray(box.vertices) + (3, 0.5, 0), np.asarray(box.faces), name="box")
+    scene = Scene([s, b])
+    sphere_out, box_out = snowy_meshes(scene, renderer, SnowParams(thickness=0.05, map_size=512))
+    from snowcover.vertex_snow import weld
+
+    _, at = weld(s.positions)
+    used = np.zeros(len(s.positions), bool)
+    used[s.faces.ravel()] = True
+    seam = used & (np.bincount(at[used], minlength=at.max() + 1)[at] > 1)  # points two used vertices hold
+    assert seam.sum() > 10
+    for g in np.unique(at[seam]):
+        same = np.nonzero(at == g)[0]
+        if np.allclose(s.normals[same], s.normals[same[0]], atol=1e-6):
+            np.testing.assert_allclose(sphere_out.normals[same], np.repeat(sphere_out.normals[same[:1]], len(same), 0),
+                                       atol=1e-6)
+    _, corner = weld(b.positions)
+    for g in np.unique(corner):
+        same = np.nonzero(corner == g)[0]
+        assert len(same) >= 3
+        # the three faces' normals stay apart: one per face direction
+        assert np.min(np.abs(box_out.normals[same] @ box_out.normals[same].T)[~np.eye(len(same), dtype=bool)]) < 0.5
 
 
 def test_export_obj_writes_colours(renderer, fine_tables, tmp_path):

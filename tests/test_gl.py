@@ -117,6 +117,52 @@ def test_an_image_the_gl_cannot_hold_is_one_clear_error(renderer, monkeypatch, t
     monkeypatch.setattr(moderngl.Context, "texture", refuse_big)
     with pytest.raises(GLError, match="cannot make the image at 400x300 pixels .*INCOMPLETE_ATTACHMENT"):
         renderer.resize((400, 300))
+    with pytest.raises(GLError, match="its last resize failed"):
+        renderer.image(scene)  # one clear error, not a TypeError, until it is resized
     renderer.resize((160, 120))  # a size it can hold still works
     assert renderer.image(scene).shape == (120, 160, 3)
     monkeypatch.setattr(moderngl.Context, "texture", real)
+
+    # the float targets failing keeps the picture alone working at that size, and whatever
+    # of them was made is released, not leaked
+    made, released = [], []
+
+    def third_float_fails(ctx, size, *args, **kwargs):
+        if kwargs.get("dtype") == "f4":
+            if len(made) == 2:
+                raise moderngl.Error("out of memory")
+            tex = real(ctx, size, *args, **kwargs)
+            made.append(tex)
+            return tex
+        return real(ctx, size, *args, **kwargs)
+
+    monkeypatch.setattr(moderngl.Context, "texture", third_float_fails)
+    monkeypatch.setattr(moderngl.Texture, "release", lambda self, _r=moderngl.Texture.release: (released.append(self), _r(self)))
+    renderer.resize((150, 110))
+    with pytest.raises(GLError, match="intermediate arrays .* at 150x110 pixels .*out of memory"):
+        renderer.render(scene)
+    assert all(t in released for t in made[:2])
+    monkeypatch.undo()
+    assert renderer.image(scene).shape == (110, 150, 3)
+    assert renderer.render(scene).color.shape == (110, 150, 3)
+
+
+def test_targets_are_made_in_their_renderers_own_context():
+    """Two renderers in one process: asking one for its targets must not make them in the
+    other's context (the one last current)."""
+    from snowcover import Camera, Renderer, SnowParams, demo_scene
+
+    scene = demo_scene()
+    a, b = Renderer((64, 48)), Renderer((64, 48))
+    try:
+        cam = Camera.orbit(scene, aspect=64 / 48)
+        params = SnowParams(map_size=256)
+        want = a.render(scene, cam, params).mask.sum()
+        a.resize((48, 36)), a.resize((64, 48))  # drop the float targets
+        a.image(scene, cam, params)
+        b.image(scene, cam, params)  # b's context is current now
+        assert set(a.targets) == {"color", "snow", "position", "normal"}
+        assert a.render(scene, cam, params).mask.sum() == want and a.gl_error() == "GL_NO_ERROR"
+    finally:
+        a.release()
+        b.release()

@@ -282,3 +282,16 @@ def test_coordinates_too_large_for_float32_drawing_are_one_clear_error(tmp_path)
         else:
             with pytest.raises(InputError, match=r"huge.obj: coordinates reach 1e\+20 world units"):
                 load(path)
+
+
+def test_ply_headers_are_read_as_headers(tmp_path):
+    """A comment that mentions an element, and a polygon of two corners (dropped), are no
+    reason to call a whole file truncated."""
+    path = tmp_path / "odd.ply"
+    path.write_text("ply\nformat ascii 1.0\ncomment element face 99\nelement vertex 3\nproperty float x\n"
+                    "property float y\nproperty float z\nelement face 2\nproperty list uchar int vertex_indices\n"
+                    "end_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n2 0 1\n")
+    assert load(path).triangle_count == 1
+    path.write_text(path.read_text().rsplit("3 0 1 2", 1)[0])  # cut before the faces
+    with pytest.raises(InputError, match="truncated: its header promises 3 vertex and 2 face records"):
+        load(path)

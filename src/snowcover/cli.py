@@ -268,6 +268,11 @@ def _run_bench(args):
         raise ParamError(f"--sizes {args.sizes}: {e}") from None
     if not sizes or args.frames < 1:
         raise ParamError("--sizes needs at least one WxH and --frames at least 1")
+    from .renderer import MAX_IMAGE_SIDE
+
+    for w, h in sizes:  # all checked before the first one runs
+        if not (1 <= w <= MAX_IMAGE_SIDE and 1 <= h <= MAX_IMAGE_SIDE):
+            raise ParamError(f"--sizes {w}x{h}: width and height must be in [1, {MAX_IMAGE_SIDE}] pixels")
     rounds = bench.ROUNDS if args.rounds is None else args.rounds
     if rounds < 1:
         raise ParamError(f"--rounds must be at least 1, not {rounds}")
@@ -349,7 +354,10 @@ def main(argv=None) -> int:
     def on_sigterm(signum, frame):
         raise Terminated()
 
-    previous = signal.signal(signal.SIGTERM, on_sigterm) if _main_thread() else None
+    installed = _main_thread()
+    if installed:
+        previous = signal.getsignal(signal.SIGTERM)  # None: set outside Python
+        signal.signal(signal.SIGTERM, on_sigterm)
     try:
         if args.command == "render":
             _run_render(args, args.scene)
@@ -374,8 +382,8 @@ def main(argv=None) -> int:
               file=sys.stderr)
         return EXIT_TERMINATED if stopped else EXIT_INTERRUPTED
     finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+        if installed:
+            signal.signal(signal.SIGTERM, signal.SIG_DFL if previous is None else previous)
     return 0
 
 

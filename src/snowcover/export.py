@@ -23,6 +23,10 @@ from .vertex_snow import weld
 MESH_EXTENSIONS = {".glb": "glb", ".ply": "ply", ".obj": "obj"}
 #: Name of the per-vertex snow attribute (glTF writes it as ``_SNOW``).
 SNOW_ATTRIBUTE = "snow"
+#: Vertices at one position whose own normals agree once rounded to 1/NORMAL_GROUP_STEPS
+#: share one exported normal (split only for UVs or colours, they shade smoothly across
+#: the seam); vertices split for a hard edge keep it.
+NORMAL_GROUP_STEPS = 256
 #: A face belongs to the snow layer of ``--snow-only`` when f_p exceeds this at all three
 #: corners (the layer then has a positive thickness everywhere, also at its rim).
 SNOW_LAYER_MIN = 0.02
@@ -40,6 +44,27 @@ class SnowyMesh:
     colors: np.ndarray
     name: str
     double_sided: bool = False
+    normals: np.ndarray | None = None  # (n, 3) float32 unit; None: from the faces
+
+
+def displaced_normals(mesh, positions: np.ndarray) -> np.ndarray:
+    """(n, 3) float32 unit normals of ``mesh`` moved to ``positions``: area-weighted face
+    normals of the moved surface, summed over the vertices that are one smooth point (same
+    position, same original normal; see NORMAL_GROUP_STEPS). Where that sum vanishes, the
+    original normal."""
+    _, at = weld(mesh.positions)
+    q = np.round(mesh.normals.astype(np.float64) * NORMAL_GROUP_STEPS).astype(np.int64)
+    _, point = np.unique(np.column_stack([at, q]), axis=0, return_inverse=True)
+    point = point.ravel()
+    p, f = positions.astype(np.float64), mesh.faces.astype(np.int64)
+    face_n = np.cross(p[f[:, 1]] - p[f[:, 0]], p[f[:, 2]] - p[f[:, 0]])
+    acc = np.zeros((point.max() + 1 if len(point) else 0, 3))
+    for k in range(3):
+        np.add.at(acc, point[f[:, k]], face_n)
+    n = acc[point]
+    length = np.linalg.norm(n, axis=1, keepdims=True)
+    out = np.where(length > 0, n / np.where(length > 0, length, 1.0), mesh.normals)
+    return out.astype(np.float32)
 
 
 def _albedo(mesh) -> np.ndarray:
@@ -63,8 +88,9 @@ def snowy_meshes(scene, renderer, params, control=None) -> list[SnowyMesh]:
     for mesh, vs in zip(scene.meshes, snow):
         colour = (1.0 - vs.snow[:, None]) * _albedo(mesh) + vs.snow[:, None] * np.asarray(params.snow_color)
         rgba = np.concatenate([colour, mesh.colors[:, 3:4]], axis=1)
-        out.append(SnowyMesh(mesh.positions + thickness * vs.offset, mesh.faces.astype(np.int64),
-                             vs.snow, rgba, mesh.name, mesh.double_sided))
+        moved = mesh.positions + thickness * vs.offset
+        out.append(SnowyMesh(moved, mesh.faces.astype(np.int64), vs.snow, rgba, mesh.name,
+                             mesh.double_sided, displaced_normals(mesh, moved)))
     return out
 
 
@@ -131,14 +157,19 @@ def _trimesh(m: SnowyMesh, linear_colours: bool, to_file=None) -> trimesh.Trimes
     colours = np.concatenate([to_uint8(rgb), to_uint8(m.colors[:, 3:4])], axis=1)
     pos = m.positions if to_file is None else (m.positions.astype(np.float64) @ to_file.T).astype(np.float32)
     if m.double_sided and linear_colours:  # glTF: a material says so; the colours stay per vertex
-        material = PBRMaterial(name=m.name, baseColorFactor=[255, 255, 255, 255], doubleSided=True)
+        material = PBRMaterial(name=m.name, baseColorFactor=[255, 255, 255, 255], doubleSided=True,
+                               metallicFactor=0.0, roughnessFactor=1.0)  # glTF's default metal is 1
         t = trimesh.Trimesh(pos, m.faces, visual=TextureVisuals(material=material), process=False)
         t.visual.vertex_attributes["color"] = colours
     else:
         t = trimesh.Trimesh(pos, m.faces, vertex_colors=colours, process=False)
-    # the displaced surface's own normals (split vertices keep hard edges hard); every
+    # the displaced surface's own normals (hard edges stay hard, UV seams stay smooth); every
     # format writes the normals it is given
-    t.vertex_normals = vertex_normals(pos, m.faces.astype(np.uint32))
+    if m.normals is None:
+        normals = vertex_normals(pos, m.faces.astype(np.uint32))
+    else:
+        normals = m.normals if to_file is None else (m.normals.astype(np.float64) @ to_file.T).astype(np.float32)
+    t.vertex_normals = normals
     t.vertex_attributes[SNOW_ATTRIBUTE] = m.snow.astype(np.float32)
     return t
 

@@ -242,7 +242,7 @@ def _warn_bad_textures(p: Path, file_type: str):
 #: How each binary-or-text format announces itself in its first bytes.
 SIGNATURES = {"glb": (b"glTF",), "ply": (b"ply\n", b"ply\r")}
 #: An OBJ face corner whose vertex index is 0 (OBJ counts from 1).
-_OBJ_ZERO_INDEX = re.compile(rb"(?m)^f[ \t](?:[^\n]*[ \t])?0(?:/|[ \t]|\r?$)")
+_OBJ_ZERO_INDEX = re.compile(rb"(?m)^f[ \t](?:[^\n#]*[ \t])?0(?:/|[ \t]|\r?$)")
 
 
 def _check_kind(p: Path, file_type: str):
@@ -259,12 +259,19 @@ def _check_obj_indices(p: Path):
         raise InputError(p, "a face uses vertex index 0; OBJ counts vertices from 1")
 
 
-def _ply_faces_promised(p: Path) -> int:
-    """The face count a PLY header declares (0 when there is none or it is unreadable)."""
-    with open(p, "rb") as f:
-        head = f.read(4096)
-    m = re.search(rb"element face (\d+)", head.split(b"end_header")[0])
-    return int(m.group(1)) if m else 0
+def _check_ascii_ply_length(p: Path):
+    """An ASCII PLY holds one line per element its header declares; fewer lines means the
+    file was cut short (trimesh would read what is there without a word)."""
+    data = p.read_bytes()
+    head, sep, body = data.partition(b"end_header")
+    if not sep or not re.search(rb"(?m)^format ascii", head):
+        return
+    counts = {name.decode(): int(n) for name, n in re.findall(rb"(?m)^element (\w+) (\d+)\s*$", head)}
+    body = body.split(b"\n", 1)[1] if b"\n" in body else b""
+    lines = body.count(b"\n") + (1 if body and not body.endswith(b"\n") else 0)
+    if lines < sum(counts.values()):
+        promised = " and ".join(f"{n} {name}" for name, n in counts.items())
+        raise InputError(p, f"truncated: its header promises {promised} records, and it has {lines} lines of data")
 
 
 def _read(p: Path, file_type: str) -> trimesh.Scene:
@@ -282,6 +289,8 @@ def _read(p: Path, file_type: str) -> trimesh.Scene:
         _check_glb(p, p.read_bytes())
     if file_type == "obj":
         _check_obj_indices(p)
+    if file_type == "ply":
+        _check_ascii_ply_length(p)
     _warn_bad_textures(p, file_type)
     try:
         return trimesh.load(str(p), file_type=file_type, force="scene", process=False)
@@ -331,9 +340,6 @@ def load(path, up: str = "y") -> Scene:
         n_bad, n_zero = n_bad + bad, n_zero + zero
         if mesh is not None:
             meshes.append(mesh)
-    promised = _ply_faces_promised(p) if file_type == "ply" else 0
-    if n_tri < promised:
-        raise InputError(p, f"truncated or corrupt: its header promises {promised} faces and {n_tri} could be read")
     if n_tri == 0:
         raise InputError(p, "contains no triangles (point cloud or empty mesh)")
     if not meshes:

@@ -133,18 +133,20 @@ class Renderer:
         if w > limit or h > limit:
             raise GLError(f"{self.info['renderer']} draws images of at most {limit} pixels a side, not {w}x{h}")
         self._release_targets()
-        self.size = (w, h)
+        self.size = None  # until the image's targets exist
         # the image alone (no intermediates): 8-bit sRGB, encoded by the GPU, a quarter of
         # the bytes to clear, write and read back; the float targets of render() are made
         # on first use (_aov_fbos), so an image alone never pays for them
-        with self._allocating("the image"):
-            self._depth = self.ctx.depth_renderbuffer((w, h))
-            self._image_tex = self.ctx.texture((w, h), 4, internal_format=GL_SRGB8_ALPHA8)
-            self._image_fbo = self.ctx.framebuffer(color_attachments=[self._image_tex],
-                                                   depth_attachment=self._depth)
+        with self._allocating("the image", (w, h)) as made:
+            depth = made(self.ctx.depth_renderbuffer((w, h)))
+            tex = made(self.ctx.texture((w, h), 4, internal_format=GL_SRGB8_ALPHA8))
+            fbo = made(self.ctx.framebuffer(color_attachments=[tex], depth_attachment=depth))
+        self._depth, self._image_tex, self._image_fbo = depth, tex, fbo
+        self.size = (w, h)
         self._last_color = self._image_tex
 
     @property
+    @_current
     def max_image_side(self) -> int:
         """The largest image side this GL draws: its texture, renderbuffer and viewport limits."""
         info = self.ctx.info
@@ -152,16 +154,28 @@ class Renderer:
         return int(min(MAX_IMAGE_SIDE, info.get("GL_MAX_TEXTURE_SIZE", MAX_IMAGE_SIDE),
                        info.get("GL_MAX_RENDERBUFFER_SIZE", MAX_IMAGE_SIDE), *dims))
 
+    def _check_size(self):
+        if self.size is None:
+            raise GLError("this renderer has no image: its last resize failed; resize() it to a "
+                          "size the GL can hold")
+
     @contextmanager
-    def _allocating(self, what: str):
-        """Turn the driver's refusal to make a target into one clear GLError (the targets
-        made so far at this size are released, so a smaller size can be tried)."""
+    def _allocating(self, what: str, size):
+        """Yield ``made(obj) -> obj``, which records each GL object as it is made. If the
+        driver refuses one, the objects of this block are released and one clear GLError
+        says what and at which size; whatever was made before stays usable."""
+        objects = []
+
+        def made(obj):
+            objects.append(obj)
+            return obj
+
         try:
-            yield
+            yield made
         except moderngl.Error as e:
-            w, h = self.size
-            self._release_targets()
-            self.size = None
+            for obj in reversed(objects):
+                obj.release()
+            w, h = size
             raise GLError(f"{self.info['renderer']} cannot make {what} at {w}x{h} pixels "
                           f"({str(e).strip()}); try a smaller size") from None
 
@@ -169,14 +183,15 @@ class Renderer:
         """render()'s targets, made on first use at this size: colour, snow, position and
         normal (RGBA32F each, 64 bytes a pixel) with the image's depth; (all four, the
         colour alone for method 2's layer) framebuffers."""
+        self._check_size()
         if self._fbo is None:
             w, h = self.size
-            with self._allocating("the intermediate arrays (64 bytes a pixel)"):
-                self._targets = [self.ctx.texture((w, h), 4, dtype="f4") for _ in range(4)]
-                self._fbo = self.ctx.framebuffer(color_attachments=self._targets, depth_attachment=self._depth)
+            with self._allocating("the intermediate arrays (64 bytes a pixel)", self.size) as made:
+                targets = [made(self.ctx.texture((w, h), 4, dtype="f4")) for _ in range(4)]
+                fbo = made(self.ctx.framebuffer(color_attachments=targets, depth_attachment=self._depth))
                 # method 2's snow layer writes colour only, over the first pass's depth
-                self._layer_fbo = self.ctx.framebuffer(color_attachments=self._targets[:1],
-                                                       depth_attachment=self._depth)
+                layer = made(self.ctx.framebuffer(color_attachments=targets[:1], depth_attachment=self._depth))
+            self._targets, self._fbo, self._layer_fbo = targets, fbo, layer
         return self._fbo, self._layer_fbo
 
     def _release_targets(self):
@@ -189,21 +204,19 @@ class Renderer:
         self._targets = []
 
     def _gbuffer_fbos(self):
-        """Deferred shading's targets, made on first use at this size: (G-buffer alone,
-        G-buffer + position and normal targets, colour + snow targets, the coverage
-        target alone) framebuffers. The G-buffer is
-        the surface point (RGBA32F) and normal, slope and albedo packed in RGBA32UI,
-        32 bytes a pixel."""
+        """Deferred shading's targets, made on first use at this size: (G-buffer, the
+        coverage target alone) framebuffers. The G-buffer is the surface point (RGBA32F)
+        and normal, slope and albedo packed in RGBA32UI, 32 bytes a pixel."""
+        self._check_size()
         if self._gbuffer is None:
-            size = self.size
-            with self._allocating("the G-buffer (32 bytes a pixel)"):
-                tex = [self.ctx.texture(size, 4, dtype="f4"), self.ctx.texture(size, 4, dtype="u4")]
+            with self._allocating("the G-buffer (32 bytes a pixel)", self.size) as made:
+                tex = [made(self.ctx.texture(self.size, 4, dtype="f4")), made(self.ctx.texture(self.size, 4, dtype="u4"))]
                 for t in tex:
                     t.filter = (moderngl.NEAREST, moderngl.NEAREST)
-                self._gbuffer = tex
                 fb = self.ctx.framebuffer
-                self._gbuffer_fbo = (fb(color_attachments=tex, depth_attachment=self._depth),
-                                     fb(color_attachments=tex[:1]))
+                fbos = (made(fb(color_attachments=tex, depth_attachment=self._depth)),
+                        made(fb(color_attachments=tex[:1])))
+            self._gbuffer, self._gbuffer_fbo = tex, fbos
         return self._gbuffer_fbo
 
     def _gbuffer_aov_fbos(self):
@@ -213,9 +226,10 @@ class Renderer:
             self._gbuffer_fbos()
             self._aov_fbos()
             fb, d, tex = self.ctx.framebuffer, self._depth, self._gbuffer
-            with self._allocating("the G-buffer"):
-                self._gbuffer_aov_fbo = (fb(color_attachments=[*tex, *self._targets[2:4]], depth_attachment=d),
-                                         fb(color_attachments=self._targets[:2], depth_attachment=d))
+            with self._allocating("the G-buffer", self.size) as made:
+                fbos = (made(fb(color_attachments=[*tex, *self._targets[2:4]], depth_attachment=d)),
+                        made(fb(color_attachments=self._targets[:2], depth_attachment=d)))
+            self._gbuffer_aov_fbo = fbos
         return self._gbuffer_aov_fbo
 
     def _release_gbuffer(self):
@@ -388,6 +402,7 @@ class Renderer:
         self._control_version += 1
 
     @property
+    @_current
     def targets(self) -> dict:
         """The render targets of the last draw: color (linear RGB), snow (f_p, f_e, f_inc,
         coverage), position (xyz, view depth), normal (xyz, thickness). Textures, GL origin."""
@@ -398,8 +413,10 @@ class Renderer:
     def pick(self, x: int, y: int):
         """World position (3,) under pixel (x, y) (top row 0) of the last draw made with
         AOVs, or None on background."""
+        if self.size is None or self._fbo is None:
+            return None
         w, h = self.size
-        if not (0 <= x < w and 0 <= y < h) or self._fbo is None:
+        if not (0 <= x < w and 0 <= y < h):
             return None
         raw = self._fbo.read(viewport=(int(x), h - 1 - int(y), 1, 1), components=4, attachment=2, dtype="f4")
         cov = self._fbo.read(viewport=(int(x), h - 1 - int(y), 1, 1), components=4, attachment=1, dtype="f4")
@@ -434,6 +451,7 @@ class Renderer:
     def draw(self, scene, camera: Camera, params: SnowParams, control=None, *,
              write_aovs=True, snow=True):
         """Render into the renderer's own targets without reading back."""
+        self._check_size()
         inputs = self.surface_inputs(scene, params, control)
         gpu = self._scene(scene)
         method = params.displacement if (snow and inputs.thickness > 0) else "off"
@@ -529,6 +547,7 @@ class Renderer:
     @_current
     def read_image(self) -> np.ndarray:
         """(h, w, 3) uint8 sRGB image of the last draw made without intermediates."""
+        self._check_size()
         w, h = self.size
         raw = self._image_fbo.read(components=3)
         return np.frombuffer(raw, np.uint8).reshape(h, w, 3)[::-1]
@@ -537,6 +556,7 @@ class Renderer:
     def image(self, scene, camera: Camera | None = None, params: SnowParams | None = None,
               control=None) -> np.ndarray:
         """The image alone, the fast way: (h, w, 3) uint8 sRGB, top row first."""
+        self._check_size()
         params = params or SnowParams()
         camera = camera or Camera.orbit(scene, aspect=self.size[0] / self.size[1])
         self.draw(scene, camera, params, control, write_aovs=False)
@@ -561,6 +581,7 @@ class Renderer:
         [0, 1] stretched over the occlusion map (row 0 = north, world -z) that multiplies f_e.
         """
         params = params or SnowParams()
+        self._check_size()
         camera = camera or Camera.orbit(scene, aspect=self.size[0] / self.size[1])
         self.draw(scene, camera, params, control)
         size = self.size

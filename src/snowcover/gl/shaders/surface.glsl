@@ -33,9 +33,10 @@ void main() {
 #if LAYER == 1
     out_color = vec4(lit, 1.0);
 #elif LAYER == 2
-    // blended with (f_e, 1 - f_e) over LAYER 1: f_e (k C_s + (1 - k) C_n) + (1 - f_e) C_n, with
-    // k = f_p / f_e (f_inc, but no more than 1 / f_e), so the picture has f_p of snow, as method 1
-    out_color = vec4(blend(fe > 0.0 ? fp / fe : 0.0, snow, lit), fe);
+    // the snow, blended over LAYER 1 by its alpha: f_p C_s + (1 - f_p) C_n, as method 1. The
+    // paper's alpha is f_e over a layer of f_inc of snow; f_p = f_e · f_inc is the same where
+    // f_inc <= 1, and keeps the snow's amount right (and in range) where the noise lifts f_inc past 1
+    out_color = vec4(snow, fp);
 #else
     out_color = vec4(blend(fp, snow, lit), 1.0);
 #endif
