@@ -1,4 +1,10 @@
-"""The interactive viewer under Xvfb (the tests start it; .ci/run installs it)."""
+"""The interactive viewer.
+
+Most tests draw through moderngl-window's headless window (a standalone EGL context): no
+display, no X server. The few that need a real window and real input events from the window
+system run under Xvfb (and xdotool), which .ci/run installs; without them they are skipped,
+and the summary line names what did not run and why.
+"""
 
 import os
 import shutil
@@ -17,12 +23,23 @@ from snowcover.demo import table_scene
 from snowcover.scene import subdivide
 
 SIZE = (160, 120)
+NO_XVFB = "Xvfb is not installed, so the real-window tests did not run (apt-get install xvfb xdotool; .ci/run does)"
+NO_XDOTOOL = "xdotool is not installed, so no input events were sent through X (apt-get install xdotool; .ci/run does)"
+
+
+@pytest.fixture
+def no_display(monkeypatch):
+    """A machine without a window system, as CI's and most servers are."""
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
 
 
 @pytest.fixture(scope="module")
 def display():
+    """A virtual X display for the tests that need a real window."""
     xvfb = shutil.which("Xvfb")
-    assert xvfb, "Xvfb is missing: apt-get install xvfb (.ci/run does)"
+    if not xvfb:
+        pytest.skip(NO_XVFB)
     r, w = os.pipe()
     proc = subprocess.Popen([xvfb, "-displayfd", str(w), "-screen", "0", "1024x768x24", "-nolisten", "tcp"],
                             pass_fds=(w,), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -44,13 +61,14 @@ def display():
 
 
 @pytest.fixture
-def viewer(display):
+def viewer(no_display):
+    """Viewers drawing offscreen through EGL (no display needed)."""
     from snowcover.viewer import Viewer
 
     made = []
 
     def make(scene, **kw):
-        v = Viewer(scene, size=SIZE, ui=kw.pop("ui", False), **kw)
+        v = Viewer(scene, size=SIZE, ui=kw.pop("ui", False), headless=True, **kw)
         made.append(v)
         return v
 
@@ -59,7 +77,7 @@ def viewer(display):
         v.close()
 
 
-def test_screenshot_after_30_frames_matches_render(display, tmp_path, capsys):
+def test_screenshot_after_30_frames_matches_render(no_display, tmp_path, capsys):
     shot, ref = tmp_path / "view.png", tmp_path / "render.png"
     assert main(["view", "--frames", "30", "--screenshot", str(shot), "--size", "160x120", "--no-ui"]) == 0
     assert main(["demo", "-o", str(ref), "--size", "160x120"]) == 0
@@ -139,14 +157,6 @@ def test_mouse_and_keys_move_the_camera(viewer):
     assert v.paint
 
 
-def test_resizing_the_window_resizes_the_renderer(viewer):
-    v = viewer(table_scene())
-    v.frame()
-    v._on_resize(200, 100)
-    assert v.renderer.size == tuple(v.window.buffer_size)
-    v.frame()
-
-
 def test_control_map_round_trips_through_a_png(viewer, tmp_path, capsys):
     scene = subdivide(table_scene(), 0.5)
     v = viewer(scene)
@@ -162,16 +172,91 @@ def test_control_map_round_trips_through_a_png(viewer, tmp_path, capsys):
     assert on.sum() > 3 and exp[on].mean() < 0.6
 
 
+def test_frames_and_a_screenshot_need_no_display(no_display, tmp_path, capsys):
+    """The scripted viewer on a machine without X: it draws through EGL and says what it wrote."""
+    shot = tmp_path / "shot.png"
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    r = subprocess.run([sys.executable, "-m", "snowcover.cli", "view", "--frames", "3", "--screenshot", str(shot),
+                        "--size", "64x48", "--no-ui"], env=env, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert Image.open(shot).size == (64, 48)
+
+
 @pytest.mark.parametrize("display, says", [(None, "DISPLAY is not set"), (":77", "cannot connect to display :77")])
 def test_no_display_is_one_clear_line(display, says):
-    env = {k: v for k, v in os.environ.items() if k != "DISPLAY"}
+    """An interactive window (no --frames) needs a display; without one, one line says what to do."""
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
     if display:
         env["DISPLAY"] = display  # no X server there
-    r = subprocess.run([sys.executable, "-m", "snowcover.cli", "view", "--frames", "1"], env=env,
+    r = subprocess.run([sys.executable, "-m", "snowcover.cli", "view"], env=env,
                        capture_output=True, text=True)
     assert r.returncode == 2
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "xvfb-run" in lines[0] and says in lines[0] and "Traceback" not in r.stderr
+    assert "--frames" in lines[0]  # the headless way is named too
+
+
+# --- a real window under Xvfb ------------------------------------------------------------------
+def test_a_real_window_shows_what_the_headless_one_draws(display, no_display, tmp_path):
+    """pyglet's window on an X server and the EGL offscreen window give the same picture."""
+    os.environ["DISPLAY"] = display  # no_display cleared it; this test wants the X server
+    from snowcover.viewer import Viewer
+
+    scene = demo_scene()
+    shots = []
+    for headless in (False, True):
+        v = Viewer(scene, size=SIZE, ui=False, headless=headless)
+        try:
+            assert v.headless == headless
+            for _ in range(3):
+                shot = v.frame(screenshot=True)
+            shots.append(shot.astype(int))
+        finally:
+            v.close()
+    diff = np.abs(shots[0] - shots[1]).max(axis=-1)
+    assert diff.mean() < 0.5 and np.mean(diff > 2) < 0.01
+
+
+def _xdotool(*args):
+    subprocess.run(["xdotool", *args], check=True, capture_output=True, timeout=20)
+
+
+def _pump(v, frames=5):
+    for _ in range(frames):
+        v.frame()
+        time.sleep(0.05)
+
+
+def test_input_through_the_window_system_moves_the_camera_and_resizes(display, no_display):
+    """Mouse, keys and a resize sent to the X server (xdotool) reach the viewer through pyglet."""
+    if not shutil.which("xdotool"):
+        pytest.skip(NO_XDOTOOL)
+    os.environ["DISPLAY"] = display
+    from snowcover.viewer import Viewer
+
+    v = Viewer(table_scene(), size=SIZE, ui=False)
+    try:
+        _pump(v)
+        wid = str(v.window._window._window)  # pyglet's xlib window: its X window id
+        home = v.camera.eye
+        _xdotool("mousemove", "--window", wid, "80", "60")
+        _pump(v, 2)
+        _xdotool("mousedown", "1")
+        for x in range(85, 130, 5):
+            _xdotool("mousemove", "--window", wid, str(x), "60")
+            _pump(v, 1)
+        _xdotool("mouseup", "1")
+        _pump(v)
+        assert v.camera.eye != pytest.approx(home)
+        _xdotool("windowfocus", "--sync", wid)  # keys go to the focused window (no window manager)
+        _xdotool("key", "3")
+        _pump(v)
+        assert v.mode == 2
+        _xdotool("windowsize", wid, "200", "100")
+        _pump(v, 10)
+        assert v.renderer.size == tuple(v.window.buffer_size) == (200, 100)
+    finally:
+        v.close()
 
 
 def _scene_file(scene, folder: Path) -> str:

@@ -132,6 +132,9 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--frames", type=int, default=None, metavar="N", help="render N frames, then exit")
     v.add_argument("--screenshot", metavar="FILE.png", help="with --frames: save the last frame")
     v.add_argument("--no-ui", action="store_true", help="hide the parameter panel")
+    v.add_argument("--headless", action="store_true",
+                   help="with --frames: draw offscreen through EGL, no window (the default when "
+                        "there is no display)")
     _snow_options(v)
     b = sub.add_parser("bench", help="time the paper's benchmark and its variants")
     b.add_argument("--mesh", help="model to use twice (default: a generated closed 16k-triangle stand-in)")
@@ -246,6 +249,8 @@ def _run_view(args):
             raise ParamError("--screenshot needs --frames N (press S in the window for screenshots)")
     if args.frames is not None and args.frames < 1:
         raise ParamError(f"--frames must be at least 1, not {args.frames}")
+    if args.headless and args.frames is None:
+        raise ParamError("--headless needs --frames N (a headless viewer draws a given number of frames)")
     params = _params(args)
     control = load_control(args.control) if args.control else None
     scene = _scene(args, args.scene)
@@ -254,7 +259,7 @@ def _run_view(args):
     from .viewer import view  # the window toolkit loads only now
 
     view(scene, params, args.size, control, frames=args.frames, screenshot=args.screenshot,
-         ui=not args.no_ui, **orbit)
+         ui=not args.no_ui, headless=True if args.headless else None, **orbit)
 
 
 def _run_bench(args):

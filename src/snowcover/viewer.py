@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from .camera import DEFAULT_AZIMUTH_DEG, DEFAULT_ELEVATION_DEG, DEFAULT_FOV_DEG, Camera
-from .errors import GLError, SnowcoverError
+from .errors import GLError, ParamError, SnowcoverError
 from .frame import to_uint8
 from .params import SnowParams
 
@@ -41,8 +41,27 @@ TITLE_REFRESH_S = 0.5
 
 INSTALL_HINT = ("the viewer needs its extras: pip install 'snowcover[view]' "
                 "(moderngl-window, pyglet, imgui-bundle)")
-DISPLAY_HINT = ("no display to open a window on: run it under a virtual display "
-                "(xvfb-run -a snowcover view ...), or use 'snowcover render' for headless images")
+DISPLAY_HINT = ("no display to open a window on: give --frames N --screenshot FILE to draw "
+                "without one (through EGL), run it under a virtual display (xvfb-run -a "
+                "snowcover view ...), or use 'snowcover render' for headless images")
+#: The window classes of moderngl-window: a real window (pyglet), or an offscreen
+#: framebuffer in a standalone EGL context, for scripted frames on a machine without a display.
+WINDOW_CLASS = "moderngl_window.context.pyglet.Window"
+HEADLESS_WINDOW_CLASS = "moderngl_window.context.headless.Window"
+
+
+def _headless_keys():
+    """moderngl-window's headless window names no keys; the viewer's own are given codes
+    here so its handlers (and scripts driving them) work the same without a window system."""
+    from moderngl_window.context.base import BaseKeys
+
+    names = ["ESCAPE", "R", "F", "P", "H", "S"] + [f"NUMBER_{i}" for i in range(1, 8)]
+    return type("HeadlessKeys", (BaseKeys,), {n: i + 1 for i, n in enumerate(names)})
+
+
+def has_display() -> bool:
+    """Whether a window system is reachable by name (X11's DISPLAY or Wayland's)."""
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
 @dataclass
@@ -74,7 +93,11 @@ class Viewer:
 
     def __init__(self, scene, params: SnowParams | None = None, size=(1280, 800), control=None,
                  azimuth=DEFAULT_AZIMUTH_DEG, elevation=DEFAULT_ELEVATION_DEG, distance=None,
-                 fov=DEFAULT_FOV_DEG, ui=True):
+                 fov=DEFAULT_FOV_DEG, ui=True, headless=False):
+        """``headless``: draw into an offscreen framebuffer of a standalone EGL context
+        (moderngl-window's headless window) instead of a window: no display needed, no
+        input events from a window system (the handlers can still be called), the same
+        Renderer, passes and panel."""
         _toolkit()
         import moderngl_window as mglw
         from imgui_bundle import imgui
@@ -83,21 +106,31 @@ class Viewer:
 
         from .renderer import Renderer
 
-        settings.WINDOW.update({"class": "moderngl_window.context.pyglet.Window", "gl_version": (3, 3),
-                                "size": tuple(size), "title": "snowcover", "vsync": False,
-                                "resizable": True, "aspect_ratio": None, "samples": 0})
+        settings.WINDOW.update({"class": HEADLESS_WINDOW_CLASS if headless else WINDOW_CLASS,
+                                "gl_version": (3, 3), "size": tuple(size), "title": "snowcover",
+                                "vsync": False, "resizable": True, "aspect_ratio": None,
+                                "samples": 0, "backend": "egl" if headless else None})
         from .gl.context import release_headless_current
 
-        release_headless_current()
+        self.headless = headless
+        if not headless:
+            release_headless_current()
         try:
             self.window = mglw.create_window_from_settings()
         except Exception as e:  # pyglet raises its own NoSuchDisplayException and friends
+            if headless:
+                from .gl.context import NO_GL_HINT
+
+                raise GLError(f"no OpenGL 3.3 context through EGL ({str(e).strip() or type(e).__name__}): "
+                              f"{NO_GL_HINT}") from None
             text = str(e).strip() or type(e).__name__
             if "display" in text.lower() or "connect to" in text.lower():
                 shown = os.environ.get("DISPLAY")  # pyglet's own text says "None" either way
                 detail = f"cannot connect to display {shown}" if shown else "DISPLAY is not set"
                 raise GLError(f"{DISPLAY_HINT} ({detail})") from None
             raise GLError(f"cannot open an OpenGL 3.3 window ({text}): {DISPLAY_HINT}") from None
+        if headless:
+            self.window.keys = _headless_keys()
         self.ctx = self.window.ctx
         self.scene = scene
         self.params = params or SnowParams()
@@ -429,9 +462,17 @@ class Viewer:
         return 1.0 / r.noise_frequency(self.scene, self.params)
 
 
-def view(scene, params=None, size=(1280, 800), control=None, frames=None, screenshot=None, ui=True, **orbit):
-    """Open the viewer on ``scene``; with ``frames``, render that many and return."""
-    v = Viewer(scene, params, size, control, ui=ui, **orbit)
+def view(scene, params=None, size=(1280, 800), control=None, frames=None, screenshot=None, ui=True,
+         headless=None, **orbit):
+    """Open the viewer on ``scene``; with ``frames``, render that many and return.
+
+    headless: None chooses: frames to draw (``frames`` given) and no display to show them
+    on means the offscreen EGL window; True forces it (``frames`` is then required)."""
+    if headless is None:
+        headless = frames is not None and not has_display()
+    if headless and frames is None:
+        raise ParamError("a headless viewer draws a given number of frames: give --frames N")
+    v = Viewer(scene, params, size, control, ui=ui, headless=headless, **orbit)
     try:
         v.run(frames, screenshot)
     finally:
