@@ -295,3 +295,71 @@ def test_ply_headers_are_read_as_headers(tmp_path):
     path.write_text(path.read_text().rsplit("3 0 1 2", 1)[0])  # cut before the faces
     with pytest.raises(InputError, match="truncated: its header promises 3 vertex and 2 face records"):
         load(path)
+
+
+def _blender_obj(path: Path, parts: dict, material: str | None = "Material", statement: str = "o"):
+    """An OBJ laid out as Blender writes one: a statement per object, global 1-based
+    indices, normals and UVs per corner, one shared material."""
+    lines = ["# made like Blender's OBJ exporter", "mtllib scene.mtl" if material else ""]
+    (path.parent / "scene.mtl").write_text(f"newmtl {material}\nKd 0.8 0.8 0.8\n" if material else "")
+    base = 0
+    for name, mesh in parts.items():
+        lines.append(f"{statement} {name}")
+        lines += [f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in mesh.vertices]
+        lines += [f"vn {x:.4f} {y:.4f} {z:.4f}" for x, y, z in mesh.vertex_normals]
+        lines += [f"vt {u:.4f} {v:.4f}" for u, v in mesh.vertices[:, [0, 2]] * 0.1]
+        lines += ["s 1"] + ([f"usemtl {material}"] if material else [])
+        lines += ["f " + " ".join(f"{i}/{i}/{i}" for i in face + base + 1) for face in mesh.faces]
+        base += len(mesh.vertices)
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def _three_objects():
+    ground = trimesh.Trimesh([[-3, 0, -3], [3, 0, -3], [3, 0, 3], [-3, 0, 3]], [[0, 2, 1], [0, 3, 2]])
+    sphere = trimesh.creation.icosphere(subdivisions=3, radius=0.5)
+    sphere.apply_translation([0, 0.5, 0])
+    monkey = trimesh.creation.capsule(height=0.5, radius=0.3)
+    monkey.apply_translation([1.5, 0.6, 0])
+    return {"Ground": ground, "Sphere": sphere, "Monkey": monkey}
+
+
+@pytest.mark.parametrize("statement", ["o", "g"])
+def test_obj_objects_stay_objects(tmp_path, statement):
+    """A Blender OBJ of three objects in one material loads as three named meshes, in file
+    order, each with its own faces: so per-mesh logic (a closed sphere, export's meshes) sees
+    each. Older exporters mark objects with g; that works alike."""
+    parts = _three_objects()
+    scene = load(_blender_obj(tmp_path / "scene.obj", parts, statement=statement))
+    assert [m.name for m in scene.meshes] == ["Ground", "Sphere", "Monkey"]
+    assert [m.triangle_count for m in scene.meshes] == [len(p.faces) for p in parts.values()]
+    closed = {m.name: m.closed for m in scene.meshes}
+    assert closed == {"Ground": False, "Sphere": True, "Monkey": True}
+    for m, part in zip(scene.meshes, parts.values()):
+        np.testing.assert_allclose(m.bounds, part.bounds, atol=1e-5)
+
+
+def test_obj_objects_of_several_materials(tmp_path):
+    """An object drawn in two materials is two meshes named object_material; an object of
+    one material keeps its plain name; a g under an o (Blender's option) does not split."""
+    path = tmp_path / "multi.obj"
+    (tmp_path / "multi.mtl").write_text("newmtl Grey\nKd 0.5 0.5 0.5\nnewmtl Red\nKd 1 0 0\n")
+    path.write_text("mtllib multi.mtl\no Ground\ng Ground_Mesh\nv 0 0 0\nv 1 0 0\nv 1 0 1\nv 0 0 1\n"
+                    "usemtl Grey\nf 1 3 2\nf 1 4 3\no Roof\ng Roof_Mesh\nv 0 1 0\nv 1 1 0\nv 1 1 1\n"
+                    "usemtl Red\nf 5 7 6\nusemtl Grey\nf 6 7 5\n")
+    scene = load(path)
+    assert sorted(m.name for m in scene.meshes) == ["Ground", "Roof_Grey", "Roof_Red"]
+    assert scene.meshes[0].name == "Ground" and scene.meshes[0].triangle_count == 2
+    red = next(m for m in scene.meshes if m.name == "Roof_Red")
+    np.testing.assert_allclose(red.colors[0, :3], 1.0 * np.array([1, 0, 0]), atol=1e-6)
+
+
+def test_obj_objects_export_as_their_own_meshes(tmp_path):
+    from snowcover.cli import main
+
+    src = _blender_obj(tmp_path / "scene.obj", _three_objects())
+    out = tmp_path / "snowy.glb"
+    assert main(["export", str(src), "-o", str(out)]) == 0
+    back = trimesh.load(out, force="scene", process=False)
+    assert len(back.geometry) == 3
+    assert sorted(back.geometry) == ["Ground", "Monkey", "Sphere"]

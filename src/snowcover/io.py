@@ -20,6 +20,7 @@ from trimesh.visual.texture import TextureVisuals
 
 from .errors import InputError, ParamError, SnowcoverWarning
 from .frame import srgb_to_linear
+from .orient import orient
 from .scene import UP_AXES, Z_UP_TO_Y_UP, Mesh, Scene
 
 #: File extension (lower case) -> trimesh file type.
@@ -159,8 +160,15 @@ def _instance(geom, matrix: np.ndarray, name: str, srgb: bool, path, textures: d
     if normals is not None:  # Mesh scales them to unit length and replaces broken ones
         normals = normals[keep_v]
     uvs = None if s["uvs"] is None else s["uvs"][keep_v]
-    mesh = Mesh(pos, faces, normals, np.broadcast_to(colors, (len(pos), 4)), uvs, s["texture"],
-                s["alpha_cutoff"], s["double_sided"], name)
+    turned = orient(pos.astype(np.float32), faces, normals)
+    if turned.turned:
+        warnings.warn(f"{path}: mesh {name!r}: turned {turned.turned} of {len(faces)} faces that were wound "
+                      "against their neighbours", SnowcoverWarning, stacklevel=4)
+    if turned.two_sided and not s["double_sided"]:
+        warnings.warn(f"{path}: mesh {name!r} cannot be wound one way (a one-sided surface, such as a "
+                      "Möbius band); shading it from both sides", SnowcoverWarning, stacklevel=4)
+    mesh = Mesh(pos, turned.faces, normals, np.broadcast_to(colors, (len(pos), 4)), uvs, s["texture"],
+                s["alpha_cutoff"], s["double_sided"] or turned.two_sided, name)
     return mesh, n_bad, n_zero
 
 
@@ -274,6 +282,39 @@ def _check_ascii_ply_length(p: Path):
         raise InputError(p, f"truncated: its header promises {promised} records, and it has {lines} lines of data")
 
 
+#: An OBJ object (``o``) or group (``g``) statement and its name.
+_OBJ_NAMES = re.compile(rb"(?m)^([og])[ \t]+([^\r\n#]*?)[ \t]*\r?$")
+
+
+def _obj_options(p: Path) -> tuple[dict, list[str]]:
+    """How to read an OBJ so each object stays its own mesh, as Blender and glTF viewers
+    show it: split at every ``o``; a file without any ``o`` (older exporters) is split at
+    its ``g`` groups instead (Blender writes ``g`` under ``o`` only as an option, and
+    splitting at both would cut every object in two). Returns trimesh's keywords and the
+    names in file order (to keep the meshes in that order)."""
+    found = _OBJ_NAMES.findall(p.read_bytes())
+    kind = b"o" if any(k == b"o" for k, _ in found) else b"g"
+    names = list(dict.fromkeys(n.decode("utf-8", "replace") for k, n in found if k == kind and n))
+    return {"split_objects": True, "split_groups": kind == b"g"}, names
+
+
+def _obj_meshes(nodes, names: list[str]) -> list[tuple[str, str]]:
+    """(node, mesh name) in file order. trimesh names a piece ``object`` or, in a file of
+    several materials, ``object_material``; an object drawn in one material is called by
+    its own name, one of several materials keeps the material in its name."""
+    def owner(node: str) -> int:
+        for i, n in enumerate(names):
+            if node == n or node.startswith(n + "_"):
+                return i
+        return len(names)
+
+    nodes = sorted(nodes, key=lambda n: (owner(n), n))
+    pieces = {}
+    for n in nodes:
+        pieces[owner(n)] = pieces.get(owner(n), 0) + 1
+    return [(n, names[owner(n)] if owner(n) < len(names) and pieces[owner(n)] == 1 else n) for n in nodes]
+
+
 def _read(p: Path, file_type: str) -> trimesh.Scene:
     """Parse the file with trimesh, unprocessed (so NaN vertices and file normals survive)."""
     label = file_type.upper()
@@ -292,8 +333,9 @@ def _read(p: Path, file_type: str) -> trimesh.Scene:
     if file_type == "ply":
         _check_ascii_ply_length(p)
     _warn_bad_textures(p, file_type)
+    options = _obj_options(p)[0] if file_type == "obj" else {}
     try:
-        return trimesh.load(str(p), file_type=file_type, force="scene", process=False)
+        return trimesh.load(str(p), file_type=file_type, force="scene", process=False, **options)
     except Exception as exc:  # trimesh readers raise anything from IndexError to struct.error
         if file_type == "obj" and isinstance(exc, IndexError):  # its face-to-vertex lookup fails first
             raise InputError(p, f"face indices past the vertex array ({_reason(exc)})") from None
@@ -330,13 +372,16 @@ def load(path, up: str = "y") -> Scene:
         world[:3, :3] = Z_UP_TO_Y_UP
     srgb = file_type not in LINEAR_COLOUR_TYPES
     meshes, textures, n_tri, n_bad, n_zero = [], {}, 0, 0, 0
-    for node in tscene.graph.nodes_geometry:
+    named = [(n, str(n)) for n in tscene.graph.nodes_geometry]
+    if file_type == "obj":  # trimesh gives the objects in reverse; keep the file's order
+        named = _obj_meshes(tscene.graph.nodes_geometry, _obj_options(p)[1])
+    for node, name in named:
         matrix, geom_name = tscene.graph[node]
         geom = tscene.geometry.get(geom_name)
         if not isinstance(geom, trimesh.Trimesh) or len(geom.faces) == 0:
             continue  # PointCloud, Path2D/3D, empty mesh
         n_tri += len(geom.faces)
-        mesh, bad, zero = _instance(geom, world @ np.asarray(matrix, np.float64), str(node), srgb, p, textures)
+        mesh, bad, zero = _instance(geom, world @ np.asarray(matrix, np.float64), name, srgb, p, textures)
         n_bad, n_zero = n_bad + bad, n_zero + zero
         if mesh is not None:
             meshes.append(mesh)
