@@ -634,3 +634,99 @@ def test_camera_and_geometry_options_do_what_they_say(capsys, box_glb, tmp_path,
 def test_bench_sizes_are_all_checked_before_any_run(capsys):
     rc, out, err = run(capsys, "bench", "--frames", "1", "--sizes", "64x48,-1x3", "--variants", "full")
     assert rc == 2 and "--sizes -1x3" in err and "full" not in out
+
+
+# --- the first hour: conveniences a new user reaches for ------------------------------------------
+def test_debug_after_the_command_shows_the_cause(capsys, tmp_path):
+    """--debug works after the command too, and its traceback reaches trimesh's own error."""
+    bad = tmp_path / "bad.ply"
+    bad.write_bytes(b"not a ply at all, just words\n" * 4)
+    res = run_subprocess("render", bad, "-o", tmp_path / "x.png", *SIZE, "--debug")
+    assert res.returncode == 2
+    assert "Traceback" in res.stderr and "trimesh" in res.stderr and "direct cause" in res.stderr
+    assert res.stderr.strip().splitlines()[-1].startswith("snowcover: error:")
+    quiet = run_subprocess("render", bad, "-o", tmp_path / "x.png", *SIZE)
+    assert quiet.returncode == 2 and "Traceback" not in quiet.stderr
+
+
+def test_version_and_python_dash_m(tmp_path):
+    from snowcover import __version__
+
+    for cmd in ([sys.executable, "-m", "snowcover", "--version"], [sys.executable, "-m", "snowcover.cli", "--version"]):
+        res = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
+        assert res.returncode == 0 and res.stdout.strip() == f"snowcover {__version__}"
+    res = subprocess.run([sys.executable, "-m", "snowcover", "demo", "-o", tmp_path / "d.png", *SIZE],
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0 and (tmp_path / "d.png").is_file()
+
+
+def test_render_without_o_names_the_image_after_the_scene(tmp_path):
+    scene = tmp_path / "garden.ply"
+    trimesh.creation.box().export(scene)
+    res = run_subprocess("render", scene, *SIZE, cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    assert (tmp_path / "garden-snow.png").is_file() and "wrote garden-snow.png" in res.stdout
+
+
+def test_one_mesh_is_one_mesh_and_times_are_labelled(capsys, tmp_path):
+    scene = tmp_path / "box.ply"
+    trimesh.creation.box().export(scene)
+    rc, out, _ = run(capsys, "export", scene, "-o", tmp_path / "s.glb")
+    assert rc == 0 and "(1 mesh," in out and "1 meshes" not in out
+    assert "s to load and export" in out and "s in all" in out
+    rc, out, _ = run(capsys, "render", scene, "-o", tmp_path / "r.png", *SIZE)
+    assert rc == 0 and "s to draw on" in out and "s in all" in out
+
+
+def test_the_time_in_all_is_the_commands_own(tmp_path):
+    """The "in all" figure covers start-up, loading and writing: about the process's wall time."""
+    import time
+
+    t0 = time.perf_counter()
+    res = run_subprocess("demo", "-o", tmp_path / "d.png", "--size", "256x256")
+    wall = time.perf_counter() - t0
+    assert res.returncode == 0
+    in_all = float(res.stdout.split(" s in all")[0].rsplit(" ", 1)[1])
+    drawn = float(res.stdout.split(" s to draw")[0].rsplit(" ", 1)[1])
+    assert drawn < in_all <= wall and in_all > 0.6 * wall
+
+
+def test_progress_bars_are_quiet_off_a_terminal(tmp_path):
+    res = run_subprocess("bench", "--sizes", "32x32", "--frames", "1", "--rounds", "1", "--variants", "full")
+    assert res.returncode == 0, res.stderr
+    assert "\r" not in res.stderr and "bench:" not in res.stderr and "it/s" not in res.stderr
+
+
+def test_view_screenshot_says_what_it_wrote_and_no_ui_decides_the_panel(tmp_path):
+    env = {"DISPLAY": "", "WAYLAND_DISPLAY": ""}
+    shots = {}
+    for flag in ([], ["--no-ui"]):
+        shot = tmp_path / f"shot{len(flag)}.png"
+        res = run_subprocess("view", "--frames", "2", "--screenshot", shot, "--size", "320x240", *flag, env=env)
+        assert res.returncode == 0, res.stderr
+        assert f"wrote {shot}" in res.stdout and ("without the panel" in res.stdout) == bool(flag)
+        shots[bool(flag)] = np.asarray(Image.open(shot).convert("RGB")).astype(int)
+    # the panel covers the top left corner of the picture when it is shown
+    corner = np.abs(shots[False][:100, :100] - shots[True][:100, :100]).max(axis=-1)
+    assert np.mean(corner > 30) > 0.3
+
+
+def test_snow_only_says_when_the_solid_is_not_closed(capsys, tmp_path):
+    """A scan-like flaw: a triangle stored twice, so its edges have three or four faces; the
+    layer cannot be closed there, and the export says so (and still writes it)."""
+    x = np.linspace(-2, 2, 9)
+    gx, gz = np.meshgrid(x, x, indexing="ij")
+    v = np.column_stack([gx.ravel(), np.zeros(gx.size), gz.ravel()])
+    i = (np.arange(8)[:, None] * 9 + np.arange(8)[None, :]).ravel()
+    faces = np.concatenate([np.stack([i, i + 1, i + 9], 1), np.stack([i + 1, i + 10, i + 9], 1)])
+    faces = np.concatenate([faces, faces[20:21]])
+    scene = tmp_path / "scan.ply"
+    trimesh.Trimesh(v, faces, process=False).export(scene)
+    rc, out, err = run(capsys, "export", scene, "-o", tmp_path / "layer.glb", "--snow-only")
+    assert rc == 0 and (tmp_path / "layer.glb").is_file()
+    # the doubled triangle's three edges, on the layer's top and on its bottom
+    assert "snow layer of mesh 'scan.ply' is not a closed solid: 6 open edges" in err
+    box = tmp_path / "box.ply"
+    trimesh.creation.box().subdivide().subdivide().export(box)
+    rc, out, err = run(capsys, "export", box, "-o", tmp_path / "closed.glb", "--snow-only")
+    assert rc == 0 and "not a closed solid" not in err

@@ -401,13 +401,20 @@ def test_per_vertex_snow_follows_every_parameter_it_depends_on(renderer):
     """The cached per-vertex snow is made again when a parameter it uses changes, and each
     bias or noise moves f_e the way it should: without it, less of a 50° slope is open."""
     scene = subdivide(slope_scene(50), 0.25)
+    board = [m.name for m in scene.meshes].index("board")
+    up = np.array([0.0, np.cos(np.radians(50)), np.sin(np.radians(50))])
+    # the board's thin sides, where a kink lies within the ring radius: the biases act there
+    side = np.abs(scene.meshes[board].normals @ up) < 0.5
+    assert side.sum() > 100
     for vertex_snow in ("gpu", "readback"):
         base = SnowParams(vertex_snow=vertex_snow, map_size=512)
         exposure = lambda p: np.concatenate([v.exposure for v in renderer.vertex_snow(scene, p)])
-        first = exposure(base)
+        sides = lambda p: renderer.vertex_snow(scene, p)[board].exposure[side]
+        first, first_sides = exposure(base), sides(base)
         for change in (dict(exposure_noise=0.0), dict(depth_bias=0.0), dict(curvature_bias=0.0)):
             again = exposure(base.replace(**change))
-            assert np.all(again <= first + 1e-6) and again.mean() < first.mean() - 0.005, (vertex_snow, change)
+            assert np.all(again <= first + 1e-6), (vertex_snow, change)
+            assert sides(base.replace(**change)).mean() < first_sides.mean() - 0.005, (vertex_snow, change)
 
 
 @pytest.mark.parametrize("ext", ["glb", "ply"])
@@ -441,9 +448,15 @@ def test_export_keeps_a_z_up_file_z_up(tmp_path, capsys):
     ext = back.bounds[1] - back.bounds[0]
     assert ext[2] > 3.0 and ext[1] < 2.5  # z is still the tall axis (plus the snow on top)
     # and +z is still up: the snow lies on the top face, whose corners alone moved, upwards
-    moved = np.asarray(back.vertices) - np.asarray(box.vertices)
-    top = np.asarray(box.vertices)[:, 2] > 1.4
-    assert np.all(moved[top, 2] > 1e-3)  # (sideways too: this box has smooth corner normals)
+    # (the file has no normals, so the box is flat-shaded: each corner is split three ways,
+    # and the copies of a corner move together)
+    out_v = np.asarray(back.vertices)
+    source = np.argmin(np.linalg.norm(out_v[:, None, :2] - np.asarray(box.vertices)[None, :, :2], axis=-1)
+                       + 10 * np.abs(out_v[:, None, 2:] - np.asarray(box.vertices)[None, :, 2:])[..., 0], axis=1)
+    moved = out_v - np.asarray(box.vertices)[source]
+    top = np.asarray(box.vertices)[source, 2] > 1.4
+    assert top.sum() == 12 and np.all(moved[top, 2] > 1e-3)
+    np.testing.assert_allclose(moved[top, :2], 0.0, atol=1e-6)  # straight up: the top is flat
     np.testing.assert_allclose(moved[~top], 0.0, atol=1e-6)
 
 

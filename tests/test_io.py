@@ -109,9 +109,11 @@ def test_textured_glb(tmp_path):
     assert m.texture.shape == (4, 8, 4) and m.texture.dtype == np.uint8
     np.testing.assert_array_equal(m.texture, rgba)
     assert m.uvs.shape == (len(m.positions), 2)
-    # UVs keep the OpenGL convention trimesh uses (v up), per vertex
-    order = np.lexsort(m.positions.T)
-    np.testing.assert_allclose(m.uvs[order], uv[np.lexsort(box.vertices.T)], atol=1e-6)
+    # UVs keep the OpenGL convention trimesh uses (v up), per vertex (the box has no normals,
+    # so glTF's flat shading splits its corners: each copy keeps its vertex's UV)
+    assert len(m.positions) == 24
+    source = np.argmin(np.linalg.norm(m.positions[:, None] - box.vertices[None].astype(np.float32), axis=-1), axis=1)
+    np.testing.assert_allclose(m.uvs, uv[source], atol=1e-6)
     assert m.alpha_cutoff == pytest.approx(0.3)
     assert m.double_sided
 
@@ -363,3 +365,134 @@ def test_obj_objects_export_as_their_own_meshes(tmp_path):
     back = trimesh.load(out, force="scene", process=False)
     assert len(back.geometry) == 3
     assert sorted(back.geometry) == ["Ground", "Monkey", "Sphere"]
+
+
+# --- files without normals or colours ------------------------------------------------------------
+def _bare_box(tmp_path, ext):
+    """A box written with no normals and no colour, as a minimal exporter leaves it."""
+    box = trimesh.creation.box(extents=(1.0, 1.0, 1.0))
+    plain = trimesh.Trimesh(box.vertices, box.faces, process=False)
+    path = tmp_path / f"bare.{ext}"
+    if ext == "obj":  # trimesh would write vn lines; an exporter without normals writes none
+        path.write_text("".join(f"v {x} {y} {z}\n" for x, y, z in plain.vertices)
+                        + "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in plain.faces))
+    elif ext == "ply":
+        plain.export(path, vertex_normal=False, include_attributes=False)
+    else:
+        plain.export(path)
+    return path
+
+
+@pytest.mark.parametrize("ext", ["glb", "obj", "ply", "stl", "off"])
+def test_a_box_without_normals_is_flat_shaded(tmp_path, ext):
+    """Without normals in the file a box gets flat ones (glTF's rule; for the others, smooth
+    within 30° and split across its 90° edges), from every format alike."""
+    m = load(_bare_box(tmp_path, ext)).meshes[0]
+    face_n = np.cross(*(m.positions[m.faces[:, k]] - m.positions[m.faces[:, 0]] for k in (1, 2)))
+    face_n /= np.linalg.norm(face_n, axis=1, keepdims=True)
+    for k in range(3):  # every corner's normal is its face's normal
+        np.testing.assert_allclose(m.normals[m.faces[:, k]], face_n, atol=1e-6)
+
+
+def test_a_box_without_normals_gets_no_snow_on_its_sides(renderer, tmp_path):
+    from snowcover import Camera, Scene, SnowParams
+
+    for ext in ("glb", "obj", "ply"):
+        box = load(_bare_box(tmp_path, ext))
+        renderer.resize((160, 120))
+        f = renderer.render(box, Camera.orbit(box, elevation=30), SnowParams(displacement="off"))
+        side = f.mask & (np.abs(f.normal[..., 1]) < 0.1)
+        top = f.mask & (f.normal[..., 1] > 0.9)
+        assert side.sum() > 1000 and top.sum() > 200
+        assert np.mean(f.snow[side] > 0.5) == 0.0, ext
+        assert f.snow[top].mean() > 0.9
+
+
+def test_smooth_surfaces_stay_smooth_and_creases_split(tmp_path):
+    """A cylinder without normals: its side (5.6° between facets) is one smooth surface, its
+    rims (90°) are creases; the crease angle is a parameter."""
+    cyl = trimesh.creation.cylinder(radius=1.0, height=1.0, sections=64)
+    path = tmp_path / "cyl.ply"
+    trimesh.Trimesh(cyl.vertices, cyl.faces, process=False).export(path, vertex_normal=False, include_attributes=False)
+    m = load(path).meshes[0]
+    side = np.abs(m.normals[:, 2]) < 1e-6  # (trimesh's cylinder runs along z)
+    radial = m.positions[side][:, :2] / np.linalg.norm(m.positions[side][:, :2], axis=1, keepdims=True)
+    np.testing.assert_allclose(m.normals[side][:, :2], radial, atol=1e-3)  # smooth: radial normals
+    assert len(m.positions) == 4 * 64 + 2
+    flat = load(path, crease_deg=0.0).meshes[0]
+    assert len(flat.positions) > len(m.positions)
+    rounded = load(path, crease_deg=100.0).meshes[0]
+    assert len(rounded.positions) == len(cyl.vertices)
+
+
+def test_given_normals_are_kept(tmp_path):
+    box = trimesh.creation.box()
+    path = tmp_path / "n.obj"
+    _ = box.vertex_normals  # the smooth ones trimesh computes, written as vn
+    box.export(path)
+    m = load(path).meshes[0]
+    assert len(m.positions) == 8  # not split: the file's normals are the author's
+
+
+@pytest.mark.parametrize("ext", ["glb", "obj", "ply", "stl", "off"])
+def test_an_uncoloured_mesh_is_grey_not_snow(tmp_path, ext):
+    from snowcover.scene import DEFAULT_SURFACE_COLOR
+
+    m = load(_bare_box(tmp_path, ext)).meshes[0]
+    np.testing.assert_allclose(m.colors[:, :3], np.broadcast_to(DEFAULT_SURFACE_COLOR, (len(m.colors), 3)))
+    assert max(DEFAULT_SURFACE_COLOR) < 0.7  # well apart from the snow's 0.92
+    assert np.allclose(Mesh(m.positions, m.faces).colors[:, :3], DEFAULT_SURFACE_COLOR)
+
+
+def test_a_coloured_mesh_keeps_its_colour(tmp_path):
+    box = trimesh.creation.box()
+    box.visual.face_colors = [255, 255, 255, 255]
+    path = tmp_path / "white.ply"
+    box.export(path)
+    assert np.allclose(load(path).meshes[0].colors[:, :3], 1.0)
+
+
+# --- a file's content, whatever its name -----------------------------------------------------
+@pytest.mark.parametrize("real, named", [("obj", "stl"), ("stl", "obj"), ("off", "ply"), ("ply", "off"),
+                                         ("glb", "obj"), ("obj", "ply"), ("stl", "off"), ("off", "obj")])
+def test_every_wrong_extension_is_named(tmp_path, real, named):
+    box = trimesh.creation.box()
+    src = tmp_path / f"box.{real}"
+    box.export(src)  # trimesh writes binary STL
+    wrong = tmp_path / f"box_as.{named}"
+    wrong.write_bytes(src.read_bytes())
+    label = {"obj": "OBJ", "ply": "PLY", "stl": "STL", "off": "OFF", "glb": "GLB"}[real]
+    with pytest.raises(InputError, match=rf"box_as\.{named}: is an? {label} file, not .*rename it to \.{real}"):
+        load(wrong)
+
+
+def test_an_ascii_stl_is_told_apart_from_a_binary_one(tmp_path):
+    path = tmp_path / "tri.obj"
+    path.write_text("solid t\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nvertex 0 1 0\n"
+                    "endloop\nendfacet\nendsolid t\n")
+    with pytest.raises(InputError, match="is an STL file, not OBJ"):
+        load(path)
+
+
+def test_face_index_errors_count_as_the_file_does(tmp_path):
+    obj = tmp_path / "past.obj"
+    obj.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf 1 2 9\n")
+    with pytest.raises(InputError, match=r"line 5 uses vertex 9, and the file has 3 vertices \(OBJ counts from 1\)"):
+        load(obj)
+    ply = tmp_path / "past.ply"
+    ply.write_text("ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+                   "property float z\nelement face 2\nproperty list uchar int vertex_indices\nend_header\n"
+                   "0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n3 0 1 9\n")
+    with pytest.raises(InputError, match=r"uses vertex 9, and it has 3 vertices \(PLY counts vertices from 0\)"):
+        load(ply)
+
+
+def test_short_reprs():
+    from snowcover import demo_scene
+
+    scene = demo_scene()
+    assert len(repr(scene)) < 300 and "15 meshes" in repr(scene) and "10,500 triangles" in repr(scene)
+    assert all(len(repr(m)) < 200 for m in scene.meshes)
+    textured = Mesh([[0, 0, 0], [1, 0, 0], [0, 0, 1]], [[0, 2, 1]], uvs=np.zeros((3, 2)),
+                    texture=np.zeros((512, 256, 4), np.uint8), name="card")
+    assert repr(textured) == "<Mesh 'card': 3 vertices, 1 triangles, texture 256x512, UVs>"

@@ -204,12 +204,11 @@ def environment(renderer) -> dict:
             "python": platform.python_version(), "machine": platform.machine()}
 
 
-def run(scene, sizes, frames: int, full: SnowParams | None = None, only=None, progress=True,
+def run(scene, sizes, frames: int, full: SnowParams | None = None, only=None, progress=None,
         rounds: int = ROUNDS) -> dict:
     """Time every variant at every size (variants in turn, ``rounds`` times). Returns the
-    JSON-ready report."""
-    from tqdm import tqdm
-
+    JSON-ready report. progress: a bar on stderr (None: only when it is a terminal)."""
+    from .progress import bar
     from .renderer import Renderer
 
     full = full or SnowParams()
@@ -218,7 +217,7 @@ def run(scene, sizes, frames: int, full: SnowParams | None = None, only=None, pr
     report = {**environment(renderer), "scene": scene.source, "results": []}
     rounds = max(1, min(rounds, frames))
     report["rounds"] = rounds
-    steps = tqdm(total=len(sizes) * len(todo) * rounds, disable=not progress, desc="bench", unit="run")
+    steps = bar(len(sizes) * len(todo) * rounds, "bench", "run", progress)
     for size in sizes:
         renderer.resize(size)
 

@@ -7,7 +7,7 @@ Matrices are (4, 4) float64, row-major, acting on column vectors (p' = M @ p);
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -18,7 +18,7 @@ DEFAULT_AZIMUTH_DEG = 35.0
 DEFAULT_ELEVATION_DEG = 25.0
 #: Extra room around the bounding sphere when the distance frames the scene. Dimensionless.
 FRAMING_MARGIN = 1.05
-#: Image width / height assumed when framing without a known image size.
+#: Image width / height an orbit is framed for until it is drawn (Camera.for_image).
 DEFAULT_ASPECT = 1.5
 #: Near plane as a share of the distance to the bounding sphere's near side. Dimensionless.
 NEAR_FRACTION = 0.5
@@ -91,52 +91,133 @@ def _check_orbit(azimuth, elevation, distance, fov, aspect, radius):
                          f"({MAX_DISTANCE_RADII * radius:g} world units), not {distance}")
 
 
-def _framing_distance(points, offset, fov_deg, aspect) -> float:
-    """Smallest distance along ``offset`` from which all ``points`` (n, 3), relative to
-    the look-at point, lie inside the frustum, times FRAMING_MARGIN."""
+def _framed_eye(points, offset, fov_deg, aspect) -> np.ndarray:
+    """Where to put the eye, relative to the point the ``points`` (n, 3) are given
+    relative to, so that looking along -``offset`` every point lies inside the frustum,
+    the frame is as tight as it can be (the image's tighter axis touched, with
+    FRAMING_MARGIN to spare) and the picture is centred on what is seen: the extreme rays
+    on either side of the view axis make equal angles with it, on both axes.
+
+    For a point p in view coordinates (x right, y up, z towards the camera) the eye
+    (ex, ey, ez) sees it when |p_x - ex| <= t_h (ez - p_z) and |p_y - ey| <= t_v (ez - p_z),
+    t the half-angle tangents. The nearest eye that sees every point on one axis is at
+    ez = (A + B) / 2, A = max(p_z + p_x / t_h), B = max(p_z - p_x / t_h); the farther of
+    the two axes' is taken, and then each axis is centred (``_centred``).
+    """
     view = look_at(offset, np.zeros(3))[:3, :3]
-    tan_v = math.tan(math.radians(fov_deg) / 2.0)
-    tan_h = tan_v * aspect
-    local = np.asarray(points, dtype=np.float64) @ view.T  # x right, y up, z towards the camera
-    need = np.maximum(np.abs(local[:, 0]) / tan_h, np.abs(local[:, 1]) / tan_v) + local[:, 2]
-    return FRAMING_MARGIN * max(float(need.max()), 1e-9)
+    t_v = math.tan(math.radians(fov_deg) / 2.0) / FRAMING_MARGIN
+    t_h = t_v * aspect
+    local = np.asarray(points, dtype=np.float64) @ view.T
+    x, y, z = local[:, 0], local[:, 1], local[:, 2]
+    a, b = np.max(z + x / t_h), np.max(z - x / t_h)
+    c, d = np.max(z + y / t_v), np.max(z - y / t_v)
+    ez = max((a + b) / 2.0, (c + d) / 2.0, float(z.max()) + 1e-9)
+    depth = ez - z  # > 0: every point in front of the eye
+    return view.T @ np.array([_centred(x, depth), _centred(y, depth), ez])  # back to world axes
+
+
+#: Bisection steps that centre the picture (each halves the error in the tangent).
+CENTRING_STEPS = 60
+
+
+def _centred(u: np.ndarray, depth: np.ndarray) -> float:
+    """The eye's offset e along one image axis that centres points at offsets ``u`` and
+    distances ``depth`` in front of it: the smallest half-angle tangent T for which some e
+    has |u - e| <= T depth for every point, found by bisection; e is then where the two
+    extreme rays meet the axis at equal angles."""
+    def interval(t):
+        return np.max(u - t * depth), np.min(u + t * depth)
+
+    lo, hi = 0.0, 1.0
+    while interval(hi)[0] > interval(hi)[1]:
+        hi *= 2.0
+    for _ in range(CENTRING_STEPS):
+        mid = 0.5 * (lo + hi)
+        left, right = interval(mid)
+        lo, hi = (mid, hi) if left > right else (lo, mid)
+    left, right = interval(hi)
+    return 0.5 * (left + right)
+
+
+#: Near plane when the camera is inside the scene's bounding sphere, as a share of the
+#: far plane's distance (depth precision allows about 1e4 between them). Dimensionless.
+NEAR_MIN_FRACTION = 1e-4
+
+
+def fitted_clip(eye, scene) -> tuple[float, float]:
+    """(near, far) planes, world units, that hold all of ``scene`` seen from ``eye``: far
+    just past the bounding sphere's far side, near at NEAR_FRACTION of the way to its near
+    side (NEAR_MIN_FRACTION of far from inside the sphere)."""
+    d = float(np.linalg.norm(np.asarray(eye, dtype=np.float64) - scene.center))
+    radius = scene.radius
+    far = (d + radius) * FRAMING_MARGIN
+    near = max((d - radius) * NEAR_FRACTION, far * NEAR_MIN_FRACTION)
+    return near, far
 
 
 @dataclass(frozen=True)
 class Camera:
-    """A perspective camera. eye/target in world units, fov in degrees (vertical)."""
+    """A perspective camera. eye/target in world units, fov in degrees (vertical).
+
+    near/far: the clip planes, world units; None fits them to the scene when the camera
+    is drawn (``for_image``), so a hand-made camera sees a scene of any size.
+    """
 
     eye: tuple
     target: tuple
     fov: float = DEFAULT_FOV_DEG
-    near: float = 0.1
-    far: float = 1000.0
+    near: float | None = None
+    far: float | None = None
+    #: An orbit made without an image aspect: (azimuth, elevation, distance), framed again
+    #: for the image it is drawn in (``for_image``).
+    framing: tuple | None = field(default=None, compare=False, repr=False)
 
     @classmethod
     def orbit(cls, scene, azimuth=DEFAULT_AZIMUTH_DEG, elevation=DEFAULT_ELEVATION_DEG,
-              distance=None, fov=DEFAULT_FOV_DEG, aspect=DEFAULT_ASPECT) -> "Camera":
-        """Orbit the scene's bounding-box centre, looking at it.
+              distance=None, fov=DEFAULT_FOV_DEG, aspect=None) -> "Camera":
+        """Orbit the scene, looking at it from ``azimuth`` (about +y, from +z) and
+        ``elevation`` (above the horizon), degrees.
 
-        distance: world units; None moves in until every vertex fits the frame
-        (``aspect`` = image width / height) with FRAMING_MARGIN to spare.
+        distance: world units from the bounding-box centre, looking at it; None frames the
+        scene: the camera moves in until every vertex fits the image with FRAMING_MARGIN to
+        spare, and sideways so the picture is centred on what is seen. aspect: the image's
+        width / height; None frames it for the image it is drawn in (the renderer's size),
+        until then for DEFAULT_ASPECT.
         """
-        _check_orbit(azimuth, elevation, distance, fov, aspect, scene.radius)
-        center, radius = scene.center, scene.radius
+        fit_aspect = DEFAULT_ASPECT if aspect is None else aspect
+        _check_orbit(azimuth, elevation, distance, fov, fit_aspect, scene.radius)
+        center = scene.center
         az, el = math.radians(azimuth), math.radians(elevation)
         offset = np.array([math.cos(el) * math.sin(az), math.sin(el), math.cos(el) * math.cos(az)])
         if distance is None:
             pts = scene.all_positions()
             pts = pts[:: max(1, len(pts) // FRAMING_MAX_POINTS)]
-            distance = _framing_distance(pts - center, offset, fov, aspect)
-        eye = center + distance * offset
-        near = max((distance - radius) * NEAR_FRACTION, distance * 1e-4)
-        far = distance + 2.0 * radius
-        return cls(tuple(eye), tuple(center), fov, near, far)
+            eye = center + _framed_eye(pts - center, offset, fov, fit_aspect)
+            # the target: on the view axis, level with the scene's centre along it
+            target = eye - offset * float(np.dot(eye - center, offset))
+        else:
+            eye, target = center + distance * offset, center
+        near, far = fitted_clip(eye, scene)
+        framing = (azimuth, elevation, distance) if aspect is None else None
+        return cls(tuple(float(v) for v in eye), tuple(float(v) for v in target), fov, near, far, framing)
+
+    def for_image(self, scene, aspect: float) -> "Camera":
+        """This camera as drawn in an image of ``aspect`` (width / height) showing ``scene``:
+        an orbit made without an aspect framed for it, unset clip planes fitted to the scene."""
+        if self.framing is not None:
+            return Camera.orbit(scene, *self.framing, fov=self.fov, aspect=aspect)
+        if self.near is None or self.far is None:
+            near, far = fitted_clip(self.eye, scene)
+            return replace(self, near=near if self.near is None else self.near,
+                           far=far if self.far is None else self.far)
+        return self
 
     def view(self) -> np.ndarray:
         return look_at(self.eye, self.target)
 
     def projection(self, aspect: float) -> np.ndarray:
+        if self.near is None or self.far is None:
+            raise ValueError("the clip planes are fitted to a scene: use camera.for_image(scene, aspect)")
         return perspective(self.fov, aspect, self.near, self.far)
 
 

@@ -16,7 +16,32 @@ import numpy as np
 
 from .errors import InputError, ParamError, SnowcoverError
 from .params import SnowParams
+from .progress import plural
 from .scene import Scene
+
+def _process_age() -> float:
+    """Seconds since this process started (Python's own start-up and imports included),
+    from Linux's /proc; elsewhere 0 (then the clock starts when the command line loads)."""
+    import os
+
+    try:
+        with open("/proc/self/stat", "rb") as f:
+            start_ticks = int(f.read().rsplit(b")", 1)[1].split()[19])  # field 22: starttime
+        with open("/proc/uptime", "rb") as f:
+            uptime = float(f.read().split()[0])
+        return max(0.0, uptime - start_ticks / os.sysconf("SC_CLK_TCK"))
+    except (OSError, ValueError, IndexError):
+        return 0.0
+
+
+#: When this command started, for the "in all" time a command reports: the start of the
+#: process for the first command of a process, the call of main() for any later one.
+_started = [time.perf_counter() - _process_age(), False]
+
+
+def _in_all() -> float:
+    """Seconds since this command started."""
+    return time.perf_counter() - _started[0]
 
 #: Exit status for bad input, bad parameters, no GL, unwritable output.
 EXIT_USER_ERROR = 2
@@ -76,12 +101,20 @@ def _snow_options(p: argparse.ArgumentParser):
     p.add_argument("--control", metavar="FILE.png",
                    help="grey image over the sky map (top = north, world -z) multiplying the exposure")
     p.add_argument("--max-edge", type=float, default=None, metavar="M",
-                   help="split faces until no edge is longer than M world units, so coarse "
-                        "geometry can carry a snow edge")
+                   help="split only the faces with an edge longer than M world units, by "
+                        "longest-edge bisection, until none is longer (conforming: no T-junctions, "
+                        "so the snow does not crack), so coarse geometry can carry a snow edge")
+
+
+#: Name of the image ``render`` writes without -o: the scene's name with this suffix, in
+#: the current folder.
+DEFAULT_RENDER_SUFFIX = "-snow.png"
 
 
 def _camera_options(p: argparse.ArgumentParser):
-    p.add_argument("-o", "--output", required=True, help="image to write (.png, .jpg, .tif, .webp, .bmp)")
+    p.add_argument("-o", "--output", default=None,
+                   help="image to write (.png, .jpg, .tif, .webp, .bmp; default: the scene's name "
+                        f"+ {DEFAULT_RENDER_SUFFIX} in the current folder, demo.png for demo)")
     p.add_argument("--size", type=_size, default=_size(DEFAULT_SIZE), metavar="WxH",
                    help=f"image size in pixels (default {DEFAULT_SIZE})")
     p.add_argument("--azimuth", type=float, default=None, metavar="DEG",
@@ -106,9 +139,19 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from . import __version__
+
     parser = _Parser(prog="snowcover", description="Accumulated snow for any 3D scene.")
+    parser.add_argument("--version", action="version", version=f"snowcover {__version__}")
     parser.add_argument("--debug", action="store_true", help="show tracebacks")
-    sub = parser.add_subparsers(dest="command", required=True)
+    # --debug is taken after the command too (snowcover render x.obj --debug); SUPPRESS
+    # keeps a subcommand from resetting what was given before it
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                        help="show the traceback of a failure (exit status still 2)")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    _add = sub.add_parser
+    sub.add_parser = lambda *a, **k: _add(*a, parents=[common], **k)
     r = sub.add_parser("render", help="render a scene file with snow")
     r.add_argument("scene", help="OBJ, PLY, STL, OFF, GLB or glTF file")
     r.add_argument("--up", choices=("y", "z"), default="y", help="the file's up axis (default y)")
@@ -188,7 +231,7 @@ def load_control(path) -> np.ndarray:
             else:
                 grey = np.asarray(im.convert("L"), dtype=np.float32) / 255.0
     except (UnidentifiedImageError, OSError, ValueError) as e:
-        raise InputError(path, f"cannot read the control image: {e}") from None
+        raise InputError(path, f"cannot read the control image: {e}") from e
     return grey
 
 
@@ -232,8 +275,10 @@ def _run_export(args):
     renderer = Renderer((1, 1))  # only the occlusion map is drawn
     counts = export.export(scene, out, renderer, params, control=control, snow_only=args.snow_only,
                            up=args.up)
-    print(f"wrote {out} ({counts['meshes']} meshes, {counts['vertices']} vertices, "
-          f"{counts['triangles']} triangles, {time.perf_counter() - t0:.2f} s)")
+    done = time.perf_counter()
+    print(f"wrote {out} ({plural(counts['meshes'], 'mesh', 'meshes')}, {plural(counts['vertices'], 'vertex', 'vertices')}, "
+          f"{plural(counts['triangles'], 'triangle')}; {done - t0:.2f} s to load and export, "
+          f"{_in_all():.2f} s in all)")
 
 
 def _run_view(args):
@@ -258,8 +303,14 @@ def _run_view(args):
     _orbit(scene, args.size[0] / args.size[1], orbit)  # refuse a bad camera before the window
     from .viewer import view  # the window toolkit loads only now
 
-    view(scene, params, args.size, control, frames=args.frames, screenshot=args.screenshot,
-         ui=not args.no_ui, headless=True if args.headless else None, **orbit)
+    shown = view(scene, params, args.size, control, frames=args.frames, screenshot=args.screenshot,
+                 ui=not args.no_ui, headless=True if args.headless else None, **orbit)
+    if args.screenshot:
+        w, h = shown["size"]
+        print(f"wrote {args.screenshot} ({w}x{h}, frame {shown['frames']} of {args.frames}, "
+              f"{'with' if not args.no_ui else 'without'} the panel, "
+              f"{'offscreen' if shown['headless'] else 'in a window'} on {shown['renderer']}; "
+              f"{shown['frame_ms']:.1f} ms the last frame, {_in_all():.2f} s in all)")
 
 
 def _run_bench(args):
@@ -318,6 +369,8 @@ def _run_render(args, scene_path):
     w, h = args.size
     if not (1 <= w <= MAX_IMAGE_SIDE and 1 <= h <= MAX_IMAGE_SIDE):
         raise ParamError(f"--size {w}x{h}: width and height must be in [1, {MAX_IMAGE_SIDE}] pixels")
+    if args.output is None:  # render: named after the scene, in the current folder
+        args.output = Path(scene_path).stem + DEFAULT_RENDER_SUFFIX
     out = outputs.check_output(args.output, outputs.IMAGE_EXTENSIONS)
     if args.aov:
         if Path(args.aov).resolve() == out.resolve():
@@ -340,14 +393,17 @@ def _run_render(args, scene_path):
     if args.aov:
         outputs.write_aovs(args.aov, frame)
     outputs.write_image(out, image)
-    print(f"wrote {out} ({args.size[0]}x{args.size[1]}, {scene.triangle_count} triangles, "
-          f"{elapsed:.2f} s on {renderer.info['renderer']})")
+    print(f"wrote {out} ({args.size[0]}x{args.size[1]}, {plural(scene.triangle_count, 'triangle')}; "
+          f"{elapsed:.2f} s to draw on {renderer.info['renderer']}, {_in_all():.2f} s in all)")
 
 
 def main(argv=None) -> int:
     import signal
     import traceback
 
+    if _started[1]:  # a later command in this process (tests, scripts): its clock starts now
+        _started[0] = time.perf_counter()
+    _started[1] = True
     parser = build_parser()
     args = parser.parse_args(_join_signed_values(list(sys.argv[1:] if argv is None else argv)))
 

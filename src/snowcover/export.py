@@ -7,13 +7,15 @@ PLY property ``snow``) and, blended with the surface colour, as the vertex colou
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
+
 import numpy as np
 import trimesh
 from trimesh.visual import TextureVisuals
 from trimesh.visual.material import PBRMaterial
 
-from .errors import OutputError
+from .errors import OutputError, SnowcoverWarning
 from .frame import linear_to_srgb, srgb_to_linear, to_uint8
 from .outputs import atomic_path, check_output, os_cause
 from .scene import Z_UP_TO_Y_UP, vertex_normals
@@ -123,6 +125,18 @@ def snow_layer(mesh, vs, thickness: float, snow_color, name: str) -> SnowyMesh |
     return SnowyMesh(verts[used], remap.reshape(-1, 3), snow, colour, name)
 
 
+def open_edges(faces: np.ndarray) -> int:
+    """How many edges of ``faces`` (m, 3) are not shared by exactly two faces (rim edges
+    and edges of three or more faces): 0 for a closed surface."""
+    f = np.asarray(faces, dtype=np.int64)
+    if not len(f):
+        return 0
+    a, b = f.ravel(), f[:, [1, 2, 0]].ravel()
+    n = int(f.max()) + 1
+    _, counts = np.unique(np.minimum(a, b) * n + np.maximum(a, b), return_counts=True)
+    return int(np.sum(counts != 2))
+
+
 #: Rounds of trimming bow-tie rim vertices before a snow layer is given up on.
 MAX_RIM_TRIMS = 32
 
@@ -194,6 +208,13 @@ def export(scene, path, renderer, params, control=None, snow_only: bool = False,
                   if s is not None]
         if not meshes:
             raise OutputError(path, "no snow lies anywhere in the scene, so there is no layer to write")
+        for m in meshes:
+            _, welded = weld(m.positions)
+            k = open_edges(welded[m.faces])
+            if k:
+                warnings.warn(f"{path}: the snow layer of mesh {m.name!r} is not a closed solid: {k} open "
+                              "edges (where the snowy surface is not edge-manifold: edges of three or more "
+                              "faces, or patches that touch at a point)", SnowcoverWarning, stacklevel=2)
     to_file = Z_UP_TO_Y_UP.T if up == "z" else None  # write in the axes the file came in
     parts = [_trimesh(m, kind == "glb", to_file) for m in meshes]
     if kind == "glb":
@@ -207,6 +228,6 @@ def export(scene, path, renderer, params, control=None, snow_only: bool = False,
         with atomic_path(path) as tmp:
             out.export(tmp, file_type=kind)
     except OSError as e:
-        raise OutputError(path, os_cause(e)) from None
+        raise OutputError(path, os_cause(e)) from e
     return {"meshes": len(parts), "vertices": sum(len(m.positions) for m in meshes),
             "triangles": sum(len(m.faces) for m in meshes)}

@@ -63,8 +63,25 @@ class Frame:
         return self.color.shape[1], self.color.shape[0]
 
     def image(self) -> np.ndarray:
-        """(H, W, 3) uint8 sRGB image of ``color``."""
+        """(H, W, 3) uint8 sRGB image of ``color``, top row first: what ``save`` writes, and
+        what ``PIL.Image.fromarray`` or ``imageio.imwrite`` take as they are."""
         return to_uint8(linear_to_srgb(self.color))
+
+    def save(self, path, aovs=None):
+        """Write the picture to ``path`` (.png, .jpg, .tif, .webp, .bmp), atomically; with
+        ``aovs`` (a folder), every intermediate too, as ``snowcover render --aov`` does.
+        Returns the image's path. Raises OutputError for a path that cannot be written."""
+        from .outputs import write_aovs, write_image
+
+        if aovs is not None:
+            write_aovs(aovs, self)
+        return write_image(path, self.image())
+
+    def __repr__(self) -> str:
+        w, h = self.size
+        covered = float(self.mask.mean()) if self.mask.size else 0.0
+        snowy = float(self.snow[self.mask].mean()) if self.snow is not None and self.mask.any() else 0.0
+        return f"<Frame {w}x{h}, surface on {covered:.0%} of the pixels, mean snow there {snowy:.2f}>"
 
     #: Names of the scalar and vector intermediates, for ``--aov``.
     AOV_NAMES = ("snow", "exposure", "inclination", "position", "normal", "depth", "thickness")

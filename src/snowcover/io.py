@@ -20,8 +20,9 @@ from trimesh.visual.texture import TextureVisuals
 
 from .errors import InputError, ParamError, SnowcoverWarning
 from .frame import srgb_to_linear
+from .normals import AUTO_SMOOTH_DEG, FLAT_DEG, crease_normals
 from .orient import orient
-from .scene import UP_AXES, Z_UP_TO_Y_UP, Mesh, Scene
+from .scene import DEFAULT_SURFACE_COLOR, UP_AXES, Z_UP_TO_Y_UP, Mesh, Scene
 
 #: File extension (lower case) -> trimesh file type.
 SUPPORTED = {".obj": "obj", ".ply": "ply", ".stl": "stl", ".off": "off", ".glb": "glb", ".gltf": "gltf"}
@@ -78,8 +79,11 @@ def _surface(visual, n: int, srgb: bool, path, textures: dict) -> dict:
             out["vertex"] = _linear_rgba(visual.vertex_colors, srgb)
         elif visual.kind == "face":
             out["face"] = _linear_rgba(visual.face_colors, srgb)
+        else:
+            out["factor"] = np.array([*DEFAULT_SURFACE_COLOR, 1.0])
         return out
     if not isinstance(visual, TextureVisuals):
+        out["factor"] = np.array([*DEFAULT_SURFACE_COLOR, 1.0])
         return out
     raw = visual.vertex_attributes.get("color")  # glTF COLOR_0 next to a material
     if raw is not None and len(raw) == n:
@@ -105,15 +109,21 @@ def _surface(visual, n: int, srgb: bool, path, textures: dict) -> dict:
     return out
 
 
-def _instance(geom, matrix: np.ndarray, name: str, srgb: bool, path, textures: dict):
-    """One geometry instance under the 4x4 world matrix -> (Mesh or None, faces dropped for NaN/inf, zero-area)."""
+def _instance(geom, matrix: np.ndarray, name: str, srgb: bool, path, textures: dict, crease_deg: float):
+    """One geometry instance under the 4x4 world matrix -> (Mesh or None, faces dropped for
+    NaN/inf, zero-area). Without normals in the file, normals are made smooth within
+    ``crease_deg`` degrees (0: flat)."""
     pos = np.asarray(geom.vertices, dtype=np.float64).reshape(-1, 3)
     faces = np.asarray(geom.faces, dtype=np.int64).reshape(-1, 3)
     n = len(pos)
     if len(faces) == 0:
         return None, 0, 0
     if faces.min() < 0 or faces.max() >= n:
-        raise InputError(path, f"face indices past the vertex array (mesh {name!r})")
+        worst = int(faces.max()) if faces.max() >= n else int(faces.min())
+        base = {".ply": " (PLY counts vertices from 0)", ".off": " (OFF counts vertices from 0)"}.get(
+            Path(path).suffix.lower(), "")
+        raise InputError(path, f"face indices past the vertex array: a face of mesh {name!r} uses vertex "
+                               f"{worst}, and it has {n} vertices{base}")
     # the loaders store normals read from the file in the cache; otherwise there are none yet
     normals = None
     if "vertex_normals" in geom._cache:
@@ -160,6 +170,7 @@ def _instance(geom, matrix: np.ndarray, name: str, srgb: bool, path, textures: d
     if normals is not None:  # Mesh scales them to unit length and replaces broken ones
         normals = normals[keep_v]
     uvs = None if s["uvs"] is None else s["uvs"][keep_v]
+    colors = np.broadcast_to(colors, (len(pos), 4))
     turned = orient(pos.astype(np.float32), faces, normals)
     if turned.turned:
         warnings.warn(f"{path}: mesh {name!r}: turned {turned.turned} of {len(faces)} faces that were wound "
@@ -167,7 +178,12 @@ def _instance(geom, matrix: np.ndarray, name: str, srgb: bool, path, textures: d
     if turned.two_sided and not s["double_sided"]:
         warnings.warn(f"{path}: mesh {name!r} cannot be wound one way (a one-sided surface, such as a "
                       "Möbius band); shading it from both sides", SnowcoverWarning, stacklevel=4)
-    mesh = Mesh(pos, turned.faces, normals, np.broadcast_to(colors, (len(pos), 4)), uvs, s["texture"],
+    faces = turned.faces
+    if normals is None:  # flat for glTF (its spec), else smooth within the crease angle
+        source, faces, normals = crease_normals(pos, faces, crease_deg)
+        pos, colors = pos[source], colors[source]
+        uvs = None if uvs is None else uvs[source]
+    mesh = Mesh(pos, faces, normals, colors, uvs, s["texture"],
                 s["alpha_cutoff"], s["double_sided"] or turned.two_sided, name)
     return mesh, n_bad, n_zero
 
@@ -247,24 +263,85 @@ def _warn_bad_textures(p: Path, file_type: str):
                           SnowcoverWarning, stacklevel=3)
 
 
-#: How each binary-or-text format announces itself in its first bytes.
-SIGNATURES = {"glb": (b"glTF",), "ply": (b"ply\n", b"ply\r")}
+#: Bytes read from the start of a file to tell its format by content.
+SNIFF_BYTES = 4096
+#: Binary STL: an 80-byte header, a uint32 triangle count, then 50 bytes a triangle.
+STL_HEADER_BYTES, STL_TRIANGLE_BYTES = 84, 50
+#: The first word of an OBJ statement (what its first non-comment line may start with).
+OBJ_STATEMENTS = {b"v", b"vn", b"vt", b"vp", b"f", b"o", b"g", b"s", b"l", b"p", b"mtllib", b"usemtl"}
+#: What each format is called in a message.
+FORMAT_NAMES = {"obj": "OBJ", "ply": "PLY", "stl": "STL", "off": "OFF", "glb": "GLB", "gltf": "glTF (JSON)"}
 #: An OBJ face corner whose vertex index is 0 (OBJ counts from 1).
 _OBJ_ZERO_INDEX = re.compile(rb"(?m)^f[ \t](?:[^\n#]*[ \t])?0(?:/|[ \t]|\r?$)")
 
 
+def sniff(head: bytes, size: int) -> str | None:
+    """The format a file's content says it is: 'glb', 'ply', 'off', 'stl', 'gltf', 'obj',
+    or None when its first bytes match none (random bytes, a truncated file).
+
+    head: the file's first SNIFF_BYTES (or all of it); size: its length in bytes."""
+    if head.startswith(b"glTF"):
+        return "glb"
+    if head.startswith((b"ply\n", b"ply\r")):
+        return "ply"
+    if size >= STL_HEADER_BYTES:  # binary STL: its length is fixed by its triangle count
+        count = struct.unpack_from("<I", head, 80)[0] if len(head) >= STL_HEADER_BYTES else -1
+        if size == STL_HEADER_BYTES + STL_TRIANGLE_BYTES * count:
+            return "stl"
+    text = head.lstrip(b"\xef\xbb\xbf \t\r\n")
+    first = text.split(None, 1)[0] if text.split(None, 1) else b""
+    if first.endswith(b"OFF") and len(first) <= 6:  # OFF, COFF, NOFF, STOFF, 4OFF, ...
+        return "off"
+    if first == b"solid" and b"facet" in text:
+        return "stl"
+    if text.startswith(b"{"):
+        return "gltf"
+    for line in text.splitlines():
+        words = line.split(None, 1)
+        if not words or words[0].startswith(b"#"):
+            continue
+        return "obj" if words[0] in OBJ_STATEMENTS else None
+    return None
+
+
 def _check_kind(p: Path, file_type: str):
-    """A file whose first bytes say it is another format than its extension: say so."""
+    """A file whose content says it is another format than its extension: say so."""
     with open(p, "rb") as f:
-        head = f.read(8)
-    for kind, signatures in SIGNATURES.items():
-        if kind != file_type and head.startswith(signatures) and not (kind == "glb" and file_type == "gltf"):
-            raise InputError(p, f"is a {kind.upper()} file, not {file_type.upper()}: rename it to .{kind}")
+        head = f.read(SNIFF_BYTES)
+    kind = sniff(head, p.stat().st_size)
+    if kind is None or kind == file_type or (kind == "glb" and file_type == "gltf"):
+        return
+    raise InputError(p, f"is {'an' if kind in ('obj', 'off', 'stl') else 'a'} {FORMAT_NAMES[kind]} file, "
+                        f"not {FORMAT_NAMES[file_type]}: rename it to .{kind}")
 
 
 def _check_obj_indices(p: Path):
     if _OBJ_ZERO_INDEX.search(p.read_bytes()):
         raise InputError(p, "a face uses vertex index 0; OBJ counts vertices from 1")
+
+
+def _obj_index_past_vertices(p: Path) -> str | None:
+    """The first OBJ face corner naming a vertex the file has not defined, counted as the
+    file counts (from 1; negative: back from the last vertex so far), or None."""
+    vertices = 0
+    for number, line in enumerate(p.read_bytes().splitlines(), start=1):
+        words = line.split(b"#", 1)[0].split()
+        if not words:
+            continue
+        if words[0] == b"v":
+            vertices += 1
+        elif words[0] == b"f":
+            for corner in words[1:]:
+                try:
+                    i = int(corner.split(b"/", 1)[0])
+                except ValueError:
+                    continue
+                if i > vertices or -i > vertices:
+                    total = sum(1 for w in p.read_bytes().splitlines() if w.split()[:1] == [b"v"])
+                    where = (f"vertex {i}, and only {vertices} are defined above it" if i < 0 or i <= total
+                             else f"vertex {i}, and the file has {total} vertices")
+                    return f"face indices past the vertex array: line {number} uses {where} (OBJ counts from 1)"
+    return None
 
 
 def _check_ascii_ply_length(p: Path):
@@ -324,7 +401,7 @@ def _read(p: Path, file_type: str) -> trimesh.Scene:
         try:
             json.loads(p.read_bytes())
         except (ValueError, OSError) as exc:
-            raise InputError(p, f"cannot read GLTF file: invalid JSON ({_reason(exc)})") from None
+            raise InputError(p, f"cannot read GLTF file: invalid JSON ({_reason(exc)})") from exc
     _check_kind(p, file_type)
     if file_type == "glb":
         _check_glb(p, p.read_bytes())
@@ -338,19 +415,24 @@ def _read(p: Path, file_type: str) -> trimesh.Scene:
         return trimesh.load(str(p), file_type=file_type, force="scene", process=False, **options)
     except Exception as exc:  # trimesh readers raise anything from IndexError to struct.error
         if file_type == "obj" and isinstance(exc, IndexError):  # its face-to-vertex lookup fails first
-            raise InputError(p, f"face indices past the vertex array ({_reason(exc)})") from None
+            raise InputError(p, _obj_index_past_vertices(p) or
+                             f"face indices past the vertex array ({_reason(exc)})") from exc
         hint = " (truncated or corrupt?)" if file_type in ("ply", "stl", "off") else ""
-        raise InputError(p, f"cannot read {label} file{hint}: {_reason(exc)}") from None
+        raise InputError(p, f"cannot read {label} file{hint}: {_reason(exc)}") from exc
 
 
-def load(path, up: str = "y") -> Scene:
+def load(path, up: str = "y", crease_deg: float = AUTO_SMOOTH_DEG) -> Scene:
     """Read a scene file into a :class:`Scene` (world units as in the file, y up).
 
     path: an .obj, .ply, .stl, .off, .glb or .gltf file. up: "y" if the file is y-up
     (kept as is), "z" if z-up (rotated by ``Z_UP_TO_Y_UP``). One :class:`Mesh` per
-    geometry instance, with its node transform applied; point clouds and paths are
-    skipped. Faces touching NaN/inf vertices and zero-area faces are dropped with a
-    :class:`SnowcoverWarning`.
+    geometry instance (an OBJ: per object), with its node transform applied; point clouds
+    and paths are skipped. Faces touching NaN/inf vertices and zero-area faces are dropped
+    with a :class:`SnowcoverWarning`; faces wound against their neighbours are turned
+    (``orient``), with one. Normals the file gives are kept; without them glTF meshes get
+    flat normals (as its spec says) and other formats normals smooth within
+    ``crease_deg`` degrees and split across sharper edges (Blender's auto smooth).
+    Uncoloured meshes get DEFAULT_SURFACE_COLOR.
 
     Raises ParamError for a bad ``up``, InputError for a missing, unreadable,
     corrupt or triangle-free file.
@@ -381,7 +463,8 @@ def load(path, up: str = "y") -> Scene:
         if not isinstance(geom, trimesh.Trimesh) or len(geom.faces) == 0:
             continue  # PointCloud, Path2D/3D, empty mesh
         n_tri += len(geom.faces)
-        mesh, bad, zero = _instance(geom, world @ np.asarray(matrix, np.float64), name, srgb, p, textures)
+        mesh, bad, zero = _instance(geom, world @ np.asarray(matrix, np.float64), name, srgb, p, textures,
+                                    FLAT_DEG if file_type in LINEAR_COLOUR_TYPES else crease_deg)
         n_bad, n_zero = n_bad + bad, n_zero + zero
         if mesh is not None:
             meshes.append(mesh)

@@ -88,7 +88,7 @@ def write_image(path, image: np.ndarray) -> Path:
         with atomic_path(path) as tmp:
             Image.fromarray(image).save(tmp, format=fmt)
     except OSError as e:
-        raise OutputError(path, os_cause(e)) from None
+        raise OutputError(path, os_cause(e)) from e
     return path
 
 
@@ -128,7 +128,7 @@ def write_aovs(folder, frame: Frame) -> Path:
     try:
         staging = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=parent))
     except OSError as e:
-        raise OutputError(folder, os_cause(e)) from None
+        raise OutputError(folder, os_cause(e)) from e
     try:
         for name in Frame.AOV_NAMES:
             np.save(staging / f"{name}.npy", np.ascontiguousarray(getattr(frame, name), dtype=np.float32))
@@ -141,7 +141,7 @@ def write_aovs(folder, frame: Frame) -> Path:
         for f in staging.iterdir():
             os.replace(f, folder / f.name)
     except OSError as e:
-        raise OutputError(folder, os_cause(e)) from None
+        raise OutputError(folder, os_cause(e)) from e
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     return folder

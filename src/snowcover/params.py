@@ -216,7 +216,7 @@ class SnowParams:
         except IsADirectoryError:
             raise InputError(path, "is a directory, not a TOML file") from None
         except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
-            raise InputError(path, f"not valid TOML: {e}") from None
+            raise InputError(path, f"not valid TOML: {e}") from e
         if set(data) == {"snow"} and isinstance(data["snow"], dict):
             data = data["snow"]
         try:

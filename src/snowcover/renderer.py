@@ -59,6 +59,8 @@ def _current(method):
 
     @functools.wraps(method)
     def wrapper(self, *args, **kwargs):
+        if self.ctx is None:
+            raise GLError("this Renderer was released (release() or close()); make a new Renderer")
         self.ctx.__enter__()  # eglMakeCurrent; deliberately not undone on return
         return method(self, *args, **kwargs)
 
@@ -73,8 +75,15 @@ class Renderer:
     """
 
     def __init__(self, size=(800, 600), ctx: moderngl.Context | None = None):
+        self._owns_ctx = ctx is None  # a context it made is released with it
         self.ctx = ctx if ctx is not None else create_context()
         self._setup(size)
+
+    def __enter__(self) -> "Renderer":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.release()
 
     @_current
     def _setup(self, size):
@@ -177,7 +186,7 @@ class Renderer:
                 obj.release()
             w, h = size
             raise GLError(f"{self.info['renderer']} cannot make {what} at {w}x{h} pixels "
-                          f"({str(e).strip()}); try a smaller size") from None
+                          f"({str(e).strip()}); try a smaller size") from e
 
     def _aov_fbos(self):
         """render()'s targets, made on first use at this size: colour, snow, position and
@@ -411,13 +420,14 @@ class Renderer:
 
     @_current
     def pick(self, x: int, y: int):
-        """World position (3,) under pixel (x, y) (top row 0) of the last draw made with
-        AOVs, or None on background."""
+        """World position (3,) float64 under pixel (x, y) (top row 0) of the last draw made
+        with AOVs (``render``, or ``draw`` with write_aovs), or None on background.
+        Raises ParamError for a pixel outside the image, GLError before any such draw."""
         if self.size is None or self._fbo is None:
-            return None
+            raise GLError("pick() reads the last draw's positions: render() (or draw() with write_aovs) first")
         w, h = self.size
         if not (0 <= x < w and 0 <= y < h):
-            return None
+            raise ParamError(f"pixel ({x}, {y}) is outside the {w}x{h} image")
         raw = self._fbo.read(viewport=(int(x), h - 1 - int(y), 1, 1), components=4, attachment=2, dtype="f4")
         cov = self._fbo.read(viewport=(int(x), h - 1 - int(y), 1, 1), components=4, attachment=1, dtype="f4")
         if np.frombuffer(cov, np.float32)[3] < 0.5:
@@ -450,8 +460,11 @@ class Renderer:
     @_current
     def draw(self, scene, camera: Camera, params: SnowParams, control=None, *,
              write_aovs=True, snow=True):
-        """Render into the renderer's own targets without reading back."""
+        """Render into the renderer's own targets without reading back. The camera is
+        taken as drawn in this image (Camera.for_image: an orbit made without an aspect is
+        framed for this size, unset clip planes fitted to the scene)."""
         self._check_size()
+        camera = camera.for_image(scene, self.size[0] / self.size[1])
         inputs = self.surface_inputs(scene, params, control)
         gpu = self._scene(scene)
         method = params.displacement if (snow and inputs.thickness > 0) else "off"
@@ -602,11 +615,20 @@ class Renderer:
             inclination=np.where(mask, snow[..., 2], 0.0).astype(np.float32),
             position=position, normal=normal, depth=depth, thickness=thickness)
 
-    @_current
     def release(self):
+        """Free every GPU object of this renderer, and its context when it made it. Using
+        the renderer afterwards is a GLError; releasing it again does nothing."""
+        if self.ctx is None:
+            return
+        self.ctx.__enter__()
         self._release_targets()
         for r in [self._gpu_scene, self._sky, self._noise, self._cube, self._control, self._white, *self._ring_packed,
                   *self._empty_vaos.values()]:
             if r is not None:
                 r.release()
         self.programs.release()
+        if self._owns_ctx:
+            self.ctx.release()
+        self.ctx = None
+
+    close = release

@@ -15,6 +15,10 @@ from .errors import InputError
 
 #: Axis conventions accepted for input files; inside snowcover world y is always up.
 UP_AXES = ("y", "z")
+#: Colour of a surface that has none (no vertex colours, material or texture), linear RGB:
+#: a mid grey, 0.5 (sRGB 188), so bare ground reads as "not snow" beside the snow's
+#: (0.92, 0.92, 1.0). Blender's default material is 0.8, too close to snow for this.
+DEFAULT_SURFACE_COLOR = (0.5, 0.5, 0.5)
 
 
 def _readonly(a: np.ndarray | None) -> np.ndarray | None:
@@ -66,7 +70,7 @@ class Mesh:
                zero or non-finite one is replaced by the face normal); computed from the
                faces when None.
     colors:    (n, 4) float32 linear RGBA in [0, 1]: vertex colour times the material's
-               base colour factor; white when None.
+               base colour factor; DEFAULT_SURFACE_COLOR when None.
     uvs:       (n, 2) float32 texture coordinates (OpenGL convention, v up) or None.
     texture:   (h, w, 4) uint8 sRGB-encoded RGBA base-colour image, top row first, or None.
     alpha_cutoff: fragments whose texture alpha * colour alpha is below this are cut out
@@ -95,7 +99,7 @@ class Mesh:
             self.normals = unit_normals(np.asarray(self.normals, dtype=np.float64).reshape(n, 3),
                                         self.positions, self.faces)
         if self.colors is None:
-            self.colors = np.ones((n, 4), np.float32)
+            self.colors = np.tile(np.float32([*DEFAULT_SURFACE_COLOR, 1.0]), (n, 1))
         else:
             c = np.asarray(self.colors, dtype=np.float32)
             if c.ndim == 1:
@@ -116,6 +120,13 @@ class Mesh:
     @property
     def triangle_count(self) -> int:
         return len(self.faces)
+
+    def __repr__(self) -> str:
+        extras = [f"texture {self.texture.shape[1]}x{self.texture.shape[0]}" if self.texture is not None else "",
+                  "UVs" if self.uvs is not None else "", "double-sided" if self.double_sided else "",
+                  f"cut out below alpha {self.alpha_cutoff:g}" if self.alpha_cutoff is not None else ""]
+        return (f"<Mesh {self.name!r}: {len(self.positions):,} vertices, {self.triangle_count:,} triangles"
+                + "".join(f", {e}" for e in extras if e) + ">")
 
     @cached_property
     def closed(self) -> bool:
@@ -174,6 +185,13 @@ class Scene:
     def vertex_count(self) -> int:
         return sum(len(m.positions) for m in self.meshes)
 
+    def __repr__(self) -> str:
+        lo, hi = self.bounds
+        size = " x ".join(f"{v:.3g}" for v in hi - lo)
+        names = ", ".join(repr(m.name) for m in self.meshes[:4]) + (", ..." if len(self.meshes) > 4 else "")
+        return (f"<Scene {self.source!r}: {len(self.meshes)} mesh{'es' if len(self.meshes) != 1 else ''} "
+                f"({names}), {self.triangle_count:,} triangles, {size} world units>")
+
     @cached_property
     def bounds(self) -> np.ndarray:
         """(2, 3) float64 axis-aligned bounds of every mesh, world units."""
@@ -204,30 +222,10 @@ MAX_SUBDIVIDED_TRIANGLES = 8_000_000
 
 
 def subdivide(scene: "Scene", max_edge: float) -> "Scene":
-    """A copy of ``scene`` whose meshes are split 1-to-4 (every face, so no T-junctions
-    crack the displaced snow) until no edge is longer than ``max_edge`` world units.
-    Normals, UVs and colours are interpolated at the new vertices."""
-    from trimesh.remesh import subdivide as split
+    """A copy of ``scene`` in which every face with an edge longer than ``max_edge`` world
+    units is split by longest-edge bisection (conforming: no T-junctions crack the displaced
+    snow) until no edge is longer; faces without such an edge stay as they are. Normals,
+    UVs and colours are interpolated at the new vertices. See :mod:`snowcover.refine`."""
+    from .refine import subdivide as refine
 
-    if not max_edge > 0:
-        raise ValueError("max_edge must be > 0")
-    meshes = []
-    for m in scene.meshes:
-        pos, faces = m.positions.astype(np.float64), m.faces.astype(np.int64)
-        attrs = {"normal": m.normals.astype(np.float64), "color": m.colors.astype(np.float64)}
-        if m.uvs is not None:
-            attrs["uv"] = m.uvs.astype(np.float64)
-        while len(faces):
-            e = pos[faces[:, [1, 2, 0]]] - pos[faces]
-            if np.sqrt((e ** 2).sum(-1).max()) <= max_edge:
-                break
-            if 4 * len(faces) > MAX_SUBDIVIDED_TRIANGLES:
-                raise InputError(scene.source, f"--max-edge {max_edge:g} would split mesh {m.name!r} "
-                                               f"into more than {MAX_SUBDIVIDED_TRIANGLES:,} triangles")
-            pos, faces, attrs = split(pos, faces, vertex_attributes=attrs)
-        n = attrs["normal"]
-        n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
-        meshes.append(Mesh(pos, faces, normals=n, colors=attrs["color"], uvs=attrs.get("uv"),
-                           texture=m.texture, alpha_cutoff=m.alpha_cutoff,
-                           double_sided=m.double_sided, name=m.name))
-    return Scene(meshes, source=scene.source)
+    return refine(scene, max_edge)

@@ -75,9 +75,9 @@ class Orbit:
     fov: float = DEFAULT_FOV_DEG
 
     def camera(self, scene) -> Camera:
-        c = Camera.orbit(scene, self.azimuth, self.elevation, self.distance, self.fov)
+        c = Camera.orbit(scene, self.azimuth, self.elevation, self.distance, self.fov, aspect=1.0)
         offset = np.asarray(c.eye) - scene.center
-        return Camera(tuple(self.target + offset), tuple(self.target), self.fov, c.near, c.far)
+        return Camera(tuple(self.target + offset), tuple(self.target), self.fov)  # clip planes: fitted
 
 
 def _toolkit():
@@ -85,7 +85,7 @@ def _toolkit():
         import moderngl_window  # noqa: F401
         from imgui_bundle import imgui  # noqa: F401
     except ImportError as e:
-        raise GLError(f"{INSTALL_HINT} ({e.name} is missing)") from None
+        raise GLError(f"{INSTALL_HINT} ({e.name} is missing)") from e
 
 
 class Viewer:
@@ -122,13 +122,13 @@ class Viewer:
                 from .gl.context import NO_GL_HINT
 
                 raise GLError(f"no OpenGL 3.3 context through EGL ({str(e).strip() or type(e).__name__}): "
-                              f"{NO_GL_HINT}") from None
+                              f"{NO_GL_HINT}") from e
             text = str(e).strip() or type(e).__name__
             if "display" in text.lower() or "connect to" in text.lower():
                 shown = os.environ.get("DISPLAY")  # pyglet's own text says "None" either way
                 detail = f"cannot connect to display {shown}" if shown else "DISPLAY is not set"
-                raise GLError(f"{DISPLAY_HINT} ({detail})") from None
-            raise GLError(f"cannot open an OpenGL 3.3 window ({text}): {DISPLAY_HINT}") from None
+                raise GLError(f"{DISPLAY_HINT} ({detail})") from e
+            raise GLError(f"cannot open an OpenGL 3.3 window ({text}): {DISPLAY_HINT}") from e
         if headless:
             self.window.keys = _headless_keys()
         self.ctx = self.window.ctx
@@ -166,18 +166,20 @@ class Viewer:
 
     # --- state ----------------------------------------------------------------------------------
     def reset_view(self):
-        aspect = self.renderer.size[0] / self.renderer.size[1]
         h = self._home
-        cam = Camera.orbit(self.scene, h["azimuth"], h["elevation"], h["distance"], h["fov"], aspect)
-        dist = float(np.linalg.norm(np.asarray(cam.eye) - self.scene.center))
-        self.orbit = Orbit(h["azimuth"], h["elevation"], dist, self.scene.center.copy(), h["fov"])
+        self.orbit = self._framed(h["azimuth"], h["elevation"], h["distance"], h["fov"])
 
     def frame_all(self):
-        aspect = self.renderer.size[0] / self.renderer.size[1]
         o = self.orbit
-        cam = Camera.orbit(self.scene, o.azimuth, o.elevation, None, o.fov, aspect)
-        self.orbit = Orbit(o.azimuth, o.elevation, float(np.linalg.norm(np.asarray(cam.eye) - self.scene.center)),
-                           self.scene.center.copy(), o.fov)
+        self.orbit = self._framed(o.azimuth, o.elevation, None, o.fov)
+
+    def _framed(self, azimuth, elevation, distance, fov) -> "Orbit":
+        """The orbit of Camera.orbit for this window's aspect (framed and centred when
+        ``distance`` is None), as a look-at point and a distance from it."""
+        aspect = self.renderer.size[0] / self.renderer.size[1]
+        cam = Camera.orbit(self.scene, azimuth, elevation, distance, fov, aspect)
+        dist = float(np.linalg.norm(np.subtract(cam.eye, cam.target)))
+        return Orbit(azimuth, elevation, dist, np.asarray(cam.target, dtype=np.float64), fov)
 
     def set_params(self, **changes):
         """Change parameters (validated); they show in the next frame."""
@@ -243,7 +245,11 @@ class Viewer:
 
     def _paint_pixel(self, x, y):
         scale = self.window.pixel_ratio
-        world = self.renderer.pick(int(x * scale), int(y * scale))
+        px, py = int(x * scale), int(y * scale)
+        w, h = self.renderer.size
+        if not (0 <= px < w and 0 <= py < h):  # a drag may leave the window
+            return
+        world = self.renderer.pick(px, py)
         if world is not None:
             self.paint_at(world)
 
@@ -322,7 +328,7 @@ class Viewer:
         self._quad.render(vertices=3)
 
     def screenshot(self) -> np.ndarray:
-        """(h, w, 3) uint8 of the window's image as shown (without the panel), top row first."""
+        """(h, w, 3) uint8 of the window's image as it is now, top row first."""
         w, h = self.window.buffer_size
         raw = self.window.fbo.read(viewport=(0, 0, w, h), components=3)
         return np.frombuffer(raw, np.uint8).reshape(h, w, 3)[::-1].copy()
@@ -333,14 +339,15 @@ class Viewer:
         write_image(path, self.screenshot())
 
     def frame(self, screenshot=False):
-        """Draw one frame: scene, panel, title; swap. Returns the screenshot if asked."""
+        """Draw one frame: scene, panel, title; swap. Returns the screenshot if asked: the
+        window as shown, with the panel when it is shown (``ui``, H)."""
         t0 = time.perf_counter()
         self.draw_scene()
         self.ctx.finish()
         self.frame_ms = (time.perf_counter() - t0) * 1000.0
-        shot = self.screenshot() if screenshot else None
         if self.show_ui:
             self._panel()
+        shot = self.screenshot() if screenshot else None
         now = time.perf_counter()
         if now - self._title_at > TITLE_REFRESH_S:
             self.window.title = (f"snowcover - {Path(self.scene.source).name} - {self.renderer.info['renderer']}"
@@ -351,7 +358,8 @@ class Viewer:
         return shot
 
     def run(self, frames: int | None = None, screenshot=None):
-        """Until the window closes, or for ``frames`` frames; then save ``screenshot``."""
+        """Until the window closes, or for ``frames`` frames; then save ``screenshot``.
+        Returns the last frame's screenshot (None without one)."""
         last = None
         while not self.window.is_closing and (frames is None or self.frames < frames):
             last = self.frame(screenshot=screenshot is not None and frames is not None
@@ -464,7 +472,8 @@ class Viewer:
 
 def view(scene, params=None, size=(1280, 800), control=None, frames=None, screenshot=None, ui=True,
          headless=None, **orbit):
-    """Open the viewer on ``scene``; with ``frames``, render that many and return.
+    """Open the viewer on ``scene``; with ``frames``, render that many and return what was
+    drawn (frames, the last frame's milliseconds, renderer, headless, size).
 
     headless: None chooses: frames to draw (``frames`` given) and no display to show them
     on means the offscreen EGL window; True forces it (``frames`` is then required)."""
@@ -475,5 +484,7 @@ def view(scene, params=None, size=(1280, 800), control=None, frames=None, screen
     v = Viewer(scene, params, size, control, ui=ui, headless=headless, **orbit)
     try:
         v.run(frames, screenshot)
+        return {"frames": v.frames, "frame_ms": v.frame_ms, "renderer": v.renderer.info["renderer"],
+                "headless": headless, "size": tuple(v.window.buffer_size)}
     finally:
         v.close()
