@@ -2,8 +2,11 @@
 
 Run from the repository root:  .venv/bin/python docs/export_speed.py
 Builds the scene file (a two-triangle ground, two Stanford bunnies from ../shared/scenes),
-then times `snowcover export --max-edge 0.005` in fresh processes, median of 9, for both
-sources of the per-vertex snow. Blender's Real Snow takes about 3.2 s on such a scene.
+then times `snowcover export --max-edge 0.005` in fresh processes for both sources of the
+per-vertex snow, and a plain `snowcover render` of the same scene as the reference, the
+commands taking turns (so a machine whose speed drifts slows them alike). Prints, per
+command, the range and median of the command's own "to load and export" (or "to draw")
+figure and of its "in all" figure. Blender's Real Snow takes about 3.2 s on such a scene.
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ RUNS = 9
 
 def scene_file(folder: Path) -> Path:
     b = trimesh.load(BUNNY, process=False)
+    _ = b.vertex_normals  # written into the GLB, as exporters do (without, glTF means flat)
     lo = b.bounds[0]
     other = b.copy()
     other.apply_translation((0.16, 0, 0))
@@ -33,14 +37,18 @@ def scene_file(folder: Path) -> Path:
     return path
 
 
-def median_seconds(args) -> float:
-    times = []
-    for _ in range(RUNS):
-        out = subprocess.run([sys.executable, "-m", "snowcover.cli", *args], check=True, capture_output=True,
-                             text=True).stdout
-        times.append(float(re.search(r"([0-9.]+) s\)", out).group(1)))
-    return float(np.median(times))
+def _figures(args) -> tuple[float, float]:
+    """One run: (the command's own work, the whole command), seconds, as it prints them."""
+    out = subprocess.run([sys.executable, "-m", "snowcover.cli", *args], check=True, capture_output=True,
+                         text=True).stdout
+    work = float(re.search(r"([0-9.]+) s to (?:load and export|draw)", out).group(1))
+    return work, float(re.search(r"([0-9.]+) s in all", out).group(1))
 
+
+def _line(name: str, runs: list) -> str:
+    work, whole = np.array(runs).T
+    return (f"{name:24s} {work.min():.2f}-{work.max():.2f} s (median {np.median(work):.2f}) own, "
+            f"{whole.min():.2f}-{whole.max():.2f} s (median {np.median(whole):.2f}) in all")
 
 def main():
     with tempfile.TemporaryDirectory() as tmp:
@@ -49,9 +57,17 @@ def main():
         rb = Path(tmp) / "readback.toml"
         rb.write_text('vertex_snow = "readback"\n')
         base = ["export", str(src), "-o", str(out), "--max-edge", "0.005"]
-        print(f"gpu vertex snow:      {median_seconds(base):.2f} s (median of {RUNS})")
-        print(f"readback vertex snow: {median_seconds(base + ['--params', str(rb)]):.2f} s")
-        print(f"no --max-edge:        {median_seconds(['export', str(src), '-o', str(out)]):.2f} s")
+        commands = {"gpu vertex snow": base, "readback vertex snow": base + ["--params", str(rb)],
+                    "no --max-edge": ["export", str(src), "-o", str(out)],
+                    "reference: render 600x600": ["render", str(src), "-o", str(Path(tmp) / "r.png"),
+                                                  "--size", "600x600"]}
+        runs = {name: [] for name in commands}
+        for _ in range(RUNS):
+            for name, args in commands.items():
+                runs[name].append(_figures(args))
+        print(f"{RUNS} runs each, taking turns:")
+        for name, r in runs.items():
+            print(_line(name, r))
 
 
 if __name__ == "__main__":

@@ -1,16 +1,10 @@
-"""Take docs/viewer.png: the viewer with its panel (run under a display, e.g. xvfb-run -a)."""
+"""Take docs/viewer.png: the viewer with its panel (run from the repository root; needs no
+display: the screenshot of `snowcover view --frames N` includes the panel unless --no-ui)."""
 
 from pathlib import Path
 
-from PIL import Image
-
 from snowcover import demo_scene
-from snowcover.viewer import Viewer
+from snowcover.viewer import view
 
-v = Viewer(demo_scene(), size=(1100, 700), ui=True)
-for _ in range(3):
-    v.frame()
-v.draw_scene()
-v._panel()
-Image.fromarray(v.screenshot()).save(Path(__file__).parent / "viewer.png")
-v.close()
+view(demo_scene(), size=(1100, 700), frames=3, screenshot=Path(__file__).parent / "viewer.png", ui=True,
+     headless=True)
