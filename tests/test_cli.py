@@ -640,7 +640,7 @@ def test_bench_sizes_are_all_checked_before_any_run(capsys):
 def test_debug_after_the_command_shows_the_cause(capsys, tmp_path):
     """--debug works after the command too, and its traceback reaches trimesh's own error."""
     bad = tmp_path / "bad.ply"
-    bad.write_bytes(b"not a ply at all, just words\n" * 4)
+    bad.write_bytes(b"ply\nformat ascii 1.0\nelement vertex many\nend_header\n")  # trimesh's parser fails
     res = run_subprocess("render", bad, "-o", tmp_path / "x.png", *SIZE, "--debug")
     assert res.returncode == 2
     assert "Traceback" in res.stderr and "trimesh" in res.stderr and "direct cause" in res.stderr

@@ -168,6 +168,8 @@ class Camera:
     fov: float = DEFAULT_FOV_DEG
     near: float | None = None
     far: float | None = None
+    #: The world direction that shows as up in the image (with eye and target: the roll).
+    up: tuple = (0.0, 1.0, 0.0)
     #: An orbit made without an image aspect: (azimuth, elevation, distance), framed again
     #: for the image it is drawn in (``for_image``).
     framing: tuple | None = field(default=None, compare=False, repr=False)
@@ -199,7 +201,20 @@ class Camera:
             eye, target = center + distance * offset, center
         near, far = fitted_clip(eye, scene)
         framing = (azimuth, elevation, distance) if aspect is None else None
-        return cls(tuple(float(v) for v in eye), tuple(float(v) for v in target), fov, near, far, framing)
+        return cls(tuple(float(v) for v in eye), tuple(float(v) for v in target), fov, near, far,
+                   framing=framing)
+
+    @classmethod
+    def from_matrix(cls, camera_to_world, fov=DEFAULT_FOV_DEG, near=None, far=None) -> "Camera":
+        """A camera from its (4, 4) camera-to-world matrix in OpenGL axes (x right, y up,
+        looking down -z), as data sets and DCC tools store them; fov vertical, degrees."""
+        m = np.asarray(camera_to_world, dtype=np.float64)
+        eye = m[:3, 3]
+        return cls(tuple(eye), tuple(eye - m[:3, 2]), fov, near, far, up=tuple(m[:3, 1]))
+
+    def to_matrix(self) -> np.ndarray:
+        """(4, 4) camera-to-world matrix, OpenGL axes (x right, y up, looking down -z)."""
+        return np.linalg.inv(self.view())
 
     def for_image(self, scene, aspect: float) -> "Camera":
         """This camera as drawn in an image of ``aspect`` (width / height) showing ``scene``:
@@ -213,7 +228,7 @@ class Camera:
         return self
 
     def view(self) -> np.ndarray:
-        return look_at(self.eye, self.target)
+        return look_at(self.eye, self.target, self.up)
 
     def projection(self, aspect: float) -> np.ndarray:
         if self.near is None or self.far is None:

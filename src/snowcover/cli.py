@@ -189,6 +189,16 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--variants", help="only these variants, comma-separated (default: all)")
     b.add_argument("--json", metavar="FILE", help="also write every figure as JSON")
     b.add_argument("--params", metavar="FILE.toml", help="SnowParams of the full effect")
+    ds = sub.add_parser("dataset", help="make a data set: snowy and clean images with every layer, "
+                                        "from a TOML spec (resumable; processes or Ray)")
+    ds.add_argument("spec", metavar="SPEC.toml", help="the spec: scenes, cameras, snow ranges (see README)")
+    ds.add_argument("--workers", type=int, default=1, metavar="N",
+                    help="worker processes (or Ray actors), each with its own GL context (default 1)")
+    ds.add_argument("--ray", nargs="?", const="local", default=None, metavar="ADDRESS",
+                    help="make the samples as Ray tasks: a local Ray without ADDRESS, or 'auto' / "
+                         "'ray://HEAD:10001' for a cluster (pip install 'snowcover[cluster]')")
+    ds.add_argument("--out", metavar="DIR", help="write the set here instead of the spec's out")
+    ds.add_argument("--samples", metavar="LIST", help="only these sample indices, e.g. 0,5,10-19")
     d = sub.add_parser("demo", help="render the built-in demo scene")
     _camera_options(d)
     d.set_defaults(output="demo.png")
@@ -397,6 +407,37 @@ def _run_render(args, scene_path):
           f"{elapsed:.2f} s to draw on {renderer.info['renderer']}, {_in_all():.2f} s in all)")
 
 
+def _indices(text: str) -> list[int]:
+    """'0,5,10-19' -> [0, 5, 10, ..., 19]."""
+    out = []
+    try:
+        for part in (p.strip() for p in text.split(",") if p.strip()):
+            a, _, b = part.partition("-")
+            out += list(range(int(a), int(b) + 1)) if b else [int(a)]
+    except ValueError:
+        raise ParamError(f"--samples {text}: give indices and ranges, like 0,5,10-19") from None
+    return out
+
+
+def _run_dataset(args) -> int:
+    from .dataset import Spec, run
+
+    spec = Spec.read(args.spec, out=args.out)
+    samples = _indices(args.samples) if args.samples else None
+    summary = run(spec, workers=args.workers, use_ray=args.ray is not None,
+                  ray_address=None if args.ray in (None, "local") else args.ray, samples=samples)
+    stages = summary["stage_seconds"]
+    split = ", ".join(f"{k} {v / max(summary['made'], 1) * 1000:.0f} ms" for k, v in stages.items())
+    print(f"wrote {spec.out}: {plural(summary['in_set'], 'sample')} of {spec.count} in the set; made "
+          f"{summary['made']} now, {summary['skipped']} were there, {summary['failed']} failed; "
+          f"{summary['samples_per_second']:.2f} samples/s with "
+          f"{plural(args.workers, 'Ray actor' if args.ray is not None else 'worker')}"
+          + (f" (a sample: {split})" if split else "") + f"; {_in_all():.1f} s in all")
+    for error in summary["errors"]:
+        print(f"snowcover: error: {error}", file=sys.stderr)
+    return EXIT_USER_ERROR if summary["failed"] else 0
+
+
 def main(argv=None) -> int:
     import signal
     import traceback
@@ -430,6 +471,10 @@ def main(argv=None) -> int:
             _run_view(args)
         elif args.command == "bench":
             _run_bench(args)
+        elif args.command == "dataset":
+            status = _run_dataset(args)
+            if status:
+                return status
     except SnowcoverError as e:
         if args.debug:
             traceback.print_exc()

@@ -45,6 +45,7 @@ class Frame:
     normal:      (H, W, 3) world unit normal as shaded; 0 on background.
     depth:       (H, W) distance along the camera's viewing axis, world units; inf on background.
     thickness:   (H, W) snow depth on the surface seen, world units; 0 on background.
+    instance:    (H, W) int32 index of the mesh seen, in scene order; -1 on background.
     """
 
     color: np.ndarray
@@ -56,6 +57,7 @@ class Frame:
     normal: np.ndarray | None = None
     depth: np.ndarray | None = None
     thickness: np.ndarray | None = None
+    instance: np.ndarray | None = None
 
     @property
     def size(self) -> tuple[int, int]:
@@ -76,6 +78,16 @@ class Frame:
         if aovs is not None:
             write_aovs(aovs, self)
         return write_image(path, self.image())
+
+    def _repr_png_(self) -> bytes:
+        """The picture as PNG bytes: a notebook (Jupyter, IPython) shows a Frame as its image."""
+        import io
+
+        from PIL import Image
+
+        buffer = io.BytesIO()
+        Image.fromarray(self.image()).save(buffer, format="PNG")
+        return buffer.getvalue()
 
     def __repr__(self) -> str:
         w, h = self.size

@@ -268,7 +268,14 @@ SNIFF_BYTES = 4096
 #: Binary STL: an 80-byte header, a uint32 triangle count, then 50 bytes a triangle.
 STL_HEADER_BYTES, STL_TRIANGLE_BYTES = 84, 50
 #: The first word of an OBJ statement (what its first non-comment line may start with).
-OBJ_STATEMENTS = {b"v", b"vn", b"vt", b"vp", b"f", b"o", b"g", b"s", b"l", b"p", b"mtllib", b"usemtl"}
+OBJ_STATEMENTS = {b"v", b"vn", b"vt", b"vp", b"f", b"o", b"g", b"s", b"l", b"p", b"mtllib", b"usemtl",
+                  b"mg", b"cstype", b"deg", b"bmat", b"step", b"curv", b"curv2", b"surf", b"call", b"csh",
+                  b"maplib", b"usemap", b"lod", b"shadow_obj", b"trace_obj", b"bevel", b"c_interp", b"d_interp"}
+#: What a file of each format was expected to start with, when its content says nothing.
+NOT_THIS_FORMAT = {"obj": "its first line is no OBJ statement (v, f, o, ...)",
+                   "stl": "neither a binary STL (its length does not match its triangle count) nor an "
+                          "ASCII one (solid ... facet)",
+                   "off": "no OFF header", "ply": "no 'ply' header"}
 #: What each format is called in a message.
 FORMAT_NAMES = {"obj": "OBJ", "ply": "PLY", "stl": "STL", "off": "OFF", "glb": "GLB", "gltf": "glTF (JSON)"}
 #: An OBJ face corner whose vertex index is 0 (OBJ counts from 1).
@@ -309,6 +316,9 @@ def _check_kind(p: Path, file_type: str):
     with open(p, "rb") as f:
         head = f.read(SNIFF_BYTES)
     kind = sniff(head, p.stat().st_size)
+    if kind is None and file_type in NOT_THIS_FORMAT and p.stat().st_size:
+        raise InputError(p, f"cannot read {FORMAT_NAMES[file_type]} file: {NOT_THIS_FORMAT[file_type]}, "
+                            "nor any other format's (truncated or corrupt?)")
     if kind is None or kind == file_type or (kind == "glb" and file_type == "gltf"):
         return
     raise InputError(p, f"is {'an' if kind in ('obj', 'off', 'stl') else 'a'} {FORMAT_NAMES[kind]} file, "

@@ -567,12 +567,13 @@ class Renderer:
 
     @_current
     def image(self, scene, camera: Camera | None = None, params: SnowParams | None = None,
-              control=None) -> np.ndarray:
-        """The image alone, the fast way: (h, w, 3) uint8 sRGB, top row first."""
+              control=None, snow: bool = True) -> np.ndarray:
+        """The image alone, the fast way: (h, w, 3) uint8 sRGB, top row first. snow False:
+        the scene without snow (plain Phong, the clean twin of a data set)."""
         self._check_size()
         params = params or SnowParams()
         camera = camera or Camera.orbit(scene, aspect=self.size[0] / self.size[1])
-        self.draw(scene, camera, params, control, write_aovs=False)
+        self.draw(scene, camera, params, control, write_aovs=False, snow=snow)
         return self.read_image()
 
     def _pass(self, gpu, camera, params, inputs, **switches):
@@ -587,22 +588,24 @@ class Renderer:
 
     @_current
     def render(self, scene, camera: Camera | None = None, params: SnowParams | None = None,
-               control=None) -> Frame:
+               control=None, snow: bool = True) -> Frame:
         """Render ``scene`` and read every intermediate back into a Frame.
 
         camera: None orbits with the defaults. control: optional (h, w) float array in
         [0, 1] stretched over the occlusion map (row 0 = north, world -z) that multiplies f_e.
+        snow: False draws the scene without snow (snow, exposure, inclination and thickness 0).
         """
         params = params or SnowParams()
         self._check_size()
         camera = camera or Camera.orbit(scene, aspect=self.size[0] / self.size[1])
-        self.draw(scene, camera, params, control)
+        self.draw(scene, camera, params, control, snow=snow)
         size = self.size
         color = readback.read_rgba(self._fbo, 0, size)
         snow = readback.read_rgba(self._fbo, 1, size)
         pos = readback.read_rgba(self._fbo, 2, size)
         nrm = readback.read_rgba(self._fbo, 3, size)
-        mask = snow[..., 3] > 0.5
+        mask = snow[..., 3] > 0.5  # coverage: the mesh's index + 1, 0 on background
+        instance = np.where(mask, np.rint(snow[..., 3]) - 1.0, -1.0).astype(np.int32)
         position = np.where(mask[..., None], pos[..., :3], np.nan).astype(np.float32)
         depth = np.where(mask, pos[..., 3], np.inf).astype(np.float32)
         normal = np.where(mask[..., None], nrm[..., :3], 0.0).astype(np.float32)
@@ -613,7 +616,7 @@ class Renderer:
             snow=np.where(mask, snow[..., 0], 0.0).astype(np.float32),
             exposure=np.where(mask, snow[..., 1], 0.0).astype(np.float32),
             inclination=np.where(mask, snow[..., 2], 0.0).astype(np.float32),
-            position=position, normal=normal, depth=depth, thickness=thickness)
+            position=position, normal=normal, depth=depth, thickness=thickness, instance=instance)
 
     def release(self):
         """Free every GPU object of this renderer, and its context when it made it. Using

@@ -155,7 +155,7 @@ def draw(ctx, programs, gpu_scene, pass_defines: dict, setup, camera=None, aspec
         _set(prog, "u_alpha_cutoff", mesh.alpha_cutoff)
         _set(prog, "u_color", mesh.color)
         _set(prog, "u_double_sided", mesh.double_sided)
-        _set(prog, "u_mesh_index", i % 256)
+        _set(prog, "u_mesh_index", i)
         gpu_scene.vertex_array(i, prog).render(moderngl.TRIANGLES)
     ctx.disable(moderngl.CULL_FACE)
 

@@ -11,11 +11,10 @@
 
 #include "exposure.glsl"
 
-layout(location = 0) out vec4 out_base;      // point on the surface (world xyz), coverage 1
+layout(location = 0) out vec4 out_base;      // point on the surface (world xyz); coverage: mesh index + 1 (0: none)
 // x: octahedral unit normal, 16 bits a number; y, z: receiver slope (float bits);
 // w: square root of the linear albedo, 8 bits a channel, and the mesh's index mod 256
 layout(location = 1) out uvec4 out_surface;
-uniform uint u_mesh_index;           // which mesh of the scene, for the resolve's seam test
 #if WRITE_AOVS
 layout(location = 2) out vec4 out_position;  // world xyz, view depth
 layout(location = 3) out vec4 out_normal;    // world unit normal, snow thickness
@@ -27,7 +26,7 @@ void main() {
     // the slope is taken here, where screen derivatives run along this triangle's plane
     vec3 sky = sky_coordinates(v_base);
     vec2 slope = receiver_slope(sky, n);
-    out_base = vec4(v_base, 1.0);
+    out_base = vec4(v_base, float(u_mesh_index + 1u));  // exact in float32 below 2^24 meshes
     out_surface = uvec4(pack_snorm16x2(oct_encode(n)), floatBitsToUint(slope),
                         pack_unorm8x4(vec4(sqrt(albedo.rgb), 0.0)) | ((u_mesh_index & 0xFFu) << 24u));
 #if WRITE_AOVS

@@ -20,7 +20,7 @@ uniform mat4 u_inverse_view_proj;    // camera clip space -> world
 uniform vec2 u_viewport;             // image size, pixels
 uniform vec3 u_eye;                  // camera position, world
 uniform float u_pixel_angle;         // world size of a pixel per unit of distance from the eye
-uniform sampler2D u_gbuffer_base;    // surface point xyz, coverage
+uniform sampler2D u_gbuffer_base;    // surface point xyz, coverage (mesh index + 1; 0: none)
 uniform usampler2D u_gbuffer_surface; // packed normal, slope, albedo (gbuffer.glsl)
 
 #include "common.glsl"
@@ -42,7 +42,7 @@ void main() {
 
 layout(location = 0) out vec4 out_color;     // linear RGB, coverage
 #if WRITE_AOVS
-layout(location = 1) out vec4 out_snow;      // f_p, f_e, f_inc, coverage
+layout(location = 1) out vec4 out_snow;      // f_p, f_e, f_inc, coverage (mesh index + 1)
 #endif
 
 // The screen derivative d(f_e) along one axis, or 0 where the neighbour in the pixel
@@ -82,7 +82,7 @@ void main() {
     vec3 snow = snow_color(n, view_dir, dfe, vector_noise(noise_a), vector_noise(noise_b));
     out_color = vec4(blend(fp, snow, lit), 1.0);
 #if WRITE_AOVS
-    out_snow = vec4(fp, fe, finc, 1.0);
+    out_snow = vec4(fp, fe, finc, base.w);
 #endif
 }
 

@@ -13,7 +13,7 @@
 
 layout(location = 0) out vec4 out_color;     // linear RGB (alpha: coverage, or f_e in LAYER 2)
 #if WRITE_AOVS
-layout(location = 1) out vec4 out_snow;      // f_p, f_e, f_inc, coverage
+layout(location = 1) out vec4 out_snow;      // f_p, f_e, f_inc, coverage (mesh index + 1; 0: none)
 layout(location = 2) out vec4 out_position;  // world xyz, view depth
 layout(location = 3) out vec4 out_normal;    // world unit normal, snow thickness
 #endif
@@ -47,7 +47,7 @@ void main() {
 #endif
 
 #if WRITE_AOVS
-    out_snow = vec4(fp, fe, finc, 1.0);
+    out_snow = vec4(fp, fe, finc, float(u_mesh_index + 1u));
     out_position = vec4(v_world, dot(v_world - u_eye, u_eye_forward));
 #if LAYER == 1
     out_normal = vec4(n, u_thickness * fp);  // method 2: the layer's depth where it shows

@@ -1,0 +1,245 @@
+"""Making a whole set: in this process, in worker processes, or as Ray tasks.
+
+Samples already made (their folder complete) are skipped, so an interrupted run is
+finished by running it again; stale temporary folders of a killed worker are removed
+first. The index (``index.jsonl``) and the COCO annotations (``annotations.json``) are
+written at the end from every sample's record, in index order, so they are the same
+whichever way and in whatever order the samples were made. ``run.json`` holds what is
+not part of the set: how long it took, and where the time went.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import time
+from pathlib import Path
+
+from ..errors import OutputError, ParamError
+from ..outputs import atomic_path
+from .sample import SAMPLES, LAYOUT, Worker, folder_name
+from .spec import Spec
+
+#: Files of the set itself, beside the samples folder.
+INDEX, COCO, SPEC_COPY, RUN_REPORT = "index.jsonl", "annotations.json", "spec.json", "run.json"
+#: The COCO category of the snow masks.
+SNOW_CATEGORY = {"id": 1, "name": "snow", "supercategory": "weather"}
+
+
+# --- one worker per process ----------------------------------------------------------------------
+_worker: Worker | None = None
+
+
+def _share_cores(workers: int):
+    """Give this process's llvmpipe its share of the cores (it starts a thread a core): N
+    processes of N threads each on N cores only take turns. No effect on a real GPU."""
+    os.environ.setdefault("LP_NUM_THREADS", str(max(1, (os.cpu_count() or 1) // workers)))
+
+
+def _init(spec: Spec, workers: int):
+    """Start-up of a worker process: its own Worker (and, on first use, its own GL context)."""
+    global _worker
+    _share_cores(workers)
+    _worker = Worker(spec)
+
+
+def _make(indices: list) -> list:
+    return _worker.make_many(indices)
+
+
+def _ray_actor():
+    import ray
+
+    @ray.remote
+    class SampleActor:
+        """One Ray worker process: a Worker of its own, so one GL context per process."""
+
+        def __init__(self, spec, workers):
+            _share_cores(workers)
+            self.worker = Worker(spec)
+
+        def make(self, indices):
+            return self.worker.make_many(indices)
+
+    return SampleActor
+
+
+# --- the set ------------------------------------------------------------------------------------
+def done(spec: Spec, index: int) -> bool:
+    return (Path(spec.out) / SAMPLES / folder_name(index, spec.count) / "record.json").is_file()
+
+
+def _prepare(spec: Spec):
+    """Make the set's folder (or check that one from the same spec is there) and remove
+    temporary folders that a killed worker left."""
+    out = Path(spec.out)
+    if out.exists() and not out.is_dir():
+        raise OutputError(out, "exists and is not a folder")
+    (out / SAMPLES).mkdir(parents=True, exist_ok=True)
+    mine = json.dumps({k: v for k, v in spec.to_dict().items() if k not in ("spec", "out")}, indent=1, sort_keys=True)
+    copy = out / SPEC_COPY
+    if copy.is_file() and copy.read_text() != mine:
+        raise OutputError(out, f"holds a set made from another spec (see its {SPEC_COPY}); give another "
+                               "out folder, or remove this one")
+    if not copy.is_file():
+        with atomic_path(copy) as tmp:
+            tmp.write_text(mine)
+    for stale in (out / SAMPLES).glob(".*.tmp"):
+        shutil.rmtree(stale, ignore_errors=True)
+
+
+def run(spec: Spec, workers: int = 1, ray_address: str | None = None, use_ray: bool = False,
+        samples=None, progress: bool | None = None) -> dict:
+    """Make every sample of ``spec`` not made yet (or only ``samples``, indices), with
+    ``workers`` processes (1: this one), or as Ray tasks (``use_ray``; ``ray_address`` None
+    starts a local Ray, or 'auto' / 'ray://host:10001' joins a cluster, ``workers`` actors).
+    Then write the index and the COCO annotations. Returns the summary (also in run.json)."""
+    from ..progress import bar
+
+    if workers < 1:
+        raise ParamError(f"--workers must be at least 1, not {workers}")
+    wanted = range(spec.count) if samples is None else sorted(set(samples))
+    for i in wanted:
+        if not 0 <= i < spec.count:
+            raise ParamError(f"sample {i} is out of range [0, {spec.count - 1}]")
+    _prepare(spec)
+    # samples of one scene one after another: a worker then keeps that scene on its GPU
+    todo = sorted((i for i in wanted if not done(spec, i)), key=lambda i: (i % len(spec.scenes), i))
+    t0 = time.perf_counter()
+    results = []
+    steps = bar(len(todo), "samples", "sample", progress)
+    try:
+        for result in _execute(spec, todo, workers, use_ray, ray_address):
+            results.append(result)
+            steps.update()
+    finally:
+        steps.close()
+    elapsed = time.perf_counter() - t0
+    failed = [r["record"] for r in results if r["record"]["status"] == "failed"]
+    records = write_index(spec, {f["index"]: f["error"] for f in failed})
+    stages = {}
+    for r in results:
+        for k, v in r["seconds"].items():
+            stages[k] = stages.get(k, 0.0) + v
+    made = len(results) - len(failed)
+    summary = {"made": made, "skipped": len(wanted) - len(todo), "failed": len(failed),
+               "in_set": sum(r["status"] == "done" for r in records), "count": spec.count,
+               "seconds": elapsed, "samples_per_second": made / elapsed if elapsed > 0 and made else 0.0,
+               "stage_seconds": stages, "workers": workers, "ray": use_ray,
+               "errors": sorted({f["error"] for f in failed})}
+    with atomic_path(Path(spec.out) / RUN_REPORT) as tmp:
+        tmp.write_text(json.dumps(summary, indent=1))
+    return summary
+
+
+def _execute(spec: Spec, todo: list, workers: int, use_ray: bool, address):
+    """Yield each sample's result as it is made."""
+    if not todo:
+        return
+    if use_ray:
+        yield from _execute_ray(spec, todo, workers, address)
+    elif workers == 1:
+        worker = Worker(spec)
+        try:
+            waiting = None
+            for i in todo:
+                nxt = worker.submit(i)
+                if waiting is not None:
+                    yield waiting.result()
+                waiting = nxt
+            yield waiting.result()
+        finally:
+            worker.close()
+    else:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        # spawn, not fork: a forked GL driver is not safe, and each worker makes its own context
+        pool = ProcessPoolExecutor(max_workers=min(workers, len(todo)),
+                                   mp_context=multiprocessing.get_context("spawn"),
+                                   initializer=_init, initargs=(spec, workers))
+        try:
+            futures = [pool.submit(_make, c) for c in _chunks(todo, workers)]
+            for f in as_completed(futures):
+                yield from f.result()
+        finally:
+            pool.shutdown(wait=True, cancel_futures=True)
+
+
+#: Most samples a worker is handed at once: enough to write one while the next renders,
+#: few enough that the progress bar moves and the workers finish together.
+CHUNK_SAMPLES = 8
+
+
+def _chunks(todo: list, workers: int) -> list:
+    size = max(1, min(CHUNK_SAMPLES, len(todo) // (4 * workers)))
+    return [todo[i:i + size] for i in range(0, len(todo), size)]
+
+
+def _execute_ray(spec: Spec, todo: list, workers: int, address):
+    try:
+        import ray
+        from ray.util import ActorPool
+    except ImportError:
+        raise ParamError("--ray needs Ray: pip install 'snowcover[cluster]'") from None
+    started = not ray.is_initialized()
+    if started:
+        import logging
+
+        # the package travels with the tasks when the cluster does not have it installed
+        ray.init(address=address, include_dashboard=False, log_to_driver=False, logging_level=logging.ERROR,
+                 runtime_env=None if address is None else {"py_modules": [str(Path(__file__).parents[1])]})
+    try:
+        actor = _ray_actor()
+        pool = ActorPool([actor.remote(spec, workers) for _ in range(min(workers, len(todo)))])
+        for results in pool.map_unordered(lambda a, c: a.make.remote(c), _chunks(todo, workers)):
+            yield from results
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def write_index(spec: Spec, failed: dict | None = None) -> list:
+    """index.jsonl (one record a sample, index order: "done", "failed" with its error
+    (``failed``: index -> error, from this run) or "missing") and annotations.json (COCO:
+    the snow mask of every made sample, RLE). Returns the records."""
+    failed = failed or {}
+    out = Path(spec.out)
+    records = []
+    for i in range(spec.count):
+        name = folder_name(i, spec.count)
+        path = out / SAMPLES / name / "record.json"
+        if path.is_file():
+            records.append(json.loads(path.read_text()))
+        else:
+            scene = spec.scene_name(spec.scenes[i % len(spec.scenes)])
+            records.append({"index": i, "folder": f"{SAMPLES}/{name}", "scene": scene, "status": "missing"})
+    lines = []
+    for r in records:
+        entry = {k: r[k] for k in ("index", "folder", "scene", "status")}
+        if r["status"] == "done":
+            entry.update(seed=r["snow"]["seed"], coverage_mean=r["coverage_mean"])
+        elif r["index"] in failed:
+            entry.update(status="failed", error=failed[r["index"]])
+        lines.append(json.dumps(entry, sort_keys=True))
+    with atomic_path(out / INDEX) as tmp:
+        tmp.write_text("\n".join(lines) + "\n")
+    images, annotations = [], []
+    for r in records:
+        if r["status"] != "done":
+            continue
+        image_id = r["index"] + 1
+        images.append({"id": image_id, "file_name": f"{r['folder']}/snowy.png",
+                       "width": r["camera"]["width"], "height": r["camera"]["height"]})
+        annotations.append({"id": image_id, "image_id": image_id, "category_id": SNOW_CATEGORY["id"],
+                            "iscrowd": 0, **r["coco"]})
+    coco = {"info": {"description": "snowcover data set", "version": "1.0"},
+            "images": images, "annotations": annotations, "categories": [SNOW_CATEGORY]}
+    with atomic_path(out / COCO) as tmp:
+        tmp.write_text(json.dumps(coco))
+    return records
+
+
+def describe_layout() -> str:
+    return "\n".join(f"{name}: {what}" for name, what in LAYOUT.items())

@@ -1,0 +1,234 @@
+"""One sample of a data set: a pure function of (spec, index), rendered and written.
+
+A :class:`Worker` holds what a process reuses between samples: one Renderer (its own GL
+context) and each scene loaded once. ``Worker.make(index)`` draws the sample from the
+spec, renders the snowy picture with every layer and its clean twin, and writes them into
+the sample's folder atomically (a hidden temporary folder renamed into place when
+complete). Everything written is a function of the spec and the index, so the same sample
+made again, by any worker, gives the same bytes.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import time
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+from .. import __version__
+from ..camera import Camera
+from ..errors import SnowcoverError
+from ..frame import to_uint8
+from .spec import Draw, Spec
+
+#: zlib level of the PNG files: 1 is several times faster to write than Pillow's default
+#: 6, at about 10-20 % more bytes.
+PNG_COMPRESS_LEVEL = 1
+#: Name of the folder holding the samples, inside the set's folder.
+SAMPLES = "samples"
+#: Fewest digits in a sample folder's name.
+MIN_DIGITS = 6
+#: The files of a sample, what each holds (the layout the README documents).
+LAYOUT = {
+    "snowy.png": "the picture with snow, 8-bit sRGB RGB",
+    "clean.png": "the same camera without snow (the clean twin), 8-bit sRGB RGB",
+    "coverage.npy": "snow coverage f_p, (H, W) float16 in [0, 1]; 0 on background",
+    "coverage.png": "the coverage as 8-bit grey (0..255)",
+    "mask.png": "binary snow mask: 255 where coverage >= mask_threshold, else 0 (8-bit grey)",
+    "depth.npy": "distance along the camera's viewing axis, (H, W) float32 world units; inf on background",
+    "normal.npy": "world unit normal as shaded, (H, W, 3) float16; 0 on background",
+    "snow_depth.npy": "snow depth on the surface seen, (H, W) float16 world units; 0 on background",
+    "instance.png": "16-bit grey: 0 on background, 1 + the mesh's index (record.json names them)",
+    "record.json": "scene, meshes, camera (intrinsics, extrinsics), every snow parameter, seed, renderer",
+}
+
+
+def folder_name(index: int, count: int) -> str:
+    return str(index).zfill(max(MIN_DIGITS, len(str(max(count - 1, 0)))))
+
+
+def _png(path: Path, image: np.ndarray):
+    Image.fromarray(image).save(path, format="PNG", compress_level=PNG_COMPRESS_LEVEL)
+
+
+def camera_record(camera: Camera, size) -> dict:
+    """Intrinsics and extrinsics of ``camera`` for an image of ``size`` (w, h) pixels.
+
+    Pixel (0, 0) is the top-left pixel and covers [0, 1] x [0, 1], so the principal point
+    is (w / 2, h / 2); pixels are square. ``camera_to_world`` is in OpenGL axes (x right,
+    y up, looking down -z); ``world_to_camera_opencv`` in OpenCV's (x right, y down,
+    looking down +z), so that K @ (R p + t) projects a world point p to pixels."""
+    w, h = size
+    fy = (h / 2.0) / math.tan(math.radians(camera.fov) / 2.0)
+    view = camera.view()
+    opencv = np.diag([1.0, -1.0, -1.0, 1.0]) @ view
+    return {
+        "width": w, "height": h, "fov_y_deg": camera.fov,
+        "fx": fy, "fy": fy, "cx": w / 2.0, "cy": h / 2.0,
+        "K": [[fy, 0.0, w / 2.0], [0.0, fy, h / 2.0], [0.0, 0.0, 1.0]],
+        "near": camera.near, "far": camera.far,
+        "eye": list(camera.eye), "target": list(camera.target), "up": list(camera.up),
+        "camera_to_world": np.linalg.inv(view).tolist(),
+        "world_to_camera_opencv": opencv.tolist(),
+    }
+
+
+def coco_rle(mask: np.ndarray) -> dict:
+    """The mask (H, W) bool as a COCO run-length encoding, with its area and box."""
+    from pycocotools import mask as coco_mask
+
+    rle = coco_mask.encode(np.asfortranarray(mask.astype(np.uint8)))
+    return {"segmentation": {"size": [int(v) for v in rle["size"]], "counts": rle["counts"].decode("ascii")},
+            "area": int(coco_mask.area(rle)), "bbox": [float(v) for v in coco_mask.toBbox(rle)]}
+
+
+class Worker:
+    """Makes samples of one spec in this process: one Renderer, scenes loaded once each.
+
+    A sample's files are written by a thread of its own while the next sample renders
+    (PNG and zlib work let go of the GIL), at most one sample behind, so a sample's arrays
+    are never held twice over."""
+
+    def __init__(self, spec: Spec):
+        from concurrent.futures import ThreadPoolExecutor
+
+        self.spec = spec
+        self._renderer = None
+        self._scenes: dict = {}
+        self._writer = ThreadPoolExecutor(max_workers=1, thread_name_prefix="snowcover-write")
+        self._pending = None
+
+    def renderer(self):
+        if self._renderer is None:
+            from ..renderer import Renderer
+
+            self._renderer = Renderer(self.spec.size)
+        return self._renderer
+
+    def scene(self, path: str):
+        """The scene at ``path``, loaded once (a file that cannot be read fails every time
+        with the same error, read once)."""
+        if path not in self._scenes:
+            import warnings
+
+            from ..io import load
+
+            try:
+                with warnings.catch_warnings():  # a repaired mesh is still a usable sample
+                    warnings.simplefilter("ignore")
+                    self._scenes[path] = load(path, up=self.spec.up)
+            except SnowcoverError as e:
+                self._scenes[path] = e
+        found = self._scenes[path]
+        if isinstance(found, SnowcoverError):
+            raise found
+        return found
+
+    def close(self):
+        """Wait for the last files, then free the renderer and its context."""
+        self._writer.shutdown(wait=True)
+        if self._renderer is not None:
+            self._renderer.release()
+            self._renderer = None
+
+    def camera(self, draw: Draw, scene) -> Camera:
+        if draw.pose is not None:
+            return Camera.from_matrix(draw.pose, draw.fov).for_image(scene, self.spec.size[0] / self.spec.size[1])
+        w, h = self.spec.size
+        return Camera.orbit(scene, draw.azimuth, draw.elevation, draw.distance, draw.fov, aspect=w / h)
+
+    def make(self, index: int) -> dict:
+        """Make sample ``index`` and write it; returns {"record": ..., "seconds": {stage: s}}.
+        A sample whose scene cannot be read returns a record with status "failed"."""
+        return self.submit(index).result()
+
+    def make_many(self, indices) -> list:
+        """Make these samples, each written while the next renders; their results in order."""
+        return [f.result() for f in [self.submit(i) for i in indices]]
+
+    def submit(self, index: int):
+        """Render sample ``index`` now and write it in the background: a Future of
+        ``make``'s result (done once the sample's folder is in place)."""
+        from concurrent.futures import Future
+
+        result = self._render(index)
+        if "write" not in result:
+            done = Future()
+            done.set_result(result)
+            return done
+        write = result.pop("write")
+        if self._pending is not None:
+            self._pending.result()  # at most one sample waits to be written
+
+        def finish():
+            t = time.perf_counter()
+            write()
+            result["seconds"]["write"] = time.perf_counter() - t
+            return result
+
+        self._pending = self._writer.submit(finish)
+        return self._pending
+
+    def _render(self, index: int) -> dict:
+        spec = self.spec
+        draw = spec.draw(index)
+        name = folder_name(index, spec.count)
+        base = {"index": index, "folder": f"{SAMPLES}/{name}", "scene": spec.scene_name(draw.scene)}
+        t0 = time.perf_counter()
+        try:
+            scene = self.scene(draw.scene)
+        except SnowcoverError as e:
+            return {"record": {**base, "status": "failed", "error": str(e)}, "seconds": {}}
+        r = self.renderer()
+        camera = self.camera(draw, scene)
+        t1 = time.perf_counter()
+        frame = r.render(scene, camera, draw.params)
+        clean = r.image(scene, camera, draw.params, snow=False)
+        t2 = time.perf_counter()
+        mask = frame.mask & (frame.snow >= spec.mask_threshold)
+        record = {
+            **base, "status": "done",
+            "meshes": [{"instance": i + 1, "name": m.name} for i, m in enumerate(scene.meshes)],
+            "camera": camera_record(camera, spec.size),
+            "snow": {k: list(v) if isinstance(v, tuple) else v for k, v in draw.params.to_dict().items()},
+            "resolved": {"thickness": r.thickness(scene, draw.params),
+                         "ring_radius": r.ring_radius(draw.params, scene)},
+            "mask_threshold": spec.mask_threshold,
+            "coverage_mean": float(frame.snow[frame.mask].mean()) if frame.mask.any() else 0.0,
+            "coco": coco_rle(mask),
+            "renderer": r.info["renderer"], "snowcover": __version__,
+        }
+        return {"record": record, "seconds": {"load": t1 - t0, "render": t2 - t1},
+                "write": lambda: self._write(spec, name, frame, clean, mask, record)}
+
+    @staticmethod
+    def _write(spec: Spec, name: str, frame, clean: np.ndarray, mask: np.ndarray, record: dict):
+        """All files of a sample into a hidden temporary folder, renamed into place at the end."""
+        samples = Path(spec.out) / SAMPLES
+        final = samples / name
+        tmp = samples / f".{name}.{os.getpid()}.tmp"
+        shutil.rmtree(tmp, ignore_errors=True)
+        tmp.mkdir(parents=True)
+        try:
+            _png(tmp / "snowy.png", frame.image())
+            _png(tmp / "clean.png", clean)
+            np.save(tmp / "coverage.npy", frame.snow.astype(np.float16))
+            _png(tmp / "coverage.png", to_uint8(frame.snow))
+            _png(tmp / "mask.png", np.where(mask, 255, 0).astype(np.uint8))
+            np.save(tmp / "depth.npy", frame.depth.astype(np.float32))
+            np.save(tmp / "normal.npy", frame.normal.astype(np.float16))
+            np.save(tmp / "snow_depth.npy", frame.thickness.astype(np.float16))
+            _png(tmp / "instance.png", (frame.instance + 1).astype(np.uint16))
+            (tmp / "record.json").write_text(json.dumps(record, indent=1, sort_keys=True))
+            if final.exists():  # made meanwhile by another run: the same bytes
+                shutil.rmtree(tmp)
+            else:
+                os.replace(tmp, final)
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise

@@ -1,0 +1,249 @@
+"""`snowcover dataset`: the spec, the layout, the layers, resuming, processes and Ray."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+from PIL import Image
+
+from snowcover import Camera, Renderer, load
+from snowcover.cli import main
+from snowcover.dataset import Spec, load as load_set
+from snowcover.dataset.sample import LAYOUT, SAMPLES, Worker
+
+SIZE = [64, 48]
+
+
+def _scenes(folder: Path):
+    """Two small scenes made in code: a box on a ground (PLY), a box and a slab (GLB)."""
+    ground = trimesh.Trimesh([[-3, 0, -3], [3, 0, -3], [3, 0, 3], [-3, 0, 3]], [[0, 2, 1], [0, 3, 2]])
+    box = trimesh.creation.box(extents=(1.0, 1.0, 1.0))
+    box.apply_translation([0, 0.5, 0])
+    trimesh.util.concatenate([ground.subdivide().subdivide(), box]).export(folder / "yard.ply")
+    slab = trimesh.creation.box(extents=(2.0, 0.1, 2.0))
+    slab.apply_translation([0, 1.2, 0])
+    scene = trimesh.Scene()
+    scene.add_geometry(ground.subdivide().subdivide(), geom_name="ground")
+    scene.add_geometry(slab, geom_name="slab")
+    scene.export(folder / "table.glb")
+
+
+def _spec(folder: Path, count=6, extra="", scenes='["*.glb", "yard.ply"]', out="set") -> Path:
+    _scenes(folder)
+    path = folder / "spec.toml"
+    path.write_text(f'out = "{out}"\nseed = 7\nsize = {SIZE}\ncount = {count}\nscenes = {scenes}\n'
+                    "[camera]\nazimuth = [0, 360]\nelevation = [15, 45]\nfov = [40, 60]\n"
+                    "[snow]\nring_radius = [0.05, 0.2]\ndirection_tilt_deg = [0, 20]\nmap_size = 512\n" + extra)
+    return path
+
+
+def _files(folder: Path) -> dict:
+    """Every file of a set but run.json (timings), relative path -> bytes."""
+    return {p.relative_to(folder).as_posix(): p.read_bytes() for p in sorted(folder.rglob("*"))
+            if p.is_file() and p.name != "run.json"}
+
+
+@pytest.fixture(scope="module")
+def made(tmp_path_factory):
+    """One set of six samples made in this process, shared by the tests that only read it."""
+    folder = tmp_path_factory.mktemp("ds")
+    spec = _spec(folder)
+    assert main(["dataset", str(spec)]) == 0
+    return folder / "set", Spec.read(spec)
+
+
+# --- the spec ------------------------------------------------------------------------------------
+@pytest.mark.parametrize("extra, says", [
+    ("colour = 3\n", "unknown key 'colour'"),
+    ("ring_samples = [0, 64]\n", "ring_samples = 64 is out of range"),
+    ("exposure_noise = [0.8, 0.2]\n", "runs backwards"),
+    ("direction = [0, -1, 0]\n", "direction or direction_tilt_deg"),
+])
+def test_a_bad_spec_is_one_line_before_any_rendering(tmp_path, capsys, extra, says):
+    spec = _spec(tmp_path, extra=extra)
+    assert main(["dataset", str(spec)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "spec.toml" in err[0] and says in err[0], err
+    assert not (tmp_path / "set").exists()
+
+
+def test_an_empty_glob_and_an_unknown_top_key_are_named(tmp_path, capsys):
+    spec = _spec(tmp_path, scenes='["nothing/*.obj"]')
+    assert main(["dataset", str(spec)]) == 2
+    assert "'nothing/*.obj' matches no scene file" in capsys.readouterr().err
+    spec.write_text(spec.read_text().replace("count = 6", "count = 6\nworkers = 3"))
+    assert main(["dataset", str(spec)]) == 2
+    assert "unknown key(s) workers" in capsys.readouterr().err
+
+
+def test_draws_are_a_pure_function_of_spec_and_index(tmp_path):
+    spec = Spec.read(_spec(tmp_path, count=50))
+    a, b = spec.draw(17), Spec.read(tmp_path / "spec.toml").draw(17)
+    assert a == b
+    draws = [spec.draw(i) for i in range(50)]
+    assert len({d.params.seed for d in draws}) == 50  # each its own noise
+    assert all(15 <= d.elevation <= 45 and 0.05 <= d.params.ring_radius <= 0.2 for d in draws)
+    tilts = [np.degrees(np.arccos(-d.params.direction[1])) for d in draws]
+    assert max(tilts) <= 20 + 1e-9 and max(tilts) > 10
+    assert {Path(d.scene).name for d in draws} == {"table.glb", "yard.ply"}
+
+
+# --- the layout and the layers -----------------------------------------------------------------
+def test_the_layout_and_the_index_match_the_docs(made):
+    out, spec = made
+    for i in range(spec.count):
+        files = sorted(p.name for p in (out / SAMPLES / f"{i:06d}").iterdir())
+        assert files == sorted(LAYOUT)
+    readme = (Path(__file__).parents[1] / "README.md").read_text()
+    for name in [*LAYOUT, "index.jsonl", "annotations.json", "spec.json", "run.json"]:
+        assert f"{name}`" in readme, name  # (sample files as `samples/NNNNNN/name`)
+    index = [json.loads(line) for line in (out / "index.jsonl").read_text().splitlines()]
+    assert [e["index"] for e in index] == list(range(6)) and all(e["status"] == "done" for e in index)
+    record = json.loads((out / SAMPLES / "000000" / "record.json").read_text())
+    for key in ("scene", "meshes", "camera", "snow", "renderer", "mask_threshold"):
+        assert key in record
+    cam = record["camera"]
+    assert cam["width"] == SIZE[0] and np.asarray(cam["K"]).shape == (3, 3)
+    assert np.asarray(cam["camera_to_world"]).shape == (4, 4)
+
+
+def test_layers_are_the_frame_made_again(made):
+    """Each layer equals what the library renders for that sample's draw: the mask is the
+    coverage thresholded, the clean twin a render with snow off, the instance ids the meshes."""
+    out, spec = made
+    ds = load_set(out)
+    assert len(ds) == 6
+    renderer = Renderer(tuple(SIZE))
+    for i in (0, 1):
+        s = ds[i]
+        draw = spec.draw(i)
+        scene = load(draw.scene)
+        cam = Camera.orbit(scene, draw.azimuth, draw.elevation, draw.distance, draw.fov, aspect=SIZE[0] / SIZE[1])
+        frame = renderer.render(scene, cam, draw.params)
+        np.testing.assert_array_equal(s["snowy"], frame.image())
+        np.testing.assert_array_equal(s["mask"], frame.mask & (frame.snow >= spec.mask_threshold))
+        assert s["mask"].any() and (~s["mask"] & frame.mask).any()  # not all, not nothing
+        np.testing.assert_allclose(s["coverage"], frame.snow, atol=1e-3)
+        np.testing.assert_array_equal(s["clean"], renderer.image(scene, cam, draw.params, snow=False))
+        assert not np.array_equal(s["clean"], s["snowy"])
+        np.testing.assert_array_equal(s["instance"], frame.instance)
+        assert set(np.unique(s["instance"])) == {-1, *range(len(scene.meshes))}
+        np.testing.assert_array_equal(s["depth"], frame.depth)
+        np.testing.assert_allclose(s["normal"], frame.normal, atol=1e-3)
+        assert [m["name"] for m in s["record"]["meshes"]] == [m.name for m in scene.meshes]
+    renderer.release()
+
+
+@pytest.mark.filterwarnings("ignore::DeprecationWarning")  # pycocotools 2.0.11 under NumPy 2
+def test_coco_annotations_decode_to_the_masks(made):
+    from pycocotools.coco import COCO
+
+    out, _ = made
+    coco = COCO(str(out / "annotations.json"))
+    ds = load_set(out)
+    assert len(coco.getImgIds()) == 6
+    for i in range(6):
+        ann = coco.loadAnns(coco.getAnnIds(imgIds=[i + 1]))[0]
+        np.testing.assert_array_equal(coco.annToMask(ann).astype(bool), ds[i]["mask"])
+        assert coco.loadImgs([i + 1])[0]["file_name"] == f"samples/{i:06d}/snowy.png"
+
+
+def test_a_sample_made_alone_gives_the_same_bytes(made, tmp_path):
+    out, spec = made
+    again = tmp_path / "again"
+    assert main(["dataset", spec.path, "--out", str(again), "--samples", "3"]) == 0
+    a, b = _files(out / SAMPLES / "000003"), _files(again / SAMPLES / "000003")
+    assert a == b and len(a) == len(LAYOUT)
+    index = [json.loads(line) for line in (again / "index.jsonl").read_text().splitlines()]
+    assert [e["status"] for e in index] == ["missing"] * 3 + ["done"] + ["missing"] * 2
+
+
+def test_a_frame_shows_itself_in_a_notebook(made):
+    import io
+
+    renderer = Renderer((32, 24))
+    frame = renderer.render(load(made[1].scenes[0]))
+    np.testing.assert_array_equal(np.asarray(Image.open(io.BytesIO(frame._repr_png_()))), frame.image())
+    renderer.release()
+
+
+def test_given_poses(tmp_path):
+    spec = _spec(tmp_path, count=2)
+    eye = np.array([4.0, 3.0, 4.0])
+    cam = Camera(tuple(eye), (0.0, 0.5, 0.0), 45.0)
+    poses = [{"camera_to_world": cam.to_matrix().tolist(), "fov": 45.0}] * 2
+    (tmp_path / "poses.json").write_text(json.dumps(poses))
+    text = spec.read_text()
+    text = text[:text.index("[camera]")] + 'poses = "poses.json"\n' + text[text.index("[snow]"):]
+    spec.write_text(text)
+    assert main(["dataset", str(spec)]) == 0
+    record = load_set(tmp_path / "set")[0]["record"]
+    np.testing.assert_allclose(record["camera"]["camera_to_world"], cam.to_matrix(), atol=1e-9)
+
+
+# --- failures, interruptions, processes, Ray ---------------------------------------------------
+def test_a_corrupt_scene_fails_its_samples_and_the_rest_is_made(tmp_path, capsys):
+    spec = _spec(tmp_path, count=4, scenes='["yard.ply", "broken.obj"]')
+    (tmp_path / "broken.obj").write_bytes(b"v 0 0 0\nv 1 0 0\nf 1 2 7\n")
+    assert main(["dataset", str(spec)]) == 2
+    cap = capsys.readouterr()
+    assert "2 failed" in cap.out and "broken.obj" in cap.err and "line 3 uses vertex 7" in cap.err
+    index = [json.loads(line) for line in (tmp_path / "set" / "index.jsonl").read_text().splitlines()]
+    assert [e["status"] for e in index] == ["done", "failed", "done", "failed"]
+    assert "broken.obj" in index[1]["error"]
+
+
+def _wait_for(folder: Path, n: int, proc, timeout=120):
+    deadline = time.time() + timeout
+    while time.time() < deadline and proc.poll() is None:
+        if folder.is_dir() and len([p for p in folder.iterdir() if not p.name.startswith(".")]) >= n:
+            return
+        time.sleep(0.05)
+
+
+@pytest.mark.parametrize("how", [signal.SIGKILL, signal.SIGTERM])
+def test_an_interrupted_run_finished_by_a_second_equals_an_uninterrupted_one(tmp_path, how):
+    spec = _spec(tmp_path, count=12)
+    whole = tmp_path / "whole"
+    assert main(["dataset", str(spec), "--out", str(whole)]) == 0
+    cut = tmp_path / "cut"
+    proc = subprocess.Popen([sys.executable, "-m", "snowcover", "dataset", str(spec), "--out", str(cut)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    _wait_for(cut / SAMPLES, 3, proc)
+    os.kill(proc.pid, how)
+    proc.wait(60)
+    made_before = [p.name for p in (cut / SAMPLES).iterdir() if not p.name.startswith(".")]
+    assert 0 < len(made_before) < 12, "the run was not cut mid-way"
+    (cut / SAMPLES / ".000011.999.tmp").mkdir(exist_ok=True)  # what a killed writer leaves
+    assert main(["dataset", str(spec), "--out", str(cut)]) == 0
+    assert _files(cut) == _files(whole)
+    assert not [p for p in cut.rglob(".*")], "a temporary file was left"
+
+
+def test_worker_processes_make_the_same_set(made, tmp_path):
+    out, spec = made
+    assert main(["dataset", spec.path, "--out", str(tmp_path / "two"), "--workers", "2"]) == 0
+    assert _files(tmp_path / "two") == _files(out)
+
+
+def test_ray_makes_the_same_set_as_worker_processes(made, tmp_path):
+    pytest.importorskip("ray", reason="Ray is the 'cluster' extra (make installs it)")
+    out, spec = made
+    assert main(["dataset", spec.path, "--out", str(tmp_path / "ray"), "--ray", "--workers", "2"]) == 0
+    assert _files(tmp_path / "ray") == _files(out)
+
+
+def test_a_set_from_another_spec_is_not_mixed_in(made, tmp_path, capsys):
+    out, spec = made
+    other = _spec(tmp_path, count=6, extra="exposure_noise = 0.1\n")
+    assert main(["dataset", str(other), "--out", str(out)]) == 2
+    assert "made from another spec" in capsys.readouterr().err
