@@ -75,6 +75,8 @@ def test_every_shipped_program_compiles(renderer):
     cache.get("sky.glsl", ALPHA_CUTOUT=1)
     cache.get("ring_pack.glsl", RING_SAMPLES=5)
     cache.get("vertex_snow.glsl", varyings=("out_snow",), RING_SAMPLES=8, NOISE_OCTAVES=3, PACKED_RING=1)
+    assert len(cache) == cache.max_programs and cache.evicted > 0  # bounded while it compiled them all
+    cache.release()  # the session renderer's context keeps no programs of this cache
 
 
 def test_too_much_packed_ring_memory_is_refused_before_any_work(renderer):

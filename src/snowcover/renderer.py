@@ -2,13 +2,17 @@
 
 Caches by content: the scene's GPU buffers (per Scene object: scenes are immutable),
 the noise volume by (seed, size), the occlusion map by (scene, direction, map size),
-the packed ring by (map, ring offsets), programs by (file, defines).
+the packed ring by (map, ring offsets), programs by (file, defines). Each keeps one entry
+and releases it when it is replaced, but programs: the MAX_PROGRAMS most recently used
+(gl/programs.py), with the VAOs made for them. A renderer dropped without release() is
+released when it is collected (_release_gl).
 """
 
 from __future__ import annotations
 
 import functools
 import time
+import weakref
 from contextlib import contextmanager
 
 import moderngl
@@ -18,8 +22,9 @@ from .camera import Camera
 from .errors import GLError, ParamError
 from .frame import Frame
 from .gl import programs as gl_programs
-from .gl.context import create_context, describe
+from .gl.context import create_context, describe, egl_current, egl_make_current
 from .gl.meshes import GL_SRGB8_ALPHA8, GpuScene
+from .heap import fix_mmap_threshold
 from .noise import noise_volume
 from .params import (AUTO_NOISE_TILE_FRACTION, AUTO_RING_RADIUS_FRACTION, AUTO_THICKNESS_FRACTION,
                      SnowParams)
@@ -52,6 +57,75 @@ def normalize_cube_faces(size: int) -> bytes:
     return np.ascontiguousarray(np.stack(out)).tobytes()
 
 
+#: A renderer's attributes that hold GL objects (or lists, tuples or dicts of them; ctx and
+#: programs apart), released by _release_gl, framebuffers before what they draw into.
+GL_ATTRIBUTES = ("_gbuffer_aov_fbo", "_gbuffer_fbo", "_fbo", "_layer_fbo", "_image_fbo", "_gbuffer",
+                 "_targets", "_image_tex", "_depth", "_gpu_scene", "_sky", "_noise", "_cube", "_control",
+                 "_white", "_ring_packed", "_empty_vaos")
+#: Attributes that only keep data alive for a cache (numpy arrays, the scene); dropped too.
+CACHE_ATTRIBUTES = ("_vertex_snow", "_vertex_control", "_control_ref", "_last_color")
+
+
+def _release_gl(state: dict, collected: bool = False) -> None:
+    """Free the GL objects of a renderer, given its attribute dict, and the context it made.
+
+    Run once, by ``release()`` or when a dropped renderer is collected (``collected``: at
+    any moment, maybe in the middle of another renderer's work): the EGL context current
+    before is current again afterwards (unless it was this one), and the objects are
+    deleted only when this renderer's context did become current, so no other context
+    loses objects of the same names. A context handed in (a window's) is never released,
+    and never made current by the collector (its window may be gone by then: its objects
+    are freed here only if it is current anyway, else with the context).
+    """
+    ctx = state.get("ctx")
+    if ctx is None:
+        return
+    state["ctx"] = None  # from here on the renderer is released, whatever happens below
+    owned = state.get("_owns_ctx", False)
+    mine = state.get("_egl_context")
+    before = egl_current()
+    try:
+        usable = False
+        if collected and not owned and (mine is None or before is None or before[3] != mine):
+            pass  # the host's context, not current: leave it alone
+        elif not isinstance(ctx.mglo, moderngl.InvalidObject):  # a window may have gone first
+            ctx.__enter__()
+            now = egl_current()
+            # did this renderer's context become current? (its handle, for an EGL one; no
+            # EGL context at all, for a window's GLX one)
+            usable = (now is not None and now[3] == mine) if mine is not None else now is None
+        if usable:
+            for name in GL_ATTRIBUTES:
+                value = state.get(name)
+                for r in (value.values() if isinstance(value, dict) else
+                          value if isinstance(value, (list, tuple)) else (value,)):
+                    if r is not None:
+                        r.release()
+            if state.get("programs") is not None:
+                state["programs"].release()
+    finally:
+        for name in GL_ATTRIBUTES + CACHE_ATTRIBUTES:  # keep no GPU wrappers or data alive
+            if name in state:
+                value = state[name]
+                state[name] = type(value)() if isinstance(value, (list, dict)) else None
+        if before is not None and before[3] != mine:
+            egl_make_current(before)  # another renderer's context: current again
+        elif owned:
+            egl_make_current(None)  # this one: not current, so destroying it frees it now
+        if owned:
+            ctx.release()
+
+
+def _forget_program(state: dict, program) -> None:
+    """ProgramCache evicts ``program``: release the VAOs a renderer made for it."""
+    gpu = state.get("_gpu_scene")
+    if gpu is not None:
+        gpu.forget_program(program)
+    vao = (state.get("_empty_vaos") or {}).pop(program.glo, None)
+    if vao is not None:
+        vao.release()
+
+
 def _current(method):
     """Make this renderer's context current before ``method``: several renderers (or a
     window) may live in one process, and GL calls go to whichever context is current.
@@ -75,8 +149,17 @@ class Renderer:
     """
 
     def __init__(self, size=(800, 600), ctx: moderngl.Context | None = None):
+        fix_mmap_threshold()  # once per process: freed frames go back to the system (heap.py)
         self._owns_ctx = ctx is None  # a context it made is released with it
         self.ctx = ctx if ctx is not None else create_context()
+        self.ctx.__enter__()
+        #: This renderer's EGL context handle (None for a window's GLX one): release()
+        #: checks that it is current before deleting GL objects by name.
+        self._egl_context = (egl_current() or (None,) * 4)[3]
+        # release() runs this once; a renderer dropped without release() runs it when it is
+        # collected. It holds the attribute dict, never the renderer itself.
+        self._finalizer = weakref.finalize(self, _release_gl, self.__dict__, True)
+        self._finalizer.atexit = False  # at exit the process's memory goes anyway
         self._setup(size)
 
     def __enter__(self) -> "Renderer":
@@ -87,7 +170,8 @@ class Renderer:
 
     @_current
     def _setup(self, size):
-        self.programs = gl_programs.ProgramCache(self.ctx)
+        self.programs = gl_programs.ProgramCache(self.ctx)  # at most MAX_PROGRAMS
+        self.programs.on_evict(functools.partial(_forget_program, self.__dict__))
         self._gpu_scene = None
         self._sky = None
         self._sky_key = None
@@ -620,18 +704,9 @@ class Renderer:
 
     def release(self):
         """Free every GPU object of this renderer, and its context when it made it. Using
-        the renderer afterwards is a GLError; releasing it again does nothing."""
-        if self.ctx is None:
-            return
-        self.ctx.__enter__()
-        self._release_targets()
-        for r in [self._gpu_scene, self._sky, self._noise, self._cube, self._control, self._white, *self._ring_packed,
-                  *self._empty_vaos.values()]:
-            if r is not None:
-                r.release()
-        self.programs.release()
-        if self._owns_ctx:
-            self.ctx.release()
-        self.ctx = None
+        the renderer afterwards is a GLError; releasing it again does nothing. A renderer
+        dropped without it is released the same way when it is collected."""
+        if self._finalizer.detach() is not None:  # alive: not released nor collected yet
+            _release_gl(self.__dict__)
 
     close = release

@@ -148,7 +148,7 @@ class Viewer:
         self.frames = 0
         self._title_at = 0.0
         self._shots = 0
-        self._display = self.renderer.programs.get("display.glsl")
+        self._display = self.renderer.programs.get("display.glsl", pin=True)  # kept: never evicted
         self._quad = self.ctx.vertex_array(self._display, [])
         self.imgui = imgui
         imgui.create_context()
@@ -371,6 +371,10 @@ class Viewer:
         return last
 
     def close(self):
+        # the renderer's GL objects go while the window's context still exists (the
+        # collector would leave a window's context alone, and the window with it)
+        self._quad.release()
+        self.renderer.release()
         self.window.destroy()
 
     # --- the panel ------------------------------------------------------------------------------

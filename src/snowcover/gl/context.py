@@ -6,6 +6,8 @@ vendor driver on one with). A window hands in its own context instead.
 
 from __future__ import annotations
 
+import functools
+
 import moderngl
 
 from ..errors import GLError
@@ -38,6 +40,51 @@ def describe(ctx: moderngl.Context) -> dict:
     return {"renderer": ctx.info.get("GL_RENDERER", "?"),
             "vendor": ctx.info.get("GL_VENDOR", "?"),
             "gl_version": ctx.info.get("GL_VERSION", "?")}
+
+
+#: eglGetCurrentSurface's readdraw argument.
+EGL_DRAW, EGL_READ = 0x3059, 0x305A
+
+
+@functools.lru_cache(maxsize=1)
+def _egl():
+    """libEGL through ctypes (the library glcontext draws with), or None."""
+    import ctypes
+
+    try:
+        egl = ctypes.CDLL("libEGL.so.1")
+    except OSError:
+        return None
+    for name in ("eglGetCurrentDisplay", "eglGetCurrentContext", "eglGetCurrentSurface"):
+        getattr(egl, name).restype = ctypes.c_void_p
+    egl.eglGetCurrentSurface.argtypes = [ctypes.c_int]
+    egl.eglMakeCurrent.argtypes = [ctypes.c_void_p] * 4
+    egl.eglMakeCurrent.restype = ctypes.c_uint
+    return egl
+
+
+def egl_current():
+    """(display, draw, read, context) of the EGL context current in this thread, or None
+    when none is (or EGL cannot be loaded)."""
+    egl = _egl()
+    if egl is None or not egl.eglGetCurrentContext():
+        return None
+    return (egl.eglGetCurrentDisplay(), egl.eglGetCurrentSurface(EGL_DRAW),
+            egl.eglGetCurrentSurface(EGL_READ), egl.eglGetCurrentContext())
+
+
+def egl_make_current(state) -> None:
+    """Make ``state`` (from egl_current) current again in this thread; None: make no EGL
+    context current."""
+    egl = _egl()
+    if egl is None:
+        return
+    if state is None:
+        display = egl.eglGetCurrentDisplay()
+        if display:
+            egl.eglMakeCurrent(display, None, None, None)
+        return
+    egl.eglMakeCurrent(*state)
 
 
 def release_headless_current() -> None:

@@ -118,6 +118,12 @@ class GpuScene:
         """One VAO per mesh for ``program`` (see ``vertex_array``)."""
         return [self.vertex_array(i, program, indexed) for i in range(len(self.meshes))]
 
+    def forget_program(self, program: moderngl.Program) -> None:
+        """Release the VAOs made for ``program`` (before it is released: the cache is keyed
+        by its GL name, which a later program may be given)."""
+        for key in [k for k in self._vaos if k[0] == program.glo]:
+            self._vaos.pop(key).release()
+
     def write_offsets(self, offsets: list):
         """Method 1: upload each mesh's (n, 3) float32 unit-thickness displacement."""
         for m, o in zip(self.meshes, offsets):

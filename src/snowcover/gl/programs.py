@@ -10,6 +10,7 @@ number with ``#line``, so a compiler message is rewritten to name the right file
 from __future__ import annotations
 
 import re
+from collections import OrderedDict
 from functools import lru_cache
 from importlib import resources
 
@@ -21,6 +22,12 @@ SHADER_PACKAGE = "snowcover.gl.shaders"
 _INCLUDE = re.compile(r'^\s*#include\s+"([^"]+)"\s*$')
 #: Compiler messages: Mesa writes "0:12(5): error", NVIDIA "0(12) : error".
 _MESSAGE_LOCATION = re.compile(r"\b(\d+)(?::(\d+)\(\d+\)|\((\d+)\))")
+#: Most programs a ProgramCache keeps, programs: the least recently used one beyond this is
+#: released. One draw needs at most about 21 (sky 2, ring pack 1, vertex snow 1, 8 per-mesh
+#: variants of each of method 2's two layers, resolve 1), usually under 8; on llvmpipe a
+#: program takes 1 to 1.6 MB of process memory, so the cache stays under about 200 MB. A
+#: working set beyond it compiles again (a few ms through Mesa's shader cache).
+MAX_PROGRAMS = 128
 
 
 @lru_cache(maxsize=None)
@@ -75,13 +82,31 @@ def _rewrite_log(log: str, files: list[str]) -> str:
 
 
 class ProgramCache:
-    """Programs of one context, cached by (file, defines)."""
+    """Programs of one context, cached by (file, defines): the ``max_programs`` most
+    recently used (MAX_PROGRAMS), the least recently used released beyond that. Pinned
+    programs (``get(..., pin=True)``, for a caller that keeps one) are never released
+    before ``release()``. ``on_evict(fn)``: ``fn(program)`` is called before an evicted
+    program is released, so VAOs made for it can be released with it."""
 
-    def __init__(self, ctx: moderngl.Context):
+    def __init__(self, ctx: moderngl.Context, max_programs: int = MAX_PROGRAMS):
+        if max_programs < 1:
+            raise ValueError(f"max_programs must be at least 1, not {max_programs}")
         self.ctx = ctx
-        self._cache: dict = {}
+        self.max_programs = int(max_programs)
+        self._cache: OrderedDict = OrderedDict()
+        self._pinned: set = set()
+        self._evict_listeners: list = []
+        #: How many programs were compiled and how many released to stay within the bound.
+        self.compiled = 0
+        self.evicted = 0
 
-    def get(self, name: str, varyings: tuple = (), **defines) -> moderngl.Program:
+    def __len__(self) -> int:
+        return len(self._cache)
+
+    def on_evict(self, fn) -> None:
+        self._evict_listeners.append(fn)
+
+    def get(self, name: str, varyings: tuple = (), *, pin: bool = False, **defines) -> moderngl.Program:
         """The program of file ``name``; with ``varyings``, a vertex-only program whose
         outputs of those names are captured by transform feedback."""
         key = (name, tuple(varyings), tuple(sorted(defines.items())))
@@ -93,10 +118,30 @@ class ProgramCache:
                 prog = self.ctx.program(vertex_shader=vs, fragment_shader=fs, varyings=tuple(varyings))
             except moderngl.Error as e:
                 raise GLError(f"shader {name} failed to compile:\n{_rewrite_log(str(e), files)}") from None
+            self.compiled += 1
             self._cache[key] = prog
+            self._evict(keep=key)
+        else:
+            self._cache.move_to_end(key)
+        if pin:
+            self._pinned.add(key)
         return prog
+
+    def _evict(self, keep):
+        """Release least recently used unpinned programs (never ``keep``, the one just
+        made) until at most ``max_programs`` remain."""
+        excess = len(self._cache) - self.max_programs
+        if excess <= 0:
+            return
+        for key in [k for k in self._cache if k not in self._pinned and k != keep][:excess]:
+            prog = self._cache.pop(key)
+            for fn in self._evict_listeners:
+                fn(prog)
+            prog.release()
+            self.evicted += 1
 
     def release(self):
         for p in self._cache.values():
             p.release()
         self._cache.clear()
+        self._pinned.clear()
