@@ -683,6 +683,14 @@ class Renderer:
         self._check_size()
         camera = camera or Camera.orbit(scene, aspect=self.size[0] / self.size[1])
         self.draw(scene, camera, params, control, snow=snow)
+        return self.read_frame()
+
+    @_current
+    def read_frame(self) -> Frame:
+        """The last draw made with intermediates (``render``, or ``draw`` with write_aovs),
+        read back into a Frame."""
+        if self._fbo is None:
+            raise GLError("read_frame() reads the last draw's intermediates: draw() with write_aovs first")
         size = self.size
         color = readback.read_rgba(self._fbo, 0, size)
         snow = readback.read_rgba(self._fbo, 1, size)

@@ -168,7 +168,7 @@ class Worker:
         def finish():
             t = time.perf_counter()
             write()
-            result["seconds"]["write"] = time.perf_counter() - t
+            result["seconds"]["encode and write"] = time.perf_counter() - t
             return result
 
         self._pending = self._writer.submit(finish)
@@ -187,9 +187,13 @@ class Worker:
         r = self.renderer()
         camera = self.camera(draw, scene)
         t1 = time.perf_counter()
-        frame = r.render(scene, camera, draw.params)
-        clean = r.image(scene, camera, draw.params, snow=False)
+        r.draw(scene, camera, draw.params)
+        r.ctx.finish()
         t2 = time.perf_counter()
+        frame = r.read_frame()
+        t3 = time.perf_counter()
+        clean = r.image(scene, camera, draw.params, snow=False)  # drawn and read back
+        t4 = time.perf_counter()
         mask = frame.mask & (frame.snow >= spec.mask_threshold)
         record = {
             **base, "status": "done",
@@ -203,7 +207,8 @@ class Worker:
             "coco": coco_rle(mask),
             "renderer": r.info["renderer"], "snowcover": __version__,
         }
-        return {"record": record, "seconds": {"load": t1 - t0, "render": t2 - t1},
+        return {"record": record, "seconds": {"load": t1 - t0, "render": t2 - t1, "read-back": t3 - t2,
+                                              "clean twin": t4 - t3, "record": time.perf_counter() - t4},
                 "write": lambda: self._write(spec, name, frame, clean, mask, record)}
 
     @staticmethod
