@@ -89,6 +89,13 @@ class Variant:
     params: SnowParams
     snow: bool = True
     sky_every_frame: bool = False
+    moving: bool = False   # a snowfall in which one model moves every frame
+
+
+#: The ``moving`` variant: the second model slides this many model widths across the
+#: ground over MOVING_FRAMES frames (a step of the snowfall each), under a snowfall of
+#: MOVING_RATE_M_PER_H, full cover after MOVING_COVER_H.
+MOVING_SLIDE_WIDTHS, MOVING_FRAMES, MOVING_RATE_M_PER_H, MOVING_COVER_H = 1.0, 1000, 0.002, 0.5
 
 
 def variants(full: SnowParams) -> list[Variant]:
@@ -106,7 +113,23 @@ def variants(full: SnowParams) -> list[Variant]:
     v.append(Variant("no_displacement", full.replace(displacement="off")))
     v.append(Variant("vertex_snow_readback", full.replace(vertex_snow="readback"), sky_every_frame=True))
     v.append(Variant("sky_every_frame", full, sky_every_frame=True))
+    v.append(Variant("moving", full, moving=True))
     return v
+
+
+def _moving_snowfall(scene, params):
+    """A snowfall over the bench scene whose second model slides a little every step."""
+    from .snowfall import Snowfall
+    from .timeline import Timeline
+
+    lo, hi = scene.meshes[1].bounds
+    slide = MOVING_SLIDE_WIDTHS * float(hi[0] - lo[0])
+    timeline = Timeline.from_dict({
+        "duration_h": float(MOVING_FRAMES), "rate_m_per_h": MOVING_RATE_M_PER_H, "cover_h": MOVING_COVER_H,
+        "step_h": 1.0,
+        "move": [{"mesh": scene.meshes[1].name, "keys": [{"t_h": 0.0, "translate": [0, 0, 0]},
+                                                          {"t_h": float(MOVING_FRAMES), "translate": [0, 0, slide]}]}]})
+    return Snowfall(scene, timeline, params)
 
 
 @dataclass
@@ -141,13 +164,18 @@ def _frames(renderer, scene, variant: Variant, first: int, frames: int, passes: 
     for i in range(first - WARMUP_FRAMES, first + frames):
         cam = Camera.orbit(scene, azimuth=30.0 + ORBIT_STEP_DEG * i, elevation=25.0, aspect=aspect)
         sky = vs = 0.0
+        instant = None
+        if variant.moving:  # one step: the map and every vertex's snow made again, accumulated
+            fall = passes.setdefault("_snowfall", [_moving_snowfall(scene, variant.params)])[0]
+            sky = _timed(lambda: fall.step(renderer, 1.0), ctx)
+            instant = fall.instant()
         if variant.sky_every_frame:
             renderer.invalidate_sky()
             sky = _timed(lambda: renderer.sky_map(scene, variant.params), ctx)
             if variant.snow and variant.params.displacement == "method1":
                 vs = _timed(lambda: renderer.vertex_snow(scene, variant.params), ctx)
         def draw():
-            renderer.draw(scene, cam, variant.params, write_aovs=False, snow=variant.snow)
+            renderer.draw(scene, cam, variant.params, write_aovs=False, snow=variant.snow, instant=instant)
 
         surf = _timed(draw, ctx)
         read = _timed(renderer.read_image, ctx)
@@ -167,7 +195,7 @@ def _frames(renderer, scene, variant: Variant, first: int, frames: int, passes: 
 
 
 def _result(renderer, scene, variant: Variant, passes: dict) -> Result:
-    ms = {k: float(np.median(v)) for k, v in passes.items() if v}
+    ms = {k: float(np.median(v)) for k, v in passes.items() if v and not k.startswith("_")}
     return Result(renderer.size, variant.name, 1000.0 / ms["frame"], ms, len(passes["frame"]),
                   scene.triangle_count)
 

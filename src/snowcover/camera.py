@@ -116,8 +116,9 @@ def _framed_eye(points, offset, fov_deg, aspect) -> np.ndarray:
     return view.T @ np.array([_centred(x, depth), _centred(y, depth), ez])  # back to world axes
 
 
-#: Bisection steps that centre the picture (each halves the error in the tangent).
-CENTRING_STEPS = 60
+#: Bisection steps that centre the picture: on a sample of at most CENTRING_SAMPLE points
+#: first (each step halves the error in the tangent), then on all points from there.
+CENTRING_STEPS, CENTRING_FINE_STEPS, CENTRING_SAMPLE = 48, 16, 2048
 
 
 def _centred(u: np.ndarray, depth: np.ndarray) -> float:
@@ -125,17 +126,22 @@ def _centred(u: np.ndarray, depth: np.ndarray) -> float:
     distances ``depth`` in front of it: the smallest half-angle tangent T for which some e
     has |u - e| <= T depth for every point, found by bisection; e is then where the two
     extreme rays meet the axis at equal angles."""
-    def interval(t):
-        return np.max(u - t * depth), np.min(u + t * depth)
+    def interval(t, uu, dd):
+        return np.max(uu - t * dd), np.min(uu + t * dd)
 
-    lo, hi = 0.0, 1.0
-    while interval(hi)[0] > interval(hi)[1]:
-        hi *= 2.0
-    for _ in range(CENTRING_STEPS):
-        mid = 0.5 * (lo + hi)
-        left, right = interval(mid)
-        lo, hi = (mid, hi) if left > right else (lo, mid)
-    left, right = interval(hi)
+    def bisect(lo, hi, uu, dd, steps):
+        while interval(hi, uu, dd)[0] > interval(hi, uu, dd)[1]:
+            lo, hi = hi, hi * 2.0 + 1e-12
+        for _ in range(steps):
+            mid = 0.5 * (lo + hi)
+            left, right = interval(mid, uu, dd)
+            lo, hi = (mid, hi) if left > right else (lo, mid)
+        return lo, hi
+
+    stride = max(1, len(u) // CENTRING_SAMPLE)
+    lo, _ = bisect(0.0, 1.0, u[::stride], depth[::stride], CENTRING_STEPS)  # a sample needs less
+    lo, hi = bisect(lo, lo * (1.0 + 1e-6) + 1e-12, u, depth, CENTRING_FINE_STEPS)
+    left, right = interval(hi, u, depth)
     return 0.5 * (left + right)
 
 

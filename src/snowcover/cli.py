@@ -104,6 +104,10 @@ def _snow_options(p: argparse.ArgumentParser):
                    help="split only the faces with an edge longer than M world units, by "
                         "longest-edge bisection, until none is longer (conforming: no T-junctions, "
                         "so the snow does not crack), so coarse geometry can carry a snow edge")
+    p.add_argument("--timeline", metavar="T.toml",
+                   help="a snowfall: how long and fast it snows, what moves, the wind (see README)")
+    p.add_argument("--at", type=float, default=None, metavar="HOURS",
+                   help="with --timeline: the instant to show, hours (default: its end)")
 
 
 #: Name of the image ``render`` writes without -o: the scene's name with this suffix, in
@@ -199,6 +203,23 @@ def build_parser() -> argparse.ArgumentParser:
                          "'ray://HEAD:10001' for a cluster (pip install 'snowcover[cluster]')")
     ds.add_argument("--out", metavar="DIR", help="write the set here instead of the spec's out")
     ds.add_argument("--samples", metavar="LIST", help="only these sample indices, e.g. 0,5,10-19")
+    a = sub.add_parser("animate", help="render a snowfall (or a turntable) to .mp4, .gif or a folder of PNGs")
+    a.add_argument("scene", nargs="?", help="OBJ, PLY, STL, OFF, GLB or glTF file (default: the demo scene)")
+    a.add_argument("-o", "--output", required=True, help="out.mp4, out.gif, or a folder name for PNG frames")
+    a.add_argument("--up", choices=("y", "z"), default="y", help="the file's up axis (default y)")
+    a.add_argument("--size", type=_size, default=(640, 480), metavar="WxH", help="frame size (default 640x480)")
+    a.add_argument("--frames", type=int, default=48, metavar="N", help="frames in all (default 48)")
+    a.add_argument("--fps", type=int, default=12, help="frames a second of the video (default 12)")
+    a.add_argument("--turntable", action="store_true",
+                   help="spin the camera once round the scene over the frames (without --timeline: "
+                        "a static snowy scene)")
+    for flag, meta, text in (("--azimuth", "DEG", "camera azimuth (default 35; a turntable starts there)"),
+                             ("--elevation", "DEG", "camera elevation (default 25)"),
+                             ("--distance", "M", "camera distance (default: frame the scene)"),
+                             ("--fov", "DEG", "vertical field of view (default 40)")):
+        a.add_argument(flag, type=float, default=None, metavar=meta, help=text)
+    a.add_argument("--aov", metavar="DIR", help="also write every frame's intermediates into DIR/frame_NNNNN")
+    _snow_options(a)
     d = sub.add_parser("demo", help="render the built-in demo scene")
     _camera_options(d)
     d.set_defaults(output="demo.png")
@@ -273,6 +294,67 @@ def _scene(args, scene_path):
     return scene
 
 
+def _timeline(args, scene):
+    """The --timeline of a command, checked against the scene, and the --at instant
+    (hours; default its end). (None, None) without one."""
+    if getattr(args, "timeline", None) is None:
+        if getattr(args, "at", None) is not None:
+            raise ParamError("--at needs --timeline T.toml")
+        return None, None
+    from .timeline import Timeline
+
+    timeline = Timeline.read(args.timeline)
+    timeline.check(scene)
+    at = timeline.duration_h if getattr(args, "at", None) is None else args.at
+    if not 0.0 <= at <= timeline.duration_h:
+        raise ParamError(f"--at {at:g} is outside the timeline's [0, {timeline.duration_h:g}] hours")
+    return timeline, at
+
+
+def _instant(timeline, at, scene, renderer, params, control):
+    """Snow from 0 to ``at`` hours at the timeline's step (a progress bar on a terminal)."""
+    from .progress import bar
+    from .snowfall import Snowfall
+
+    fall = Snowfall(scene, timeline, params)
+    steps = bar(len(timeline.steps(at)) - 1, "snowfall", "step")
+    try:
+        fall.run(renderer, at, control=control, progress=lambda t: steps.update())
+    finally:
+        steps.close()
+    return fall.instant()
+
+
+def _run_animate(args):
+    from . import outputs, video
+    from .renderer import MAX_IMAGE_SIDE, Renderer
+
+    w, h = args.size
+    if not (1 <= w <= MAX_IMAGE_SIDE and 1 <= h <= MAX_IMAGE_SIDE):
+        raise ParamError(f"--size {w}x{h}: width and height must be in [1, {MAX_IMAGE_SIDE}] pixels")
+    kind = video.output_kind(args.output)
+    if kind == "frames":
+        outputs.check_folder(args.output)
+    else:
+        outputs.check_output(args.output, {".mp4", ".gif"})
+    if args.aov:
+        outputs.check_folder(args.aov)
+    if args.at is not None:
+        raise ParamError("animate runs the whole timeline: --at is for render and export")
+    params = _params(args)
+    control = load_control(args.control) if args.control else None
+    scene = _scene(args, args.scene)
+    timeline, _ = _timeline(args, scene)
+    orbit = {k: getattr(args, k) for k in ("azimuth", "elevation", "distance", "fov") if getattr(args, k) is not None}
+    _orbit(scene, w / h, orbit)  # a bad camera is refused before any frame
+    renderer = Renderer(args.size)
+    done = video.animate(scene, args.output, renderer, params, timeline, frames=args.frames, fps=args.fps,
+                         turntable=args.turntable, orbit=orbit, aov=args.aov, control=control)
+    what = f"{timeline.duration_h:g} h of snow in {done['steps']} steps" if timeline else "a turntable"
+    print(f"wrote {args.output} ({plural(done['frames'], 'frame')} of {w}x{h} at {args.fps} fps, {what}; "
+          f"{done['fps_rendered']:.1f} frames/s made on {renderer.info['renderer']}, {_in_all():.1f} s in all)")
+
+
 def _run_export(args):
     from . import export, outputs
     from .renderer import Renderer
@@ -282,9 +364,11 @@ def _run_export(args):
     control = load_control(args.control) if args.control else None
     t0 = time.perf_counter()
     scene = _scene(args, args.scene)
+    timeline, at = _timeline(args, scene)
     renderer = Renderer((1, 1))  # only the occlusion map is drawn
+    instant = _instant(timeline, at, scene, renderer, params, control) if timeline else None
     counts = export.export(scene, out, renderer, params, control=control, snow_only=args.snow_only,
-                           up=args.up)
+                           up=args.up, instant=instant)
     done = time.perf_counter()
     print(f"wrote {out} ({plural(counts['meshes'], 'mesh', 'meshes')}, {plural(counts['vertices'], 'vertex', 'vertices')}, "
           f"{plural(counts['triangles'], 'triangle')}; {done - t0:.2f} s to load and export, "
@@ -313,8 +397,10 @@ def _run_view(args):
     _orbit(scene, args.size[0] / args.size[1], orbit)  # refuse a bad camera before the window
     from .viewer import view  # the window toolkit loads only now
 
+    timeline, at = _timeline(args, scene)
     shown = view(scene, params, args.size, control, frames=args.frames, screenshot=args.screenshot,
-                 ui=not args.no_ui, headless=True if args.headless else None, **orbit)
+                 ui=not args.no_ui, headless=True if args.headless else None, timeline=timeline, at=at,
+                 **orbit)
     if args.screenshot:
         w, h = shown["size"]
         print(f"wrote {args.screenshot} ({w}x{h}, frame {shown['frames']} of {args.frames}, "
@@ -389,16 +475,19 @@ def _run_render(args, scene_path):
     params = _params(args)
     control = load_control(args.control) if args.control else None
     scene = _scene(args, scene_path)
-    cam_kwargs = {k: v for k, v in (("azimuth", args.azimuth), ("elevation", args.elevation),
-                                    ("distance", args.distance), ("fov", args.fov)) if v is not None}
+    timeline, at = _timeline(args, scene)
+    cam_kwargs = dict(timeline.camera_at(at)) if timeline else {}
+    cam_kwargs.update({k: v for k, v in (("azimuth", args.azimuth), ("elevation", args.elevation),
+                                         ("distance", args.distance), ("fov", args.fov)) if v is not None})
     camera = _orbit(scene, args.size[0] / args.size[1], cam_kwargs)
     t0 = time.perf_counter()
     renderer = Renderer(args.size)
+    instant = _instant(timeline, at, scene, renderer, params, control) if timeline else None
     if args.aov:  # every intermediate read back as float32 arrays
-        frame = renderer.render(scene, camera, params, control=control)
+        frame = renderer.render(scene, camera, params, control=control, instant=instant)
         image = frame.image()
     else:  # the picture alone: an 8-bit target, a fraction of the memory and time
-        image = renderer.image(scene, camera, params, control=control)
+        image = renderer.image(scene, camera, params, control=control, instant=instant)
     elapsed = time.perf_counter() - t0
     if args.aov:
         outputs.write_aovs(args.aov, frame)
@@ -471,6 +560,8 @@ def main(argv=None) -> int:
             _run_view(args)
         elif args.command == "bench":
             _run_bench(args)
+        elif args.command == "animate":
+            _run_animate(args)
         elif args.command == "dataset":
             status = _run_dataset(args)
             if status:

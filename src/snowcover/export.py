@@ -82,17 +82,48 @@ def _albedo(mesh) -> np.ndarray:
     return rgb
 
 
-def snowy_meshes(scene, renderer, params, control=None) -> list[SnowyMesh]:
-    """Displace every mesh of ``scene`` by its method-1 snow (renderer: any Renderer)."""
-    snow = renderer.vertex_snow(scene, params, control)
-    thickness = renderer.thickness(scene, params)
+def instant_snow(scene, params, instant) -> list:
+    """A snowfall's moment as per-vertex snow: VertexSnow per mesh whose ``snow`` is the
+    coverage clamp(A / τ, 0, 1) and ``offset`` the depth r A along the welded normals
+    (world units, so the thickness is 1)."""
+    from .vertex_snow import VertexSnow, weld_offsets
+
     out = []
-    for mesh, vs in zip(scene.meshes, snow):
+    for m, a in zip(scene.meshes, instant.exposure_time):
+        a = np.asarray(a, dtype=np.float64)
+        cover = np.clip(a / instant.cover_h, 0.0, 1.0).astype(np.float32)
+        depth = instant.rate_m_per_h * a if params.displacement != "off" else np.zeros_like(a)
+        offset = weld_offsets(m.positions, m.normals.astype(np.float64), depth)
+        out.append(VertexSnow(cover, cover, cover, offset))
+    return out
+
+
+def _pose(mesh, positions, normals, model):
+    """Positions and normals of ``mesh`` moved by a rigid ``model`` (4, 4), or as they are."""
+    if model is None:
+        return positions, normals
+    m = np.asarray(model, dtype=np.float64)
+    return ((positions.astype(np.float64) @ m[:3, :3].T + m[:3, 3]).astype(np.float32),
+            (normals.astype(np.float64) @ m[:3, :3].T).astype(np.float32))
+
+
+def snowy_meshes(scene, renderer, params, control=None, instant=None) -> list[SnowyMesh]:
+    """Displace every mesh of ``scene`` by its method-1 snow (renderer: any Renderer), or
+    by a snowfall's ``instant``: each mesh where it is then, by the depth gathered."""
+    if instant is None:
+        snow, thickness = renderer.vertex_snow(scene, params, control), renderer.thickness(scene, params)
+        models = [None] * len(scene.meshes)
+    else:
+        snow, thickness, models = instant_snow(scene, params, instant), 1.0, instant.pose.transforms
+    out = []
+    for mesh, vs, model in zip(scene.meshes, snow, models):
         colour = (1.0 - vs.snow[:, None]) * _albedo(mesh) + vs.snow[:, None] * np.asarray(params.snow_color)
         rgba = np.concatenate([colour, mesh.colors[:, 3:4]], axis=1)
         moved = mesh.positions + thickness * vs.offset
+        normals = displaced_normals(mesh, moved)
+        moved, normals = _pose(mesh, moved, normals, model)
         out.append(SnowyMesh(moved, mesh.faces.astype(np.int64), vs.snow, rgba, mesh.name,
-                             mesh.double_sided, displaced_normals(mesh, moved)))
+                             mesh.double_sided, normals))
     return out
 
 
@@ -188,7 +219,8 @@ def _trimesh(m: SnowyMesh, linear_colours: bool, to_file=None) -> trimesh.Trimes
     return t
 
 
-def export(scene, path, renderer, params, control=None, snow_only: bool = False, up: str = "y") -> dict:
+def export(scene, path, renderer, params, control=None, snow_only: bool = False, up: str = "y",
+           instant=None) -> dict:
     """Write the snowy scene (or its snow layer alone) to ``path`` (.glb, .ply, .obj).
 
     PLY and OBJ hold one mesh, so the meshes are concatenated there. OBJ has no place for
@@ -197,15 +229,21 @@ def export(scene, path, renderer, params, control=None, snow_only: bool = False,
     """
     path = check_output(path, MESH_EXTENSIONS)
     kind = MESH_EXTENSIONS[path.suffix.lower()]
-    meshes = snowy_meshes(scene, renderer, params, control)
+    meshes = snowy_meshes(scene, renderer, params, control, instant)
     if snow_only:
-        thickness = renderer.thickness(scene, params)
-        if thickness <= 0.0:
+        thickness = renderer.thickness(scene, params) if instant is None else 1.0
+        if thickness <= 0.0 or (instant is not None and params.displacement == "off"):
             why = "displacement is off" if params.displacement == "off" else "thickness is 0"
             raise OutputError(path, f"--snow-only needs snow with depth, and {why}")
-        snow = renderer.vertex_snow(scene, params, control)
-        meshes = [s for s in (snow_layer(m, vs, thickness, params.snow_color, m.name) for m, vs in zip(scene.meshes, snow))
-                  if s is not None]
+        snow = renderer.vertex_snow(scene, params, control) if instant is None else instant_snow(scene, params, instant)
+        models = [None] * len(scene.meshes) if instant is None else instant.pose.transforms
+        layers = [(snow_layer(m, vs, thickness, params.snow_color, m.name), model)
+                  for m, vs, model in zip(scene.meshes, snow, models)]
+        meshes = []
+        for layer, model in layers:
+            if layer is not None:
+                layer.positions = _pose(None, layer.positions, np.zeros_like(layer.positions), model)[0]
+                meshes.append(layer)
         if not meshes:
             raise OutputError(path, "no snow lies anywhere in the scene, so there is no layer to write")
         for m in meshes:

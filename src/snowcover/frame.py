@@ -46,6 +46,8 @@ class Frame:
     depth:       (H, W) distance along the camera's viewing axis, world units; inf on background.
     thickness:   (H, W) snow depth on the surface seen, world units; 0 on background.
     instance:    (H, W) int32 index of the mesh seen, in scene order; -1 on background.
+    exposure_time: (H, W) a snowfall's exposure-time A, hours (``snow`` is then its
+                 coverage clamp(A / τ, 0, 1)); None for a single frame.
     """
 
     color: np.ndarray
@@ -58,6 +60,7 @@ class Frame:
     depth: np.ndarray | None = None
     thickness: np.ndarray | None = None
     instance: np.ndarray | None = None
+    exposure_time: np.ndarray | None = None
 
     @property
     def size(self) -> tuple[int, int]:

@@ -123,7 +123,8 @@ def check_folder(folder) -> tuple[Path, Path]:
 def write_aovs(folder, frame: Frame) -> Path:
     """Write every intermediate of ``frame`` into ``folder`` (created if missing):
     float32 .npy arrays top row first (snow, exposure, inclination, position, normal,
-    depth), color.png and a PNG preview of each scalar. All or nothing."""
+    depth, thickness; a snowfall's exposure_time), color.png and a PNG preview of each
+    scalar. All or nothing."""
     folder, parent = check_folder(folder)
     try:
         staging = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=parent))
@@ -132,6 +133,9 @@ def write_aovs(folder, frame: Frame) -> Path:
     try:
         for name in Frame.AOV_NAMES:
             np.save(staging / f"{name}.npy", np.ascontiguousarray(getattr(frame, name), dtype=np.float32))
+        if frame.exposure_time is not None:  # a snowfall's: hours of full exposure gathered
+            np.save(staging / "exposure_time.npy", np.ascontiguousarray(frame.exposure_time, dtype=np.float32))
+            Image.fromarray(_preview(frame.exposure_time, frame.mask, fraction=False)).save(staging / "exposure_time.png")
         Image.fromarray(frame.image()).save(staging / "color.png")
         for name in ("snow", "exposure", "inclination"):
             Image.fromarray(_preview(getattr(frame, name), frame.mask)).save(staging / f"{name}.png")

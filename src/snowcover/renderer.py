@@ -14,6 +14,7 @@ import functools
 import time
 import weakref
 from contextlib import contextmanager
+from dataclasses import replace
 
 import moderngl
 import numpy as np
@@ -31,7 +32,8 @@ from .params import (AUTO_NOISE_TILE_FRACTION, AUTO_RING_RADIUS_FRACTION, AUTO_T
 from .passes.displace import gpu_vertex_snow
 from .vertex_snow import from_values, vertex_snow
 from .passes import readback, surface
-from .passes.sky import pack_ring, render_sky_map, ring_offsets
+from .passes.accumulate import upload_instant
+from .passes.sky import footprint, pack_ring, render_sky_map, ring_offsets, union
 
 #: Largest image side accepted, pixels (GL_MAX_RENDERBUFFER_SIZE is at least this on
 #: every driver we target; llvmpipe allows 16384).
@@ -59,11 +61,22 @@ def normalize_cube_faces(size: int) -> bytes:
 
 #: A renderer's attributes that hold GL objects (or lists, tuples or dicts of them; ctx and
 #: programs apart), released by _release_gl, framebuffers before what they draw into.
-GL_ATTRIBUTES = ("_gbuffer_aov_fbo", "_gbuffer_fbo", "_fbo", "_layer_fbo", "_image_fbo", "_gbuffer",
-                 "_targets", "_image_tex", "_depth", "_gpu_scene", "_sky", "_noise", "_cube", "_control",
-                 "_white", "_ring_packed", "_empty_vaos")
+GL_ATTRIBUTES = ("_timeline_fbo", "_gbuffer_aov_fbo", "_gbuffer_fbo", "_fbo", "_layer_fbo", "_image_fbo",
+                 "_gbuffer", "_timeline_tex", "_targets", "_image_tex", "_depth", "_gpu_scene", "_sky",
+                 "_sky_static", "_noise", "_cube", "_control", "_white", "_ring_packed", "_empty_vaos")
 #: Attributes that only keep data alive for a cache (numpy arrays, the scene); dropped too.
-CACHE_ATTRIBUTES = ("_vertex_snow", "_vertex_control", "_control_ref", "_last_color")
+CACHE_ATTRIBUTES = ("_vertex_snow", "_vertex_control", "_control_ref", "_last_color", "_instant_ref")
+
+
+def _moving_corners(scene, pose) -> np.ndarray:
+    """(k, 3) world corners of the boxes of the meshes ``pose`` moves, where it puts them."""
+    out = []
+    for mesh, t in zip(scene.meshes, pose.transforms):
+        if t is not None:
+            lo, hi = mesh.bounds
+            box = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+            out.append(box @ np.asarray(t)[:3, :3].T + np.asarray(t)[:3, 3])
+    return np.concatenate(out) if out else np.zeros((0, 3))
 
 
 def _release_gl(state: dict, collected: bool = False) -> None:
@@ -175,6 +188,9 @@ class Renderer:
         self._gpu_scene = None
         self._sky = None
         self._sky_key = None
+        self._sky_static = None  # a snowfall's map of the meshes that stay
+        self._sky_static_key = None
+        self._sky_moving = None  # where the moving meshes lie in the last map made from it
         self._ring_key = None
         self._ring_packed: list = []
         self._noise = None
@@ -189,6 +205,8 @@ class Renderer:
         self._layer_fbo = None
         self._vertex_key = None
         self._vertex_snow = None
+        self._offsets_hold = None  # which per-vertex snow the GPU's offsets are made from
+        self._last_timeline = False
         self._gbuffer = None
         self._gbuffer_fbo = None
         self._gbuffer_aov_fbo = None
@@ -325,13 +343,31 @@ class Renderer:
             self._gbuffer_aov_fbo = fbos
         return self._gbuffer_aov_fbo
 
+    def _timeline_fbos(self):
+        """A snowfall's G-buffer: (image, with-AOV) geometry framebuffers that also hold the
+        object-space point and residual (RGBA32F, 16 bytes a pixel more), made on first use."""
+        if getattr(self, "_timeline_fbo", None) is None:
+            self._gbuffer_fbos()
+            self._gbuffer_aov_fbos()
+            fb, d, tex = self.ctx.framebuffer, self._depth, self._gbuffer
+            with self._allocating("a snowfall's G-buffer (16 bytes a pixel)", self.size) as made:
+                obj = made(self.ctx.texture(self.size, 4, dtype="f4"))
+                obj.filter = (moderngl.NEAREST, moderngl.NEAREST)
+                fbos = (made(fb(color_attachments=[*tex, obj], depth_attachment=d)),
+                        made(fb(color_attachments=[*tex, *self._targets[2:4], obj], depth_attachment=d)))
+            self._timeline_tex, self._timeline_fbo = obj, fbos
+        return self._timeline_fbo
+
     def _release_gbuffer(self):
-        for r in [*(getattr(self, "_gbuffer_aov_fbo", None) or []), *(getattr(self, "_gbuffer", None) or []),
+        for r in [*(getattr(self, "_timeline_fbo", None) or []), getattr(self, "_timeline_tex", None),
+                  *(getattr(self, "_gbuffer_aov_fbo", None) or []), *(getattr(self, "_gbuffer", None) or []),
                   *(getattr(self, "_gbuffer_fbo", None) or [])]:
-            r.release()
+            if r is not None:
+                r.release()
         self._gbuffer = None
         self._gbuffer_fbo = None
         self._gbuffer_aov_fbo = None
+        self._timeline_fbo = self._timeline_tex = None
 
     def _scene(self, scene) -> GpuScene:
         if self._gpu_scene is None or self._gpu_scene.scene is not scene:
@@ -343,16 +379,48 @@ class Renderer:
             self.stats["upload"] += 1
         return self._gpu_scene
 
-    @_current
-    def sky_map(self, scene, params: SnowParams):
-        """The occlusion map for ``scene`` along ``params.direction`` (cached)."""
+    def _posed(self, scene, pose=None) -> GpuScene:
+        """The scene on the GPU with every mesh where ``pose`` (snowfall.Pose) puts it."""
         gpu = self._scene(scene)
-        key = (id(scene), params.direction, params.map_size)
+        gpu.set_pose(None if pose is None else pose.transforms)
+        return gpu
+
+    @_current
+    def sky_map(self, scene, params: SnowParams, pose=None):
+        """The occlusion map for ``scene`` along ``params.direction`` (cached), its meshes
+        where ``pose`` (snowfall.Pose) puts them: made again only when that changes."""
+        gpu = self._posed(scene, pose)
+        key = (id(scene), params.direction, params.map_size, None if pose is None else pose.key)
         if key != self._sky_key:
-            if self._sky is not None:
-                self._sky.release()
+            fit = None if pose is None else pose.sky_points
+            moving = None if pose is None else [t is not None for t in pose.transforms]
+            base = None
+            if moving is not None and any(moving) and not all(moving):
+                # the meshes that stay, drawn once for this fit and direction; each map
+                # then starts from a copy of theirs and draws only the moving ones
+                static_key = (id(scene), params.direction, params.map_size, pose.key[1], tuple(moving))
+                if static_key != self._sky_static_key:
+                    self._sky_static = render_sky_map(self.ctx, self.programs, gpu, params.direction,
+                                                      params.map_size, self._white, fit_points=fit,
+                                                      reuse=self._sky_static, only=[not m for m in moving])
+                    self._sky_static_key = static_key
+                base = self._sky_static
+            restore = None
+            if base is not None:
+                corners = _moving_corners(scene, pose)
+                now = footprint(base.view, corners, params.map_size)
+                state = self._sky_moving  # (static key, rectangle) of what the last map holds
+                if state is not None and state[0] == self._sky_static_key and self._sky is not None \
+                        and self._sky.size == params.map_size:
+                    restore = union(state[1], now)  # only where the movers were or are
+                self._sky_moving = (self._sky_static_key, now)
+            else:
+                self._sky_moving = None
+            # the old map's texture is drawn over (or released, at another size)
             self._sky = render_sky_map(self.ctx, self.programs, gpu, params.direction,
-                                       params.map_size, self._white)
+                                       params.map_size, self._white, fit_points=fit, reuse=self._sky,
+                                       only=moving if base is not None else None, base=base, restore=restore,
+                                       view=None if base is None else base.view)
             self._sky_key = key
             self._ring_key = None
             self.stats["sky"] += 1
@@ -395,11 +463,12 @@ class Renderer:
         return 1.0 / max(tile, 1e-30)
 
     @_current
-    def vertex_snow(self, scene, params: SnowParams, control=None) -> list:
+    def vertex_snow(self, scene, params: SnowParams, control=None, pose=None) -> list:
         """Method 1's pre-processing (§4.1.1): per-vertex snow of every mesh from the
-        read-back occlusion map (a list of vertex_snow.VertexSnow), cached with the map."""
+        read-back occlusion map (a list of vertex_snow.VertexSnow), cached with the map;
+        the meshes where ``pose`` (snowfall.Pose) puts them."""
         self._control_texture(control)  # checked (and uploaded) before any work
-        sky = self.sky_map(scene, params)
+        sky = self.sky_map(scene, params, pose)
         ring, _ = self._ring(params)
         key = (self._sky_key, ring.tobytes(), params.exposure_noise, params.inclination_noise,
                params.depth_bias, params.curvature_bias, params.seed, params.noise_size,
@@ -407,19 +476,23 @@ class Renderer:
                params.vertex_snow, params.packed_ring)
         if key != self._vertex_key:
             if params.vertex_snow == "gpu":
-                inputs = self.surface_inputs(scene, params, control)
+                inputs = self.surface_inputs(scene, params, control, pose)
                 values = gpu_vertex_snow(self.ctx, self.programs, self._gpu_scene, params, inputs, self._image_fbo)
                 self._vertex_snow = [from_values(m, v) for m, v in zip(scene.meshes, values)]
             else:
                 volume = noise_volume(params.seed, params.noise_size)
+                models = [None] * len(scene.meshes) if pose is None else pose.transforms
                 self._vertex_snow = [
                     vertex_snow(m, sky.data(), params, ring, self.ring_radius(params), volume,
-                                self.noise_frequency(scene, params), control)
-                    for m in scene.meshes]
-            self._gpu_scene.write_offsets([v.offset for v in self._vertex_snow])
+                                self.noise_frequency(scene, params), control, model)
+                    for m, model in zip(scene.meshes, models)]
             self._vertex_key = key
+            self._offsets_hold = None
             self._vertex_control = control  # keep it alive so id() stays unique
             self.stats["vertex_snow"] += 1
+        if self._offsets_hold != key:  # (a snowfall's instant may have put its own there)
+            self._gpu_scene.write_offsets([v.offset for v in self._vertex_snow])
+            self._offsets_hold = key
         return self._vertex_snow
 
     def _ring(self, params: SnowParams):
@@ -531,9 +604,9 @@ class Renderer:
                                  "fewer samples")
 
     @_current
-    def surface_inputs(self, scene, params: SnowParams, control=None) -> surface.SurfaceInputs:
+    def surface_inputs(self, scene, params: SnowParams, control=None, pose=None) -> surface.SurfaceInputs:
         self.check_limits(params)
-        sky = self.sky_map(scene, params)
+        sky = self.sky_map(scene, params, pose)
         ring, packed = self._ring(params)
         return surface.SurfaceInputs(
             sky=sky, ring=ring, ring_radius=self.ring_radius(params), ring_packed=packed,
@@ -543,17 +616,34 @@ class Renderer:
 
     @_current
     def draw(self, scene, camera: Camera, params: SnowParams, control=None, *,
-             write_aovs=True, snow=True):
+             write_aovs=True, snow=True, instant=None):
         """Render into the renderer's own targets without reading back. The camera is
         taken as drawn in this image (Camera.for_image: an orbit made without an aspect is
-        framed for this size, unset clip planes fitted to the scene)."""
+        framed for this size, unset clip planes fitted to the scene). ``instant``: a
+        snowfall's moment (snowfall.Instant): its pose, wind and accumulated snow."""
         self._check_size()
         camera = camera.for_image(scene, self.size[0] / self.size[1])
-        inputs = self.surface_inputs(scene, params, control)
-        gpu = self._scene(scene)
-        method = params.displacement if (snow and inputs.thickness > 0) else "off"
-        if method == "method1":
-            self.vertex_snow(scene, params, control)
+        pose = None if instant is None else instant.pose
+        if instant is not None:
+            if params.displacement == "method2":
+                raise ParamError("a snowfall draws its depth with method 1 (or displacement off), "
+                                 "not method 2, whose layer follows f_inc alone")
+            params = params.replace(direction=instant.direction)
+        inputs = self.surface_inputs(scene, params, control, pose)
+        gpu = self._posed(scene, pose)
+        method = params.displacement if (snow and (inputs.thickness > 0 or instant is not None)) else "off"
+        if method == "method1" or (instant is not None and snow):
+            now = self.vertex_snow(scene, params, control, pose)
+        timeline = instant is not None and snow
+        if timeline:
+            deepest = upload_instant(gpu, scene, instant, now, method == "method1")
+            self._offsets_hold = ("instant", id(instant))
+            self._instant_ref = instant  # keep it alive so id() stays unique
+            inputs = replace(inputs, thickness=deepest if method == "method1" else 0.0,
+                             cover_scale=instant.elapsed_h / instant.cover_h, cover_h=instant.cover_h)
+            if method == "method1" and deepest <= 0.0:
+                method = "off"
+        self._last_timeline = timeline and write_aovs
         bg = params.background
         fbo, layer_fbo = self._aov_fbos() if write_aovs else (self._image_fbo, self._image_fbo)
         self._last_color = self._targets[0] if write_aovs else self._image_tex
@@ -564,7 +654,7 @@ class Renderer:
             self.ctx.enable_direct(GL_FRAMEBUFFER_SRGB)
         try:
             self._draw_passes(gpu, camera, params, inputs, fbo, layer_fbo, bg, method, deferred,
-                              write_aovs, snow)
+                              write_aovs, snow, timeline)
         finally:
             if not write_aovs:
                 self.ctx.disable_direct(GL_FRAMEBUFFER_SRGB)
@@ -573,7 +663,7 @@ class Renderer:
             self._mark("surface")
 
     def _draw_passes(self, gpu, camera, params, inputs, fbo, layer_fbo, bg, method, deferred,
-                     write_aovs, snow):
+                     write_aovs, snow, timeline=False):
         w, h = self.size
         with self.ctx.scope(fbo, enable=moderngl.DEPTH_TEST):
             self.ctx.viewport = (0, 0, w, h)
@@ -581,7 +671,7 @@ class Renderer:
             fbo.clear(*bg, 0.0, depth=1.0)
             if deferred:
                 self._deferred(gpu, camera, params, inputs, write_aovs,
-                               displace=1 if method == "method1" else 0)
+                               displace=1 if method == "method1" else 0, timeline=timeline)
             elif method == "method2":  # §4.1.2: surfaces first, then the snow layer over them
                 self._pass(gpu, camera, params, inputs, write_aovs=write_aovs, snow=True, displace=0, layer=1)
                 with self.ctx.scope(layer_fbo, enable=moderngl.DEPTH_TEST | moderngl.BLEND):
@@ -594,7 +684,7 @@ class Renderer:
                         self.ctx.depth_func = "<"
             else:
                 self._pass(gpu, camera, params, inputs, write_aovs=write_aovs, snow=snow,
-                           displace=1 if method == "method1" else 0, layer=0)
+                           displace=1 if method == "method1" else 0, layer=0, timeline=timeline)
 
     def _mark(self, name):
         """With ``profile``: finish the GPU's work and book the time since the last mark."""
@@ -606,11 +696,14 @@ class Renderer:
             self.pass_ms[name] = (now - self._mark_time) * 1000.0
         self._mark_time = now
 
-    def _deferred(self, gpu, camera, params, inputs, write_aovs, displace):
+    def _deferred(self, gpu, camera, params, inputs, write_aovs, displace, timeline=False):
         """Deferred shading: the geometry pass into the G-buffer (and, with AOVs, straight
-        into the position and normal targets), then the full-screen resolve."""
+        into the position and normal targets), then the full-screen resolve. ``timeline``:
+        the G-buffer holds the object-space point and residual too."""
         image_geometry, coverage = self._gbuffer_fbos()
         aov_geometry, aov_resolve = self._gbuffer_aov_fbos() if write_aovs else (None, None)
+        if timeline:
+            image_geometry, aov_geometry = self._timeline_fbos()
         w, h = self.size
         aspect = w / h
         # coverage 0 where nothing is drawn (the depth is cleared with the targets already,
@@ -622,7 +715,8 @@ class Renderer:
         with self.ctx.scope(geometry, enable=moderngl.DEPTH_TEST):
             self.ctx.viewport = (0, 0, w, h)
             surface.draw(self.ctx, self.programs, gpu,
-                         surface.defines(params, write_aovs, displace=displace, control=inputs.has_control),
+                         surface.defines(params, write_aovs, displace=displace, control=inputs.has_control,
+                                         timeline=timeline),
                          lambda prog: surface.set_uniforms(prog, camera, aspect, params, inputs),
                          camera=camera, aspect=aspect, program="gbuffer.glsl",
                          thickness=inputs.thickness if displace == 1 else 0.0)
@@ -634,8 +728,9 @@ class Renderer:
             self.ctx.depth_func = ">"
             target.depth_mask = False
             try:
+                gbuffer = [*self._gbuffer, self._timeline_tex] if timeline else self._gbuffer
                 surface.resolve(self.ctx, self.programs, camera, aspect, self.size, params, inputs,
-                                self._gbuffer, write_aovs, self._empty_vaos)
+                                gbuffer, write_aovs, self._empty_vaos, timeline=timeline)
             finally:  # the next draw must find the usual state even after an error here
                 target.depth_mask = True
                 self.ctx.depth_func = "<"
@@ -651,38 +746,42 @@ class Renderer:
 
     @_current
     def image(self, scene, camera: Camera | None = None, params: SnowParams | None = None,
-              control=None, snow: bool = True) -> np.ndarray:
+              control=None, snow: bool = True, instant=None) -> np.ndarray:
         """The image alone, the fast way: (h, w, 3) uint8 sRGB, top row first. snow False:
-        the scene without snow (plain Phong, the clean twin of a data set)."""
+        the scene without snow (plain Phong, the clean twin of a data set); instant: a
+        snowfall's moment (see ``render``)."""
         self._check_size()
         params = params or SnowParams()
         camera = camera or Camera.orbit(scene, aspect=self.size[0] / self.size[1])
-        self.draw(scene, camera, params, control, write_aovs=False, snow=snow)
+        self.draw(scene, camera, params, control, write_aovs=False, snow=snow, instant=instant)
         return self.read_image()
 
-    def _pass(self, gpu, camera, params, inputs, **switches):
+    def _pass(self, gpu, camera, params, inputs, timeline=False, **switches):
         aspect = self.size[0] / self.size[1]
         # method 2's layer is displaced along f_inc-weighted normals and may fold: no culling
         cull = camera if switches.get("layer", 0) != 2 else None
         surface.draw(self.ctx, self.programs, gpu,
-                     surface.defines(params, control=inputs.has_control, **switches),
+                     surface.defines(params, control=inputs.has_control, timeline=timeline, **switches),
                      lambda prog: surface.set_uniforms(prog, camera, aspect, params, inputs),
                      camera=cull, aspect=aspect,
                      thickness=inputs.thickness if switches.get("displace", 0) == 1 else 0.0)
 
     @_current
     def render(self, scene, camera: Camera | None = None, params: SnowParams | None = None,
-               control=None, snow: bool = True) -> Frame:
+               control=None, snow: bool = True, instant=None) -> Frame:
         """Render ``scene`` and read every intermediate back into a Frame.
 
         camera: None orbits with the defaults. control: optional (h, w) float array in
         [0, 1] stretched over the occlusion map (row 0 = north, world -z) that multiplies f_e.
         snow: False draws the scene without snow (snow, exposure, inclination and thickness 0).
+        instant: a snowfall's moment (``Snowfall.instant()``): the meshes where it puts them,
+        its wind, and its snow: ``snow`` is the coverage, ``thickness`` the depth r A,
+        ``exposure_time`` A.
         """
         params = params or SnowParams()
         self._check_size()
         camera = camera or Camera.orbit(scene, aspect=self.size[0] / self.size[1])
-        self.draw(scene, camera, params, control, snow=snow)
+        self.draw(scene, camera, params, control, snow=snow, instant=instant)
         return self.read_frame()
 
     @_current
@@ -702,13 +801,15 @@ class Renderer:
         depth = np.where(mask, pos[..., 3], np.inf).astype(np.float32)
         normal = np.where(mask[..., None], nrm[..., :3], 0.0).astype(np.float32)
         thickness = np.where(mask, np.maximum(nrm[..., 3], 0.0), 0.0).astype(np.float32)  # (rounding: -1e-6)
+        hours = np.where(mask, color[..., 3], 0.0).astype(np.float32) if self._last_timeline else None
         return Frame(
             color=np.ascontiguousarray(np.clip(color[..., :3], 0.0, 1.0)),
             mask=mask,
             snow=np.where(mask, snow[..., 0], 0.0).astype(np.float32),
             exposure=np.where(mask, snow[..., 1], 0.0).astype(np.float32),
             inclination=np.where(mask, snow[..., 2], 0.0).astype(np.float32),
-            position=position, normal=normal, depth=depth, thickness=thickness, instance=instance)
+            position=position, normal=normal, depth=depth, thickness=thickness, instance=instance,
+            exposure_time=hours)
 
     def release(self):
         """Free every GPU object of this renderer, and its context when it made it. Using

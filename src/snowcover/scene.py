@@ -44,6 +44,15 @@ def vertex_normals(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return out.astype(np.float32)
 
 
+def weld(positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Group vertices at bit-identical positions. Returns (first, group): the index of one
+    vertex per group, and each vertex's group number, both int64."""
+    p = np.ascontiguousarray(positions, dtype=np.float32) + np.float32(0.0)  # -0.0 -> 0.0
+    _, first, group = np.unique(p.view(np.dtype((np.void, 12))).ravel(), return_index=True,
+                                return_inverse=True)
+    return first, group.ravel()
+
+
 #: A given normal whose length is this close to 1 is already unit (float32 rounding).
 UNIT_LENGTH_TOLERANCE = 1e-6
 
@@ -154,6 +163,11 @@ class Mesh:
         per_part = np.bincount(part[f[:, 0]], weights=volume)
         used = np.bincount(part[f[:, 0]]) > 0
         return bool(np.all(per_part[used] > 0.0))
+
+    @cached_property
+    def weld_group(self) -> np.ndarray:
+        """(n,) int64: which group of vertices at one position each vertex is in (``weld``)."""
+        return weld(self.positions)[1]
 
     @cached_property
     def bounds(self) -> np.ndarray:

@@ -15,6 +15,7 @@ import numpy as np
 from scipy import ndimage
 
 from .noise import SECOND_LOOKUP_OFFSET, octave_noise, scalar_noise
+from .scene import weld  # noqa: F401  (where it used to live)
 
 #: Largest receiver slope honoured, depth units per uv unit (as in exposure.glsl).
 MAX_SLOPE_DEPTH_PER_UV = 64.0
@@ -96,37 +97,38 @@ def sample_control(control: np.ndarray | None, coords: np.ndarray) -> np.ndarray
     return ndimage.map_coordinates(c, [rows, cols], order=1, mode="nearest")
 
 
-def weld(positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Group vertices at bit-identical positions. Returns (first, group): the index of one
-    vertex per group, and each vertex's group number, both int64."""
-    p = np.ascontiguousarray(positions, dtype=np.float32) + np.float32(0.0)  # -0.0 -> 0.0
-    _, first, group = np.unique(p.view(np.dtype((np.void, 12))).ravel(), return_index=True,
-                                return_inverse=True)
-    return first, group.ravel()
-
-
-def weld_offsets(positions: np.ndarray, normals: np.ndarray, snow: np.ndarray) -> np.ndarray:
+def weld_offsets(positions: np.ndarray, normals: np.ndarray, snow: np.ndarray, group=None) -> np.ndarray:
     """(n, 3) float32 unit-thickness offsets: vertices at one position move together, by the
-    largest f_p among them, along their normals weighted by their f_p."""
-    _, group = weld(positions)
+    largest f_p among them, along their normals weighted by their f_p. ``group``: the
+    vertices' weld groups when known (``Mesh.weld_group``)."""
+    if group is None:
+        _, group = weld(positions)
     count = group.max() + 1 if len(group) else 0
     amount = np.zeros(count)
     np.maximum.at(amount, group, snow)
-    direction = np.zeros((count, 3))
-    np.add.at(direction, group, normals * snow[:, None])
+    weighted = normals * snow[:, None]
+    direction = np.stack([np.bincount(group, weighted[:, k], minlength=count) for k in range(3)], axis=1)
     length = np.linalg.norm(direction, axis=1, keepdims=True)
     direction = np.where(length > 1e-12, direction / np.maximum(length, 1e-12), 0.0)
     return (direction * amount[:, None])[group].astype(np.float32)
 
 
 def vertex_snow(mesh, sky: SkyData, params, ring: np.ndarray, ring_radius: float,
-                noise_volume: np.ndarray, noise_frequency: float, control=None) -> VertexSnow:
-    """f_e, f_inc, f_p and the displacement offset of every vertex of ``mesh``."""
-    coords = sky_coordinates(sky, mesh.positions)
+                noise_volume: np.ndarray, noise_frequency: float, control=None, model=None) -> VertexSnow:
+    """f_e, f_inc, f_p and the displacement offset of every vertex of ``mesh``; ``model``:
+    its (4, 4) object-to-world pose (None: where the file put it). The noise is read in the
+    mesh's own space, the offset is in it too."""
+    world, normals = mesh.positions.astype(np.float64), mesh.normals.astype(np.float64)
+    if model is not None:
+        model = np.asarray(model, dtype=np.float64)
+        world = world @ model[:3, :3].T + model[:3, 3]
+        normals = normals @ np.linalg.inv(model[:3, :3])
+        normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-30)
+    coords = sky_coordinates(sky, world)
     p = mesh.positions.astype(np.float64) * noise_frequency
     up = -np.asarray(params.direction, dtype=np.float64)
-    c = mesh.normals.astype(np.float64) @ up
-    share = exposure_share(sky, coords, mesh.normals, ring, params, ring_radius)
+    c = normals @ up
+    share = exposure_share(sky, coords, normals, ring, params, ring_radius)
     # the noise is only looked up where it can matter (the shader computes it everywhere)
     lit, open_ = c > 0, share > 0
     noise_a, noise_b = np.zeros(len(p)), np.zeros(len(p))
@@ -141,11 +143,11 @@ def vertex_snow(mesh, sky: SkyData, params, ring: np.ndarray, ring_radius: float
     finc = np.where(lit, c + params.inclination_noise * noise_a, 0.0)
     fp = np.clip(fe * finc, 0.0, 1.0)
     return VertexSnow(fe.astype(np.float32), finc.astype(np.float32), fp.astype(np.float32),
-                      weld_offsets(mesh.positions, mesh.normals.astype(np.float64), fp))
+                      weld_offsets(mesh.positions, mesh.normals.astype(np.float64), fp, mesh.weld_group))
 
 
 def from_values(mesh, values: np.ndarray) -> VertexSnow:
     """VertexSnow from (n, 3) float32 (f_e, f_inc, f_p) computed elsewhere (the GPU)."""
     fe, finc, fp = (np.ascontiguousarray(values[:, k]) for k in range(3))
     return VertexSnow(fe, finc, fp, weld_offsets(mesh.positions, mesh.normals.astype(np.float64),
-                                                  fp.astype(np.float64)))
+                                                  fp.astype(np.float64), mesh.weld_group))

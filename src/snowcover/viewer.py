@@ -93,8 +93,10 @@ class Viewer:
 
     def __init__(self, scene, params: SnowParams | None = None, size=(1280, 800), control=None,
                  azimuth=DEFAULT_AZIMUTH_DEG, elevation=DEFAULT_ELEVATION_DEG, distance=None,
-                 fov=DEFAULT_FOV_DEG, ui=True, headless=False):
-        """``headless``: draw into an offscreen framebuffer of a standalone EGL context
+                 fov=DEFAULT_FOV_DEG, ui=True, headless=False, timeline=None, at=None):
+        """``timeline``: a snowfall (timeline.Timeline) shown at ``at`` hours (default its
+        end), with a time slider, play/pause and its rate on the panel.
+        ``headless``: draw into an offscreen framebuffer of a standalone EGL context
         (moderngl-window's headless window) instead of a window: no display needed, no
         input events from a window system (the handlers can still be called), the same
         Renderer, passes and panel."""
@@ -138,6 +140,11 @@ class Viewer:
         self.control = (np.ones((CONTROL_SIZE, CONTROL_SIZE), np.float32) if control is None
                         else np.array(control, dtype=np.float32))
         self._home = dict(azimuth=azimuth, elevation=elevation, distance=distance, fov=fov)
+        self.timeline = timeline
+        self.fall = None
+        self.playing = False
+        self.time_h = None if timeline is None else (timeline.duration_h if at is None else float(at))
+        self._played_at = None
         self.reset_view()
         self.mode = 0
         self.paint = False
@@ -184,6 +191,43 @@ class Viewer:
     def set_params(self, **changes):
         """Change parameters (validated); they show in the next frame."""
         self.params = self.params.replace(**changes)
+        if self.fall is not None and self.fall.params != self.params:
+            self.fall = None  # the snow that fell depends on them: it falls again
+
+    # --- time (a snowfall) ----------------------------------------------------------------------
+    #: How much scene time a second of playing shows, as a share of the timeline's duration.
+    PLAY_SHARE_PER_S = 0.1
+
+    def set_time(self, hours: float):
+        """Show the snowfall at ``hours`` (clamped to the timeline): it runs on from where it
+        is, or falls again from the start to go back."""
+        self.time_h = float(min(max(hours, 0.0), self.timeline.duration_h))
+
+    def set_rate(self, rate_m_per_h: float):
+        """A new snowfall rate (depth per hour on open ground): the depth follows at once."""
+        from dataclasses import replace
+
+        self.timeline = replace(self.timeline, rate_m_per_h=max(0.0, float(rate_m_per_h)))
+        if self.fall is not None:
+            self.fall.timeline = self.timeline
+
+    def instant(self):
+        """The snowfall at ``time_h`` (stepped on as needed), or None without a timeline."""
+        if self.timeline is None:
+            return None
+        from .snowfall import Snowfall
+
+        if self.fall is None or self.fall.t > self.time_h + 1e-12:
+            self.fall = Snowfall(self.scene, self.timeline, self.params)
+        self.fall.run(self.renderer, self.time_h, control=self.control)
+        return self.fall.instant()
+
+    def _advance(self):
+        now = time.perf_counter()
+        if self.playing and self._played_at is not None:
+            step = (now - self._played_at) * self.PLAY_SHARE_PER_S * self.timeline.duration_h
+            self.set_time(self.time_h + step if self.time_h < self.timeline.duration_h else 0.0)
+        self._played_at = now
 
     @property
     def camera(self) -> Camera:
@@ -308,7 +352,9 @@ class Viewer:
         """Render the snow into the renderer's targets and show the chosen view mode."""
         r = self.renderer
         aovs = self.mode != 0 or self.paint
-        r.draw(self.scene, self.camera, self.params, self.control, write_aovs=aovs)
+        if self.timeline is not None:
+            self._advance()
+        r.draw(self.scene, self.camera, self.params, self.control, write_aovs=aovs, instant=self.instant())
         t = r.targets
         prog = self._display
         for unit, (name, tex) in enumerate((("u_color", t["color"]), ("u_snow", t["snow"]),
@@ -387,6 +433,16 @@ class Viewer:
         imgui.text(f"{self.renderer.info['renderer']}")
         imgui.text(f"{self.frame_ms:.1f} ms  ({1000.0 / max(self.frame_ms, 1e-3):.0f} fps)  "
                    f"sky maps made: {self.renderer.stats['sky']}")
+        if self.timeline is not None:
+            tl = self.timeline
+            changed, t = imgui.slider_float("time (h)", self.time_h, 0.0, tl.duration_h)
+            if changed:
+                self.set_time(t)
+            _, self.playing = imgui.checkbox("play", self.playing)
+            changed, rate = imgui.slider_float("snowfall (m/h)", tl.rate_m_per_h, 0.0, max(tl.rate_m_per_h * 4, 0.01))
+            if changed:
+                self.set_rate(rate)
+            imgui.text(f"cover after {tl.cover_h:g} h of full exposure; {self.fall.steps_taken if self.fall else 0} steps")
         _, self.mode = imgui.combo("view", self.mode, list(VIEW_MODES))
         _, self.paint = imgui.checkbox("paint footprints (P)", self.paint)
         auto_r = self.brush_radius is None
@@ -475,7 +531,7 @@ class Viewer:
 
 
 def view(scene, params=None, size=(1280, 800), control=None, frames=None, screenshot=None, ui=True,
-         headless=None, **orbit):
+         headless=None, timeline=None, at=None, **orbit):
     """Open the viewer on ``scene``; with ``frames``, render that many and return what was
     drawn (frames, the last frame's milliseconds, renderer, headless, size).
 
@@ -485,7 +541,7 @@ def view(scene, params=None, size=(1280, 800), control=None, frames=None, screen
         headless = frames is not None and not has_display()
     if headless and frames is None:
         raise ParamError("a headless viewer draws a given number of frames: give --frames N")
-    v = Viewer(scene, params, size, control, ui=ui, headless=headless, **orbit)
+    v = Viewer(scene, params, size, control, ui=ui, headless=headless, timeline=timeline, at=at, **orbit)
     try:
         v.run(frames, screenshot)
         return {"frames": v.frames, "frame_ms": v.frame_ms, "renderer": v.renderer.info["renderer"],

@@ -12,6 +12,9 @@ VERTEX_FORMAT = "3f 3f 2f 4f"
 VERTEX_ATTRIBUTES = ("in_position", "in_normal", "in_uv", "in_color")
 #: GL internal format that decodes sRGB texels to linear when sampled.
 GL_SRGB8_ALPHA8 = 0x8C43
+#: The pose of a mesh that does not move, as GLSL mat4 / mat3 bytes.
+IDENTITY_MAT4 = np.eye(4, dtype=np.float32).tobytes()
+IDENTITY_MAT3 = np.eye(3, dtype=np.float32).tobytes()
 
 
 def interleave(mesh) -> np.ndarray:
@@ -47,13 +50,17 @@ class GpuMesh:
     color: tuple                     # linear RGBA of the first vertex
     closed: bool                     # single-sided, no cut-outs, Mesh.closed: back faces may be culled
     bounds: np.ndarray               # (2, 3) float64, Mesh.bounds
+    residual: moderngl.Buffer        # (n,) float32 a snowfall's R / τ per vertex (0 without one)
+    model: bytes = IDENTITY_MAT4     # object -> world, column-major float32 (set_pose)
+    normal_matrix: bytes = IDENTITY_MAT3
+    moved: bool = False              # a pose other than where the file put it
 
     def may_cull(self, eye, margin: float) -> bool:
         """Whether skipping back faces changes nothing seen from ``eye``: the mesh is
         closed and the eye is more than ``margin`` (world units: the near plane's reach,
         plus the snow's thickness when the mesh is displaced) outside its bounds, so every
         back face lies behind a front face."""
-        if not self.closed:
+        if not self.closed or self.moved:  # (the bounds are where the file put the mesh)
             return False
         lo, hi = self.bounds
         e = np.asarray(eye, dtype=np.float64)
@@ -65,8 +72,15 @@ class GpuMesh:
         return {"HAS_TEXTURE": int(self.texture is not None), "ALPHA_CUTOUT": int(self.alpha_cutoff >= 0.0),
                 "VERTEX_COLORS": int(self.vertex_colors)}
 
+    def set_uniforms(self, prog) -> None:
+        """Its pose: u_model and u_normal_matrix of ``prog``, where it has them."""
+        if "u_model" in prog:
+            prog["u_model"].write(self.model)
+        if "u_normal_matrix" in prog:
+            prog["u_normal_matrix"].write(self.normal_matrix)
+
     def release(self):
-        for r in (self.vbo, self.ibo, self.offsets, self.texture):
+        for r in (self.vbo, self.ibo, self.offsets, self.residual, self.texture):
             if r is not None:
                 r.release()
 
@@ -93,8 +107,28 @@ class GpuScene:
                 color=tuple(float(c) for c in (m.colors[0] if len(m.colors) else (1, 1, 1, 1))),
                 closed=bool(not m.double_sided and m.alpha_cutoff is None and m.closed),
                 bounds=m.bounds,
+                residual=ctx.buffer(np.zeros(len(m.positions), np.float32).tobytes()),
             ))
         self._vaos: dict = {}
+        self.pose_key = None
+
+    def set_pose(self, transforms) -> None:
+        """Each mesh's (4, 4) object-to-world matrix (rigid), or None where it stays where
+        the file put it; ``transforms`` None: every mesh there."""
+        transforms = transforms or [None] * len(self.meshes)
+        key = tuple(None if t is None else np.asarray(t, np.float64).tobytes() for t in transforms)
+        if key == self.pose_key:
+            return
+        for mesh, t in zip(self.meshes, transforms):
+            if t is None:
+                mesh.model, mesh.normal_matrix, mesh.moved = IDENTITY_MAT4, IDENTITY_MAT3, False
+            else:
+                t = np.asarray(t, dtype=np.float64)
+                normal = np.linalg.inv(t[:3, :3]).T  # (the rotation itself for a rigid move)
+                mesh.model = np.ascontiguousarray(t.T, dtype=np.float32).tobytes()
+                mesh.normal_matrix = np.ascontiguousarray(normal.T, dtype=np.float32).tobytes()
+                mesh.moved = True
+        self.pose_key = key
 
     def vertex_array(self, index: int, program: moderngl.Program, indexed: bool = True) -> moderngl.VertexArray:
         """The VAO of mesh ``index`` for ``program`` (attributes it does not use are
@@ -109,6 +143,8 @@ class GpuScene:
             content = [(m.vbo, fmt, *[a for a in used if a])]
             if "in_offset" in program:
                 content.append((m.offsets, "3f", "in_offset"))
+            if "in_residual" in program:
+                content.append((m.residual, "1f", "in_residual"))
             vao = self.ctx.vertex_array(program, content, index_buffer=m.ibo if indexed else None,
                                         index_element_size=4)
             self._vaos[key] = vao
@@ -128,6 +164,11 @@ class GpuScene:
         """Method 1: upload each mesh's (n, 3) float32 unit-thickness displacement."""
         for m, o in zip(self.meshes, offsets):
             m.offsets.write(np.ascontiguousarray(o, dtype=np.float32).tobytes())
+
+    def write_residuals(self, residuals: list):
+        """A snowfall: upload each mesh's (n,) R / τ per vertex."""
+        for m, r in zip(self.meshes, residuals):
+            m.residual.write(np.ascontiguousarray(r, dtype=np.float32).tobytes())
 
     def release(self):
         for vao in self._vaos.values():

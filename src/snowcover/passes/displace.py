@@ -26,6 +26,7 @@ def gpu_vertex_snow(ctx: moderngl.Context, programs, gpu_scene, params, inputs, 
     out = []
     with ctx.scope(fbo):  # the scope restores the previous binding, so fbo may be released later
         for mesh, vao in zip(gpu_scene.meshes, gpu_scene.vertex_arrays(prog, indexed=False)):
+            mesh.set_uniforms(prog)
             buf = ctx.buffer(reserve=mesh.vertices * 12)
             vao.transform(buf, mode=moderngl.POINTS, vertices=mesh.vertices)
             out.append(np.frombuffer(buf.read(), dtype=np.float32).reshape(-1, 3).copy())

@@ -43,22 +43,51 @@ class SkyMap:
 
 
 def render_sky_map(ctx: moderngl.Context, programs, gpu_scene, direction, size: int,
-                   white: moderngl.Texture) -> SkyMap:
+                   white: moderngl.Texture, fit_points=None, reuse: SkyMap | None = None,
+                   only=None, base: SkyMap | None = None, restore=None, view: SkyView | None = None) -> SkyMap:
     """Render the scene's depth seen along ``direction`` into a size x size map, fitted
-    tightly to the scene's vertices."""
-    view = SkyView.fit(gpu_scene.scene.all_positions(), direction)
-    depth = ctx.depth_texture((size, size))
-    depth.compare_func = ""  # sample raw depths, not comparisons
-    depth.filter = (moderngl.NEAREST, moderngl.NEAREST)
-    depth.repeat_x = depth.repeat_y = False
+    tightly to the scene's vertices (or to ``fit_points`` (k, 3): a snowfall fits it to
+    everywhere its meshes go, so the map's texels stay put while one moves), each mesh in
+    its pose (``GpuScene.set_pose``). ``reuse``: a map whose texture is drawn over again
+    (released at another size); ``only``: per mesh, whether to draw it (default all);
+    ``base``: a map of the same fit to start from instead of an empty one (the meshes that
+    stay, drawn once, under the ones that move); ``restore``: (x0, y0, x1, y1) texels, the
+    only part of ``reuse`` to take from ``base`` again (where the moving meshes were: the
+    rest of ``reuse`` already holds ``base``)."""
+    if view is None:  # (given: the projection of a map it was fitted for already)
+        points = gpu_scene.scene.all_positions() if fit_points is None else fit_points
+        view = SkyView.fit(points, direction)
+    if reuse is not None and reuse.size == size:  # drawn over again: no new texture to make
+        depth = reuse.depth
+    else:
+        if reuse is not None:
+            reuse.release()
+        depth = ctx.depth_texture((size, size))
+        depth.compare_func = ""  # sample raw depths, not comparisons
+        depth.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        depth.repeat_x = depth.repeat_y = False
     fbo = ctx.framebuffer(depth_attachment=depth)
     with ctx.scope(fbo, enable=moderngl.DEPTH_TEST):
         ctx.viewport = (0, 0, size, size)
-        fbo.clear(depth=1.0)
+        if base is None:
+            fbo.clear(depth=1.0)
+        elif restore is not None:
+            x0, y0, x1, y1 = restore
+            if x1 > x0 and y1 > y0:
+                ctx.scissor = (x0, y0, x1 - x0, y1 - y0)
+                try:
+                    _copy_depth(ctx, programs, base.depth)
+                finally:
+                    ctx.scissor = None
+        else:
+            _copy_depth(ctx, programs, base.depth)
         for i, mesh in enumerate(gpu_scene.meshes):
+            if only is not None and not only[i]:
+                continue
             cutout = mesh.alpha_cutoff >= 0.0
             prog = programs.get("sky.glsl", ALPHA_CUTOUT=int(cutout))
             prog["u_sky_matrix"].write(gl_bytes(view.matrix))
+            mesh.set_uniforms(prog)
             if cutout:
                 (mesh.texture if mesh.texture is not None else white).use(0)
                 prog["u_albedo"].value = 0
@@ -66,6 +95,41 @@ def render_sky_map(ctx: moderngl.Context, programs, gpu_scene, direction, size: 
             gpu_scene.vertex_array(i, prog).render(moderngl.TRIANGLES)
     fbo.release()
     return SkyMap(depth, view, size)
+
+
+def footprint(view: SkyView, corners: np.ndarray, size: int) -> tuple:
+    """(x0, y0, x1, y1) texels of the map covered by world points ``corners`` (k, 3) (the
+    boxes of moving meshes), a texel wider on every side, clamped to the map."""
+    if not len(corners):
+        return (0, 0, 0, 0)
+    clip = corners @ view.matrix[:3, :3].T + view.matrix[:3, 3]
+    uv = (clip[:, :2] * 0.5 + 0.5) * size
+    x0, y0 = np.floor(uv.min(axis=0)).astype(int) - 1
+    x1, y1 = np.ceil(uv.max(axis=0)).astype(int) + 1
+    return (int(np.clip(x0, 0, size)), int(np.clip(y0, 0, size)), int(np.clip(x1, 0, size)), int(np.clip(y1, 0, size)))
+
+
+def union(a: tuple, b: tuple) -> tuple:
+    """The smallest texel rectangle holding both (an empty one counts for nothing)."""
+    if a[2] <= a[0] or a[3] <= a[1]:
+        return b
+    if b[2] <= b[0] or b[3] <= b[1]:
+        return a
+    return (min(a[0], b[0]), min(a[1], b[1]), max(a[2], b[2]), max(a[3], b[3]))
+
+
+def _copy_depth(ctx, programs, depth: moderngl.Texture):
+    """Write ``depth`` into the bound framebuffer's depth, texel for texel."""
+    prog = programs.get("sky_copy.glsl", pin=True)
+    depth.use(0)
+    prog["u_depth"].value = 0
+    ctx.depth_func = "1"  # always: every texel written
+    try:
+        vao = ctx.vertex_array(prog, [])
+        vao.render(moderngl.TRIANGLES, vertices=3)
+        vao.release()
+    finally:
+        ctx.depth_func = "<"
 
 
 def ring_offsets(ring_samples: int, radius_world: float, extent, size: int) -> np.ndarray:

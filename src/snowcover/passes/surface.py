@@ -15,7 +15,7 @@ from ..vertex_snow import DEPTH_EPSILON_STEPS, DEPTH_STEP
 #: Texture units, fixed for every program (units 5..12 hold up to 8 packed ring blocks).
 UNIT_ALBEDO, UNIT_SKY, UNIT_NOISE, UNIT_CONTROL, UNIT_CUBE, UNIT_RING0 = 0, 1, 2, 3, 4, 5
 #: The deferred G-buffer's two textures, read by resolve.glsl.
-UNIT_GBUFFER = (13, 14)
+UNIT_GBUFFER = (13, 14, 15)
 GBUFFER_SAMPLERS = ("u_gbuffer_base", "u_gbuffer_surface")
 
 
@@ -34,13 +34,16 @@ class SurfaceInputs:
     has_control: bool           # False: ``control`` is the 1x1 white stand-in
     white: moderngl.Texture     # 1x1 white, for meshes without a texture
     cube: moderngl.Texture | None
+    cover_scale: float = 1.0    # a snowfall's T / τ (surface_common.glsl, TIMELINE)
+    cover_h: float = 1.0        # its τ, hours
 
 
 def defines(params, write_aovs: bool, snow: bool = True, displace: int = 0, layer: int = 0,
-            control: bool = True) -> dict:
+            control: bool = True, timeline: bool = False) -> dict:
     """The compile-time switches of surface.glsl for these parameters (the per-mesh ones
     are ``GpuMesh.defines``)."""
     return {
+        "TIMELINE": int(timeline and snow),
         "HAS_CONTROL": int(control),
         "WRITE_AOVS": int(write_aovs),
         "SNOW": int(snow),
@@ -104,6 +107,8 @@ def set_snow_uniforms(prog, params, inputs: SurfaceInputs):
     _set(prog, "u_noise_frequency", inputs.noise_frequency)
     _set(prog, "u_thickness", inputs.thickness)
     _set(prog, "u_noise_offset", tuple(SECOND_LOOKUP_OFFSET))
+    _set(prog, "u_cover_scale", inputs.cover_scale)
+    _set(prog, "u_cover_h", inputs.cover_h)
     # textures
     sky.depth.use(UNIT_SKY)
     _set(prog, "u_sky_depth", UNIT_SKY)
@@ -156,16 +161,18 @@ def draw(ctx, programs, gpu_scene, pass_defines: dict, setup, camera=None, aspec
         _set(prog, "u_color", mesh.color)
         _set(prog, "u_double_sided", mesh.double_sided)
         _set(prog, "u_mesh_index", i)
+        mesh.set_uniforms(prog)
         gpu_scene.vertex_array(i, prog).render(moderngl.TRIANGLES)
     ctx.disable(moderngl.CULL_FACE)
 
 
 def resolve(ctx, programs, camera, aspect: float, size, params, inputs: SurfaceInputs, gbuffer,
-            write_aovs: bool, empty_vao_cache: dict):
+            write_aovs: bool, empty_vao_cache: dict, timeline: bool = False):
     """Deferred shading's second pass into the bound framebuffer (whose depth is the
     geometry pass's): one full-screen triangle, the snow of each covered pixel.
-    ``gbuffer``: the two textures written by gbuffer.glsl."""
-    d = defines(params, write_aovs, control=inputs.has_control)
+    ``gbuffer``: the two textures written by gbuffer.glsl (three with ``timeline``: the
+    object-space point and residual)."""
+    d = defines(params, write_aovs, control=inputs.has_control, timeline=timeline)
     prog = programs.get("resolve.glsl", **{k: v for k, v in d.items() if k not in ("SNOW", "DISPLACE", "LAYER")})
     view_proj = camera.projection(aspect) @ camera.view()
     _set(prog, "u_inverse_view_proj", gl_bytes(np.linalg.inv(view_proj)))
@@ -173,7 +180,7 @@ def resolve(ctx, programs, camera, aspect: float, size, params, inputs: SurfaceI
     _set(prog, "u_eye", tuple(float(c) for c in camera.eye))
     _set(prog, "u_pixel_angle", 2.0 * math.tan(math.radians(camera.fov) / 2.0) / size[1])
     set_snow_uniforms(prog, params, inputs)
-    for unit, name, tex in zip(UNIT_GBUFFER, GBUFFER_SAMPLERS, gbuffer):
+    for unit, name, tex in zip(UNIT_GBUFFER, GBUFFER_SAMPLERS + ("u_gbuffer_object",), gbuffer):
         tex.use(unit)
         _set(prog, name, unit)
     vao = empty_vao_cache.get(prog.glo)

@@ -19,6 +19,14 @@ layout(location = 1) out uvec4 out_surface;
 layout(location = 2) out vec4 out_position;  // world xyz, view depth
 layout(location = 3) out vec4 out_normal;    // world unit normal, snow thickness
 #endif
+#if TIMELINE
+// the point in its mesh's own space (where the noise is read) and the residual R / τ
+#if WRITE_AOVS
+layout(location = 4) out vec4 out_object;
+#else
+layout(location = 2) out vec4 out_object;
+#endif
+#endif
 
 void main() {
     vec4 albedo = material();
@@ -32,6 +40,9 @@ void main() {
 #if WRITE_AOVS
     out_position = vec4(v_world, dot(v_world - u_eye, u_eye_forward));
     out_normal = vec4(n, v_thickness);
+#endif
+#if TIMELINE
+    out_object = vec4(v_object, v_residual);
 #endif
 }
 

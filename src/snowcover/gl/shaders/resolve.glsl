@@ -8,6 +8,9 @@
 #ifndef WRITE_AOVS
 #define WRITE_AOVS 1
 #endif
+#ifndef TIMELINE
+#define TIMELINE 0                   // 1: a snowfall's coverage (surface_common.glsl)
+#endif
 // A screen derivative of f_e is kept only between pixels of one surface: the same mesh,
 // the neighbour within this sine of the pixel's tangent plane, and no farther than this
 // many pixel footprints (a footprint widened as the surface turns from the eye, down to
@@ -22,6 +25,9 @@ uniform vec3 u_eye;                  // camera position, world
 uniform float u_pixel_angle;         // world size of a pixel per unit of distance from the eye
 uniform sampler2D u_gbuffer_base;    // surface point xyz, coverage (mesh index + 1; 0: none)
 uniform usampler2D u_gbuffer_surface; // packed normal, slope, albedo (gbuffer.glsl)
+#if TIMELINE
+uniform sampler2D u_gbuffer_object;  // the point in its mesh's own space, R / τ
+#endif
 
 #include "common.glsl"
 #include "noise.glsl"
@@ -73,14 +79,25 @@ void main() {
     vec3 lit = surface_color(albedo * albedo, n);  // stored as its square root
 
     vec3 noise_a, noise_b;
+#if TIMELINE
+    vec4 object = texelFetch(u_gbuffer_object, px, 0);
+    vec3 f = snow_terms(object.xyz, sky, n, slope, noise_a, noise_b);
+#else
     vec3 f = snow_terms(base.xyz, sky, n, slope, noise_a, noise_b);
+#endif
     float fe = f.x, finc = f.y, fp = f.z;
     float footprint = SAME_SURFACE_FOOTPRINTS * u_pixel_angle * distance(u_eye, base.xyz)
                       / max(abs(dot(n, view_dir)), MIN_VIEW_COSINE);
     vec2 dfe = vec2(surface_derivative(dFdx(fe), dFdx(base.xyz), dFdx(base.w), dFdx(mesh), n, footprint),
                     surface_derivative(dFdy(fe), dFdy(base.xyz), dFdy(base.w), dFdy(mesh), n, footprint));
     vec3 snow = snow_color(n, view_dir, dfe, vector_noise(noise_a), vector_noise(noise_b));
-    out_color = vec4(blend(fp, snow, lit), 1.0);
+#if TIMELINE
+    float hours = exposure_time(fp, object.w);
+    fp = coverage(fp, object.w);     // the blend and the AOV show the coverage
+#else
+    float hours = 1.0;
+#endif
+    out_color = vec4(blend(fp, snow, lit), hours);  // (alpha: a snowfall's exposure-time)
 #if WRITE_AOVS
     out_snow = vec4(fp, fe, finc, base.w);
 #endif

@@ -7,6 +7,7 @@
 #endif
 
 uniform mat4 u_sky_matrix;
+uniform mat4 u_model;                // the mesh's object -> world (identity unless it moves)
 
 #if defined VERTEX_SHADER
 
@@ -19,7 +20,7 @@ out float v_alpha;
 void main() {
     v_uv = in_uv;
     v_alpha = in_color.a;
-    gl_Position = u_sky_matrix * vec4(in_position, 1.0);
+    gl_Position = u_sky_matrix * (u_model * vec4(in_position, 1.0));
 }
 
 #elif defined FRAGMENT_SHADER

@@ -11,7 +11,7 @@
 #include "snow.glsl"
 #include "snow_terms.glsl"
 
-layout(location = 0) out vec4 out_color;     // linear RGB (alpha: coverage, or f_e in LAYER 2)
+layout(location = 0) out vec4 out_color;     // linear RGB (alpha: exposure-time with TIMELINE, f_p in LAYER 2)
 #if WRITE_AOVS
 layout(location = 1) out vec4 out_snow;      // f_p, f_e, f_inc, coverage (mesh index + 1; 0: none)
 layout(location = 2) out vec4 out_position;  // world xyz, view depth
@@ -27,8 +27,14 @@ void main() {
 #if SNOW
     vec3 noise_a, noise_b;
     vec3 sky = sky_coordinates(v_base);
-    vec3 f = snow_terms(v_base, sky, n, receiver_slope(sky, n), noise_a, noise_b);
+    vec3 f = snow_terms(v_object, sky, n, receiver_slope(sky, n), noise_a, noise_b);
     float fe = f.x, finc = f.y, fp = f.z;
+#if TIMELINE
+    float hours = exposure_time(fp, v_residual);
+    fp = coverage(fp, v_residual);   // from here on the blend and the AOV show the coverage
+#else
+    float hours = 1.0;
+#endif
     vec3 snow = snow_color(n, view_dir, vec2(dFdx(fe), dFdy(fe)), vector_noise(noise_a), vector_noise(noise_b));
 #if LAYER == 1
     out_color = vec4(lit, 1.0);
@@ -38,7 +44,7 @@ void main() {
     // f_inc <= 1, and keeps the snow's amount right (and in range) where the noise lifts f_inc past 1
     out_color = vec4(snow, fp);
 #else
-    out_color = vec4(blend(fp, snow, lit), 1.0);
+    out_color = vec4(blend(fp, snow, lit), hours);  // (alpha: a snowfall's exposure-time)
 #endif
 #else
     float fe = 0.0, finc = 0.0, fp = 0.0;

@@ -12,6 +12,9 @@
 //   HAS_TEXTURE    1: a base-colour texture and uvs
 //   ALPHA_CUTOUT   1: glTF MASK cut-outs (a shader that can discard loses early depth tests)
 //   VERTEX_COLORS  1: colours vary per vertex; 0: one colour for the mesh, u_color
+// A snowfall's instant (snowfall.py):
+//   TIMELINE    1: the coverage is the accumulated one, clamp(f_p T/τ + R/τ, 0, 1), with R
+//               the per-vertex residual attribute; 0: the paper's single frame, f_p
 #ifndef WRITE_AOVS
 #define WRITE_AOVS 1
 #endif
@@ -33,11 +36,16 @@
 #ifndef VERTEX_COLORS
 #define VERTEX_COLORS 1
 #endif
+#ifndef TIMELINE
+#define TIMELINE 0
+#endif
 
 uniform mat4 u_view_proj;
 uniform vec3 u_eye;                  // camera position, world
 uniform vec3 u_eye_forward;          // camera viewing direction, unit
 uniform float u_thickness;           // snow depth where f_p = 1, world units
+uniform mat4 u_model;                // the mesh's object -> world (identity unless it moves)
+uniform mat3 u_normal_matrix;        // its rotation, for normals
 
 #include "common.glsl"
 #include "noise.glsl"
@@ -54,11 +62,16 @@ in vec2 in_uv;
 in vec4 in_color;
 #endif
 #if DISPLACE == 1
-in vec3 in_offset;                   // f_p times a unit direction, per vertex
+in vec3 in_offset;                   // f_p times a unit direction, per vertex, object space
+#endif
+#if TIMELINE
+in float in_residual;                // R / τ: how the past differed from now, per vertex
+out float v_residual;
 #endif
 
 out vec3 v_world;                    // displaced position
 out vec3 v_base;                     // position on the surface, where the snow lies
+out vec3 v_object;                   // that point in the mesh's own space: the noise rides with it
 out vec3 v_normal;
 #if HAS_TEXTURE
 out vec2 v_uv;
@@ -75,17 +88,22 @@ void main() {
     vec3 offset = u_thickness * in_offset;
 #elif DISPLACE == 2
     vec3 n = NORMALIZE(in_normal);
-    float finc = inclination(n, scalar_noise(octave_noise(in_position * u_noise_frequency)));
+    float finc = inclination(NORMALIZE(u_normal_matrix * in_normal),
+                             scalar_noise(octave_noise(in_position * u_noise_frequency)));
     vec3 offset = u_thickness * clamp(finc, 0.0, 1.0) * n;
 #else
     vec3 offset = vec3(0.0);
 #endif
-    v_base = in_position;
-    v_world = in_position + offset;
+    v_object = in_position;
+    v_base = (u_model * vec4(in_position, 1.0)).xyz;
+    v_world = (u_model * vec4(in_position + offset, 1.0)).xyz;
 #if WRITE_AOVS
     v_thickness = length(offset);
 #endif
-    v_normal = in_normal;
+#if TIMELINE
+    v_residual = in_residual;
+#endif
+    v_normal = u_normal_matrix * in_normal;
 #if HAS_TEXTURE
     v_uv = in_uv;
 #endif
@@ -105,7 +123,11 @@ uniform uint u_mesh_index;           // which mesh of the scene, in scene order 
 
 in vec3 v_world;
 in vec3 v_base;
+in vec3 v_object;
 in vec3 v_normal;
+#if TIMELINE
+in float v_residual;
+#endif
 #if HAS_TEXTURE
 in vec2 v_uv;
 #endif

@@ -13,14 +13,17 @@
 
 #if defined VERTEX_SHADER
 
+uniform mat4 u_model;                // the mesh's object -> world (identity unless it moves)
+uniform mat3 u_normal_matrix;        // its rotation, for normals
+
 in vec3 in_position;
 in vec3 in_normal;
 out vec3 out_snow;                   // f_e, f_inc, f_p
 
 void main() {
-    vec3 n = normalize(in_normal);
-    vec3 p = in_position * u_noise_frequency;
-    vec3 sky = sky_coordinates(in_position);
+    vec3 n = normalize(u_normal_matrix * in_normal);
+    vec3 p = in_position * u_noise_frequency;  // the noise rides with the mesh
+    vec3 sky = sky_coordinates((u_model * vec4(in_position, 1.0)).xyz);
     vec3 noise = octave_noise(p);
 #if NOISE_LOOKUPS == 2
     vec3 noise_b = octave_noise(p + u_noise_offset);

@@ -1,0 +1,235 @@
+"""Snow that builds up: the accumulated state of a snowfall between frames, and its step.
+
+The paper draws one instant: f_p = f_e · f_inc against the occlusion map of that moment.
+A snowfall integrates it. Each surface point gathers **exposure-time** A = ∫ f_p(t) dt
+(hours of full exposure); its snow depth is D = r · A (r the timeline's rate, depth per
+hour on open flat ground) and its coverage c = clamp(A / τ, 0, 1) (τ the exposure-time to
+full cover). A static scene at T = τ is therefore the paper's frame exactly (c = f_p).
+
+Storage: per vertex, in each mesh's own (object) space, so a mesh that moves carries its
+snow with it — a car that stood in the open keeps its snow when it drives under a roof,
+and the ground where it stood starts late. Per vertex rather than a texture of each mesh's
+own, because it needs no UV atlas (most scanned and CAD meshes have none), it is what
+method 1 displaces already, and it is exact where nothing moves (below). Its limit: where
+the state varies between vertices, it is interpolated across faces, so the edge of the
+patch a moved car left is as sharp as the ground's tessellation (``--max-edge``).
+
+The state is kept as epochs, so that constant exposure accumulates without rounding: per
+vertex ``closed`` (exposure-time of finished epochs), ``start`` (when the current epoch
+began) and ``fp`` (its f_p); A(t) = closed + fp (t - start). A step of dt evaluates f_p at
+its end (so the frame drawn there reuses the per-vertex snow and occlusion map just made)
+and starts a new epoch only at vertices whose f_p changed.
+
+Drawing keeps the paper's per-pixel detail: the renderer shades A(p) = T f_p(p) + R, where
+f_p(p) is the fragment's own f_p now and R = A_v - T f_p,v the per-vertex memory of how the
+past differed from now, interpolated (0 where nothing ever changed). No GL here: the
+renderer is handed in to ``step`` and draws an :class:`Instant`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError, ParamError
+from .timeline import Timeline
+
+#: Version of the saved state's layout (``Snowfall.save``).
+STATE_VERSION = 1
+
+
+@dataclass(frozen=True)
+class Pose:
+    """Where every mesh is: per mesh a (4, 4) rigid object-to-world matrix, or None where
+    the file put it; sky_points (k, 3): what the occlusion map is fitted to (everywhere the
+    meshes go over the snowfall, so its texels stay put while one moves), or None: the
+    scene as it stands."""
+
+    transforms: tuple
+    sky_points: np.ndarray | None = field(default=None, compare=False, repr=False)
+
+    @property
+    def key(self):
+        """A hashable key of the pose (for the renderer's caches)."""
+        points = None if self.sky_points is None else hash(np.ascontiguousarray(self.sky_points).tobytes())
+        return (tuple(None if t is None else np.asarray(t, np.float64).tobytes() for t in self.transforms), points)
+
+    @property
+    def still(self) -> bool:
+        return all(t is None for t in self.transforms) and self.sky_points is None
+
+
+@dataclass(frozen=True)
+class Instant:
+    """What the renderer draws at one moment of a snowfall.
+
+    elapsed_h: T, hours since the snow began; cover_h: τ; rate_m_per_h: r;
+    direction: the snow's direction now; pose: where the meshes are;
+    exposure_time: per mesh (n,) float64 A per vertex, hours."""
+
+    elapsed_h: float
+    cover_h: float
+    rate_m_per_h: float
+    direction: tuple
+    pose: Pose
+    exposure_time: tuple = field(repr=False)
+
+
+class Snowfall:
+    """The accumulated snow of ``scene`` over ``timeline`` (state per vertex, per mesh).
+
+    ``step(renderer, dt)`` moves time on by dt hours; ``run(renderer, until_h)`` steps to
+    a time at the timeline's step_h; ``instant()`` is the state to draw now;
+    ``save``/``load`` keep it in an .npz so a long simulation can resume.
+    """
+
+    def __init__(self, scene, timeline: Timeline, params=None):
+        from .params import SnowParams
+
+        timeline.check(scene)
+        self.scene = scene
+        self.timeline = timeline
+        self.params = params or SnowParams()
+        self.t = 0.0
+        self._sky_points = _swept_points(scene, timeline)
+        n = [len(m.positions) for m in scene.meshes]
+        self.closed = [np.zeros(k) for k in n]
+        self.start = [np.zeros(k) for k in n]
+        self.fp = [np.zeros(k) for k in n]
+        self.variation = [np.zeros(k) for k in n]  # total variation of f_p over the steps
+        self.steps_taken = 0
+
+    # --- the state ---------------------------------------------------------------------------
+    def exposure_time(self) -> list:
+        """Per mesh: (n,) float64 A of every vertex now, hours."""
+        return [c + f * (self.t - s) for c, f, s in zip(self.closed, self.fp, self.start)]
+
+    def error_bound(self, dt: float | None = None) -> list:
+        """Per mesh: (n,) the first-order bound on how far A may be from the exact integral,
+        hours: a step takes f_p at its end, which is exact where f_p holds still and errs by
+        at most dt times each change of f_p within a step (a shadow edge passing a vertex),
+        so |A - ∫ f_p dt| <= dt · V, V the total variation of f_p seen over the steps.
+        Halving dt therefore moves A by at most dt · V + dt / 2 · V = 1.5 dt · V."""
+        dt = dt or self.timeline.step_h
+        return [dt * v for v in self.variation]
+
+    def depth(self) -> list:
+        """Per mesh: (n,) float64 snow depth D = r A of every vertex now, world units."""
+        return [self.timeline.rate_m_per_h * a for a in self.exposure_time()]
+
+    def posed(self, t: float):
+        """(Pose, direction) of the scene at ``t`` hours."""
+        return (Pose(tuple(self.timeline.transforms(self.scene, t)), self._sky_points),
+                self.timeline.direction(t, self.params.direction))
+
+    def instant(self) -> Instant:
+        """What to draw now (hand it to ``Renderer.render(..., instant=)``)."""
+        pose, direction = self.posed(self.t)
+        return Instant(self.t, self.timeline.cover_h, self.timeline.rate_m_per_h, direction, pose,
+                       tuple(self.exposure_time()))
+
+    # --- time ---------------------------------------------------------------------------------
+    def step(self, renderer, dt: float, control=None) -> None:
+        """Accumulate dt hours: f_p of every vertex against the occlusion map of the step's
+        end (the map is made again only if what it sees moved or the wind turned)."""
+        if not dt > 0:
+            raise ParamError(f"a step must be longer than 0 hours, not {dt}")
+        pose, direction = self.posed(self.t + dt)
+        params = self.params.replace(direction=direction)
+        snow = renderer.vertex_snow(self.scene, params, control, pose=pose)
+        for k, vs in enumerate(snow):
+            new = vs.snow.astype(np.float64)
+            changed = new != self.fp[k]
+            if changed.any():
+                self.variation[k][changed] += np.abs(new[changed] - self.fp[k][changed]) * (self.steps_taken > 0)
+                self.closed[k][changed] += self.fp[k][changed] * (self.t - self.start[k][changed])
+                self.start[k][changed] = self.t
+                self.fp[k][changed] = new[changed]
+        self.t += dt
+        self.steps_taken += 1
+
+    #: Times this close to a step boundary count as on it, hours.
+    GRID_EPS_H = 1e-9
+
+    def run(self, renderer, until_h: float, step_h: float | None = None, control=None, progress=None) -> None:
+        """Step from now to ``until_h`` hours on the grid of ``step_h`` (default the
+        timeline's): steps end at whole multiples of it, so stopping between them (for a
+        frame) and going on gives the same steps as not stopping, but for the one split."""
+        step_h = step_h or self.timeline.step_h
+        if until_h < self.t - 1e-12:
+            raise ParamError(f"the snowfall is at {self.t:g} h already; it cannot run back to {until_h:g} h")
+        while self.t < until_h - 1e-12:
+            grid = (np.floor(self.t / step_h + self.GRID_EPS_H) + 1.0) * step_h
+            self.step(renderer, min(grid, until_h) - self.t, control)
+            if progress is not None:
+                progress(self.t)
+
+    # --- saving -------------------------------------------------------------------------------
+    def _fingerprint(self) -> np.ndarray:
+        """What a saved state must match: each mesh's vertex count and name."""
+        return np.array([f"{m.name}:{len(m.positions)}" for m in self.scene.meshes])
+
+    def save(self, path) -> Path:
+        """Write the state to an .npz (atomically): time, steps, and per mesh the epochs."""
+        from .outputs import atomic_path, check_output
+
+        path = check_output(path, {".npz"})
+        arrays = {"version": np.array(STATE_VERSION), "t": np.array(self.t), "steps": np.array(self.steps_taken),
+                  "meshes": self._fingerprint()}
+        for k in range(len(self.scene.meshes)):
+            arrays[f"closed_{k}"], arrays[f"start_{k}"], arrays[f"fp_{k}"] = self.closed[k], self.start[k], self.fp[k]
+            arrays[f"variation_{k}"] = self.variation[k]
+        with atomic_path(path) as tmp:
+            with open(tmp, "wb") as f:
+                np.savez(f, **arrays)
+        return path
+
+    @classmethod
+    def load(cls, path, scene, timeline: Timeline, params=None) -> "Snowfall":
+        """A snowfall resumed from ``save``; the scene must be the one it was made on."""
+        fall = cls(scene, timeline, params)
+        try:
+            data = np.load(path, allow_pickle=False)
+            if int(data["version"]) != STATE_VERSION:
+                raise InputError(path, f"a snowfall state of version {int(data['version'])}, not {STATE_VERSION}")
+            if list(data["meshes"]) != list(fall._fingerprint()):
+                raise InputError(path, f"was saved for other meshes than those of {scene.source}")
+            fall.t, fall.steps_taken = float(data["t"]), int(data["steps"])
+            for k in range(len(scene.meshes)):
+                fall.closed[k] = data[f"closed_{k}"].astype(np.float64)
+                fall.start[k] = data[f"start_{k}"].astype(np.float64)
+                fall.fp[k] = data[f"fp_{k}"].astype(np.float64)
+                fall.variation[k] = data[f"variation_{k}"].astype(np.float64)
+        except FileNotFoundError:
+            raise InputError(path, "file not found") from None
+        except (OSError, KeyError, ValueError) as e:
+            raise InputError(path, f"not a snowfall state: {e}") from e
+        return fall
+
+
+#: Most instants sampled to find everywhere the moving meshes go (for the sky map's fit).
+SWEEP_SAMPLES = 512
+
+
+def _swept_points(scene, timeline: Timeline):
+    """(k, 3) float64: every vertex of the meshes that stay, and the corners of each moving
+    mesh's box at the timeline's keys and at SWEEP_SAMPLES instants between; None when
+    nothing moves (the map is then fitted as for a single frame)."""
+    moving = timeline.moving(scene)
+    if not any(moving):
+        return None
+    times = set(np.linspace(0.0, timeline.duration_h, SWEEP_SAMPLES).tolist())
+    for move in timeline.moves:
+        times.update(move.track.times)
+    still = [m.positions.astype(np.float64) for m, mv in zip(scene.meshes, moving) if not mv]
+    corners = []
+    for t in sorted(times):
+        for m, mv, tr in zip(scene.meshes, moving, timeline.transforms(scene, t)):
+            if mv:
+                lo, hi = m.bounds
+                box = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+                corners.append(box @ tr[:3, :3].T + tr[:3, 3])
+    return np.concatenate(still + corners)
+

@@ -1,0 +1,332 @@
+"""Snow in time: a snowfall's state, its step, moving meshes that keep their snow, output."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from functools import partial
+
+import numpy as np
+import pytest
+import trimesh
+from PIL import Image
+
+from snowcover import Camera, Mesh, Renderer, Scene, SnowParams
+from snowcover.cli import main
+from snowcover.demo import table_scene
+from snowcover.scene import subdivide
+from snowcover.snowfall import Snowfall
+from snowcover.timeline import Timeline
+
+SIZE = (160, 120)
+RATE, TAU = 0.05, 0.5  # m/h, h
+#: The paper's terms without their noise, so exposures are exact and comparisons sharp.
+QUIET = partial(SnowParams, inclination_noise=0.0, exposure_noise=0.0, displacement="off")
+
+
+def _timeline(**extra) -> Timeline:
+    return Timeline.from_dict({"duration_h": 2.0, "rate_m_per_h": RATE, "cover_h": TAU, "step_h": 0.02, **extra})
+
+
+@pytest.fixture(scope="module")
+def street():
+    """A ground, a box that stands in the open at x = -3 for the first hour and then slides
+    under a roof at x = +3 (from 1.0 to 1.1 h), and the roof, 2.5 m up."""
+    ground = trimesh.Trimesh([[-6, 0, -3], [6, 0, -3], [6, 0, 3], [-6, 0, 3]], [[0, 2, 1], [0, 3, 2]])
+    box = trimesh.creation.box(extents=(1, 1, 1))
+    box.apply_translation([-3, 0.5, 0])
+    roof = trimesh.creation.box(extents=(3, 0.1, 3))
+    roof.apply_translation([3, 2.5, 0])
+    scene = subdivide(Scene([Mesh(ground.vertices, ground.faces, name="ground"),
+                             Mesh(box.vertices, box.faces, name="box"),
+                             Mesh(roof.vertices, roof.faces, name="roof")], source="<street>"), 0.2)
+    moves = [{"mesh": "box", "keys": [{"t_h": 0.0, "translate": [0, 0, 0]}, {"t_h": 1.0, "translate": [0, 0, 0]},
+                                      {"t_h": 1.1, "translate": [6, 0, 0]}]}]
+    return scene, _timeline(move=moves)
+
+
+@pytest.fixture(scope="module")
+def r():
+    renderer = Renderer(SIZE)
+    yield renderer
+    renderer.release()
+
+
+# --- a static scene is the paper's frame, scaled in time ------------------------------------------
+@pytest.mark.parametrize("steps", [1, 100])
+def test_a_static_scene_gathers_r_t_fp(r, steps):
+    scene = subdivide(table_scene(), 0.5)
+    tl = _timeline(step_h=2.0 / steps)
+    fall = Snowfall(scene, tl, SnowParams())
+    fall.run(r, 2.0)
+    assert fall.steps_taken == steps
+    now = r.vertex_snow(scene, SnowParams())
+    for d, vs in zip(fall.depth(), now):
+        np.testing.assert_allclose(d, RATE * 2.0 * vs.snow.astype(np.float64), rtol=1e-12, atol=1e-15)
+    assert max(float(d.max()) for d in fall.depth()) > 0.05
+
+
+@pytest.mark.parametrize("shading", ["deferred", "forward"])
+@pytest.mark.parametrize("displacement", ["off", "method1"])
+def test_at_tau_a_static_frame_is_the_papers_frame(r, shading, displacement):
+    """c = clamp(A / τ) = f_p at T = τ, pixel for pixel; with method 1 and thickness r τ the
+    displaced picture too."""
+    scene = subdivide(table_scene(), 0.25)
+    params = SnowParams(shading=shading, displacement=displacement, thickness=RATE * TAU)
+    fall = Snowfall(scene, Timeline.from_dict({"duration_h": TAU, "rate_m_per_h": RATE, "cover_h": TAU,
+                                               "step_h": TAU / 7}), params)
+    fall.run(r, TAU)
+    cam = Camera.orbit(scene, elevation=35, azimuth=20)
+    paper, snowfall = r.render(scene, cam, params), r.render(scene, cam, params, instant=fall.instant())
+    np.testing.assert_array_equal(snowfall.snow, paper.snow)
+    np.testing.assert_array_equal(snowfall.color, paper.color)
+    np.testing.assert_array_equal(snowfall.thickness, paper.thickness)
+    on = paper.mask
+    np.testing.assert_allclose(snowfall.exposure_time[on], TAU * paper.snow[on], rtol=1e-6, atol=1e-7)
+    assert paper.snow[on].mean() > 0.3
+    if displacement == "off":  # later, the partly exposed rim fills in: coverage only grows
+        fall.run(r, 2 * TAU)
+        later = r.render(scene, cam, params, instant=fall.instant())
+        assert np.all(later.snow[on] >= paper.snow[on] - 1e-6)
+        rim = on & (paper.snow > 0.05) & (paper.snow < 0.9)
+        assert rim.sum() > 20
+        np.testing.assert_allclose(later.snow[rim], np.minimum(2 * paper.snow[rim], 1.0), atol=1e-5)
+
+
+# --- moving parts keep their snow -------------------------------------------------------------
+def test_a_box_that_moves_under_a_roof_keeps_its_snow_and_leaves_a_patch(r, street):
+    scene, tl = street
+    fall = Snowfall(scene, tl, QUIET())
+    fall.run(r, 1.0)
+    a_open = [a.copy() for a in fall.exposure_time()]
+    box, ground = scene.meshes[1], scene.meshes[0]
+    top = box.normals[:, 1] > 0.99
+    np.testing.assert_allclose(a_open[1][top], 1.0, rtol=1e-9)  # an hour of full exposure
+    fall.run(r, 1.1)
+    slid = fall.exposure_time()[1][top].copy()
+    fall.run(r, 2.0)
+    end = fall.exposure_time()
+    # under the roof: its depth kept (within 1 %), and no new snow
+    np.testing.assert_allclose(end[1][top], slid, rtol=0, atol=1e-12)
+    assert np.all(np.abs(end[1][top] - 1.0) < 0.1)  # (the slide itself, 0.1 h, adds at most that)
+    depth = [RATE * a for a in end]
+    np.testing.assert_allclose(depth[1][top], RATE * 1.0, rtol=0.1)
+    # the ground: where the box stood, snow from t_leave on only; the open ground all along
+    p = ground.positions
+    stood = (np.abs(p[:, 0] + 3) < 0.35) & (np.abs(p[:, 2]) < 0.35)
+    open_ = (np.abs(p[:, 0] + 5) < 0.6) & (np.abs(p[:, 2]) < 2.0)
+    assert stood.sum() > 4 and open_.sum() > 10
+    np.testing.assert_allclose(end[0][open_], 2.0, rtol=1e-9)  # r T f_p, f_p = 1
+    assert np.all((end[0][stood] >= 2.0 - 1.1 - 1e-9) & (end[0][stood] <= 2.0 - 1.0 + 1e-9))
+    # what the renderer shows: a snowy box under the roof, the patch where it stood
+    cam = Camera((3.0, 1.6, 6.0), (3.0, 1.0, 0.0), 40.0)  # under the roof's eave
+    f = r.render(scene, cam, QUIET(), instant=fall.instant())
+    box_top = f.mask & (f.instance == 1) & (f.normal[..., 1] > 0.9)
+    assert box_top.sum() > 20 and f.snow[box_top].min() > 0.99  # A >= τ: full cover
+    np.testing.assert_allclose(f.position[box_top][:, 0].mean(), 3.0, atol=0.3)  # it is under the roof
+
+
+def test_halving_the_step_moves_a_by_less_than_the_stated_bound(r, street):
+    scene, tl = street
+    runs = {}
+    for dt in (0.04, 0.02):
+        fall = Snowfall(scene, tl, QUIET())
+        fall.run(r, 2.0, step_h=dt)
+        runs[dt] = fall
+    coarse, fine = runs[0.04], runs[0.02]
+    moved = 0
+    # |A_dt - A_dt/2| <= dt V + dt/2 V, V the variation of f_p (as the finer or the coarser
+    # run saw it: a shadow that passes a vertex between two step ends goes unseen by that run)
+    for a, b, vc, vf in zip(coarse.exposure_time(), fine.exposure_time(), coarse.variation, fine.variation):
+        diff = np.abs(a - b)
+        assert np.all(diff <= 1.5 * 0.04 * np.maximum(vc, vf) + 1e-12)
+        moved += int((diff > 1e-9).sum())
+    assert moved > 10  # the box's passage really changed something
+
+
+def test_the_same_timeline_and_seed_give_the_same_bytes(street):
+    scene, tl = street
+    images = []
+    for _ in range(2):
+        with Renderer(SIZE) as fresh:
+            fall = Snowfall(scene, tl, SnowParams(seed=3))
+            fall.run(fresh, 1.5)
+            images.append(fresh.image(scene, Camera.orbit(scene), SnowParams(seed=3), instant=fall.instant()))
+    assert images[0].tobytes() == images[1].tobytes()
+
+
+def test_a_state_saved_and_loaded_runs_on_as_if_never_stopped(r, street, tmp_path):
+    scene, tl = street
+    whole = Snowfall(scene, tl, QUIET())
+    whole.run(r, 2.0)
+    half = Snowfall(scene, tl, QUIET())
+    half.run(r, 1.04)  # on the step grid, mid-slide
+    path = half.save(tmp_path / "state.npz")
+    again = Snowfall.load(path, scene, tl, QUIET())
+    again.run(r, 2.0)
+    for a, b in zip(whole.exposure_time(), again.exposure_time()):
+        np.testing.assert_array_equal(a, b)
+    with pytest.raises(Exception, match="other meshes"):
+        Snowfall.load(path, table_scene(), Timeline.from_dict({"duration_h": 1, "rate_m_per_h": 1, "cover_h": 1}))
+
+
+# --- the timeline file ------------------------------------------------------------------------
+@pytest.mark.parametrize("text, says", [
+    ('duration_h = 2.0\nrate_m_per_h = -0.1\ncover_h = 0.5\n', "rate_m_per_h = -0.1 is out of range"),
+    ('duration_h = nan\nrate_m_per_h = 0.1\ncover_h = 0.5\n', "duration_h must be a finite number"),
+    ('duration_h = 2.0\nrate_m_per_h = 0.1\ncover_h = 0.5\n[[move]]\nmesh = "car"\n'
+     'keys = [{t_h = 1.0, translate = [0, 0, 0]}, {t_h = 0.5, translate = [1, 0, 0]}]\n', "keys out of order"),
+    ('duration_h = 2.0\nrate_m_per_h = 0.1\ncover_h = 0.5\n[[move]]\nmesh = "Car"\n'
+     'keys = [{t_h = 0.0, translate = [0, 0, 0]}]\n', "no mesh named 'Car'"),
+    ('duration_h = 2.0\nrate_m_per_h = 0.1\ncover_h = 0.5\nsnow = 3\n', "unknown key(s) snow"),
+])
+def test_a_bad_timeline_is_one_line(tmp_path, capsys, text, says):
+    t = tmp_path / "t.toml"
+    t.write_text(text)
+    out = tmp_path / "o.png"
+    assert main(["demo", "--timeline", str(t), "-o", str(out), "--size", "32x24"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "t.toml" in err[0] and says in err[0], err
+    assert not out.exists()
+
+
+def test_keys_are_linear_and_held(street):
+    scene, tl = street
+    box = scene.meshes[1]
+    centre = box.bounds.mean(axis=0)
+    for t, x in ((0.0, 0.0), (0.5, 0.0), (1.05, 3.0), (1.1, 6.0), (2.0, 6.0)):
+        m = tl.transforms(scene, t)[1]
+        np.testing.assert_allclose(m[:3, :3] @ centre + m[:3, 3] - centre, [x, 0, 0], atol=1e-12)
+    assert tl.transforms(scene, 1.0)[0] is None  # the ground does not move
+    wind = Timeline.from_dict({"duration_h": 2, "rate_m_per_h": 1, "cover_h": 1,
+                               "wind": [{"keys": [{"t_h": 0, "direction": [0, -1, 0]},
+                                                  {"t_h": 2, "direction": [1, -1, 0]}]}]})
+    d = np.array(wind.direction(1.0, (0, -1, 0)))
+    np.testing.assert_allclose(d, np.array([0.5, -1, 0]) / np.linalg.norm([0.5, -1, 0]))
+
+
+# --- out: a still, an export, an animation, the viewer -------------------------------------------
+def _street_files(scene, tl, folder):
+    path = folder / "street.glb"
+    out = trimesh.Scene()
+    for m in scene.meshes:
+        t = trimesh.Trimesh(m.positions, m.faces, vertex_normals=m.normals, process=False)
+        out.add_geometry(t, geom_name=m.name, node_name=m.name)
+    out.export(path)
+    timeline = folder / "t.toml"
+    timeline.write_text(f"duration_h = 2.0\nrate_m_per_h = {RATE}\ncover_h = {TAU}\nstep_h = 0.05\n"
+                        '[[move]]\nmesh = "box"\nkeys = [{t_h = 0.0, translate = [0, 0, 0]}, '
+                        '{t_h = 1.0, translate = [0, 0, 0]}, {t_h = 1.1, translate = [6, 0, 0]}]\n'
+                        "[[camera]]\nkeys = [{t_h = 0.0, azimuth = 0, elevation = 50}, {t_h = 2.0, azimuth = 90}]\n")
+    return path, timeline
+
+
+def test_render_at_an_instant_writes_coverage_depth_and_exposure_time(street, tmp_path, capsys):
+    scene, tl = street
+    src, timeline = _street_files(scene, tl, tmp_path)
+    aov = tmp_path / "aov"
+    assert main(["render", str(src), "--timeline", str(timeline), "--at", "1.5", "-o", str(tmp_path / "s.png"),
+                 "--size", "96x64", "--aov", str(aov), "--params", _quiet_toml(tmp_path)]) == 0
+    snow, hours = np.load(aov / "snow.npy"), np.load(aov / "exposure_time.npy")
+    covered = snow > 0
+    np.testing.assert_allclose(snow[covered], np.clip(hours[covered] / TAU, 0, 1), atol=1e-5)
+    assert hours.max() == pytest.approx(1.5, abs=1e-3)  # open ground: 1.5 h of full exposure
+    assert main(["render", str(src), "--timeline", str(timeline), "--at", "3", "-o", str(tmp_path / "x.png")]) == 2
+    assert "--at 3 is outside" in capsys.readouterr().err
+
+
+def _quiet_toml(folder) -> str:
+    p = folder / "quiet.toml"
+    p.write_text("inclination_noise = 0.0\nexposure_noise = 0.0\n")
+    return str(p)
+
+
+def test_export_at_an_instant_puts_the_box_under_the_roof_with_its_snow(street, tmp_path):
+    scene, tl = street
+    src, timeline = _street_files(scene, tl, tmp_path)
+    out = tmp_path / "snowy.glb"
+    assert main(["export", str(src), "--timeline", str(timeline), "--at", "2.0", "-o", str(out),
+                 "--params", _quiet_toml(tmp_path)]) == 0
+    back = trimesh.load(out, force="scene", process=False)
+    box = back.geometry["box"]
+    lo, hi = box.bounds
+    assert (lo[0] + hi[0]) / 2 == pytest.approx(3.0, abs=0.05)  # where the timeline put it
+    assert hi[1] == pytest.approx(1.0 + RATE * 1.0, rel=0.1)  # its top raised by about r x 1 h
+    snow = np.asarray(box.vertex_attributes["_snow"])
+    assert snow.max() == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("name", ["a.mp4", "a.gif", "frames"])
+def test_animate_writes_every_frame(tmp_path, name, capsys):
+    import imageio.v3 as iio
+
+    t = tmp_path / "t.toml"
+    t.write_text("duration_h = 1.0\nrate_m_per_h = 0.05\ncover_h = 0.5\nstep_h = 0.1\n")
+    out = tmp_path / name
+    assert main(["animate", "-o", str(out), "--timeline", str(t), "--frames", "5", "--size", "64x48"]) == 0
+    assert "wrote" in capsys.readouterr().out
+    if name == "frames":
+        frames = [np.asarray(Image.open(p)) for p in sorted(out.iterdir())]
+    else:
+        frames = list(iio.imiter(out))
+    assert len(frames) == 5 and frames[0].shape[:2] == (48, 64)
+    # the snow builds up: the first frame (0 h) is bare, the last white
+    bright = [np.asarray(f, dtype=float)[..., :3].mean() for f in frames]
+    assert bright[-1] > bright[0] + 20
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
+
+
+def test_a_turntable_spins_round_a_static_scene(tmp_path):
+    out = tmp_path / "frames"
+    assert main(["animate", "-o", str(out), "--turntable", "--frames", "4", "--size", "64x48"]) == 0
+    frames = [np.asarray(Image.open(p)).astype(int) for p in sorted(out.iterdir())]
+    assert len({f.tobytes() for f in frames}) == 4
+
+
+def test_the_viewer_has_a_time_slider_and_plays(tmp_path, monkeypatch, street):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    from snowcover.viewer import Viewer
+
+    scene, tl = street
+    v = Viewer(scene, QUIET(), size=SIZE, ui=False, headless=True, timeline=tl, at=0.1)
+    try:
+        early = v.frame(screenshot=True).astype(int)
+        v.set_time(2.0)
+        late = v.frame(screenshot=True).astype(int)
+        assert late.mean() > early.mean() + 5  # more snow
+        v.set_time(0.0)  # back in time: the snow falls again
+        v.frame()
+        assert v.fall.t == 0.0
+        v.playing = True
+        v.frame()
+        v.frame()
+        assert v.time_h > 0.0
+        v.set_rate(RATE * 2)
+        assert v.timeline.rate_m_per_h == RATE * 2
+    finally:
+        v.close()
+
+
+def test_the_occlusion_map_is_made_again_only_when_something_moves_and_only_where(r, street):
+    """Made again only for the steps in which the box moves (the wind holds); and each map
+    made by restoring only where the box was and drawing it where it is now equals the map
+    drawn whole, to one depth step."""
+    from snowcover.passes.sky import render_sky_map
+
+    scene, tl = street
+    fall = Snowfall(scene, tl, QUIET())
+    before = r.stats["sky"]
+    fall.run(r, 1.0)
+    still = r.stats["sky"] - before
+    fall.run(r, 1.1)
+    sliding = r.stats["sky"] - before - still
+    fall.run(r, 2.0)
+    assert still == 1 and sliding == 5 and r.stats["sky"] - before == 1 + 5  # parked: no new map
+    for t in (1.02, 1.05, 1.08):
+        pose, direction = fall.posed(t)
+        made = r.sky_map(scene, QUIET(), pose).read()
+        whole = render_sky_map(r.ctx, r.programs, r._gpu_scene, direction, QUIET().map_size, r._white,
+                               fit_points=pose.sky_points)
+        assert np.abs(made - whole.read()).max() <= 2.0 ** -24 + 1e-12
+        whole.release()
