@@ -426,7 +426,8 @@ def test_params_change_the_image(capsys, box_glb, tmp_path, out_dir):
 def test_paper_flag_is_the_papers_set_up_with_params_on_top(capsys, box_glb, tmp_path, out_dir):
     spelled = tmp_path / "paper.toml"
     spelled.write_text('ring_samples = 4\ncube_map_normalize = true\nshading = "forward"\n'
-                       'vertex_snow = "readback"\nmap_size = 512\n')
+                       'vertex_snow = "readback"\nrim = "fixed"\nslide = "paper"\nsupport = "paper"\n'
+                       'map_size = 512\n')
     small = tmp_path / "small.toml"
     small.write_text("map_size = 512\n")
     paper, by_hand, ours = out_dir / "paper.png", out_dir / "by_hand.png", out_dir / "ours.png"

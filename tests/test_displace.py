@@ -4,7 +4,14 @@ import numpy as np
 import pytest
 import trimesh
 
-from snowcover import Camera, Mesh, Scene, SnowParams, demo_scene
+from functools import partial
+
+import snowcover
+from snowcover import Camera, Mesh, Scene, demo_scene
+
+#: The paper's thickness (§3.3) everywhere: its fixed ring, its f_inc, every part the same
+#: depth (test_truth.py has the snow that slides and the depth a twig can carry).
+SnowParams = partial(snowcover.SnowParams, rim="fixed", slide="paper", support="paper")
 from snowcover.cli import main
 from snowcover.demo import TABLE_HALF_SIZE_M, slope_scene, table_scene
 from snowcover.export import export, snow_layer

@@ -13,8 +13,10 @@ from snowcover.demo import (TABLE_HALF_SIZE_M, TABLE_UNDERSIDE_M,
 from snowcover.noise import noise_volume, octave_noise, scalar_noise
 
 SIZE = (160, 120)
-#: These tests are about §3-§4.1 on the surface itself: no displacement (test_displace.py has it).
-P = partial(SnowParams, displacement="off")
+#: These tests are about §3-§4.1 on the surface itself, the paper's way: its fixed ring and
+#: its f_inc (test_truth.py has the rim that follows the blocker and the snow that slides),
+#: and no displacement (test_displace.py has it).
+P = partial(SnowParams, displacement="off", rim="fixed", slide="paper")
 
 
 def render(renderer, scene, params=None, size=SIZE, control=None, **orbit):
@@ -234,8 +236,8 @@ def test_deferred_shading_matches_the_forward_pass(renderer, displacement):
     scene = demo_scene()
     renderer.resize((320, 240))
     cam = Camera.orbit(scene, aspect=320 / 240)
-    fwd = renderer.render(scene, cam, SnowParams(displacement=displacement, shading="forward"))
-    dfr = renderer.render(scene, cam, SnowParams(displacement=displacement, shading="deferred"))
+    fwd = renderer.render(scene, cam, P(displacement=displacement, shading="forward"))
+    dfr = renderer.render(scene, cam, P(displacement=displacement, shading="deferred"))
     assert np.array_equal(fwd.mask, dfr.mask) and fwd.mask.sum() > 15000
     m = fwd.mask
     for a, b in ((fwd.snow, dfr.snow), (fwd.exposure, dfr.exposure), (fwd.inclination, dfr.inclination)):

@@ -113,6 +113,9 @@ def variants(full: SnowParams) -> list[Variant]:
     v.append(Variant("no_displacement", full.replace(displacement="off")))
     v.append(Variant("vertex_snow_readback", full.replace(vertex_snow="readback"), sky_every_frame=True))
     v.append(Variant("sky_every_frame", full, sky_every_frame=True))
+    v.append(Variant("rim_fixed" if full.rim == "blocker" else "rim_blocker",
+                     full.replace(rim="fixed" if full.rim == "blocker" else "blocker")))
+    v.append(Variant("truth_off", full.replace(rim="fixed", slide="paper", support="paper")))
     v.append(Variant("moving", full, moving=True))
     return v
 

@@ -203,6 +203,19 @@ def build_parser() -> argparse.ArgumentParser:
                          "'ray://HEAD:10001' for a cluster (pip install 'snowcover[cluster]')")
     ds.add_argument("--out", metavar="DIR", help="write the set here instead of the spec's out")
     ds.add_argument("--samples", metavar="LIST", help="only these sample indices, e.g. 0,5,10-19")
+    va = sub.add_parser("validate", help="measure the snow's exposure against rays cast to the sky")
+    va.add_argument("scene", nargs="?", help="OBJ, PLY, STL, OFF, GLB or glTF file (default: the demo scene)")
+    va.add_argument("--up", choices=("y", "z"), default="y", help="the file's up axis (default y)")
+    va.add_argument("--size", type=_size, default=(320, 240), metavar="WxH", help="view size (default 320x240)")
+    for flag, meta, text in (("--azimuth", "DEG", "camera azimuth (default 35)"),
+                             ("--elevation", "DEG", "camera elevation (default 25)"),
+                             ("--distance", "M", "camera distance (default: frame the scene)"),
+                             ("--fov", "DEG", "vertical field of view (default 40)")):
+        va.add_argument(flag, type=float, default=None, metavar=meta, help=text)
+    va.add_argument("--rays", type=int, default=64, metavar="N", help="rays per pixel through the cone (default 64)")
+    va.add_argument("--json", metavar="FILE", help="write the figures as JSON")
+    va.add_argument("--out", metavar="DIR", help="write error.png, reference.png, ours.png, region.png, figures.json")
+    _snow_options(va)
     a = sub.add_parser("animate", help="render a snowfall (or a turntable) to .mp4, .gif or a folder of PNGs")
     a.add_argument("scene", nargs="?", help="OBJ, PLY, STL, OFF, GLB or glTF file (default: the demo scene)")
     a.add_argument("-o", "--output", required=True, help="out.mp4, out.gif, or a folder name for PNG frames")
@@ -323,6 +336,38 @@ def _instant(timeline, at, scene, renderer, params, control):
     finally:
         steps.close()
     return fall.instant()
+
+
+def _run_validate(args):
+    import json
+
+    from . import outputs, validate
+    from .renderer import Renderer
+
+    if args.json:
+        outputs.check_output(args.json, {".json"})
+    if args.out:
+        outputs.check_folder(args.out)
+    params = _params(args)
+    scene = _scene(args, args.scene)
+    orbit = {k: getattr(args, k) for k in ("azimuth", "elevation", "distance", "fov") if getattr(args, k) is not None}
+    camera = _orbit(scene, args.size[0] / args.size[1], orbit)
+    renderer = Renderer(args.size)
+    v = validate.validate(scene, renderer, camera, params, rays=args.rays)
+    f = v.figures
+    print(f"{scene.source}: {f['pixels']:,} up-facing pixels, {f['rays_per_pixel']} rays each through a "
+          f"{f['fall_spread_deg']:g}° cone; rim = {f['rim_mode']}")
+    print(f"  agreement (snow / no snow) {f['agreement']:.1%}   f_e mean abs error {f['mae']:.4f}")
+    for name in validate.REGIONS:
+        r = f[name]
+        print(f"  {name:9s} {r['share']:6.1%} of pixels   mean abs error {r['mae']:.4f}   bias {r['bias']:+.4f}")
+    print(f"  outside the rim: mean abs error {f['outside_rim_mae']:.4f}")
+    if args.json:
+        with outputs.atomic_path(Path(args.json)) as tmp:
+            tmp.write_text(json.dumps(f, indent=1))
+        print(f"wrote {args.json}")
+    if args.out:
+        print(f"wrote {validate.write(v, args.out)}")
 
 
 def _run_animate(args):
@@ -560,6 +605,8 @@ def main(argv=None) -> int:
             _run_view(args)
         elif args.command == "bench":
             _run_bench(args)
+        elif args.command == "validate":
+            _run_validate(args)
         elif args.command == "animate":
             _run_animate(args)
         elif args.command == "dataset":

@@ -354,3 +354,22 @@ def slope_scene(angle_deg: float) -> Scene:
     m = _move(BOARD_CENTER) @ _rot((1, 0, 0), angle_deg)
     board = _box((BOARD_SIZE_M, BOARD_THICK_M, BOARD_SIZE_M), m)
     return Scene([_test_ground(), _flat(board, C["wood"], "board")], source=f"<slope {angle_deg:g}>")
+
+
+#: Blocker scenes (``blocker_scene``): a roof ROOF_SIZE_M square and ROOF_THICK_M thick.
+ROOF_SIZE_M, ROOF_THICK_M = 3.0, 0.1
+
+
+def blocker_scene(height_m: float) -> Scene:
+    """Flat ground plus one floating roof, for measuring rims against their blocker.
+
+    Ground: as in :func:`table_scene`, split into 0.1 m cells. Roof: closed box
+    ROOF_SIZE_M square, ROOF_THICK_M thick, its underside ``height_m`` above the ground,
+    centred on the origin."""
+    from .scene import subdivide
+
+    s = ROOF_SIZE_M / 2.0
+    roof = _span_box((-s, height_m, -s), (s, height_m + ROOF_THICK_M, s))
+    ground = subdivide(Scene([_test_ground()]), 0.1).meshes[0]
+    return Scene([ground, _flat(roof, C["wood"], "roof")], source=f"<blocker {height_m:g} m>")
+

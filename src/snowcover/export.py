@@ -82,17 +82,19 @@ def _albedo(mesh) -> np.ndarray:
     return rgb
 
 
-def instant_snow(scene, params, instant) -> list:
+def instant_snow(scene, params, instant, limits=None) -> list:
     """A snowfall's moment as per-vertex snow: VertexSnow per mesh whose ``snow`` is the
     coverage clamp(A / τ, 0, 1) and ``offset`` the depth r A along the welded normals
-    (world units, so the thickness is 1)."""
+    (world units, so the thickness is 1), no deeper than ``limits`` (per mesh, or None)."""
     from .vertex_snow import VertexSnow, weld_offsets
 
     out = []
-    for m, a in zip(scene.meshes, instant.exposure_time):
+    for k, (m, a) in enumerate(zip(scene.meshes, instant.exposure_time)):
         a = np.asarray(a, dtype=np.float64)
         cover = np.clip(a / instant.cover_h, 0.0, 1.0).astype(np.float32)
         depth = instant.rate_m_per_h * a if params.displacement != "off" else np.zeros_like(a)
+        if limits is not None and limits[k] is not None:
+            depth = np.minimum(depth, limits[k])
         offset = weld_offsets(m.positions, m.normals.astype(np.float64), depth)
         out.append(VertexSnow(cover, cover, cover, offset))
     return out
@@ -114,7 +116,9 @@ def snowy_meshes(scene, renderer, params, control=None, instant=None) -> list[Sn
         snow, thickness = renderer.vertex_snow(scene, params, control), renderer.thickness(scene, params)
         models = [None] * len(scene.meshes)
     else:
-        snow, thickness, models = instant_snow(scene, params, instant), 1.0, instant.pose.transforms
+        now = renderer.vertex_snow(scene, params.replace(direction=instant.direction), control, pose=instant.pose)
+        snow = instant_snow(scene, params, instant, [v.limit for v in now])
+        thickness, models = 1.0, instant.pose.transforms
     out = []
     for mesh, vs, model in zip(scene.meshes, snow, models):
         colour = (1.0 - vs.snow[:, None]) * _albedo(mesh) + vs.snow[:, None] * np.asarray(params.snow_color)

@@ -26,7 +26,34 @@ AUTO_NOISE_TILE_FRACTION = 0.6
 
 #: Where SnowParams() departs from the paper's own set-up (see SnowParams.paper).
 PAPER_SETUP = {"ring_samples": 4, "cube_map_normalize": True, "shading": "forward",
-               "vertex_snow": "readback"}
+               "vertex_snow": "readback", "rim": "fixed", "slide": "paper", "support": "paper"}
+#: Snow-slide holding depth of a slope (Bernhardt & Schulz 2010, the SnowSlide model of
+#: CHM: about 3.1 m at 30°, 1.1 m at 45°, 0.45 m at 60°, 0.15 m at 75°), fitted as
+#: HOLD_AT_0_M · exp(-HOLD_PER_DEG · slope in degrees), metres (world units as metres).
+HOLD_AT_0_M, HOLD_PER_DEG = 23.3, 0.0673
+
+
+#: rim = blocker: the ring's radius as a share of the cone's radius at the blocker's height.
+#: A ring samples a circle, the cone a whole disc (of radius height × tan(fall spread));
+#: three quarters of the way out, the ring's rim matched the rays' best (docs/truth.md).
+RING_OF_CONE = 0.75
+#: Cosines closer than this count as one (a fall-off band of 0°: a step at the limit).
+MIN_SLIDE_BAND_COS = 1e-6
+
+
+def slide_cosines(params) -> tuple[float, float]:
+    """(cos of the limit angle, cos where the fade begins) of SnowParams.slide = repose."""
+    limit = math.cos(math.radians(params.slide_limit_deg))
+    start = math.cos(math.radians(max(params.slide_limit_deg - params.slide_falloff_deg, 0.0)))
+    return limit, max(start, limit + MIN_SLIDE_BAND_COS)
+
+
+def hold_depth(slope_deg):
+    """The snow-slide holding depth of a slope of ``slope_deg`` degrees, metres: how deep
+    snow can lie on it before it slides (HOLD_AT_0_M, HOLD_PER_DEG)."""
+    import numpy as np
+
+    return HOLD_AT_0_M * np.exp(-HOLD_PER_DEG * np.asarray(slope_deg, dtype=np.float64))
 
 
 def _p(default, unit, lo=None, hi=None, paper="", help="", choices=None):
@@ -41,11 +68,13 @@ class SnowParams:
     """All parameters of the snow.
 
     ``SnowParams()`` is the paper's method with the paper's values wherever it gives one,
-    except four choices made by measurement (docs/benchmarks.md), each one switch away:
-    9 samples (``ring_samples = 8``; the paper's fig. 4 shows 5), plain ``normalize()``
+    except four choices made by measurement of speed (docs/benchmarks.md), each one switch
+    away: 9 samples (``ring_samples = 8``; the paper's fig. 4 shows 5), plain ``normalize()``
     (the paper used the cube map, §4.3), deferred shading (the paper shades forward) and
-    method 1's per-vertex snow on the GPU (the paper reads the map back, §4.1.1).
-    ``SnowParams.paper()`` gives the paper's own set-up.
+    method 1's per-vertex snow on the GPU (the paper reads the map back, §4.1.1); and three
+    made by measurement against rays to the sky (docs/truth.md): a rim that follows the
+    blocker (``rim``), snow that slides off steep faces (``slide``), depth no more than the
+    support's width (``support``). ``SnowParams.paper()`` gives the paper's own set-up.
     """
 
     # --- where snow comes from -------------------------------------------------------------
@@ -58,7 +87,17 @@ class SnowParams:
                            help="samples on the ring around the centre sample")
     ring_radius: float | None = _p(None, "world units", 0.0, 1e9, paper="§4.1",
                                    help="ring radius; sets the width of the soft rim "
-                                        f"(None: {AUTO_RING_RADIUS_FRACTION:g} of the map's extent)")
+                                        f"(None: {AUTO_RING_RADIUS_FRACTION:g} of the map's extent); "
+                                        "with rim = blocker, the largest ring searched for blockers")
+    rim: str = _p("blocker", "", choices=("blocker", "fixed"), paper="§4.1 (fixed)",
+                  help="blocker: the ring grows with the height of what shelters the point (a "
+                       "blocker search in the occlusion map, then a ring of that height × "
+                       "tan(fall_spread_deg)), so snow reaches further under a high roof than a "
+                       "low bench; fixed: the paper's ring of ring_radius everywhere")
+    fall_spread_deg: float = _p(10.0, "degrees", 0.0, 45.0,
+                                help="half-angle of the cone snow falls within round its direction "
+                                     "(flakes drift): the rays of `snowcover validate`, and the "
+                                     "blocker rim's growth with height")
     exposure_noise: float = _p(0.5, "f_e units", 0.0, 1.0, paper="§4.1",
                                help="largest noise added to f_e where f_e > 0")
     depth_bias: float = _p(1.5, "occlusion-map texels of depth slope", 0.0, 64.0,
@@ -75,6 +114,16 @@ class SnowParams:
     # --- inclination f_inc (§3.1) ------------------------------------------------------------
     inclination_noise: float = _p(0.4, "f_inc units", 0.0, 1.0, paper="§3.1",
                                   help="largest noise n added to cos θ")
+    slide: str = _p("repose", "", choices=("repose", "paper"), paper="§3.1 (paper)",
+                    help="repose: snow slides off steep faces: f_inc fades to 0 over the "
+                         "slide_falloff_deg below slide_limit_deg, and the depth a slope holds is "
+                         "capped by its angle (SnowSlide holding depths); paper: cos θ + n up to 90°")
+    slide_limit_deg: float = _p(80.0, "degrees", 45.0, 90.0,
+                                help="faces steeper than this hold no snow (the SnowSlide holding "
+                                     "depth is down to about 10 cm at 80°)")
+    slide_falloff_deg: float = _p(5.0, "degrees", 0.0, 45.0,
+                                  help="the band below slide_limit_deg over which f_inc fades out, "
+                                       "so no facet flickers")
     # --- noise (§4.2) --------------------------------------------------------------------------
     seed: int = _p(0, "", 0, 2**32 - 1, paper="§4.2", help="seed of the random noise volume")
     noise_size: int = _p(64, "texels per side", 4, 256, paper="§4.2",
@@ -101,6 +150,10 @@ class SnowParams:
     thickness: float | None = _p(None, "world units", 0.0, 1e9, paper="§3.3",
                                  help="snow depth where f_p = 1 "
                                       f"(None: {AUTO_THICKNESS_FRACTION:g} of the scene radius)")
+    support: str = _p("width", "", choices=("width", "paper"), paper="§6 (paper)",
+                      help="width: snow is no deeper than the surface under it is wide, seen from "
+                           "the sky (a twig carries a twig's worth, a roof its full depth); "
+                           "paper: every part the same depth")
     # --- snow shading (§3.2) -----------------------------------------------------------------
     diffuse_distortion: float = _p(0.4, "", 0.0, 4.0, paper="§3.2 (α = 0.4)",
                                    help="α for the diffuse normal N + α n − dE")

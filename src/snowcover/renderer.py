@@ -11,6 +11,7 @@ released when it is collected (_release_gl).
 from __future__ import annotations
 
 import functools
+import math
 import time
 import weakref
 from contextlib import contextmanager
@@ -30,7 +31,7 @@ from .noise import noise_volume
 from .params import (AUTO_NOISE_TILE_FRACTION, AUTO_RING_RADIUS_FRACTION, AUTO_THICKNESS_FRACTION,
                      SnowParams)
 from .passes.displace import gpu_vertex_snow
-from .vertex_snow import from_values, vertex_snow
+from .vertex_snow import depth_limits, from_values, limited, vertex_snow
 from .passes import readback, surface
 from .passes.accumulate import upload_instant
 from .passes.sky import footprint, pack_ring, render_sky_map, ring_offsets, union
@@ -40,6 +41,8 @@ from .passes.sky import footprint, pack_ring, render_sky_map, ring_offsets, unio
 MAX_IMAGE_SIDE = 16384
 #: GL_FRAMEBUFFER_SRGB: writes to an sRGB target are encoded (and blended) by the GPU.
 GL_FRAMEBUFFER_SRGB = 0x8DB9
+#: Widest rim a blocker rim may reach, map texels (its ring then samples this far out).
+MAX_BLOCKER_RING_TEXELS = 128
 #: Most GPU memory the §6 packed ring textures may take, bytes (RGBA float32 per block).
 MAX_PACKED_RING_BYTES = 2 * 1024 ** 3
 
@@ -439,6 +442,18 @@ class Renderer:
                              "ring_radius(params, scene)")
         return AUTO_RING_RADIUS_FRACTION * max(self._sky.view.extent)
 
+    def ring_reach(self, params: SnowParams, scene=None) -> float:
+        """World radius of the ring's offsets: the ring radius for the paper's fixed rim;
+        for rim = blocker the widest rim searched: the scene's depth seen from the sky ×
+        tan(fall spread), at least the ring radius, at most MAX_BLOCKER_RING_TEXELS texels."""
+        radius = self.ring_radius(params, scene)
+        if params.rim != "blocker":
+            return radius
+        view, size = self._sky.view, self._sky.size
+        texel = max(view.extent) / size
+        tall = view.depth_range * math.tan(math.radians(params.fall_spread_deg))
+        return max(radius, min(tall, MAX_BLOCKER_RING_TEXELS * texel))
+
     def invalidate_sky(self):
         """Forget the occlusion map (and what was made from it): the next draw re-renders it."""
         self._sky_key = None
@@ -471,6 +486,10 @@ class Renderer:
         sky = self.sky_map(scene, params, pose)
         ring, _ = self._ring(params)
         key = (self._sky_key, ring.tobytes(), params.exposure_noise, params.inclination_noise,
+               params.slide, params.slide_limit_deg, params.slide_falloff_deg, params.support,
+               params.rim, params.fall_spread_deg, params.displacement,
+               # the depth limits compare with the thickness; without them it does not matter
+               self.thickness(scene, params) if (params.slide == "repose" or params.support == "width") else None,
                params.depth_bias, params.curvature_bias, params.seed, params.noise_size,
                params.noise_octaves, params.noise_lookups, self.noise_frequency(scene, params), id(control), self._control_version,
                params.vertex_snow, params.packed_ring)
@@ -483,9 +502,15 @@ class Renderer:
                 volume = noise_volume(params.seed, params.noise_size)
                 models = [None] * len(scene.meshes) if pose is None else pose.transforms
                 self._vertex_snow = [
-                    vertex_snow(m, sky.data(), params, ring, self.ring_radius(params), volume,
+                    vertex_snow(m, sky.data(), params, ring, self.ring_reach(params), volume,
                                 self.noise_frequency(scene, params), control, model)
                     for m, model in zip(scene.meshes, models)]
+            if params.displacement != "off" and (params.slide == "repose" or params.support == "width"):
+                data = sky.data() if params.support == "width" else None
+                models = [None] * len(scene.meshes) if pose is None else pose.transforms
+                thickness = self.thickness(scene, params)
+                self._vertex_snow = [limited(m, v, thickness, depth_limits(m, params, data, model))
+                                     for m, v, model in zip(scene.meshes, self._vertex_snow, models)]
             self._vertex_key = key
             self._offsets_hold = None
             self._vertex_control = control  # keep it alive so id() stays unique
@@ -497,9 +522,9 @@ class Renderer:
 
     def _ring(self, params: SnowParams):
         sky = self._sky
-        offsets = ring_offsets(params.ring_samples, self.ring_radius(params), sky.view.extent, sky.size)
+        offsets = ring_offsets(params.ring_samples, self.ring_reach(params), sky.view.extent, sky.size)
         packed = []
-        if params.packed_ring and params.ring_samples > 0:
+        if params.packed_ring and params.ring_samples > 0 and params.rim == "fixed":
             key = (self._sky_key, offsets.tobytes())
             if key != self._ring_key:
                 for t in self._ring_packed:
@@ -609,7 +634,7 @@ class Renderer:
         sky = self.sky_map(scene, params, pose)
         ring, packed = self._ring(params)
         return surface.SurfaceInputs(
-            sky=sky, ring=ring, ring_radius=self.ring_radius(params), ring_packed=packed,
+            sky=sky, ring=ring, ring_radius=self.ring_reach(params), ring_packed=packed,
             noise=self._noise_texture(params), noise_frequency=self.noise_frequency(scene, params),
             thickness=self.thickness(scene, params), control=self._control_texture(control),
             has_control=control is not None, white=self._white, cube=self._cube_texture(params))

@@ -55,7 +55,21 @@ class VertexSnow:
     inclination: np.ndarray
     snow: np.ndarray
     offset: np.ndarray
+    #: (n,) float64 deepest snow each vertex can carry, world units (inf: no limit): the
+    #: slope's holding depth and the width of what supports it (``depth_limits``).
+    limit: np.ndarray | None = None
 
+
+#: Radii at which ``support_width`` probes the occlusion map round a vertex, map texels.
+SUPPORT_PROBE_TEXELS = (1, 2, 4, 8, 16, 32, 64)
+#: Share of a probe ring that must lie on the vertex's own surface for it to count as
+#: supported that far out.
+SUPPORT_SHARE = 0.5
+#: How far from the receiver's plane a probe sample may lie and still be on it, in map
+#: texels of depth (a slope of about 63° between neighbours).
+SUPPORT_TOLERANCE_TEXELS = 2.0
+#: Directions of each probe ring.
+SUPPORT_DIRECTIONS = 8
 
 def sky_coordinates(sky: SkyData, positions: np.ndarray) -> np.ndarray:
     """(n, 3) float64 map coordinates (u, v, depth), each in [0, 1] inside the map."""
@@ -77,13 +91,49 @@ def exposure_share(sky: SkyData, coords: np.ndarray, normals: np.ndarray, ring: 
     bias = params.depth_bias * np.abs(g).sum(axis=1) * texel_uv + DEPTH_EPSILON_STEPS * DEPTH_STEP
     texel = np.clip((coords[:, :2] * size).astype(np.int64), 0, size - 1)
     d = coords[:, 2]
-    open_ = (sky.depth[texel[:, 1], texel[:, 0]] >= d - bias).astype(np.float64)
+    centre = sky.depth[texel[:, 1], texel[:, 0]]
+    open_ = (centre >= d - bias).astype(np.float64)
     ring_bias = bias + params.curvature_bias * ring_radius / sky.depth_range
+    scale = np.ones(len(d))
+    if params.rim == "blocker" and len(ring):  # as exposure.glsl: search, then scale the ring
+        blockers = (centre < d - bias).astype(np.float64)
+        depth_sum = blockers * centre
+        for o in ring:
+            for reach in (1.0, 0.5):
+                off = np.rint(o * reach)
+                s_ = sky.depth[tuple(np.clip(texel + off.astype(np.int64), 0, size - 1)[:, ::-1].T)]
+                blocks = s_ < d + (g @ (off * texel_uv)) - ring_bias
+                blockers += blocks
+                depth_sum += np.where(blocks, s_, 0.0)
+        height = np.maximum(d - depth_sum / np.maximum(blockers, 1.0), 0.0) * sky.depth_range
+        reach_texels = max(float(np.abs(ring).max()), 1.0)
+        from .params import RING_OF_CONE
+
+        scale = np.clip(height * RING_OF_CONE * np.tan(np.radians(params.fall_spread_deg)) / max(ring_radius, 1e-30),
+                        min(1.0, 1.0 / reach_texels), 1.0)
+        ring_bias = bias + (ring_bias - bias) * scale
+        none = blockers == 0
     for o in ring:
-        t = np.clip(texel + o, 0, size - 1)
-        receiver = d + (g @ (o * texel_uv)) - ring_bias
+        off = np.rint(o[None, :] * scale[:, None]) if params.rim == "blocker" else np.broadcast_to(o, (len(d), 2))
+        t = np.clip(texel + off.astype(np.int64), 0, size - 1)
+        receiver = d + np.einsum("ij,ij->i", g, off * texel_uv) - ring_bias
         open_ += sky.depth[t[:, 1], t[:, 0]] >= receiver
-    return open_ / (len(ring) + 1)
+    share = open_ / (len(ring) + 1)
+    if params.rim == "blocker" and len(ring):
+        share = np.where(none, 1.0, share)
+    return share
+
+
+def slide_fade(cos_up: np.ndarray, params) -> np.ndarray:
+    """(n,) the factor on f_inc of SnowParams.slide = repose (as accumulation.glsl): 1 up
+    to where the fade begins, 0 past the limit angle, a smoothstep between; 1 for 'paper'."""
+    if params.slide != "repose":
+        return np.ones_like(cos_up)
+    from .params import slide_cosines
+
+    limit, start = slide_cosines(params)
+    t = np.clip((cos_up - limit) / (start - limit), 0.0, 1.0)
+    return t * t * (3.0 - 2.0 * t)
 
 
 def sample_control(control: np.ndarray | None, coords: np.ndarray) -> np.ndarray:
@@ -140,10 +190,74 @@ def vertex_snow(mesh, sky: SkyData, params, ring: np.ndarray, ring_radius: float
         noise_b[open_] = scalar_noise(octave_noise(noise_volume, p[open_], params.noise_octaves))
     fe = np.where(open_, np.clip(share + params.exposure_noise * noise_b, 0.0, 1.0), 0.0)
     fe = fe * sample_control(control, coords)
-    finc = np.where(lit, c + params.inclination_noise * noise_a, 0.0)
+    finc = np.where(lit, c + params.inclination_noise * noise_a, 0.0) * slide_fade(c, params)
     fp = np.clip(fe * finc, 0.0, 1.0)
     return VertexSnow(fe.astype(np.float32), finc.astype(np.float32), fp.astype(np.float32),
                       weld_offsets(mesh.positions, mesh.normals.astype(np.float64), fp, mesh.weld_group))
+
+
+def support_width(sky: SkyData, world: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """(n,) float64: how wide the surface under each vertex is, seen from the sky, world
+    units: twice the largest probe radius (SUPPORT_PROBE_TEXELS) at which at least
+    SUPPORT_SHARE of a ring of samples round it still lies on its plane in the occlusion
+    map (neither above it, sheltering, nor fallen away, past its edge); one texel where even
+    the smallest ring falls off (a twig thinner than a texel); inf where the widest holds."""
+    size = sky.depth.shape[0]
+    texel_world = max(sky.extent) / size
+    coords = sky_coordinates(sky, world)
+    n = np.asarray(normals, dtype=np.float64) @ sky.rotation.T
+    nz = np.maximum(np.abs(n[:, 2]), MIN_SKY_NORMAL_Z) * np.sign(n[:, 2] + 1e-9)
+    g = np.clip(n[:, :2] * (np.array(sky.extent) / sky.depth_range) / nz[:, None],
+                -MAX_SLOPE_DEPTH_PER_UV, MAX_SLOPE_DEPTH_PER_UV)
+    texel = np.clip((coords[:, :2] * size).astype(np.int64), 0, size - 1)
+    tol = SUPPORT_TOLERANCE_TEXELS * texel_world / sky.depth_range
+    angle = 2.0 * np.pi * np.arange(SUPPORT_DIRECTIONS) / SUPPORT_DIRECTIONS
+    ring = np.stack([np.cos(angle), np.sin(angle)], axis=1)
+    width = np.full(len(world), texel_world)
+    alive = np.ones(len(world), bool)
+    for r in SUPPORT_PROBE_TEXELS:
+        off = np.rint(ring * r)
+        on = np.zeros(len(world))
+        for o in off:
+            t = np.clip(texel + o.astype(np.int64), 0, size - 1)
+            plane = coords[:, 2] + g @ (o / size)
+            on += np.abs(sky.depth[t[:, 1], t[:, 0]] - plane) <= tol * max(1.0, r / 4.0)
+        alive &= on >= SUPPORT_SHARE * SUPPORT_DIRECTIONS
+        width = np.where(alive, 2.0 * r * texel_world, width)
+    return np.where(alive, np.inf, width)
+
+
+def depth_limits(mesh, params, sky: SkyData | None, model=None) -> np.ndarray | None:
+    """(n,) float64 the deepest snow each vertex of ``mesh`` (in its pose ``model``) can
+    carry, world units: with slide = repose, the holding depth of its slope (world units
+    taken as metres); with support = width, the width of the surface under it
+    (``support_width``; needs the read-back map ``sky``). None when neither limits it."""
+    from .params import hold_depth
+
+    if params.slide != "repose" and params.support != "width":
+        return None
+    world, normals = mesh.positions.astype(np.float64), mesh.normals.astype(np.float64)
+    if model is not None:
+        m = np.asarray(model, dtype=np.float64)
+        world, normals = world @ m[:3, :3].T + m[:3, 3], normals @ np.linalg.inv(m[:3, :3])
+    up = -np.asarray(params.direction, dtype=np.float64)
+    limit = np.full(len(world), np.inf)
+    if params.slide == "repose":
+        cos = np.clip(normals @ up / np.maximum(np.linalg.norm(normals, axis=1), 1e-30), -1.0, 1.0)
+        limit = np.minimum(limit, np.where(cos > 0, hold_depth(np.degrees(np.arccos(cos))), 0.0))
+    if params.support == "width" and sky is not None:
+        limit = np.minimum(limit, support_width(sky, world, normals))
+    return limit
+
+
+def limited(mesh, vs: VertexSnow, thickness: float, limit) -> VertexSnow:
+    """``vs`` with its offsets for a snow of depth min(thickness f_p, limit) (f_p and the
+    rest unchanged)."""
+    if limit is None or thickness <= 0.0:
+        return vs
+    amount = np.minimum(vs.snow.astype(np.float64), limit / thickness)
+    offset = weld_offsets(mesh.positions, mesh.normals.astype(np.float64), amount, mesh.weld_group)
+    return VertexSnow(vs.exposure, vs.inclination, vs.snow, offset, limit)
 
 
 def from_values(mesh, values: np.ndarray) -> VertexSnow:

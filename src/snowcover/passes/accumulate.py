@@ -24,7 +24,7 @@ def upload_instant(gpu_scene, scene, instant, vertex_snow: list, displace: bool)
     for a, vs in zip(instant.exposure_time, vertex_snow):
         a = np.asarray(a, dtype=np.float64)
         residuals.append(((a - t * vs.snow.astype(np.float64)) / tau).astype(np.float32))
-        depths.append(rate * a)
+        depths.append(rate * a if vs.limit is None else np.minimum(rate * a, vs.limit))  # slope, support
     gpu_scene.write_residuals(residuals)
     if not displace:
         return 0.0

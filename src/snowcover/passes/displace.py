@@ -20,7 +20,7 @@ def gpu_vertex_snow(ctx: moderngl.Context, programs, gpu_scene, params, inputs, 
     bound even when nothing is rasterised)."""
     defines = surface.defines(params, write_aovs=False, control=inputs.has_control)
     defines = {k: defines[k] for k in ("RING_SAMPLES", "NOISE_OCTAVES", "NOISE_LOOKUPS", "PACKED_RING",
-                                         "HAS_CONTROL")}
+                                         "HAS_CONTROL", "RIM_BLOCKER", "SLIDE")}
     prog = programs.get("vertex_snow.glsl", varyings=("out_snow",), **defines)
     surface.set_snow_uniforms(prog, params, inputs)
     out = []

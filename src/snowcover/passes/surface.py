@@ -10,6 +10,7 @@ import numpy as np
 
 from ..camera import gl_bytes
 from ..noise import SECOND_LOOKUP_OFFSET
+from ..params import RING_OF_CONE, slide_cosines
 from ..vertex_snow import DEPTH_EPSILON_STEPS, DEPTH_STEP
 
 #: Texture units, fixed for every program (units 5..12 hold up to 8 packed ring blocks).
@@ -53,7 +54,9 @@ def defines(params, write_aovs: bool, snow: bool = True, displace: int = 0, laye
         "NOISE_OCTAVES": params.noise_octaves,
         "NOISE_LOOKUPS": params.noise_lookups,
         "CUBE_NORMALIZE": int(params.cube_map_normalize),
-        "PACKED_RING": int(params.packed_ring and params.ring_samples > 0),
+        "PACKED_RING": int(params.packed_ring and params.ring_samples > 0 and params.rim == "fixed"),
+        "RIM_BLOCKER": int(params.rim == "blocker" and params.ring_samples > 0),
+        "SLIDE": int(params.slide == "repose"),
         "SLOPE_FROM_DERIVATIVES": int(params.slope_bias == "derivatives"),
     }
 
@@ -107,6 +110,14 @@ def set_snow_uniforms(prog, params, inputs: SurfaceInputs):
     _set(prog, "u_noise_frequency", inputs.noise_frequency)
     _set(prog, "u_thickness", inputs.thickness)
     _set(prog, "u_noise_offset", tuple(SECOND_LOOKUP_OFFSET))
+    limit, start = slide_cosines(params)
+    _set(prog, "u_slide_cos_limit", limit)
+    _set(prog, "u_slide_cos_start", start)
+    _set(prog, "u_spread_tan", RING_OF_CONE * math.tan(math.radians(params.fall_spread_deg)))
+    _set(prog, "u_depth_range_world", sky.view.depth_range)
+    _set(prog, "u_ring_world", max(inputs.ring_radius, 1e-30))
+    reach_texels = float(np.abs(inputs.ring).max()) if len(inputs.ring) else 1.0
+    _set(prog, "u_ring_min_scale", min(1.0, 1.0 / max(reach_texels, 1.0)))
     _set(prog, "u_cover_scale", inputs.cover_scale)
     _set(prog, "u_cover_h", inputs.cover_h)
     # textures

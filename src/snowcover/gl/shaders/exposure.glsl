@@ -16,6 +16,9 @@
 #ifndef SLOPE_FROM_DERIVATIVES
 #define SLOPE_FROM_DERIVATIVES 0
 #endif
+#ifndef RIM_BLOCKER
+#define RIM_BLOCKER 0                 // 1: the ring follows the blocker's height; 0: the paper's fixed ring
+#endif
 // Largest receiver slope honoured, in depth units per uv unit, so surfaces seen edge-on
 // from the sky do not get an unbounded bias.
 #define MAX_SLOPE_DEPTH_PER_UV 64.0
@@ -36,6 +39,14 @@ uniform ivec2 u_ring[RING_SAMPLES];   // ring offsets, whole texels
 #if PACKED_RING && RING_SAMPLES > 0
 // §6: ring depths packed four to a texel when the map is made.
 uniform sampler2D u_ring_packed[(RING_SAMPLES + 3) / 4];
+#endif
+#if RIM_BLOCKER
+// The ring u_ring reaches u_ring_world world units (the widest rim); a point's own ring is
+// that, scaled to its blocker's height × tan(fall spread), down to one texel.
+uniform float u_spread_tan;           // tan(SnowParams.fall_spread_deg)
+uniform float u_depth_range_world;    // world units per unit of map depth
+uniform float u_ring_world;           // world radius of u_ring
+uniform float u_ring_min_scale;       // one texel, as a share of u_ring
 #endif
 
 // A world point's place in the map: xy in [0, 1], z its depth from the sky in [0, 1].
@@ -76,6 +87,49 @@ float packed_block(sampler2D block, int b, ivec2 texel, float depth, vec2 g, flo
 }
 #endif
 
+#if RIM_BLOCKER
+// Open samples among the centre and the ring scaled by ``scale`` (in (0, 1]).
+float scaled_ring_open(ivec2 texel, ivec2 size, float depth, vec2 g, float bias, float scale) {
+    float open = 0.0;
+    for (int k = 0; k < RING_SAMPLES; ++k) {
+        ivec2 o = ivec2(round(vec2(u_ring[k]) * scale));
+        ivec2 t = clamp(texel + o, ivec2(0), size - 1);
+        float receiver = depth + dot(g, vec2(o) * u_sky_texel) - bias;
+        open += texelFetch(u_sky_depth, t, 0).r >= receiver ? 1.0 : 0.0;
+    }
+    return open;
+}
+
+// The share of open samples with a rim that follows the blocker (as soft shadows find
+// theirs): a search over the ring at its full and half reach for samples nearer the sky
+// than the receiver's plane; their mean depth is the blocker's; the point's ring is then
+// the blocker's height above it × tan(fall spread), as wide as the cone of falling snow
+// is at that height. No blocker in reach: open.
+float exposure_share(vec3 sky, vec2 g) {
+    float bias = u_bias_texels * dot(abs(g), u_sky_texel) + u_depth_epsilon;
+    ivec2 size = textureSize(u_sky_depth, 0);
+    ivec2 texel = clamp(ivec2(sky.xy * vec2(size)), ivec2(0), size - 1);
+    float centre = texelFetch(u_sky_depth, texel, 0).r;
+    float blockers = centre < sky.z - bias ? 1.0 : 0.0;
+    float blocker_depth = blockers * centre;
+    float search_bias = bias + u_ring_bias;
+    for (int k = 0; k < RING_SAMPLES; ++k) {
+        for (int half_reach = 0; half_reach < 2; ++half_reach) {
+            ivec2 o = ivec2(round(vec2(u_ring[k]) * (half_reach == 1 ? 0.5 : 1.0)));
+            float d = texelFetch(u_sky_depth, clamp(texel + o, ivec2(0), size - 1), 0).r;
+            bool blocks = d < sky.z + dot(g, vec2(o) * u_sky_texel) - search_bias;
+            blockers += blocks ? 1.0 : 0.0;
+            blocker_depth += blocks ? d : 0.0;
+        }
+    }
+    if (blockers == 0.0) return 1.0;
+    float height = max(sky.z - blocker_depth / blockers, 0.0) * u_depth_range_world;
+    float scale = clamp(height * u_spread_tan / u_ring_world, u_ring_min_scale, 1.0);
+    float open = centre >= sky.z - bias ? 1.0 : 0.0;
+    open += scaled_ring_open(texel, size, sky.z, g, bias + u_ring_bias * scale, scale);
+    return open / float(RING_SAMPLES + 1);
+}
+#else
 // The raw share of open samples, in [0, 1] (before noise and the control map).
 // g: the receiver's slope, receiver_slope().
 float exposure_share(vec3 sky, vec2 g) {
@@ -118,6 +172,7 @@ float exposure_share(vec3 sky, vec2 g) {
 #endif
     return open / float(RING_SAMPLES + 1);
 }
+#endif
 
 // f_e: share, plus noise in [0, exposure_noise] where the share is > 0, clamped to
 // [0, 1], times the control map. g: the receiver's slope, receiver_slope().

@@ -1,0 +1,170 @@
+"""Truth: the exposure the paper approximates, measured with rays to the sky.
+
+By definition f_e is the share of snow paths from the sky that reach a point. Snow does
+not fall perfectly straight: here it falls within a cone of half-angle
+``fall_spread_deg`` (a SnowParams field) round the snow direction. For every pixel of a
+view, rays are cast from its surface point up through that cone, with a real ray engine
+(trimesh's ray module on Embree, through ``embreex``), and the share that escapes the
+scene is the reference exposure. Against it stands the renderer's f_e without its noise
+(the noise is a look, not an estimate). The figures, over the up-facing pixels (those
+that can hold snow):
+
+- ``agreement``: share of pixels where both say snow, or both say none (exposure >=
+  SNOW_EXPOSURE);
+- ``mae``: mean absolute error of f_e;
+- by region of the reference: ``open`` (every ray escapes), ``sheltered`` (none does) and
+  ``rim`` (some do): each region's share of the pixels and its mean absolute error.
+
+No GL here beyond the renderer handed in.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import GLError, ParamError
+
+#: Exposure at or above which a pixel counts as snowy (for the agreement figure).
+SNOW_EXPOSURE = 0.5
+#: Rays per pixel when none is asked: the cone sampled by a Fibonacci spiral.
+DEFAULT_RAYS = 64
+#: A ray starts this far above its surface point, along the normal and up, in scene radii,
+#: so it does not hit the face it starts on.
+RAY_OFFSET_RADII = 2e-5
+#: Cosine of the normal against up above which a pixel is "up-facing" (can hold snow).
+UP_FACING_COS = 0.0
+#: Most rays cast in one call to the engine (memory: about 100 bytes a ray).
+RAY_BATCH = 2_000_000
+REGIONS = ("open", "sheltered", "rim")
+
+
+def cone_directions(up, spread_deg: float, count: int) -> np.ndarray:
+    """(count, 3) float64 unit directions spread evenly over the cone of half-angle
+    ``spread_deg`` round ``up`` (uniform in solid angle: a Fibonacci spiral on the cap);
+    one direction, ``up``, when the spread is 0."""
+    up = np.asarray(up, dtype=np.float64)
+    up = up / np.linalg.norm(up)
+    if spread_deg <= 0.0 or count <= 1:
+        return up[None, :]
+    k = np.arange(count) + 0.5
+    cos_max = math.cos(math.radians(spread_deg))
+    z = 1.0 - (1.0 - cos_max) * k / count
+    phi = k * math.pi * (3.0 - math.sqrt(5.0))
+    r = np.sqrt(np.maximum(0.0, 1.0 - z * z))
+    local = np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
+    a = np.array([1.0, 0.0, 0.0]) if abs(up[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    x = np.cross(up, a)
+    x /= np.linalg.norm(x)
+    y = np.cross(up, x)
+    return local @ np.stack([x, y, up])
+
+
+def _intersector(scene):
+    import trimesh
+
+    try:
+        from trimesh.ray.ray_pyembree import RayMeshIntersector
+    except ImportError:
+        raise GLError("validate casts its rays with Embree: pip install 'snowcover[truth]' (embreex)") from None
+    mesh = trimesh.util.concatenate([trimesh.Trimesh(m.positions, m.faces, process=False) for m in scene.meshes])
+    return RayMeshIntersector(mesh)
+
+
+def reference_exposure(scene, points: np.ndarray, normals: np.ndarray, direction, spread_deg: float,
+                       rays: int = DEFAULT_RAYS, intersector=None) -> np.ndarray:
+    """(k,) float64 in [0, 1]: for each surface point (k, 3) with its normal (k, 3), the
+    share of rays through the cone round minus ``direction`` that leave the scene."""
+    up = -np.asarray(direction, dtype=np.float64)
+    dirs = cone_directions(up, spread_deg, rays)
+    engine = intersector or _intersector(scene)
+    eps = RAY_OFFSET_RADII * scene.radius
+    origin = np.asarray(points, dtype=np.float64) + eps * (np.asarray(normals, dtype=np.float64) + up)
+    hits = np.zeros(len(origin))
+    per = max(1, RAY_BATCH // len(dirs))
+    for start in range(0, len(origin), per):
+        o = origin[start:start + per]
+        many = np.repeat(o, len(dirs), axis=0)
+        d = np.tile(dirs, (len(o), 1))
+        blocked = engine.intersects_any(many, d).reshape(len(o), len(dirs))
+        hits[start:start + len(o)] = blocked.mean(axis=1)
+    return 1.0 - hits
+
+
+@dataclass
+class Validation:
+    """The figures (``figures``, JSON-ready) and the per-pixel maps (H, W) float32 of a
+    view: ``reference`` and ``ours`` exposure (NaN off the up-facing pixels), ``error``
+    ours - reference, ``region`` 0 open, 1 sheltered, 2 rim, -1 not counted."""
+
+    figures: dict
+    reference: np.ndarray = field(repr=False)
+    ours: np.ndarray = field(repr=False)
+    error: np.ndarray = field(repr=False)
+    region: np.ndarray = field(repr=False)
+
+
+def figures(reference: np.ndarray, ours: np.ndarray) -> dict:
+    """The figures of the module's docstring for matching (k,) exposures."""
+    ref, got = np.asarray(reference, np.float64), np.asarray(ours, np.float64)
+    err = np.abs(got - ref)
+    region = np.where(ref >= 1.0 - 1e-9, 0, np.where(ref <= 1e-9, 1, 2))
+    out = {"pixels": int(len(ref)),
+           "agreement": float(np.mean((ref >= SNOW_EXPOSURE) == (got >= SNOW_EXPOSURE))) if len(ref) else 1.0,
+           "mae": float(err.mean()) if len(ref) else 0.0}
+    for i, name in enumerate(REGIONS):
+        sel = region == i
+        out[name] = {"share": float(sel.mean()) if len(ref) else 0.0,
+                     "mae": float(err[sel].mean()) if sel.any() else 0.0,
+                     "bias": float((got - ref)[sel].mean()) if sel.any() else 0.0}
+    out["outside_rim_mae"] = float(err[region != 2].mean()) if (region != 2).any() else 0.0
+    return out
+
+
+def validate(scene, renderer, camera, params, rays: int = DEFAULT_RAYS) -> Validation:
+    """Measure the renderer's exposure of ``scene`` from ``camera`` against rays to the
+    sky through the cone of ``params.fall_spread_deg``. Returns a :class:`Validation`."""
+    if rays < 1:
+        raise ParamError(f"rays must be at least 1, not {rays}")
+    quiet = params.replace(exposure_noise=0.0)
+    frame = renderer.render(scene, camera, quiet)
+    up = -np.asarray(quiet.direction, dtype=np.float64)
+    counted = frame.mask & (np.nan_to_num(frame.normal) @ up > UP_FACING_COS)
+    ref = np.full(frame.mask.shape, np.nan, np.float32)
+    ours = np.full(frame.mask.shape, np.nan, np.float32)
+    region = np.full(frame.mask.shape, -1, np.int8)
+    r = reference_exposure(scene, frame.position[counted], frame.normal[counted], quiet.direction,
+                           quiet.fall_spread_deg, rays)
+    ref[counted], ours[counted] = r, frame.exposure[counted]
+    region[counted] = np.where(r >= 1.0 - 1e-9, 0, np.where(r <= 1e-9, 1, 2))
+    figs = figures(r, frame.exposure[counted])
+    figs.update({"rays_per_pixel": len(cone_directions(up, quiet.fall_spread_deg, rays)),
+                 "fall_spread_deg": quiet.fall_spread_deg, "rim_mode": quiet.rim, "size": list(renderer.size)})
+    return Validation(figs, ref, ours, (ours - ref).astype(np.float32), region)
+
+
+def write(validation: Validation, folder) -> Path:
+    """error.png (blue: too little exposure, red: too much, white: right, grey: not
+    counted), reference.png, ours.png, region.png and figures.json into ``folder``."""
+    from PIL import Image
+
+    from .frame import to_uint8
+    from .outputs import check_folder
+
+    folder, _ = check_folder(folder)
+    folder.mkdir(exist_ok=True)
+    counted = ~np.isnan(validation.error)
+    e = np.clip(np.nan_to_num(validation.error), -1.0, 1.0)
+    rgb = np.stack([1.0 - np.maximum(-e, 0.0), 1.0 - np.abs(e), 1.0 - np.maximum(e, 0.0)], axis=-1)
+    rgb[~counted] = 0.35
+    Image.fromarray(to_uint8(rgb)).save(folder / "error.png")
+    for name in ("reference", "ours"):
+        Image.fromarray(to_uint8(np.nan_to_num(getattr(validation, name), nan=0.0))).save(folder / f"{name}.png")
+    palette = np.array([[235, 235, 245], [40, 40, 60], [230, 150, 40], [90, 90, 90]], np.uint8)
+    Image.fromarray(palette[np.where(validation.region < 0, 3, validation.region)]).save(folder / "region.png")
+    (folder / "figures.json").write_text(json.dumps(validation.figures, indent=1))
+    return folder
