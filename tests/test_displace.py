@@ -177,7 +177,12 @@ def test_export_round_trips_with_the_snow_attribute(renderer, fine_tables, tmp_p
     assert len(snow) == fine_tables.vertex_count and 0.0 <= snow.min() and snow.max() <= 1.0
     assert snow.max() > 0.9 and snow.min() == 0.0
     # snowy vertices are white-ish, bare ones keep the ground's colour
-    colours = loaded.visual.vertex_colors[:, :3].astype(int)
+    if ext == "glb":  # each mesh its material and COLOR_0, so read them mesh by mesh
+        scene = trimesh.load(path, process=False, force="scene")
+        colours = np.concatenate([_colours(g) for g in scene.geometry.values()])[:, :3].astype(int)
+        snow = np.concatenate([np.asarray(g.vertex_attributes["_snow"]).ravel() for g in scene.geometry.values()])
+    else:
+        colours = _colours(loaded)[:, :3].astype(int)
     assert colours[snow > 0.99].min() > 200
     ys = loaded.vertices[:, 1]
     assert ys.max() == pytest.approx(1.1 + THICK, abs=1e-4)
@@ -488,3 +493,17 @@ def test_method2_layer_rises_by_f_inc_so_walls_do_not_swell(renderer):
     beside[: top_row + 1] = False  # above the box's top edge the risen layer may show
     assert changed[: top_row].any()  # it does: the top's layer stands above the box
     assert not changed[beside].any(), np.argwhere(changed & beside)[:5]
+
+
+def _colours(loaded) -> np.ndarray:
+    """(n, 4) uint8 vertex colours of an export read back by trimesh: COLOR_0 beside a
+    glTF material; a PLY's red, green, blue, alpha (trimesh takes its s, t, which carry the
+    snow for Blender, for uvs and keeps the colours only in the raw data)."""
+    visual = loaded.visual
+    if hasattr(visual, "vertex_colors"):
+        return np.asarray(visual.vertex_colors)
+    if "color" in visual.vertex_attributes:
+        return np.asarray(visual.vertex_attributes["color"])
+    raw = loaded.metadata["_ply_raw"]["vertex"]["data"]
+    return np.stack([np.asarray(raw[c]).ravel() for c in ("red", "green", "blue", "alpha")], axis=1)
+

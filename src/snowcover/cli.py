@@ -165,7 +165,14 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("-o", "--output", required=True, help="mesh to write (.glb, .ply, .obj)")
     e.add_argument("--up", choices=("y", "z"), default="y", help="the file's up axis (default y)")
     e.add_argument("--snow-only", action="store_true",
-                   help="write the snow layer alone, as a closed solid")
+                   help="write the snow layer alone: a closed solid <name>_snow over each mesh that has snow")
+    e.add_argument("--bake", nargs="?", type=int, const=0, default=None, metavar="TEXELS",
+                   help="bake the per-pixel snow into each mesh's texture (GLB; an xatlas atlas for "
+                        "meshes without uvs) instead of vertex colours, TEXELS a side (default: the "
+                        "mesh's texture's size, else 1024); coverage textures go beside the file")
+    e.add_argument("--write-up", choices=("y", "z"), default=None,
+                   help="the up axis of the written file (default: --up); Blender's PLY importer "
+                        "takes z as up")
     _snow_options(e)
     v = sub.add_parser("view", help="open the interactive viewer (the demo scene without SCENE)")
     v.add_argument("scene", nargs="?", help="OBJ, PLY, STL, OFF, GLB or glTF file")
@@ -412,12 +419,16 @@ def _run_export(args):
     timeline, at = _timeline(args, scene)
     renderer = Renderer((1, 1))  # only the occlusion map is drawn
     instant = _instant(timeline, at, scene, renderer, params, control) if timeline else None
+    if args.bake is not None and args.snow_only:
+        raise ParamError("--bake and --snow-only: the snow layer has no texture to bake into; give one")
     counts = export.export(scene, out, renderer, params, control=control, snow_only=args.snow_only,
-                           up=args.up, instant=instant)
+                           up=args.up, instant=instant, write_up=args.write_up, bake=args.bake)
     done = time.perf_counter()
     print(f"wrote {out} ({plural(counts['meshes'], 'mesh', 'meshes')}, {plural(counts['vertices'], 'vertex', 'vertices')}, "
           f"{plural(counts['triangles'], 'triangle')}; {done - t0:.2f} s to load and export, "
           f"{_in_all():.2f} s in all)")
+    if counts.get("baked"):
+        print(f"wrote {counts['coverage']} (the snow coverage of {plural(counts['baked'], 'baked texture')})")
 
 
 def _run_view(args):

@@ -23,7 +23,7 @@ from .vertex_snow import weld
 
 #: Mesh formats written, by extension -> trimesh file type.
 MESH_EXTENSIONS = {".glb": "glb", ".ply": "ply", ".obj": "obj"}
-#: Name of the per-vertex snow attribute (glTF writes it as ``_SNOW``).
+#: Name of the per-vertex snow attribute (glTF writes it as ``_snow``, PLY as ``snow``).
 SNOW_ATTRIBUTE = "snow"
 #: Vertices at one position whose own normals agree once rounded to 1/NORMAL_GROUP_STEPS
 #: share one exported normal (split only for UVs or colours, they shade smoothly across
@@ -34,11 +34,20 @@ NORMAL_GROUP_STEPS = 256
 SNOW_LAYER_MIN = 0.02
 
 
+#: Exported materials: no metal (glTF's default is 1), and the matte of a snowy surface
+#: (roughness 1 is glTF's default, a mirror 0); the snow layer's a little more matte still.
+SURFACE_ROUGHNESS, SNOW_ROUGHNESS = 0.85, 0.9
+#: The colour set the snow amount is also written as (Blender keeps COLOR_n, drops `_snow`).
+SNOW_COLOUR_SET = "COLOR_1"
+
+
 @dataclass
 class SnowyMesh:
     """One exported mesh: displaced positions (n, 3) float32, faces (m, 3) int64, snow
     f_p (n,) float32 in [0, 1], colours (n, 4) float linear RGBA in [0, 1], name, and
-    whether both sides show (glTF doubleSided)."""
+    whether both sides show (glTF doubleSided). ``uvs`` (n, 2) and ``texture`` (h, w, 4)
+    uint8 sRGB: a baked base colour (``--bake``), the colours then white; ``layer``: the
+    snow alone (``--snow-only``), drawn in the snow's material."""
 
     positions: np.ndarray
     faces: np.ndarray
@@ -47,6 +56,12 @@ class SnowyMesh:
     name: str
     double_sided: bool = False
     normals: np.ndarray | None = None  # (n, 3) float32 unit; None: from the faces
+    uvs: np.ndarray | None = None
+    texture: np.ndarray | None = None
+    alpha_cutoff: float | None = None
+    layer: bool = False
+    snow_color: tuple = (0.92, 0.92, 1.0)
+    coverage: np.ndarray | None = None  # (h, w) uint8: the baked snow coverage, in the texture's layout
 
 
 def displaced_normals(mesh, positions: np.ndarray) -> np.ndarray:
@@ -157,7 +172,8 @@ def snow_layer(mesh, vs, thickness: float, snow_color, name: str) -> SnowyMesh |
     used, remap = np.unique(all_faces, return_inverse=True)
     snow = np.concatenate([fp, np.zeros(n, np.float32)])[used]
     colour = np.concatenate([np.tile(np.float32(snow_color), (len(used), 1)), np.ones((len(used), 1))], axis=1)
-    return SnowyMesh(verts[used], remap.reshape(-1, 3), snow, colour, name)
+    return SnowyMesh(verts[used], remap.reshape(-1, 3), snow, colour, name, layer=True,
+                     snow_color=tuple(float(c) for c in snow_color))
 
 
 def open_edges(faces: np.ndarray) -> int:
@@ -199,17 +215,62 @@ def _layer_faces(top: np.ndarray, n: int):
     return None, None
 
 
-def _trimesh(m: SnowyMesh, linear_colours: bool, to_file=None) -> trimesh.Trimesh:
-    """``linear_colours``: glTF's COLOR_0 is linear; PLY and OBJ readers take sRGB bytes.
-    ``to_file``: (3, 3) rotation from snowcover's y-up world back to the file's axes."""
+def _material(m: SnowyMesh) -> PBRMaterial:
+    """The glTF material of an exported mesh: white, so the vertex colours show as they are
+    (Blender's importer wires COLOR_0 into the base colour), or the baked texture; the
+    snow's colour for a snow layer; not metal, matte; doubleSided and MASK as the input."""
+    from PIL import Image
+
+    if m.layer:
+        colour = [*m.snow_color, 1.0]
+        return PBRMaterial(name=f"{m.name}_material", baseColorFactor=colour, metallicFactor=0.0,
+                           roughnessFactor=SNOW_ROUGHNESS, doubleSided=m.double_sided)
+    texture = None if m.texture is None else Image.fromarray(m.texture, "RGBA")
+    return PBRMaterial(name=f"{m.name}_material", baseColorFactor=[1.0, 1.0, 1.0, 1.0], metallicFactor=0.0,
+                       roughnessFactor=SURFACE_ROUGHNESS, doubleSided=m.double_sided, baseColorTexture=texture,
+                       alphaMode="MASK" if m.alpha_cutoff is not None else "OPAQUE",
+                       alphaCutoff=m.alpha_cutoff)
+
+
+def face_facing_normals(m: SnowyMesh) -> SnowyMesh:
+    """``m`` with no face corner whose normal points away from its face: such a corner
+    (where a thin part's displaced surface bent further than its smooth normal allows)
+    gets a vertex of its own with its face's normal; the others are as they were."""
+    if m.normals is None or not len(m.faces):
+        return m
+    p, f = m.positions.astype(np.float64), m.faces
+    face_n = np.cross(p[f[:, 1]] - p[f[:, 0]], p[f[:, 2]] - p[f[:, 0]])
+    length = np.linalg.norm(face_n, axis=1, keepdims=True)
+    face_n = np.where(length > 0, face_n / np.where(length > 0, length, 1.0), 0.0)
+    away = np.einsum("fkc,fc->fk", m.normals[f].astype(np.float64), face_n) <= 0.0
+    away &= (length[:, 0] > 0)[:, None]
+    if not away.any():
+        return m
+    rows, cols = np.nonzero(away)
+    source = f[rows, cols]
+    n = len(m.positions)
+    faces = f.copy()
+    faces[rows, cols] = n + np.arange(len(source))
+    pick = lambda a: None if a is None else np.concatenate([a, a[source]])
+    normals = np.concatenate([m.normals, face_n[rows].astype(np.float32)])
+    return SnowyMesh(pick(m.positions), faces, pick(m.snow), pick(m.colors), m.name, m.double_sided, normals,
+                     pick(m.uvs), m.texture, m.alpha_cutoff, m.layer, m.snow_color, m.coverage)
+
+
+def _trimesh(m: SnowyMesh, kind: str, to_file=None) -> trimesh.Trimesh:
+    """One mesh for trimesh to write as ``kind`` ('glb', 'ply', 'obj'): glTF's COLOR_0 is
+    linear, PLY and OBJ readers take sRGB bytes. ``to_file``: (3, 3) rotation from
+    snowcover's y-up world back to the file's axes."""
+    linear_colours = kind == "glb"
     rgb = m.colors[:, :3] if linear_colours else linear_to_srgb(m.colors[:, :3])
     colours = np.concatenate([to_uint8(rgb), to_uint8(m.colors[:, 3:4])], axis=1)
     pos = m.positions if to_file is None else (m.positions.astype(np.float64) @ to_file.T).astype(np.float32)
-    if m.double_sided and linear_colours:  # glTF: a material says so; the colours stay per vertex
-        material = PBRMaterial(name=m.name, baseColorFactor=[255, 255, 255, 255], doubleSided=True,
-                               metallicFactor=0.0, roughnessFactor=1.0)  # glTF's default metal is 1
-        t = trimesh.Trimesh(pos, m.faces, visual=TextureVisuals(material=material), process=False)
-        t.visual.vertex_attributes["color"] = colours
+    if kind == "glb" or (kind == "obj" and m.texture is not None):  # a material on every mesh
+        t = trimesh.Trimesh(pos, m.faces, visual=TextureVisuals(uv=m.uvs, material=_material(m)), process=False)
+        # COLOR_0 always (white where a texture or the layer's material gives the colour):
+        # Blender reads COLOR_1, the snow, only after a COLOR_0
+        plain = m.texture is not None or m.layer
+        t.visual.vertex_attributes["color"] = np.full_like(colours, 255) if plain else colours
     else:
         t = trimesh.Trimesh(pos, m.faces, vertex_colors=colours, process=False)
     # the displaced surface's own normals (hard edges stay hard, UV seams stay smooth); every
@@ -224,7 +285,7 @@ def _trimesh(m: SnowyMesh, linear_colours: bool, to_file=None) -> trimesh.Trimes
 
 
 def export(scene, path, renderer, params, control=None, snow_only: bool = False, up: str = "y",
-           instant=None) -> dict:
+           instant=None, write_up: str | None = None, bake: int | None = None) -> dict:
     """Write the snowy scene (or its snow layer alone) to ``path`` (.glb, .ply, .obj).
 
     PLY and OBJ hold one mesh, so the meshes are concatenated there. OBJ has no place for
@@ -241,7 +302,7 @@ def export(scene, path, renderer, params, control=None, snow_only: bool = False,
             raise OutputError(path, f"--snow-only needs snow with depth, and {why}")
         snow = renderer.vertex_snow(scene, params, control) if instant is None else instant_snow(scene, params, instant)
         models = [None] * len(scene.meshes) if instant is None else instant.pose.transforms
-        layers = [(snow_layer(m, vs, thickness, params.snow_color, m.name), model)
+        layers = [(snow_layer(m, vs, thickness, params.snow_color, f"{m.name}_snow"), model)
                   for m, vs, model in zip(scene.meshes, snow, models)]
         meshes = []
         for layer, model in layers:
@@ -257,19 +318,75 @@ def export(scene, path, renderer, params, control=None, snow_only: bool = False,
                 warnings.warn(f"{path}: the snow layer of mesh {m.name!r} is not a closed solid: {k} open "
                               "edges (where the snowy surface is not edge-manifold: edges of three or more "
                               "faces, or patches that touch at a point)", SnowcoverWarning, stacklevel=2)
-    to_file = Z_UP_TO_Y_UP.T if up == "z" else None  # write in the axes the file came in
-    parts = [_trimesh(m, kind == "glb", to_file) for m in meshes]
+    elif bake is not None:
+        from .passes.bake import bake_meshes
+
+        if kind != "glb":
+            raise OutputError(path, "--bake writes textures into the file: export to .glb")
+        bake_params = params if instant is None else params.replace(direction=instant.direction)
+        meshes = bake_meshes(scene, meshes, renderer, bake_params, bake or None, control,
+                             None if instant is None else instant.pose)
+    meshes = [face_facing_normals(m) for m in meshes]
+    # write in the axes asked for: by default those the file came in
+    to_file = Z_UP_TO_Y_UP.T if (write_up or up) == "z" else None
+    parts = [_trimesh(m, kind, to_file) for m in meshes]
     if kind == "glb":
         out = trimesh.Scene()
         for m, t in zip(meshes, parts):
-            out.add_geometry(t, geom_name=m.name)
+            out.add_geometry(t, geom_name=m.name, node_name=m.name)
     else:
         out = trimesh.util.concatenate(parts) if len(parts) > 1 else parts[0]
         out.vertex_attributes[SNOW_ATTRIBUTE] = np.concatenate([m.snow for m in meshes]).astype(np.float32)
+        if kind == "ply" and all(m.uvs is None for m in meshes):  # Blender's PLY importer keeps s, t only
+            out.vertex_attributes["s"] = np.concatenate([m.snow for m in meshes]).astype(np.float32)
+            out.vertex_attributes["t"] = np.zeros(len(out.vertices), np.float32)
     try:
         with atomic_path(path) as tmp:
-            out.export(tmp, file_type=kind)
+            if kind == "glb":  # the snow also as a second colour set, which Blender keeps
+                from .glb import add_grey_colour_set
+
+                tmp.write_bytes(add_grey_colour_set(out.export(file_type="glb"), "_" + SNOW_ATTRIBUTE,
+                                                    SNOW_COLOUR_SET))
+            else:
+                out.export(tmp, file_type=kind)
     except OSError as e:
         raise OutputError(path, os_cause(e)) from e
+    baked = [m for m in meshes if m.coverage is not None]
+    if baked:  # the coverage of each baked texture, beside the file
+        _write_coverage(path, baked)
     return {"meshes": len(parts), "vertices": sum(len(m.positions) for m in meshes),
-            "triangles": sum(len(m.faces) for m in meshes)}
+            "triangles": sum(len(m.faces) for m in meshes), "baked": len(baked),
+            "coverage": str(coverage_folder(path)) if baked else None}
+
+
+def coverage_folder(path) -> "Path":
+    """Where --bake writes the coverage textures of ``path``: ``<name>.coverage/`` beside it."""
+    from pathlib import Path
+
+    path = Path(path)
+    return path.with_name(path.stem + ".coverage")
+
+
+def _write_coverage(path, meshes):
+    """One grey PNG per baked mesh (``<mesh name>.png``, 255 = full cover), in the texture's
+    layout, all or nothing."""
+    import os
+    import shutil
+    import tempfile
+    from pathlib import Path
+
+    from PIL import Image
+
+    folder = coverage_folder(path)
+    staging = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=folder.parent))
+    try:
+        for m in meshes:
+            safe = "".join(c if c.isalnum() or c in "._-" else "_" for c in m.name)
+            Image.fromarray(m.coverage).save(staging / f"{safe}.png")
+        os.chmod(staging, 0o755)  # mkdtemp makes it 0700; an ordinary folder's mode
+        if folder.exists():
+            shutil.rmtree(folder)
+        os.replace(staging, folder)
+    except OSError as e:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise OutputError(folder, os_cause(e)) from e

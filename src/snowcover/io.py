@@ -109,6 +109,25 @@ def _surface(visual, n: int, srgb: bool, path, textures: dict) -> dict:
     return out
 
 
+#: trimesh gives a PLY with s, t but no texture file a stand-in image this small.
+PLACEHOLDER_TEXTURE_SIDE = 2
+
+
+def _ply_colours(geom, n: int) -> np.ndarray | None:
+    """(n, 4) linear RGBA of a PLY's red/green/blue(/alpha) vertex properties, where trimesh
+    took its s, t for texture coordinates and left the colours in the raw data; else None."""
+    raw = geom.metadata.get("_ply_raw", {}).get("vertex", {}).get("data") if hasattr(geom, "metadata") else None
+    names = (set(raw) if isinstance(raw, dict) else set(raw.dtype.names or ())) if raw is not None else set()
+    if not {"red", "green", "blue"} <= names:
+        return None
+    channels = [np.asarray(raw[c]).ravel() for c in ("red", "green", "blue")]
+    if "alpha" in names:
+        channels.append(np.asarray(raw["alpha"]).ravel())
+    if len(channels[0]) != n:
+        return None
+    return _linear_rgba(np.stack(channels, axis=1).astype(np.uint8), True)
+
+
 def _instance(geom, matrix: np.ndarray, name: str, srgb: bool, path, textures: dict, crease_deg: float):
     """One geometry instance under the 4x4 world matrix -> (Mesh or None, faces dropped for
     NaN/inf, zero-area). Without normals in the file, normals are made smooth within
@@ -130,6 +149,11 @@ def _instance(geom, matrix: np.ndarray, name: str, srgb: bool, path, textures: d
         normals = np.asarray(geom.vertex_normals, dtype=np.float64)
         normals = normals if normals.shape == pos.shape else None
     s = _surface(geom.visual, n, srgb, path, textures)
+    placeholder = s["texture"] is not None and max(s["texture"].shape[:2]) <= PLACEHOLDER_TEXTURE_SIDE
+    if s["vertex"] is None and (s["texture"] is None or placeholder):
+        ply = _ply_colours(geom, n)
+        if ply is not None:  # a PLY whose s, t trimesh took for uvs: its colours are the surface
+            s.update(vertex=ply, factor=_WHITE, texture=None, uvs=None)
     colors = s["vertex"]
     if s["face"] is not None:  # per-face colour: give every face its own three vertices
         idx = faces.reshape(-1)
@@ -402,6 +426,25 @@ def _obj_meshes(nodes, names: list[str]) -> list[tuple[str, str]]:
     return [(n, names[owner(n)] if owner(n) < len(names) and pieces[owner(n)] == 1 else n) for n in nodes]
 
 
+#: A node name trimesh makes up for a glTF node without one: its index (and primitive).
+_UNNAMED_NODE = re.compile(r"^\d+(_\d+)?$")
+
+
+def _gltf_names(tscene) -> list[tuple[str, str]]:
+    """(node, mesh name) per geometry instance of a glTF: the node's own name where it has
+    one, else its mesh's (primitives beyond the first as mesh_1, mesh_2, as trimesh names
+    them), a second instance of a name as name.001 (as Blender does)."""
+    out, seen = [], {}
+    for node in tscene.graph.nodes_geometry:
+        name = str(node)
+        if _UNNAMED_NODE.match(name):
+            name = str(tscene.graph[node][1])
+        count = seen.get(name, 0)
+        seen[name] = count + 1
+        out.append((node, name if count == 0 else f"{name}.{count:03d}"))
+    return out
+
+
 def _read(p: Path, file_type: str) -> trimesh.Scene:
     """Parse the file with trimesh, unprocessed (so NaN vertices and file normals survive)."""
     label = file_type.upper()
@@ -467,6 +510,8 @@ def load(path, up: str = "y", crease_deg: float = AUTO_SMOOTH_DEG) -> Scene:
     named = [(n, str(n)) for n in tscene.graph.nodes_geometry]
     if file_type == "obj":  # trimesh gives the objects in reverse; keep the file's order
         named = _obj_meshes(tscene.graph.nodes_geometry, _obj_options(p)[1])
+    elif file_type in ("glb", "gltf"):
+        named = _gltf_names(tscene)
     for node, name in named:
         matrix, geom_name = tscene.graph[node]
         geom = tscene.geometry.get(geom_name)
