@@ -286,3 +286,37 @@ def test_blender_imports_the_ply_upright_with_the_snow_as_a_uv_map(tmp_path):
     obj = blender_import(out)["objects"][0]
     assert obj["z_extent"] > 3.0 and obj["y_extent"] < 6.5  # upright: y-up input stands in Blender's z
     assert obj["uv_layers"] and obj["uv_u_max"] > 0.9  # the snow in U
+
+
+def test_leaf_cards_sharing_one_image_bake_into_an_atlas_and_stay_cut_out(r, tmp_path):
+    """Cards that all use the one leaf image overlap in texture space: each gets its own
+    place in an xatlas atlas, the leaf read from its own uvs, the cut-out kept (MASK)."""
+    pytest.importorskip("xatlas", reason="xatlas is the 'bake' extra (make installs it)")
+    from trimesh.visual.material import PBRMaterial
+    from trimesh.visual.texture import TextureVisuals
+
+    from snowcover.passes.bake import uv_area
+
+    leaf = np.zeros((64, 64, 4), np.uint8)
+    yy, xx = np.mgrid[:64, :64]
+    leaf[(xx - 32) ** 2 + (yy - 32) ** 2 < 20 ** 2] = [40, 120, 30, 255]  # a round leaf, cut out around
+    cards = []
+    for i in range(20):
+        x, z = (i % 5) * 1.2, (i // 5) * 1.2
+        cards.append(trimesh.Trimesh([[x, 1, z], [x + 1, 1, z], [x + 1, 1, z + 1], [x, 1, z + 1]],
+                                     [[0, 2, 1], [0, 3, 2]], process=False))
+    cards = trimesh.util.concatenate(cards)
+    cards.visual = TextureVisuals(uv=np.tile([[0, 0], [1, 0], [1, 1], [0, 1]], (20, 1)),
+                                  material=PBRMaterial(baseColorTexture=Image.fromarray(leaf), alphaMode="MASK",
+                                                       alphaCutoff=0.5, doubleSided=True))
+    src = tmp_path / "leaves.glb"
+    trimesh.Scene(cards).export(src)
+    out = tmp_path / "baked.glb"
+    assert main(["export", str(src), "-o", str(out), "--bake", "256"]) == 0
+    doc = _doc(out)
+    mat = doc["materials"][0]
+    assert mat["alphaMode"] == "MASK" and mat["alphaCutoff"] == pytest.approx(0.5) and mat["doubleSided"]
+    back = list(trimesh.load(out, force="scene", process=False).geometry.values())[0]
+    assert uv_area(np.asarray(back.visual.uv), np.asarray(back.faces)) <= 1.0  # an atlas: no overlap
+    baked = np.asarray(Image.open(_baked_texture(out, doc["meshes"][0]["name"])))
+    assert (baked[..., 3] == 0).mean() > 0.1 and (baked[..., 3] == 255).mean() > 0.1  # cut out, and leaf

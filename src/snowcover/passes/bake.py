@@ -27,11 +27,24 @@ MAX_BAKE_SIDE, DEFAULT_BAKE_SIDE = 8192, 1024
 GL_FRAMEBUFFER_SRGB = 0x8DB9
 
 
+#: A texture layout whose triangles cover more than this share of the unit square, summed,
+#: must overlap itself (leaf cards that all use the one leaf image): it gets an atlas.
+MAX_LAYOUT_AREA = 1.05
+
+
+def uv_area(uvs: np.ndarray, faces: np.ndarray) -> float:
+    """The summed area of the faces in texture space (1: the whole texture, once)."""
+    a, b, c = (uvs[faces[:, k]].astype(np.float64) for k in range(3))
+    return float(0.5 * np.abs((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (c[:, 0] - a[:, 0]) * (b[:, 1] - a[:, 1])).sum())
+
+
 def _layout(mesh):
     """(bake_uvs (k, 2), vertex map (k,) into the mesh's vertices, faces (m, 3)) of the
-    texture layout to bake into: the mesh's own uvs when all lie in [0, 1], else an atlas
-    from xatlas (None when xatlas is not installed)."""
-    if mesh.uvs is not None and np.all((mesh.uvs >= 0.0) & (mesh.uvs <= 1.0)):
+    texture layout to bake into: the mesh's own uvs when all lie in [0, 1] and do not
+    overlap (their area, summed, at most MAX_LAYOUT_AREA), else an atlas from xatlas (None
+    when xatlas is not installed). The texture is read at the mesh's own uvs either way."""
+    own = mesh.uvs is not None and np.all((mesh.uvs >= 0.0) & (mesh.uvs <= 1.0))
+    if own and uv_area(mesh.uvs, mesh.faces) <= MAX_LAYOUT_AREA:
         return mesh.uvs.astype(np.float32), np.arange(len(mesh.positions)), mesh.faces.astype(np.int64)
     try:
         import xatlas
