@@ -115,19 +115,24 @@ def _snow_options(p: argparse.ArgumentParser):
 DEFAULT_RENDER_SUFFIX = "-snow.png"
 
 
+def _orbit_options(p: argparse.ArgumentParser,
+                   azimuth_help: str = "camera angle about the vertical axis, from +z (default 35)"):
+    """The orbit of a command's camera: azimuth, elevation, distance, field of view."""
+    p.add_argument("--azimuth", type=float, default=None, metavar="DEG", help=azimuth_help)
+    p.add_argument("--elevation", type=float, default=None, metavar="DEG",
+                   help="camera angle above the horizon (default 25)")
+    p.add_argument("--distance", type=float, default=None, metavar="M",
+                   help="camera distance from the scene centre (default: frame the scene)")
+    p.add_argument("--fov", type=float, default=None, metavar="DEG", help="vertical field of view (default 40)")
+
+
 def _camera_options(p: argparse.ArgumentParser):
     p.add_argument("-o", "--output", default=None,
                    help="image to write (.png, .jpg, .tif, .webp, .bmp; default: the scene's name "
                         f"+ {DEFAULT_RENDER_SUFFIX} in the current folder, demo.png for demo)")
     p.add_argument("--size", type=_size, default=_size(DEFAULT_SIZE), metavar="WxH",
                    help=f"image size in pixels (default {DEFAULT_SIZE})")
-    p.add_argument("--azimuth", type=float, default=None, metavar="DEG",
-                   help="camera angle about the vertical axis, from +z (default 35)")
-    p.add_argument("--elevation", type=float, default=None, metavar="DEG",
-                   help="camera angle above the horizon (default 25)")
-    p.add_argument("--distance", type=float, default=None, metavar="M",
-                   help="camera distance from the scene centre (default: frame the scene)")
-    p.add_argument("--fov", type=float, default=None, metavar="DEG", help="vertical field of view (default 40)")
+    _orbit_options(p)
     _snow_options(p)
     p.add_argument("--aov", metavar="DIR", help="also write snow, exposure, inclination, position, "
                                                "normal, depth and thickness (.npy), color.png and "
@@ -178,11 +183,7 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("scene", nargs="?", help="OBJ, PLY, STL, OFF, GLB or glTF file")
     v.add_argument("--up", choices=("y", "z"), default="y", help="the file's up axis (default y)")
     v.add_argument("--size", type=_size, default=(1280, 800), metavar="WxH", help="window size (default 1280x800)")
-    for flag, meta, text in (("--azimuth", "DEG", "start azimuth (default 35)"),
-                             ("--elevation", "DEG", "start elevation (default 25)"),
-                             ("--distance", "M", "start distance (default: frame the scene)"),
-                             ("--fov", "DEG", "vertical field of view (default 40)")):
-        v.add_argument(flag, type=float, default=None, metavar=meta, help=text)
+    _orbit_options(v, "start azimuth (default 35)")
     v.add_argument("--frames", type=int, default=None, metavar="N", help="render N frames, then exit")
     v.add_argument("--screenshot", metavar="FILE.png", help="with --frames: save the last frame")
     v.add_argument("--no-ui", action="store_true", help="hide the parameter panel")
@@ -214,11 +215,7 @@ def build_parser() -> argparse.ArgumentParser:
     va.add_argument("scene", nargs="?", help="OBJ, PLY, STL, OFF, GLB or glTF file (default: the demo scene)")
     va.add_argument("--up", choices=("y", "z"), default="y", help="the file's up axis (default y)")
     va.add_argument("--size", type=_size, default=(320, 240), metavar="WxH", help="view size (default 320x240)")
-    for flag, meta, text in (("--azimuth", "DEG", "camera azimuth (default 35)"),
-                             ("--elevation", "DEG", "camera elevation (default 25)"),
-                             ("--distance", "M", "camera distance (default: frame the scene)"),
-                             ("--fov", "DEG", "vertical field of view (default 40)")):
-        va.add_argument(flag, type=float, default=None, metavar=meta, help=text)
+    _orbit_options(va)
     va.add_argument("--rays", type=int, default=64, metavar="N", help="rays per pixel through the cone (default 64)")
     va.add_argument("--json", metavar="FILE", help="write the figures as JSON")
     va.add_argument("--out", metavar="DIR", help="write error.png, reference.png, ours.png, region.png, figures.json")
@@ -233,11 +230,7 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--turntable", action="store_true",
                    help="spin the camera once round the scene over the frames (without --timeline: "
                         "a static snowy scene)")
-    for flag, meta, text in (("--azimuth", "DEG", "camera azimuth (default 35; a turntable starts there)"),
-                             ("--elevation", "DEG", "camera elevation (default 25)"),
-                             ("--distance", "M", "camera distance (default: frame the scene)"),
-                             ("--fov", "DEG", "vertical field of view (default 40)")):
-        a.add_argument(flag, type=float, default=None, metavar=meta, help=text)
+    _orbit_options(a, "camera azimuth (default 35; a turntable starts there)")
     a.add_argument("--aov", metavar="DIR", help="also write every frame's intermediates into DIR/frame_NNNNN")
     _snow_options(a)
     d = sub.add_parser("demo", help="render the built-in demo scene")

@@ -56,6 +56,19 @@ def hold_depth(slope_deg):
     return HOLD_AT_0_M * np.exp(-HOLD_PER_DEG * np.asarray(slope_deg, dtype=np.float64))
 
 
+def read_toml(path) -> dict:
+    """A TOML file as a dict; a missing, unreadable or invalid one is one InputError naming it."""
+    path = Path(path)
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError(path, "file not found") from None
+    except IsADirectoryError:
+        raise InputError(path, "is a directory, not a TOML file") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+        raise InputError(path, f"not valid TOML: {e}") from e
+
+
 def _p(default, unit, lo=None, hi=None, paper="", help="", choices=None):
     return field(
         default=default,
@@ -262,14 +275,7 @@ class SnowParams:
         (optionally inside a ``[snow]`` table), applied over ``base`` (default
         ``SnowParams()``). Unknown keys are an error."""
         path = Path(path)
-        try:
-            data = tomllib.loads(path.read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise InputError(path, "file not found") from None
-        except IsADirectoryError:
-            raise InputError(path, "is a directory, not a TOML file") from None
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
-            raise InputError(path, f"not valid TOML: {e}") from e
+        data = read_toml(path)
         if set(data) == {"snow"} and isinstance(data["snow"], dict):
             data = data["snow"]
         try:

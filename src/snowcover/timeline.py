@@ -22,13 +22,13 @@ time between them and held before the first and after the last. No GL here.
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from .errors import InputError, ParamError
+from .params import read_toml
 
 #: Simulation steps over the whole duration when the timeline gives no step_h.
 DEFAULT_STEPS = 100
@@ -91,14 +91,7 @@ class Timeline:
     @classmethod
     def read(cls, path) -> "Timeline":
         path = Path(path)
-        try:
-            data = tomllib.loads(path.read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise InputError(path, "file not found") from None
-        except IsADirectoryError:
-            raise InputError(path, "is a directory, not a TOML file") from None
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
-            raise InputError(path, f"not valid TOML: {e}") from e
+        data = read_toml(path)
         try:
             return cls.from_dict(data, source=str(path))
         except ParamError as e:

@@ -23,7 +23,6 @@ from __future__ import annotations
 import glob
 import json
 import math
-import tomllib
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
@@ -32,7 +31,7 @@ import numpy as np
 from ..camera import DEFAULT_AZIMUTH_DEG, DEFAULT_ELEVATION_DEG, DEFAULT_FOV_DEG, FOV_RANGE_DEG
 from ..errors import InputError, ParamError
 from ..io import SUPPORTED
-from ..params import SnowParams
+from ..params import SnowParams, read_toml
 
 #: Coverage (f_p) at or above which a pixel is in the binary snow mask.
 DEFAULT_MASK_THRESHOLD = 0.5
@@ -90,14 +89,7 @@ class Spec:
         """Read and check a spec file; every mistake is one InputError naming the file and the
         key. ``out`` replaces the spec's output folder."""
         path = Path(path)
-        try:
-            data = tomllib.loads(path.read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise InputError(path, "file not found") from None
-        except IsADirectoryError:
-            raise InputError(path, "is a directory, not a TOML file") from None
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
-            raise InputError(path, f"not valid TOML: {e}") from e
+        data = read_toml(path)
         try:
             return cls._parse(path.resolve(), data, out)
         except ParamError as e:
