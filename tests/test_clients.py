@@ -21,7 +21,7 @@ from snowcover import Camera, Mesh, Renderer, Scene, SnowParams, load
 from snowcover.cli import main
 from snowcover.demo import table_scene
 from snowcover.export import SNOW_COLOUR_SET, export, face_facing_normals, snowy_meshes
-from snowcover.scene import subdivide
+from snowcover.refine import subdivide
 
 HERE = Path(__file__).parent
 VALIDATOR = Path(os.environ.get("GLTF_VALIDATOR_MODULES", HERE.parent / ".ci" / "node" / "node_modules"))

@@ -10,7 +10,7 @@ import trimesh
 from snowcover import Mesh, Scene
 from snowcover.errors import InputError
 from snowcover.refine import refine_mesh
-from snowcover.scene import MAX_SUBDIVIDED_TRIANGLES, subdivide
+from snowcover.refine import MAX_SUBDIVIDED_TRIANGLES, subdivide
 from snowcover.vertex_snow import weld, weld_offsets
 
 SCENES = Path(__file__).resolve().parents[2] / "shared" / "scenes"

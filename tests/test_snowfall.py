@@ -15,7 +15,7 @@ from PIL import Image
 from snowcover import Camera, Mesh, Renderer, Scene, SnowParams
 from snowcover.cli import main
 from snowcover.demo import table_scene
-from snowcover.scene import subdivide
+from snowcover.refine import subdivide
 from snowcover.snowfall import Snowfall
 from snowcover.timeline import Timeline
 

@@ -299,7 +299,7 @@ def _scene(args, scene_path):
 
         scene = load(scene_path, up=args.up)
     if args.max_edge is not None:
-        from .scene import subdivide
+        from .refine import subdivide
 
         if not args.max_edge > 0:
             raise ParamError(f"--max-edge must be > 0 world units, not {args.max_edge}")

@@ -11,7 +11,10 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import InputError
-from .scene import MAX_SUBDIVIDED_TRIANGLES, Mesh, Scene
+from .scene import Mesh, Scene, weld
+
+#: Most triangles one mesh may be subdivided into by ``subdivide`` (memory guard).
+MAX_SUBDIVIDED_TRIANGLES = 8_000_000
 
 #: Area of an equilateral triangle of edge 1 (unitless). No triangle whose edges are all
 #: <= M has more area than EQUILATERAL_AREA * M**2, so a mesh's area divided by that is a
@@ -53,8 +56,6 @@ def refine_mesh(mesh: Mesh, max_edge: float, source: str = "<memory>") -> Mesh:
     exactly before each round), or when ``max_edge`` is below the float32 resolution of the
     mesh's coordinates (a midpoint would round onto an end).
     """
-    from .vertex_snow import weld
-
     if not max_edge > 0:
         raise ValueError("max_edge must be > 0")
     faces = mesh.faces.astype(np.int64)

@@ -231,15 +231,3 @@ class Scene:
 #: Rotation taking a z-up file into snowcover's y-up world: (x, y, z) -> (x, z, -y).
 Z_UP_TO_Y_UP = np.array([[1, 0, 0], [0, 0, 1], [0, -1, 0]], dtype=np.float64)
 
-#: Most triangles one mesh may be subdivided into by ``subdivide`` (memory guard).
-MAX_SUBDIVIDED_TRIANGLES = 8_000_000
-
-
-def subdivide(scene: "Scene", max_edge: float) -> "Scene":
-    """A copy of ``scene`` in which every face with an edge longer than ``max_edge`` world
-    units is split by longest-edge bisection (conforming: no T-junctions crack the displaced
-    snow) until no edge is longer; faces without such an edge stay as they are. Normals,
-    UVs and colours are interpolated at the new vertices. See :mod:`snowcover.refine`."""
-    from .refine import subdivide as refine
-
-    return refine(scene, max_edge)
