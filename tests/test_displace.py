@@ -15,7 +15,7 @@ SnowParams = partial(snowcover.SnowParams, rim="fixed", slide="paper", support="
 from snowcover.cli import main
 from snowcover.demo import TABLE_HALF_SIZE_M, slope_scene, table_scene
 from snowcover.export import export, snow_layer
-from snowcover.scene import subdivide
+from snowcover.refine import subdivide
 
 THICK = 0.2
 
