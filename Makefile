@@ -16,7 +16,6 @@ setup: $(STAMP)
 
 demo: $(STAMP)
 	$(BIN)/snowcover demo -o demo.png
-	@echo "wrote demo.png"
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
