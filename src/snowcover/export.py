@@ -16,7 +16,7 @@ from trimesh.visual import TextureVisuals
 from trimesh.visual.material import PBRMaterial
 
 from .errors import OutputError, SnowcoverWarning
-from .frame import linear_to_srgb, srgb_to_linear, to_uint8
+from .srgb import linear_to_srgb, srgb_to_linear, to_uint8
 from .outputs import atomic_path, check_output, os_cause
 from .scene import Z_UP_TO_Y_UP, vertex_normals
 from .vertex_snow import weld

@@ -19,7 +19,7 @@ from trimesh.visual.material import PBRMaterial, SimpleMaterial
 from trimesh.visual.texture import TextureVisuals
 
 from .errors import InputError, ParamError, SnowcoverWarning
-from .frame import srgb_to_linear
+from .srgb import srgb_to_linear
 from .normals import AUTO_SMOOTH_DEG, FLAT_DEG, crease_normals
 from .orient import orient
 from .scene import DEFAULT_SURFACE_COLOR, UP_AXES, Z_UP_TO_Y_UP, Mesh, Scene

@@ -17,7 +17,7 @@ import numpy as np
 from PIL import Image
 
 from .errors import OutputError
-from .frame import Frame, to_uint8
+from .srgb import to_uint8
 
 #: Image formats Pillow writes for us, by extension.
 IMAGE_EXTENSIONS = {".png": "PNG", ".jpg": "JPEG", ".jpeg": "JPEG", ".tif": "TIFF",
@@ -120,8 +120,9 @@ def check_folder(folder) -> tuple[Path, Path]:
     return folder, parent
 
 
-def write_aovs(folder, frame: Frame) -> Path:
-    """Write every intermediate of ``frame`` into ``folder`` (created if missing):
+def write_aovs(folder, frame) -> Path:
+    """Write every intermediate of ``frame`` (a :class:`snowcover.Frame`) into ``folder``
+    (created if missing):
     float32 .npy arrays top row first (snow, exposure, inclination, position, normal,
     depth, thickness; a snowfall's exposure_time), color.png and a PNG preview of each
     scalar. All or nothing."""
@@ -131,7 +132,7 @@ def write_aovs(folder, frame: Frame) -> Path:
     except OSError as e:
         raise OutputError(folder, os_cause(e)) from e
     try:
-        for name in Frame.AOV_NAMES:
+        for name in frame.AOV_NAMES:
             np.save(staging / f"{name}.npy", np.ascontiguousarray(getattr(frame, name), dtype=np.float32))
         if frame.exposure_time is not None:  # a snowfall's: hours of full exposure gathered
             np.save(staging / "exposure_time.npy", np.ascontiguousarray(frame.exposure_time, dtype=np.float32))

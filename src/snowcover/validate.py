@@ -152,7 +152,7 @@ def write(validation: Validation, folder) -> Path:
     counted), reference.png, ours.png, region.png and figures.json into ``folder``."""
     from PIL import Image
 
-    from .frame import to_uint8
+    from .srgb import to_uint8
     from .outputs import check_folder
 
     folder, _ = check_folder(folder)

@@ -22,7 +22,7 @@ import numpy as np
 
 from .camera import DEFAULT_AZIMUTH_DEG, DEFAULT_ELEVATION_DEG, DEFAULT_FOV_DEG, Camera
 from .errors import GLError, ParamError, SnowcoverError
-from .frame import to_uint8
+from .srgb import to_uint8
 from .params import SnowParams
 
 #: View modes, in the order of the keys 1..7 and of display.glsl's u_mode.

@@ -23,7 +23,7 @@ from PIL import Image
 from .. import __version__
 from ..camera import Camera
 from ..errors import SnowcoverError
-from ..frame import to_uint8
+from ..srgb import to_uint8
 from .spec import Draw, Spec
 
 #: zlib level of the PNG files: 1 is several times faster to write than Pillow's default

@@ -17,7 +17,7 @@ import moderngl
 import numpy as np
 
 from ..errors import ParamError, SnowcoverWarning
-from ..frame import to_uint8
+from ..srgb import to_uint8
 from ..gl.meshes import GL_SRGB8_ALPHA8, srgb_texture
 from . import surface
 
