@@ -226,6 +226,20 @@ def test_a_twig_carries_no_more_than_its_width_and_a_roof_its_full_depth(r):
     assert depth(paper)[top_twig].max() > 0.15  # the paper's twig: a roof's load
 
 
+def test_the_gpu_measures_the_same_support_widths_as_the_cpu(r):
+    # the GPU path probes the map in the vertex shader; the read-back path in numpy
+    scene = _twig_and_roof()
+    params = SnowParams(thickness=0.2, map_size=4096, slide="paper")
+    gpu = np.concatenate([v.limit for v in r.vertex_snow(scene, params)])
+    cpu = np.concatenate([v.limit for v in r.vertex_snow(scene, params.replace(vertex_snow="readback"))])
+    assert np.isfinite(gpu).sum() > 100 and np.isinf(gpu).sum() > 100  # both kinds are there
+    same = np.isclose(gpu, cpu, rtol=1e-5) | (np.isinf(gpu) & np.isinf(cpu))  # (float32 widths)
+    assert same.mean() > 0.995
+    # where float32 and float64 pick different texels, the next probe radius at most
+    finite = ~same & np.isfinite(gpu) & np.isfinite(cpu)
+    assert np.all(np.maximum(gpu[finite], cpu[finite]) <= 2.0 * np.minimum(gpu[finite], cpu[finite]) + 1e-6)
+
+
 def test_the_papers_behaviour_is_still_produced_when_selected(r):
     scene = table_scene()
     cam = Camera.orbit(scene)

@@ -494,10 +494,17 @@ class Renderer:
                params.noise_octaves, params.noise_lookups, self.noise_frequency(scene, params), id(control), self._control_version,
                params.vertex_snow, params.packed_ring)
         if key != self._vertex_key:
+            limits = params.displacement != "off" and (params.slide == "repose" or params.support == "width")
+            widths = [None] * len(scene.meshes)
+            support = False  # whether the GPU measured the support widths
             if params.vertex_snow == "gpu":
                 inputs = self.surface_inputs(scene, params, control, pose)
-                values = gpu_vertex_snow(self.ctx, self.programs, self._gpu_scene, params, inputs, self._image_fbo)
+                support = limits and params.support == "width"
+                values = gpu_vertex_snow(self.ctx, self.programs, self._gpu_scene, params, inputs,
+                                         self._image_fbo, support=support)
                 self._vertex_snow = [from_values(m, v) for m, v in zip(scene.meshes, values)]
+                if support:
+                    widths = [np.where(v[:, 3] < 0, np.inf, v[:, 3]).astype(np.float64) for v in values]
             else:
                 volume = noise_volume(params.seed, params.noise_size)
                 models = [None] * len(scene.meshes) if pose is None else pose.transforms
@@ -505,12 +512,13 @@ class Renderer:
                     vertex_snow(m, sky.data(), params, ring, self.ring_reach(params), volume,
                                 self.noise_frequency(scene, params), control, model)
                     for m, model in zip(scene.meshes, models)]
-            if params.displacement != "off" and (params.slide == "repose" or params.support == "width"):
-                data = sky.data() if params.support == "width" else None
+            if limits:
+                # the GPU measured the support widths; the read-back path measures them on the CPU
+                data = sky.data() if params.support == "width" and not support else None
                 models = [None] * len(scene.meshes) if pose is None else pose.transforms
                 thickness = self.thickness(scene, params)
-                self._vertex_snow = [limited(m, v, thickness, depth_limits(m, params, data, model))
-                                     for m, v, model in zip(scene.meshes, self._vertex_snow, models)]
+                self._vertex_snow = [limited(m, v, thickness, depth_limits(m, params, data, model, w))
+                                     for m, v, model, w in zip(scene.meshes, self._vertex_snow, models, widths)]
             self._vertex_key = key
             self._offsets_hold = None
             self._vertex_control = control  # keep it alive so id() stays unique

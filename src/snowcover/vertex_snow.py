@@ -196,6 +196,25 @@ def vertex_snow(mesh, sky: SkyData, params, ring: np.ndarray, ring_radius: float
                       weld_offsets(mesh.positions, mesh.normals.astype(np.float64), fp, mesh.weld_group))
 
 
+def support_offsets() -> np.ndarray:
+    """(len(SUPPORT_PROBE_TEXELS), SUPPORT_DIRECTIONS, 2) int32 texel offsets of the probe
+    rings of ``support_width``, smallest radius first (the GPU takes the same ones)."""
+    angle = 2.0 * np.pi * np.arange(SUPPORT_DIRECTIONS) / SUPPORT_DIRECTIONS
+    ring = np.stack([np.cos(angle), np.sin(angle)], axis=1)
+    return np.stack([np.rint(ring * r) for r in SUPPORT_PROBE_TEXELS]).astype(np.int32)
+
+
+def support_texel(extent, size: int) -> float:
+    """One texel of a size² occlusion map over ``extent`` (world width, height), world units."""
+    return max(extent) / size
+
+
+def support_tolerance(extent, size: int, depth_range: float) -> float:
+    """How far (map depth units) a probe sample may lie off the vertex's plane and still be
+    on it, for radii up to 4 texels (wider rings allow radius / 4 times as much)."""
+    return SUPPORT_TOLERANCE_TEXELS * support_texel(extent, size) / depth_range
+
+
 def support_width(sky: SkyData, world: np.ndarray, normals: np.ndarray) -> np.ndarray:
     """(n,) float64: how wide the surface under each vertex is, seen from the sky, world
     units: twice the largest probe radius (SUPPORT_PROBE_TEXELS) at which at least
@@ -203,20 +222,17 @@ def support_width(sky: SkyData, world: np.ndarray, normals: np.ndarray) -> np.nd
     map (neither above it, sheltering, nor fallen away, past its edge); one texel where even
     the smallest ring falls off (a twig thinner than a texel); inf where the widest holds."""
     size = sky.depth.shape[0]
-    texel_world = max(sky.extent) / size
+    texel_world = support_texel(sky.extent, size)
     coords = sky_coordinates(sky, world)
     n = np.asarray(normals, dtype=np.float64) @ sky.rotation.T
     nz = np.maximum(np.abs(n[:, 2]), MIN_SKY_NORMAL_Z) * np.sign(n[:, 2] + 1e-9)
     g = np.clip(n[:, :2] * (np.array(sky.extent) / sky.depth_range) / nz[:, None],
                 -MAX_SLOPE_DEPTH_PER_UV, MAX_SLOPE_DEPTH_PER_UV)
     texel = np.clip((coords[:, :2] * size).astype(np.int64), 0, size - 1)
-    tol = SUPPORT_TOLERANCE_TEXELS * texel_world / sky.depth_range
-    angle = 2.0 * np.pi * np.arange(SUPPORT_DIRECTIONS) / SUPPORT_DIRECTIONS
-    ring = np.stack([np.cos(angle), np.sin(angle)], axis=1)
+    tol = support_tolerance(sky.extent, size, sky.depth_range)
     width = np.full(len(world), texel_world)
     alive = np.ones(len(world), bool)
-    for r in SUPPORT_PROBE_TEXELS:
-        off = np.rint(ring * r)
+    for r, off in zip(SUPPORT_PROBE_TEXELS, support_offsets()):
         on = np.zeros(len(world))
         for o in off:
             t = np.clip(texel + o.astype(np.int64), 0, size - 1)
@@ -227,11 +243,12 @@ def support_width(sky: SkyData, world: np.ndarray, normals: np.ndarray) -> np.nd
     return np.where(alive, np.inf, width)
 
 
-def depth_limits(mesh, params, sky: SkyData | None, model=None) -> np.ndarray | None:
+def depth_limits(mesh, params, sky: SkyData | None, model=None, width=None) -> np.ndarray | None:
     """(n,) float64 the deepest snow each vertex of ``mesh`` (in its pose ``model``) can
     carry, world units: with slide = repose, the holding depth of its slope (world units
     taken as metres); with support = width, the width of the surface under it
-    (``support_width``; needs the read-back map ``sky``). None when neither limits it."""
+    (``width``, (n,) world units, inf where unlimited, when the GPU measured it; else
+    ``support_width`` of the read-back map ``sky``). None when neither limits it."""
     from .params import hold_depth
 
     if params.slide != "repose" and params.support != "width":
@@ -245,7 +262,9 @@ def depth_limits(mesh, params, sky: SkyData | None, model=None) -> np.ndarray | 
     if params.slide == "repose":
         cos = np.clip(normals @ up / np.maximum(np.linalg.norm(normals, axis=1), 1e-30), -1.0, 1.0)
         limit = np.minimum(limit, np.where(cos > 0, hold_depth(np.degrees(np.arccos(cos))), 0.0))
-    if params.support == "width" and sky is not None:
+    if params.support == "width" and width is not None:
+        limit = np.minimum(limit, width)
+    elif params.support == "width" and sky is not None:
         limit = np.minimum(limit, support_width(sky, world, normals))
     return limit
 
@@ -261,7 +280,7 @@ def limited(mesh, vs: VertexSnow, thickness: float, limit) -> VertexSnow:
 
 
 def from_values(mesh, values: np.ndarray) -> VertexSnow:
-    """VertexSnow from (n, 3) float32 (f_e, f_inc, f_p) computed elsewhere (the GPU)."""
+    """VertexSnow from (n, 3+) float32 (f_e, f_inc, f_p, …) computed elsewhere (the GPU)."""
     fe, finc, fp = (np.ascontiguousarray(values[:, k]) for k in range(3))
     return VertexSnow(fe, finc, fp, weld_offsets(mesh.positions, mesh.normals.astype(np.float64),
                                                   fp.astype(np.float64), mesh.weld_group))

@@ -11,24 +11,42 @@ from __future__ import annotations
 import moderngl
 import numpy as np
 
+from ..vertex_snow import (SUPPORT_DIRECTIONS, SUPPORT_PROBE_TEXELS, SUPPORT_SHARE, support_offsets,
+                           support_tolerance, support_texel)
 from . import surface
 
+#: Bytes per vertex written back: f_e, f_inc, f_p and the support width, float32.
+VALUES_BYTES = 16
 
-def gpu_vertex_snow(ctx: moderngl.Context, programs, gpu_scene, params, inputs, fbo) -> list[np.ndarray]:
-    """One (n, 3) float32 array (f_e, f_inc, f_p) per mesh of ``gpu_scene``. ``fbo``: any
-    complete framebuffer (a headless context has none by default, and a draw needs one
-    bound even when nothing is rasterised)."""
+
+def gpu_vertex_snow(ctx: moderngl.Context, programs, gpu_scene, params, inputs, fbo,
+                    support: bool = False) -> list[np.ndarray]:
+    """One (n, 4) float32 array (f_e, f_inc, f_p, w) per mesh of ``gpu_scene``; with
+    ``support``, w is the world width of the surface under each vertex (the twin of
+    ``vertex_snow.support_width``, -1 where unlimited), else -1. ``fbo``: any complete
+    framebuffer (a headless context has none by default, and a draw needs one bound even
+    when nothing is rasterised)."""
     defines = surface.defines(params, write_aovs=False, control=inputs.has_control)
     defines = {k: defines[k] for k in ("RING_SAMPLES", "NOISE_OCTAVES", "NOISE_LOOKUPS", "PACKED_RING",
                                          "HAS_CONTROL", "RIM_BLOCKER", "SLIDE")}
+    if support:
+        defines.update(SUPPORT_WIDTH=1, SUPPORT_PROBES=len(SUPPORT_PROBE_TEXELS),
+                       SUPPORT_DIRECTIONS=SUPPORT_DIRECTIONS)
     prog = programs.get("vertex_snow.glsl", varyings=("out_snow",), **defines)
     surface.set_snow_uniforms(prog, params, inputs)
+    if support:
+        view, size = inputs.sky.view, inputs.sky.size
+        prog["u_support_offsets"].write(support_offsets().tobytes())
+        prog["u_support_radii"].write(np.float32(SUPPORT_PROBE_TEXELS).tobytes())
+        prog["u_support_texel_world"].value = support_texel(view.extent, size)
+        prog["u_support_tolerance"].value = support_tolerance(view.extent, size, view.depth_range)
+        prog["u_support_share"].value = SUPPORT_SHARE
     out = []
     with ctx.scope(fbo):  # the scope restores the previous binding, so fbo may be released later
         for mesh, vao in zip(gpu_scene.meshes, gpu_scene.vertex_arrays(prog, indexed=False)):
             mesh.set_uniforms(prog)
-            buf = ctx.buffer(reserve=mesh.vertices * 12)
+            buf = ctx.buffer(reserve=mesh.vertices * VALUES_BYTES)
             vao.transform(buf, mode=moderngl.POINTS, vertices=mesh.vertices)
-            out.append(np.frombuffer(buf.read(), dtype=np.float32).reshape(-1, 3).copy())
+            out.append(np.frombuffer(buf.read(), dtype=np.float32).reshape(-1, 4).copy())
             buf.release()
     return out
