@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import warnings
 from pathlib import Path
 
@@ -195,12 +194,16 @@ def _write(path: Path, data: bytes | None) -> Path:
     return path
 
 
+NOISE = np.random.default_rng(512).bytes(512)  # fixed bytes: no run can draw a lucky header
+
+
 @pytest.mark.parametrize("name,data,cause", [
     ("missing.obj", "absent", "file not found"),
     ("folder.glb", None, "is a directory"),
     ("scene.fbx", b"x", "unsupported file type"),
-    ("noise.glb", os.urandom(512), "cannot read GLB file"),
-    ("noise.ply", os.urandom(512), "cannot read PLY file"),
+    ("noise.glb", NOISE, "cannot read GLB file"),
+    ("noise.ply", NOISE, "cannot read PLY file"),
+    ("brace.ply", b"{" + NOISE, "cannot read PLY file"),  # a brace alone does not make JSON
     ("noise.obj", bytes(range(128, 256)) * 4, "cannot read OBJ file"),
     ("broken.gltf", b"{not json", "cannot read GLTF file: invalid JSON"),
     ("empty.glb", b"", "empty"),

@@ -325,7 +325,7 @@ def sniff(head: bytes, size: int) -> str | None:
         return "off"
     if first == b"solid" and b"facet" in text:
         return "stl"
-    if text.startswith(b"{"):
+    if text.startswith(b"{") and text[1:].lstrip(b" \t\r\n")[:1] in (b'"', b"}"):  # a JSON object
         return "gltf"
     for line in text.splitlines():
         words = line.split(None, 1)
