@@ -116,8 +116,6 @@ def variants(full: SnowParams) -> list[Variant]:
     v.append(Variant("rim_fixed" if full.rim == "blocker" else "rim_blocker",
                      full.replace(rim="fixed" if full.rim == "blocker" else "blocker")))
     v.append(Variant("truth_off", full.replace(rim="fixed", slide="paper", support="paper")))
-    other = "half" if full.exposure_resolution == "full" else "full"
-    v.append(Variant(f"exposure_{other}", full.replace(exposure_resolution=other)))
     v.append(Variant("moving", full, moving=True))
     return v
 
@@ -194,10 +192,9 @@ def _frames(renderer, scene, variant: Variant, first: int, frames: int, passes: 
                     draw()
                 finally:
                     renderer.profile = False
-                ms = renderer.pass_ms
                 for k in ("geometry", "resolve"):  # deferred shading's two passes
-                    if k in ms:  # (the resolve's share includes a half-resolution exposure pass)
-                        passes.setdefault(k, []).append(ms[k] + (ms.get("half_exposure", 0.0) if k == "resolve" else 0.0))
+                    if k in renderer.pass_ms:
+                        passes.setdefault(k, []).append(renderer.pass_ms[k])
 
 
 def _result(renderer, scene, variant: Variant, passes: dict) -> Result:

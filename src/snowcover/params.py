@@ -202,12 +202,6 @@ class SnowParams:
                            "then one full-screen pass shades each pixel once; forward: the "
                            "paper's single pass, every fragment shaded as it is drawn (method 2 "
                            "and the plain floor are always forward)")
-    exposure_resolution: str = _p("full", "", choices=("full", "half"),
-                                  help="half: with deferred shading, the exposure share (the ring "
-                                       "and the blocker search) found for one pixel in four and "
-                                       "brought to every pixel with weights that keep to one "
-                                       "surface, as screen-space ambient occlusion often is; full: "
-                                       "every pixel (the forward pass and method 2 always are)")
 
     def __post_init__(self):
         for f in fields(self):

@@ -34,7 +34,6 @@ from .passes.displace import gpu_vertex_snow
 from .vertex_snow import depth_limits, from_values, limited, vertex_snow
 from .passes import readback, surface
 from .passes.accumulate import upload_instant
-from .passes.exposure_half import HalfExposure
 from .passes.sky import footprint, pack_ring, render_sky_map, ring_offsets, union
 
 #: Largest image side accepted, pixels (GL_MAX_RENDERBUFFER_SIZE is at least this on
@@ -67,8 +66,7 @@ def normalize_cube_faces(size: int) -> bytes:
 #: programs apart), released by _release_gl, framebuffers before what they draw into.
 GL_ATTRIBUTES = ("_timeline_fbo", "_gbuffer_aov_fbo", "_gbuffer_fbo", "_fbo", "_layer_fbo", "_image_fbo",
                  "_gbuffer", "_timeline_tex", "_targets", "_image_tex", "_depth", "_gpu_scene", "_sky",
-                 "_sky_static", "_noise", "_cube", "_control", "_white", "_ring_packed", "_empty_vaos",
-                 "_half_exposure")
+                 "_sky_static", "_noise", "_cube", "_control", "_white", "_ring_packed", "_empty_vaos")
 #: Attributes that only keep data alive for a cache (numpy arrays, the scene); dropped too.
 CACHE_ATTRIBUTES = ("_vertex_snow", "_vertex_control", "_control_ref", "_last_color", "_instant_ref")
 
@@ -217,7 +215,6 @@ class Renderer:
         self._gbuffer_aov_fbo = None
         self._targets: list = []
         self._empty_vaos: dict = {}
-        self._half_exposure = HalfExposure(self.ctx)  # its targets are made on first use
         #: When True, draw() finishes the GPU's work after each pass and records its
         #: milliseconds in ``pass_ms`` (the benchmark's per-pass figures; slower).
         self.profile = False
@@ -757,12 +754,6 @@ class Renderer:
                          camera=camera, aspect=aspect, program="gbuffer.glsl",
                          thickness=inputs.thickness if displace == 1 else 0.0)
         self._mark("geometry")
-        half = None
-        if params.exposure_resolution == "half":
-            half = self._half_exposure
-            half.draw(self.programs, surface.defines(params, write_aovs, control=inputs.has_control),
-                      params, inputs, self._gbuffer, self.size)
-            self._mark("half_exposure")
         target = aov_resolve if write_aovs else self._image_fbo
         with self.ctx.scope(target, enable=moderngl.DEPTH_TEST):
             self.ctx.viewport = (0, 0, w, h)
@@ -772,7 +763,7 @@ class Renderer:
             try:
                 gbuffer = [*self._gbuffer, self._timeline_tex] if timeline else self._gbuffer
                 surface.resolve(self.ctx, self.programs, camera, aspect, self.size, params, inputs,
-                                gbuffer, write_aovs, self._empty_vaos, timeline=timeline, half=half)
+                                gbuffer, write_aovs, self._empty_vaos, timeline=timeline)
             finally:  # the next draw must find the usual state even after an error here
                 target.depth_mask = True
                 self.ctx.depth_func = "<"

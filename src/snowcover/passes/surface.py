@@ -178,17 +178,13 @@ def draw(ctx, programs, gpu_scene, pass_defines: dict, setup, camera=None, aspec
 
 
 def resolve(ctx, programs, camera, aspect: float, size, params, inputs: SurfaceInputs, gbuffer,
-            write_aovs: bool, empty_vao_cache: dict, timeline: bool = False, half=None):
+            write_aovs: bool, empty_vao_cache: dict, timeline: bool = False):
     """Deferred shading's second pass into the bound framebuffer (whose depth is the
     geometry pass's): one full-screen triangle, the snow of each covered pixel.
     ``gbuffer``: the two textures written by gbuffer.glsl (three with ``timeline``: the
-    object-space point and residual). ``half``: a drawn passes.exposure_half.HalfExposure
-    whose shares the resolve brings up, or None for the exposure of every pixel."""
+    object-space point and residual)."""
     d = defines(params, write_aovs, control=inputs.has_control, timeline=timeline)
-    d = {k: v for k, v in d.items() if k not in ("SNOW", "DISPLACE", "LAYER")}
-    prog = programs.get("resolve.glsl", **d, EXPOSURE_HALF=int(half is not None))
-    if half is not None:
-        half.bind(prog)
+    prog = programs.get("resolve.glsl", **{k: v for k, v in d.items() if k not in ("SNOW", "DISPLACE", "LAYER")})
     view_proj = camera.projection(aspect) @ camera.view()
     _set(prog, "u_inverse_view_proj", gl_bytes(np.linalg.inv(view_proj)))
     _set(prog, "u_viewport", (float(size[0]), float(size[1])))

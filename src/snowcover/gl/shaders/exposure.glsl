@@ -174,28 +174,16 @@ float exposure_share(vec3 sky, vec2 g) {
 }
 #endif
 
-// The centre sample alone: 1 where the map sees the receiver, else 0 (one fetch).
-float centre_share(vec3 sky, vec2 g) {
-    float bias = u_bias_texels * dot(abs(g), u_sky_texel) + u_depth_epsilon;
-    ivec2 size = textureSize(u_sky_depth, 0);
-    ivec2 texel = clamp(ivec2(sky.xy * vec2(size)), ivec2(0), size - 1);
-    return texelFetch(u_sky_depth, texel, 0).r >= sky.z - bias ? 1.0 : 0.0;
-}
-
-// f_e from a share in [0, 1] (exposure_share()): the share, plus noise in
-// [0, exposure_noise] where it is > 0, clamped to [0, 1], times the control map.
-float exposure_from_share(float share, vec3 sky, float noise01) {
+// f_e: share, plus noise in [0, exposure_noise] where the share is > 0, clamped to
+// [0, 1], times the control map. g: the receiver's slope, receiver_slope().
+float exposure_with_slope(vec3 sky, vec2 g, float noise01) {
+    float share = exposure_share(sky, g);
     float fe = share > 0.0 ? clamp(share + u_exposure_noise * noise01, 0.0, 1.0) : 0.0;
 #if HAS_CONTROL
     return fe * texture(u_control, sky.xy).r;
 #else
     return fe;
 #endif
-}
-
-// f_e at sky. g: the receiver's slope, receiver_slope().
-float exposure_with_slope(vec3 sky, vec2 g, float noise01) {
-    return exposure_from_share(exposure_share(sky, g), sky, noise01);
 }
 
 // f_e of a receiver at sky with this normal.

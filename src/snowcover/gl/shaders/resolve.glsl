@@ -11,9 +11,6 @@
 #ifndef TIMELINE
 #define TIMELINE 0                   // 1: a snowfall's coverage (surface_common.glsl)
 #endif
-#ifndef EXPOSURE_HALF
-#define EXPOSURE_HALF 0              // 1: the share from exposure_half.glsl's pass, brought up
-#endif
 // A screen derivative of f_e is kept only between pixels of one surface: the same mesh,
 // the neighbour within this sine of the pixel's tangent plane, and no farther than this
 // many pixel footprints (a footprint widened as the surface turns from the eye, down to
@@ -21,13 +18,6 @@
 #define SAME_SURFACE_SINE 0.5
 #define SAME_SURFACE_FOOTPRINTS 4.0
 #define MIN_VIEW_COSINE 0.05
-// A half-resolution sample counts for a pixel only on its surface: the same mesh, its
-// normal within this cosine of the pixel's (about 26 degrees), and within this many of the
-// pixel's footprints (as above) of the pixel's tangent plane.
-#define HALF_NORMAL_COSINE 0.9
-#define HALF_PLANE_FOOTPRINTS 1.0
-// Bilinear weights get this floor, so a sample on the surface at the far corner still counts.
-#define HALF_WEIGHT_FLOOR 1e-3
 
 uniform mat4 u_inverse_view_proj;    // camera clip space -> world
 uniform vec2 u_viewport;             // image size, pixels
@@ -37,11 +27,6 @@ uniform sampler2D u_gbuffer_base;    // surface point xyz, coverage (mesh index 
 uniform usampler2D u_gbuffer_surface; // packed normal, slope, albedo (gbuffer.glsl)
 #if TIMELINE
 uniform sampler2D u_gbuffer_object;  // the point in its mesh's own space, R / τ
-#endif
-#if EXPOSURE_HALF
-uniform sampler2D u_half_point;      // exposure_half.glsl: sampled point xyz, share
-uniform sampler2D u_half_normal;     // its unit normal, coverage
-uniform ivec2 u_half_size;           // their size, pixels
 #endif
 
 #include "common.glsl"
@@ -77,32 +62,6 @@ float surface_derivative(float dfe, vec3 dbase, float dcoverage, float dmesh, ve
     return same ? dfe : 0.0;
 }
 
-#if EXPOSURE_HALF
-// The share at pixel px (surface point p, unit normal n, coverage, footprint as in main)
-// from the four half-resolution samples around it, weighted bilinearly, each kept only if
-// it lies on this pixel's surface. None does (a thin part, a silhouette): the centre
-// sample of the occlusion map alone, one fetch, so the rim is lost there but not the shelter.
-float upsampled_share(ivec2 px, vec3 p, vec3 n, float coverage, float footprint, vec3 sky, vec2 slope) {
-    vec2 h = (vec2(px) + 0.5) * 0.5 - 0.5;  // this pixel in half-resolution texels
-    ivec2 q0 = ivec2(floor(h));
-    vec2 f = h - vec2(q0);
-    float share = 0.0, weight = 0.0;
-    for (int k = 0; k < 4; ++k) {
-        ivec2 o = ivec2(k & 1, k >> 1);
-        ivec2 q = clamp(q0 + o, ivec2(0), u_half_size - 1);
-        vec4 point = texelFetch(u_half_point, q, 0);
-        vec4 normal = texelFetch(u_half_normal, q, 0);
-        vec2 b = mix(1.0 - f, f, vec2(o));
-        bool same = normal.w == coverage && dot(normal.xyz, n) >= HALF_NORMAL_COSINE
-                    && abs(dot(point.xyz - p, n)) <= HALF_PLANE_FOOTPRINTS * footprint;
-        float w = same ? b.x * b.y + HALF_WEIGHT_FLOOR : 0.0;
-        share += w * point.w;
-        weight += w;
-    }
-    return weight > 0.0 ? share / weight : centre_share(sky, slope);
-}
-#endif
-
 void main() {
     // (pixels that only complete a 2 x 2 quad past the image's edge read its last texel)
     ivec2 px = min(ivec2(gl_FragCoord.xy), ivec2(u_viewport) - 1);
@@ -119,21 +78,16 @@ void main() {
     vec3 view_dir = NORMALIZE(u_eye - near.xyz / near.w);
     vec3 lit = surface_color(albedo * albedo, n);  // stored as its square root
 
-    float footprint = SAME_SURFACE_FOOTPRINTS * u_pixel_angle * distance(u_eye, base.xyz)
-                      / max(abs(dot(n, view_dir)), MIN_VIEW_COSINE);
-#if EXPOSURE_HALF
-    float share = upsampled_share(px, base.xyz, n, base.w, footprint, sky, slope);
-#else
-    float share = exposure_share(sky, slope);
-#endif
     vec3 noise_a, noise_b;
 #if TIMELINE
     vec4 object = texelFetch(u_gbuffer_object, px, 0);
-    vec3 f = snow_terms_of_share(share, object.xyz, sky, n, noise_a, noise_b);
+    vec3 f = snow_terms(object.xyz, sky, n, slope, noise_a, noise_b);
 #else
-    vec3 f = snow_terms_of_share(share, base.xyz, sky, n, noise_a, noise_b);
+    vec3 f = snow_terms(base.xyz, sky, n, slope, noise_a, noise_b);
 #endif
     float fe = f.x, finc = f.y, fp = f.z;
+    float footprint = SAME_SURFACE_FOOTPRINTS * u_pixel_angle * distance(u_eye, base.xyz)
+                      / max(abs(dot(n, view_dir)), MIN_VIEW_COSINE);
     vec2 dfe = vec2(surface_derivative(dFdx(fe), dFdx(base.xyz), dFdx(base.w), dFdx(mesh), n, footprint),
                     surface_derivative(dFdy(fe), dFdy(base.xyz), dFdy(base.w), dFdy(mesh), n, footprint));
     vec3 snow = snow_color(n, view_dir, dfe, vector_noise(noise_a), vector_noise(noise_b));

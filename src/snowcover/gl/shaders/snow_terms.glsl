@@ -7,9 +7,7 @@
 // Returns (f_e, f_inc, f_p); the noise comes back in noise_a (for f_inc and the diffuse
 // normal) and noise_b (f_e and the specular normal): one lookup, as in the paper, or two
 // (NOISE_LOOKUPS 2).
-// share: the raw exposure share at this point, exposure_share() (or, at half
-// resolution, brought up from the pass of exposure_half.glsl).
-vec3 snow_terms_of_share(float share, vec3 object, vec3 sky, vec3 n, out vec3 noise_a, out vec3 noise_b) {
+vec3 snow_terms(vec3 object, vec3 sky, vec3 n, vec2 slope, out vec3 noise_a, out vec3 noise_b) {
     vec3 p = object * u_noise_frequency;
     noise_a = octave_noise(p);
 #if NOISE_LOOKUPS == 2
@@ -17,11 +15,7 @@ vec3 snow_terms_of_share(float share, vec3 object, vec3 sky, vec3 n, out vec3 no
 #else
     noise_b = noise_a;
 #endif
-    float fe = exposure_from_share(share, sky, scalar_noise(noise_b));
+    float fe = exposure_with_slope(sky, slope, scalar_noise(noise_b));
     float finc = inclination(n, scalar_noise(noise_a));
     return vec3(fe, finc, prediction(fe, finc));
-}
-
-vec3 snow_terms(vec3 object, vec3 sky, vec3 n, vec2 slope, out vec3 noise_a, out vec3 noise_b) {
-    return snow_terms_of_share(exposure_share(sky, slope), object, sky, n, noise_a, noise_b);
 }
