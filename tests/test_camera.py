@@ -53,7 +53,37 @@ def test_a_hand_made_camera_sees_a_scene_of_any_size(session_renderer):
     f = r.render(scene, cam, SnowParams(displacement="off"))
     assert f.mask.mean() > 0.5
     fixed = Camera(eye=(0.0, 3000.0, 3500.0), target=(0.0, 0.0, 0.0), near=0.1, far=1000.0)
-    assert not r.render(scene, fixed, SnowParams(displacement="off")).mask.any()  # as asked: too short
+    with pytest.warns(UserWarning, match=r"draw nothing: its far plane \(1000\) is nearer than all of the scene"):
+        blank = r.render(scene, fixed, SnowParams(displacement="off"))
+    assert not blank.mask.any()  # as asked: too short, and said
+
+
+def test_an_orbit_stays_framed_on_the_scene_it_was_made_for(session_renderer):
+    """An orbit of the table alone, drawn with the whole scene, frames the table (as the
+    same orbit made for the renderer's aspect does), not the ground around it."""
+    whole = table_scene()
+    table = Scene([whole.meshes[1]])
+    r = session_renderer
+    r.resize((120, 80))
+    params = SnowParams(displacement="off")
+    unsized = r.render(whole, Camera.orbit(table), params)
+    sized = r.render(whole, Camera.orbit(table, aspect=1.5), params)
+    np.testing.assert_array_equal(unsized.image(), sized.image())
+    assert not np.array_equal(unsized.image(), r.render(whole, Camera.orbit(whole), params).image())
+
+
+def test_a_changed_orbit_is_drawn_as_changed(session_renderer):
+    """replace(orbit, eye=...) moves the camera: it is no longer framed again as an orbit."""
+    from dataclasses import replace
+
+    scene = table_scene()
+    r = session_renderer
+    r.resize((80, 60))
+    cam = Camera.orbit(scene)
+    above = replace(cam, eye=(0.0, 20.0, 0.01))
+    params = SnowParams(displacement="off")
+    depth = lambda f: float(np.median(f.depth[np.isfinite(f.depth)]))
+    assert depth(r.render(scene, above, params)) > 1.5 * depth(r.render(scene, cam, params))
 
 
 def test_frame_save_writes_what_image_gives(session_renderer, tmp_path):

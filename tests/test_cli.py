@@ -726,7 +726,7 @@ def test_snow_only_says_when_the_solid_is_not_closed(capsys, tmp_path):
     rc, out, err = run(capsys, "export", scene, "-o", tmp_path / "layer.glb", "--snow-only")
     assert rc == 0 and (tmp_path / "layer.glb").is_file()
     # the doubled triangle's three edges, on the layer's top and on its bottom
-    assert "snow layer of mesh 'scan.ply_snow' is not a closed solid: 6 open edges" in err
+    assert "snow layer of mesh 'scan_snow' is not a closed solid: 6 open edges" in err
     box = tmp_path / "box.ply"
     trimesh.creation.box().subdivide().subdivide().export(box)
     rc, out, err = run(capsys, "export", box, "-o", tmp_path / "closed.glb", "--snow-only")

@@ -20,7 +20,8 @@ from PIL import Image
 from snowcover import Camera, Mesh, Renderer, Scene, SnowParams, load
 from snowcover.cli import main
 from snowcover.demo import table_scene
-from snowcover.export import SNOW_COLOUR_SET, export, face_facing_normals, snowy_meshes
+from snowcover.export import SNOW_COLOUR_SET, export, face_facing_normals, snow_layer, snowy_meshes
+from snowcover.scene import vertex_normals
 from snowcover.refine import subdivide
 
 HERE = Path(__file__).parent
@@ -65,6 +66,14 @@ def _textured_scene(side=64):
     return subdivide(Scene([ground, table], source="<textured>"), 0.25), img
 
 
+def _leaf_texture(side=32):
+    """A green disc on a transparent card: a leaf's cut-out."""
+    img = np.zeros((side, side, 4), np.uint8)
+    yy, xx = np.mgrid[:side, :side]
+    img[(xx - side / 2) ** 2 + (yy - side / 2) ** 2 < (side * 0.4) ** 2] = [40, 140, 40, 255]
+    return img
+
+
 @pytest.fixture(scope="module")
 def r():
     renderer = Renderer((128, 96))
@@ -79,7 +88,9 @@ def exports(tmp_path_factory, r):
     scene, _ = _textured_scene()
     card = Mesh([[-1, 2, -1], [1, 2, -1], [1, 2, 1], [-1, 2, 1]], [[0, 2, 1], [0, 3, 2]], double_sided=True,
                 name="card")
-    with_card = Scene([*scene.meshes, card])
+    leaf = Mesh([[-1, 1.5, 2], [1, 1.5, 2], [1, 1.5, 4], [-1, 1.5, 4]], [[0, 2, 1], [0, 3, 2]],
+                uvs=[[0, 0], [1, 0], [1, 1], [0, 1]], texture=_leaf_texture(), alpha_cutoff=0.5, name="leaf")
+    with_card = Scene([*scene.meshes, card, subdivide(Scene([leaf]), 0.25).meshes[0]])
     params = SnowParams(thickness=0.1, map_size=512)
     files = {}
     for name, kw in (("plain", {}), ("layer", {"snow_only": True}), ("baked", {"bake": 128})):
@@ -129,6 +140,68 @@ def test_the_snow_amount_is_also_a_colour_set(exports, r):
     np.testing.assert_allclose(grey[:, 0], snow, atol=1e-6)
     np.testing.assert_allclose(grey[:, 1], grey[:, 0])
     assert snow.max() > 0.9 and snow.min() == 0.0
+
+
+def _base_texture(glb: Path, mesh: str) -> np.ndarray:
+    return np.asarray(Image.open(_baked_texture(glb, mesh)).convert("RGBA"))
+
+
+def test_a_cut_out_stays_cut_out_in_the_export_and_its_snow_layer(exports):
+    """Without --bake a leaf card keeps its outline: a white texture with the card's alpha,
+    MASK at its cutoff, the colour in COLOR_0; its snow layer likewise (no solid white quad)."""
+    files, scene = exports
+    leaf = next(m for m in scene.meshes if m.name == "leaf")
+    for kind, name in (("plain", "leaf"), ("layer", "leaf_snow")):
+        doc = _doc(files[kind])
+        mesh = next(m for m in doc["meshes"] if m["name"] == name)
+        mat = doc["materials"][mesh["primitives"][0]["material"]]
+        assert mat["alphaMode"] == "MASK" and mat["alphaCutoff"] == 0.5, kind
+        assert "TEXCOORD_0" in mesh["primitives"][0]["attributes"]
+        tex = _base_texture(files[kind], name)
+        np.testing.assert_array_equal(tex[..., 3], leaf.texture[..., 3])
+        assert np.all(tex[..., :3] == 255)
+    others = [m for m in _doc(files["plain"])["materials"] if not m["name"].startswith("leaf")]
+    assert all(m.get("alphaMode", "OPAQUE") == "OPAQUE" for m in others)
+
+
+def test_a_ply_export_of_a_cut_out_says_it_is_lost(exports, r, tmp_path):
+    _, scene = exports
+    with pytest.warns(UserWarning, match=r"'leaf' is cut out by a texture's alpha.*export to \.glb"):
+        export(scene, tmp_path / "out.ply", r, SnowParams(thickness=0.1, map_size=512))
+
+
+def test_an_obj_export_keeps_each_mesh_as_a_named_object(exports, r, tmp_path):
+    _, scene = exports
+    out = tmp_path / "out.obj"
+    with pytest.warns(UserWarning, match="'leaf' is cut out"):
+        export(scene, out, r, SnowParams(thickness=0.1, map_size=512))
+    objects = [line[2:] for line in out.read_text().splitlines() if line.startswith("o ")]
+    assert objects == [m.name for m in scene.meshes]
+    assert [m.name for m in load(out).meshes] == objects
+
+
+def test_the_snow_layers_corners_face_their_faces(r, tmp_path):
+    """--snow-only on a thin branch under deep snow: the layer's smooth normals would point
+    away from its thin sides; none does in the file."""
+    branch = trimesh.creation.cylinder(radius=0.01, height=1.0, sections=12)
+    branch.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [0, 1, 0]))
+    branch.apply_translation([0.0, 0.5, 0.0])
+    scene = subdivide(Scene([Mesh(branch.vertices, branch.faces, name="branch")]), 0.05)
+    params = SnowParams(thickness=0.2, support="paper", slide="paper", map_size=1024)
+    raw = snow_layer(scene.meshes[0], r.vertex_snow(scene, params)[0], 0.2, params.snow_color, "branch_snow")
+    p, f = raw.positions.astype(np.float64), raw.faces
+    fn = np.cross(p[f[:, 1]] - p[f[:, 0]], p[f[:, 2]] - p[f[:, 0]])
+    smooth = vertex_normals(raw.positions, raw.faces.astype(np.uint32))
+    assert (np.einsum("fkc,fc->fk", smooth[f], fn) <= 0).sum() > 0  # the case is real
+    out = tmp_path / "layer.glb"
+    assert export(scene, out, r, params, snow_only=True)["meshes"] == 1
+    back = trimesh.load(out, force="scene", process=False)
+    g = back.geometry["branch_snow"]
+    p, f = np.asarray(g.vertices, np.float64), np.asarray(g.faces)
+    fn = np.cross(p[f[:, 1]] - p[f[:, 0]], p[f[:, 2]] - p[f[:, 0]])
+    ok = np.linalg.norm(fn, axis=1) > 1e-12
+    corners = np.einsum("fkc,fc->fk", np.asarray(g.vertex_normals)[f], fn)[ok]
+    assert len(corners) > 100 and np.all(corners > 0)
 
 
 def test_every_glb_passes_the_khronos_validator(exports):

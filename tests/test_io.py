@@ -359,6 +359,19 @@ def test_obj_objects_of_several_materials(tmp_path):
     np.testing.assert_allclose(red.colors[0, :3], 1.0 * np.array([1, 0, 0]), atol=1e-6)
 
 
+def test_glb_meshes_keep_the_files_node_order(tmp_path):
+    """Ground, Sphere, Torus in the file: in that order, named so (trimesh hands them back
+    reversed); a PLY's one mesh is named after the file's stem, as Blender names it."""
+    out = trimesh.Scene()
+    for name, g in (("Ground", trimesh.creation.box()), ("Sphere", trimesh.creation.icosphere(1)),
+                    ("Torus", trimesh.creation.cylinder(1.0, 1.0))):
+        out.add_geometry(g, geom_name=name, node_name=name)
+    out.export(tmp_path / "three.glb")
+    assert [m.name for m in load(tmp_path / "three.glb").meshes] == ["Ground", "Sphere", "Torus"]
+    trimesh.creation.box().export(tmp_path / "crate.ply")
+    assert [m.name for m in load(tmp_path / "crate.ply").meshes] == ["crate"]
+
+
 def test_obj_objects_export_as_their_own_meshes(tmp_path):
     from snowcover.cli import main
 
@@ -457,7 +470,8 @@ def test_a_coloured_mesh_keeps_its_colour(tmp_path):
 
 # --- a file's content, whatever its name -----------------------------------------------------
 @pytest.mark.parametrize("real, named", [("obj", "stl"), ("stl", "obj"), ("off", "ply"), ("ply", "off"),
-                                         ("glb", "obj"), ("obj", "ply"), ("stl", "off"), ("off", "obj")])
+                                         ("glb", "obj"), ("obj", "ply"), ("stl", "off"), ("off", "obj"),
+                                         ("glb", "gltf")])
 def test_every_wrong_extension_is_named(tmp_path, real, named):
     box = trimesh.creation.box()
     src = tmp_path / f"box.{real}"
@@ -488,6 +502,10 @@ def test_face_index_errors_count_as_the_file_does(tmp_path):
                    "0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n3 0 1 9\n")
     with pytest.raises(InputError, match=r"uses vertex 9, and it has 3 vertices \(PLY counts vertices from 0\)"):
         load(ply)
+    off = tmp_path / "past.off"
+    off.write_text("OFF\n# a comment\n3 2 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n3 0 1 9\n")
+    with pytest.raises(InputError, match=r"line 8 uses vertex 9, and the file has 3 vertices \(OFF counts from 0\)"):
+        load(off)
 
 
 def test_short_reprs():

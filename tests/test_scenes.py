@@ -163,5 +163,8 @@ def test_snow_only_layer_of_the_armadillo_is_watertight(tmp_path, capsys):
         pytest.skip("armadillo_29k.obj is not in ../shared/scenes")
     out = tmp_path / "layer.glb"
     assert main(["export", str(src), "-o", str(out), "--snow-only"]) == 0
-    t = trimesh.load(out, force="mesh")
+    t = trimesh.load(out, force="mesh", process=False)
+    # closed where it lies: corners whose smooth normal would point away from their face have
+    # vertices of their own (as a hard edge has in glTF); joined by position, it is watertight
+    t.merge_vertices(merge_tex=True, merge_norm=True)
     assert t.is_watertight and t.is_winding_consistent and t.volume > 0

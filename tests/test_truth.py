@@ -79,6 +79,35 @@ def test_validate_gives_the_known_answer_on_open_and_sheltered_ground(r):
     np.testing.assert_array_equal(v.reference[open_], 1.0)
 
 
+def test_validate_gives_the_known_answer_on_a_slope(r):
+    """Through the renderer: a board at 30° sees the whole sky (exposure 1) and the snow
+    says so on it, while the ground straight under it is sheltered."""
+    scene = slope_scene(30.0)
+    cam = Camera.orbit(scene, elevation=60.0, azimuth=180.0)
+    v = validate(scene, r, cam, SnowParams(rim="fixed"), rays=32)
+    frame = r.render(scene, cam, SnowParams(rim="fixed", exposure_noise=0.0, displacement="off"))
+    board = np.isfinite(v.reference) & (frame.instance == 1)
+    assert board.sum() > 400
+    inner = board & (np.abs(frame.position[..., 0]) < 1.2)  # away from the board's side edges
+    np.testing.assert_array_equal(v.reference[inner], 1.0)
+    assert np.mean(np.abs(v.ours[inner] - 1.0) < 0.01) > 0.99
+    under = np.isfinite(v.reference) & (frame.instance == 0) & (np.abs(frame.position[..., 0]) < 0.8) & \
+        (np.abs(frame.position[..., 2]) < 0.5)
+    assert under.sum() > 50  # the ground under the board's middle, seen past its low edge
+    np.testing.assert_array_equal(v.reference[under], 0.0)
+    assert np.mean(v.ours[under] < 0.01) > 0.95
+
+
+def test_validate_measures_the_surface_under_the_snow(r):
+    """Snow depth lifts the drawn points off the mesh the rays are cast against; validate
+    draws without it, so its figures do not depend on the thickness."""
+    scene = table_scene()
+    cam = Camera.orbit(scene, elevation=35.0, azimuth=30.0)
+    thin = validate(scene, r, cam, SnowParams(displacement="off"), rays=16).figures
+    deep = validate(scene, r, cam, SnowParams(thickness=0.5), rays=16).figures
+    assert thin == deep
+
+
 def test_figures_are_computed_as_documented():
     f = figures(np.array([1.0, 1.0, 0.0, 0.5]), np.array([0.9, 1.0, 0.2, 0.25]))
     assert f["mae"] == pytest.approx((0.1 + 0.0 + 0.2 + 0.25) / 4)

@@ -7,9 +7,12 @@ Matrices are (4, 4) float64, row-major, acting on column vectors (p' = M @ p);
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+
+from .errors import SnowcoverWarning
 
 #: Default vertical field of view, degrees.
 DEFAULT_FOV_DEG = 40.0
@@ -161,6 +164,39 @@ def fitted_clip(eye, scene) -> tuple[float, float]:
     return near, far
 
 
+def _warn_if_clipped_away(camera, scene):
+    """Say so when clip planes a user set leave the whole scene outside them."""
+    box = np.asarray(scene.bounds, dtype=np.float64)  # (2, 3)
+    eye = np.asarray(camera.eye, dtype=np.float64)
+    nearest = float(np.linalg.norm(np.clip(eye, box[0], box[1]) - eye))
+    corners = np.array([[box[i, 0], box[j, 1], box[k, 2]] for i in (0, 1) for j in (0, 1) for k in (0, 1)])
+    farthest = float(np.linalg.norm(corners - eye, axis=1).max())
+    if camera.far is not None and nearest > camera.far:
+        why = f"its far plane ({camera.far:g}) is nearer than all of the scene ({nearest:.4g} away at the nearest)"
+    elif camera.near is not None and farthest < camera.near:
+        why = f"its near plane ({camera.near:g}) is beyond all of the scene ({farthest:.4g} away at the farthest)"
+    else:
+        return
+    warnings.warn(f"the camera will draw nothing: {why}; leave near and far unset to fit them to the scene",
+                  SnowcoverWarning, stacklevel=4)
+
+
+#: The world up of an orbit.
+UP = (0.0, 1.0, 0.0)
+
+
+@dataclass(frozen=True)
+class _Framing:
+    """What an orbit without an aspect was made from: the scene and angles to frame again,
+    and (eye, target, near, far, up) as made, to tell whether it was changed since."""
+
+    scene: object
+    azimuth: float
+    elevation: float
+    distance: float | None
+    made: tuple
+
+
 @dataclass(frozen=True)
 class Camera:
     """A perspective camera. eye/target in world units, fov in degrees (vertical).
@@ -176,9 +212,9 @@ class Camera:
     far: float | None = None
     #: The world direction that shows as up in the image (with eye and target: the roll).
     up: tuple = (0.0, 1.0, 0.0)
-    #: An orbit made without an image aspect: (azimuth, elevation, distance), framed again
-    #: for the image it is drawn in (``for_image``).
-    framing: tuple | None = field(default=None, compare=False, repr=False)
+    #: An orbit made without an image aspect: what it was made from, so that it is framed
+    #: again for the image it is drawn in (``for_image``), as long as it is not changed.
+    framing: "_Framing | None" = field(default=None, compare=False, repr=False)
 
     @classmethod
     def orbit(cls, scene, azimuth=DEFAULT_AZIMUTH_DEG, elevation=DEFAULT_ELEVATION_DEG,
@@ -190,7 +226,7 @@ class Camera:
         scene: the camera moves in until every vertex fits the image with FRAMING_MARGIN to
         spare, and sideways so the picture is centred on what is seen. aspect: the image's
         width / height; None frames it for the image it is drawn in (the renderer's size),
-        until then for DEFAULT_ASPECT.
+        until then for DEFAULT_ASPECT; it stays framed on ``scene`` whatever scene it draws.
         """
         fit_aspect = DEFAULT_ASPECT if aspect is None else aspect
         _check_orbit(azimuth, elevation, distance, fov, fit_aspect, scene.radius)
@@ -206,9 +242,10 @@ class Camera:
         else:
             eye, target = center + distance * offset, center
         near, far = fitted_clip(eye, scene)
-        framing = (azimuth, elevation, distance) if aspect is None else None
-        return cls(tuple(float(v) for v in eye), tuple(float(v) for v in target), fov, near, far,
-                   framing=framing)
+        eye, target = tuple(float(v) for v in eye), tuple(float(v) for v in target)
+        framing = None if aspect is not None else _Framing(scene, azimuth, elevation, distance,
+                                                           (eye, target, near, far, UP))
+        return cls(eye, target, fov, near, far, framing=framing)
 
     @classmethod
     def from_matrix(cls, camera_to_world, fov=DEFAULT_FOV_DEG, near=None, far=None) -> "Camera":
@@ -224,9 +261,15 @@ class Camera:
 
     def for_image(self, scene, aspect: float) -> "Camera":
         """This camera as drawn in an image of ``aspect`` (width / height) showing ``scene``:
-        an orbit made without an aspect framed for it, unset clip planes fitted to the scene."""
-        if self.framing is not None:
-            return Camera.orbit(scene, *self.framing, fov=self.fov, aspect=aspect)
+        an orbit made without an aspect framed for it (around the scene the orbit was made
+        for; once its eye, target, up or clip planes are changed it is a camera like any
+        other), unset clip planes fitted to ``scene``."""
+        f = self.framing
+        if f is not None and (self.eye, self.target, self.near, self.far, self.up) == f.made:
+            # as made: framed for this image, around the scene it was made for
+            return Camera.orbit(f.scene, f.azimuth, f.elevation, f.distance, fov=self.fov, aspect=aspect)
+        if self.near is not None or self.far is not None:
+            _warn_if_clipped_away(self, scene)
         if self.near is None or self.far is None:
             near, far = fitted_clip(self.eye, scene)
             return replace(self, near=near if self.near is None else self.near,

@@ -7,8 +7,9 @@ PLY property ``snow``) and, blended with the surface colour, as the vertex colou
 
 from __future__ import annotations
 
+import re
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import trimesh
@@ -47,7 +48,9 @@ class SnowyMesh:
     f_p (n,) float32 in [0, 1], colours (n, 4) float linear RGBA in [0, 1], name, and
     whether both sides show (glTF doubleSided). ``uvs`` (n, 2) and ``texture`` (h, w, 4)
     uint8 sRGB: a baked base colour (``--bake``), the colours then white; ``layer``: the
-    snow alone (``--snow-only``), drawn in the snow's material."""
+    snow alone (``--snow-only``), drawn in the snow's material; ``cutout``: without a baked
+    texture, the input's alpha cut-out (a leaf card's outline), written as a white texture
+    with that alpha, so glTF's MASK keeps the outline while the vertex colours give the colour."""
 
     positions: np.ndarray
     faces: np.ndarray
@@ -62,6 +65,8 @@ class SnowyMesh:
     layer: bool = False
     snow_color: tuple = (0.92, 0.92, 1.0)
     coverage: np.ndarray | None = None  # (h, w) uint8: the baked snow coverage, in the texture's layout
+    cutout: np.ndarray | None = None    # (h, w) uint8: the input texture's alpha, cut out at alpha_cutoff
+                                        # over ``uvs`` (the colour stays in the vertex colours)
 
 
 def displaced_normals(mesh, positions: np.ndarray) -> np.ndarray:
@@ -141,9 +146,17 @@ def snowy_meshes(scene, renderer, params, control=None, instant=None) -> list[Sn
         moved = mesh.positions + thickness * vs.offset
         normals = displaced_normals(mesh, moved)
         moved, normals = _pose(mesh, moved, normals, model)
+        uvs, cutout, cutoff = _cutout(mesh)
         out.append(SnowyMesh(moved, mesh.faces.astype(np.int64), vs.snow, rgba, mesh.name,
-                             mesh.double_sided, normals))
+                             mesh.double_sided, normals, uvs=uvs, alpha_cutoff=cutoff, cutout=cutout))
     return out
+
+
+def _cutout(mesh):
+    """(uvs, alpha (h, w) uint8, cutoff) of a mesh cut out by its texture's alpha, else Nones."""
+    if mesh.alpha_cutoff is None or mesh.texture is None or mesh.uvs is None:
+        return None, None, None
+    return mesh.uvs, np.ascontiguousarray(mesh.texture[..., 3]), mesh.alpha_cutoff
 
 
 def snow_layer(mesh, vs, thickness: float, snow_color, name: str) -> SnowyMesh | None:
@@ -172,8 +185,12 @@ def snow_layer(mesh, vs, thickness: float, snow_color, name: str) -> SnowyMesh |
     used, remap = np.unique(all_faces, return_inverse=True)
     snow = np.concatenate([fp, np.zeros(n, np.float32)])[used]
     colour = np.concatenate([np.tile(np.float32(snow_color), (len(used), 1)), np.ones((len(used), 1))], axis=1)
+    uvs, cutout, cutoff = _cutout(mesh)  # a leaf card's layer keeps the card's outline
+    if uvs is not None:
+        uvs = np.concatenate([uvs[first], uvs[first]])[used]
     return SnowyMesh(verts[used], remap.reshape(-1, 3), snow, colour, name, layer=True,
-                     snow_color=tuple(float(c) for c in snow_color))
+                     snow_color=tuple(float(c) for c in snow_color), uvs=uvs, alpha_cutoff=cutoff,
+                     cutout=cutout)
 
 
 def open_edges(faces: np.ndarray) -> int:
@@ -221,23 +238,30 @@ def _material(m: SnowyMesh) -> PBRMaterial:
     snow's colour for a snow layer; not metal, matte; doubleSided and MASK as the input."""
     from PIL import Image
 
+    texture = None if m.texture is None else Image.fromarray(m.texture, "RGBA")
+    if m.cutout is not None:  # white, with the input's alpha: the outline alone
+        rgba = np.full((*m.cutout.shape, 4), 255, np.uint8)
+        rgba[..., 3] = m.cutout
+        texture = Image.fromarray(rgba, "RGBA")
+    mode = "MASK" if m.alpha_cutoff is not None else "OPAQUE"
     if m.layer:
         colour = [*m.snow_color, 1.0]
         return PBRMaterial(name=f"{m.name}_material", baseColorFactor=colour, metallicFactor=0.0,
-                           roughnessFactor=SNOW_ROUGHNESS, doubleSided=m.double_sided)
-    texture = None if m.texture is None else Image.fromarray(m.texture, "RGBA")
+                           roughnessFactor=SNOW_ROUGHNESS, doubleSided=m.double_sided, baseColorTexture=texture,
+                           alphaMode=mode, alphaCutoff=m.alpha_cutoff)
     return PBRMaterial(name=f"{m.name}_material", baseColorFactor=[1.0, 1.0, 1.0, 1.0], metallicFactor=0.0,
                        roughnessFactor=SURFACE_ROUGHNESS, doubleSided=m.double_sided, baseColorTexture=texture,
-                       alphaMode="MASK" if m.alpha_cutoff is not None else "OPAQUE",
-                       alphaCutoff=m.alpha_cutoff)
+                       alphaMode=mode, alphaCutoff=m.alpha_cutoff)
 
 
 def face_facing_normals(m: SnowyMesh) -> SnowyMesh:
     """``m`` with no face corner whose normal points away from its face: such a corner
     (where a thin part's displaced surface bent further than its smooth normal allows)
     gets a vertex of its own with its face's normal; the others are as they were."""
-    if m.normals is None or not len(m.faces):
+    if not len(m.faces):
         return m
+    if m.normals is None:  # (a snow layer's): the smooth normals a file would get, then checked
+        m = replace(m, normals=vertex_normals(m.positions, m.faces.astype(np.uint32)))
     p, f = m.positions.astype(np.float64), m.faces
     face_n = np.cross(p[f[:, 1]] - p[f[:, 0]], p[f[:, 2]] - p[f[:, 0]])
     length = np.linalg.norm(face_n, axis=1, keepdims=True)
@@ -253,8 +277,8 @@ def face_facing_normals(m: SnowyMesh) -> SnowyMesh:
     faces[rows, cols] = n + np.arange(len(source))
     pick = lambda a: None if a is None else np.concatenate([a, a[source]])
     normals = np.concatenate([m.normals, face_n[rows].astype(np.float32)])
-    return SnowyMesh(pick(m.positions), faces, pick(m.snow), pick(m.colors), m.name, m.double_sided, normals,
-                     pick(m.uvs), m.texture, m.alpha_cutoff, m.layer, m.snow_color, m.coverage)
+    return replace(m, positions=pick(m.positions), faces=faces, snow=pick(m.snow), colors=pick(m.colors),
+                   normals=normals, uvs=pick(m.uvs))
 
 
 def _trimesh(m: SnowyMesh, kind: str, to_file=None) -> trimesh.Trimesh:
@@ -288,8 +312,9 @@ def export(scene, path, renderer, params, control=None, snow_only: bool = False,
            instant=None, write_up: str | None = None, bake: int | None = None) -> dict:
     """Write the snowy scene (or its snow layer alone) to ``path`` (.glb, .ply, .obj).
 
-    PLY and OBJ hold one mesh, so the meshes are concatenated there. OBJ has no place for
-    a per-vertex value: it gets the blended colours only. ``up`` "z" turns the result back
+    A GLB holds one named mesh and node per input mesh, an OBJ one named object (``o``)
+    each; PLY holds one mesh, so the meshes are concatenated there. OBJ has no place for a
+    per-vertex value: it gets the blended colours only. ``up`` "z" turns the result back
     into the z-up axes the scene was read with. Returns counts for a report.
     """
     path = check_output(path, MESH_EXTENSIONS)
@@ -327,13 +352,23 @@ def export(scene, path, renderer, params, control=None, snow_only: bool = False,
         meshes = bake_meshes(scene, meshes, renderer, bake_params, bake or None, control,
                              None if instant is None else instant.pose)
     meshes = [face_facing_normals(m) for m in meshes]
+    if kind != "glb":
+        cut = [m.name for m in meshes if m.cutout is not None]
+        if cut:
+            warnings.warn(f"{path}: {', '.join(map(repr, cut))} {'is' if len(cut) == 1 else 'are'} cut out by "
+                          f"a texture's alpha, which a .{kind} file cannot carry here: export to .glb to keep "
+                          "the outline", SnowcoverWarning, stacklevel=2)
+            meshes = [replace(m, cutout=None, uvs=None, alpha_cutoff=None) if m.cutout is not None else m
+                      for m in meshes]
     # write in the axes asked for: by default those the file came in
     to_file = Z_UP_TO_Y_UP.T if (write_up or up) == "z" else None
     parts = [_trimesh(m, kind, to_file) for m in meshes]
-    if kind == "glb":
+    if kind == "glb":  # one named mesh and node each
         out = trimesh.Scene()
         for m, t in zip(meshes, parts):
             out.add_geometry(t, geom_name=m.name, node_name=m.name)
+    elif kind == "obj":  # one named object (`o`) each, as Blender and trimesh read them
+        out = _obj_objects(meshes, parts)
     else:
         out = trimesh.util.concatenate(parts) if len(parts) > 1 else parts[0]
         out.vertex_attributes[SNOW_ATTRIBUTE] = np.concatenate([m.snow for m in meshes]).astype(np.float32)
@@ -347,6 +382,8 @@ def export(scene, path, renderer, params, control=None, snow_only: bool = False,
 
                 tmp.write_bytes(add_grey_colour_set(out.export(file_type="glb"), "_" + SNOW_ATTRIBUTE,
                                                     SNOW_COLOUR_SET))
+            elif kind == "obj":
+                tmp.write_text(out)
             else:
                 out.export(tmp, file_type=kind)
     except OSError as e:
@@ -357,6 +394,40 @@ def export(scene, path, renderer, params, control=None, snow_only: bool = False,
     return {"meshes": len(parts), "vertices": sum(len(m.positions) for m in meshes),
             "triangles": sum(len(m.faces) for m in meshes), "baked": len(baked),
             "coverage": str(coverage_folder(path)) if baked else None}
+
+
+#: OBJ face corners: vertex[/uv[/normal]], 1-based.
+_OBJ_CORNER = re.compile(r"(\d+)(?:/(\d*))?(?:/(\d+))?")
+
+
+def _obj_objects(meshes, parts) -> str:
+    """The OBJ text of ``parts`` (trimesh meshes without textures) as one named object each,
+    with their own normals and colours: each written by trimesh, its indices then counted
+    on from the objects before it (trimesh's scene export would recompute the normals)."""
+    from trimesh.exchange.obj import export_obj
+
+    out, offsets = ["# snowcover"], [0, 0, 0]  # v, vt, vn written so far
+    for m, t in zip(meshes, parts):
+        t.metadata["name"] = m.name
+        text = export_obj(t, include_normals=True, include_texture=False, header=None)
+        counts = [0, 0, 0]
+        for line in text.splitlines():
+            head = line.split(" ", 1)[0]
+            if head in ("v", "vt", "vn"):
+                counts[("v", "vt", "vn").index(head)] += 1
+            elif head == "f":
+                def shift(c):
+                    v, vt, vn = c.group(1), c.group(2), c.group(3)
+                    s = str(int(v) + offsets[0])
+                    if vt is not None:
+                        s += "/" + (str(int(vt) + offsets[1]) if vt else "")
+                    if vn is not None:
+                        s += "/" + str(int(vn) + offsets[2])
+                    return s
+                line = "f " + " ".join(_OBJ_CORNER.sub(shift, w) for w in line.split()[1:])
+            out.append(line)
+        offsets = [a + b for a, b in zip(offsets, counts)]
+    return "\n".join(out) + "\n"
 
 
 def coverage_folder(path) -> "Path":

@@ -343,7 +343,7 @@ def _check_kind(p: Path, file_type: str):
     if kind is None and file_type in NOT_THIS_FORMAT and p.stat().st_size:
         raise InputError(p, f"cannot read {FORMAT_NAMES[file_type]} file: {NOT_THIS_FORMAT[file_type]}, "
                             "nor any other format's (truncated or corrupt?)")
-    if kind is None or kind == file_type or (kind == "glb" and file_type == "gltf"):
+    if kind is None or kind == file_type:
         return
     raise InputError(p, f"is {'an' if kind in ('obj', 'off', 'stl') else 'a'} {FORMAT_NAMES[kind]} file, "
                         f"not {FORMAT_NAMES[file_type]}: rename it to .{kind}")
@@ -375,6 +375,28 @@ def _obj_index_past_vertices(p: Path) -> str | None:
                     where = (f"vertex {i}, and only {vertices} are defined above it" if i < 0 or i <= total
                              else f"vertex {i}, and the file has {total} vertices")
                     return f"face indices past the vertex array: line {number} uses {where} (OBJ counts from 1)"
+    return None
+
+
+def _off_index_past_vertices(p: Path) -> str | None:
+    """The first face of an OFF file naming a vertex past its vertex count, counted as the
+    file counts (from 0), or None (also for a file this simple reading cannot follow)."""
+    lines = [(k, line.split(b"#", 1)[0].split()) for k, line in enumerate(p.read_bytes().splitlines(), start=1)]
+    lines = [(k, w) for k, w in lines if w]
+    if not lines or not lines[0][1][0].endswith(b"OFF"):
+        return None
+    head = lines[0][1][1:] or (lines[1][1] if len(lines) > 1 else [])
+    rest = lines[1:] if lines[0][1][1:] else lines[2:]
+    try:
+        vertices, faces = int(head[0]), int(head[1])
+        for number, words in rest[vertices:vertices + faces]:
+            corners = [int(w) for w in words[1:1 + int(words[0])]]
+            bad = [i for i in corners if i < 0 or i >= vertices]
+            if bad:
+                return (f"face indices past the vertex array: line {number} uses vertex {bad[0]}, and the "
+                        f"file has {vertices} vertices (OFF counts from 0)")
+    except (ValueError, IndexError):
+        return None
     return None
 
 
@@ -430,12 +452,34 @@ def _obj_meshes(nodes, names: list[str]) -> list[tuple[str, str]]:
 _UNNAMED_NODE = re.compile(r"^\d+(_\d+)?$")
 
 
-def _gltf_names(tscene) -> list[tuple[str, str]]:
-    """(node, mesh name) per geometry instance of a glTF: the node's own name where it has
-    one, else its mesh's (primitives beyond the first as mesh_1, mesh_2, as trimesh names
-    them), a second instance of a name as name.001 (as Blender does)."""
+def _gltf_node_names(p: Path) -> list:
+    """The names of a glTF's (or GLB's) nodes in file order (None for a nameless one), or
+    [] where the JSON cannot be read here."""
+    try:
+        data = p.read_bytes()
+        if data[:4] == GLB_MAGIC:
+            length = struct.unpack_from("<I", data, GLB_HEADER_BYTES)[0]
+            data = data[GLB_HEADER_BYTES + GLB_CHUNK_HEADER_BYTES:GLB_HEADER_BYTES + GLB_CHUNK_HEADER_BYTES + length]
+        return [n.get("name") for n in json.loads(data).get("nodes", [])]
+    except (ValueError, OSError, struct.error, AttributeError):
+        return []
+
+
+def _gltf_names(tscene, node_names: list) -> list[tuple[str, str]]:
+    """(node, mesh name) per geometry instance of a glTF, in the file's node order
+    (``node_names``: _gltf_node_names): the node's own name where it has one, else its
+    mesh's (primitives beyond the first as mesh_1, mesh_2, as trimesh names them), a second
+    instance of a name as name.001 (as Blender does)."""
+    index = {n: i for i, n in reversed(list(enumerate(node_names))) if n is not None}
+
+    def file_order(node):
+        name = str(node)
+        if _UNNAMED_NODE.match(name):  # "<node index>" or "<node index>_<primitive>"
+            return tuple(int(k) for k in name.split("_"))
+        return (index.get(name, len(node_names)), 0)
+
     out, seen = [], {}
-    for node in tscene.graph.nodes_geometry:
+    for node in sorted(tscene.graph.nodes_geometry, key=file_order):
         name = str(node)
         if _UNNAMED_NODE.match(name):
             name = str(tscene.graph[node][1])
@@ -450,12 +494,12 @@ def _read(p: Path, file_type: str) -> trimesh.Scene:
     label = file_type.upper()
     if p.stat().st_size == 0:
         raise InputError(p, "file is empty (0 bytes)")
+    _check_kind(p, file_type)
     if file_type == "gltf":  # trimesh hides JSON errors behind a confusing missing-file error
         try:
             json.loads(p.read_bytes())
         except (ValueError, OSError) as exc:
             raise InputError(p, f"cannot read GLTF file: invalid JSON ({_reason(exc)})") from exc
-    _check_kind(p, file_type)
     if file_type == "glb":
         _check_glb(p, p.read_bytes())
     if file_type == "obj":
@@ -470,6 +514,8 @@ def _read(p: Path, file_type: str) -> trimesh.Scene:
         if file_type == "obj" and isinstance(exc, IndexError):  # its face-to-vertex lookup fails first
             raise InputError(p, _obj_index_past_vertices(p) or
                              f"face indices past the vertex array ({_reason(exc)})") from exc
+        if file_type == "off" and _off_index_past_vertices(p):  # trimesh checks, without numbers
+            raise InputError(p, _off_index_past_vertices(p)) from exc
         hint = " (truncated or corrupt?)" if file_type in ("ply", "stl", "off") else ""
         raise InputError(p, f"cannot read {label} file{hint}: {_reason(exc)}") from exc
 
@@ -507,11 +553,13 @@ def load(path, up: str = "y", crease_deg: float = AUTO_SMOOTH_DEG) -> Scene:
         world[:3, :3] = Z_UP_TO_Y_UP
     srgb = file_type not in LINEAR_COLOUR_TYPES
     meshes, textures, n_tri, n_bad, n_zero = [], {}, 0, 0, 0
-    named = [(n, str(n)) for n in tscene.graph.nodes_geometry]
+    # a PLY, STL or OFF holds one mesh, which trimesh names after the file: name it after the
+    # file's stem, as Blender does
+    named = [(n, p.stem if str(n) == p.name else str(n)) for n in tscene.graph.nodes_geometry]
     if file_type == "obj":  # trimesh gives the objects in reverse; keep the file's order
         named = _obj_meshes(tscene.graph.nodes_geometry, _obj_options(p)[1])
     elif file_type in ("glb", "gltf"):
-        named = _gltf_names(tscene)
+        named = _gltf_names(tscene, _gltf_node_names(p))
     for node, name in named:
         matrix, geom_name = tscene.graph[node]
         geom = tscene.geometry.get(geom_name)

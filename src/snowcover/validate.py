@@ -6,7 +6,8 @@ not fall perfectly straight: here it falls within a cone of half-angle
 view, rays are cast from its surface point up through that cone, with a real ray engine
 (trimesh's ray module on Embree, through ``embreex``), and the share that escapes the
 scene is the reference exposure. Against it stands the renderer's f_e without its noise
-(the noise is a look, not an estimate). The figures, over the up-facing pixels (those
+(the noise is a look, not an estimate), drawn without displacement so that the points
+the rays start from lie on the mesh they are cast against. The figures, over the up-facing pixels (those
 that can hold snow):
 
 - ``agreement``: share of pixels where both say snow, or both say none (exposure >=
@@ -130,7 +131,9 @@ def validate(scene, renderer, camera, params, rays: int = DEFAULT_RAYS) -> Valid
     sky through the cone of ``params.fall_spread_deg``. Returns a :class:`Validation`."""
     if rays < 1:
         raise ParamError(f"rays must be at least 1, not {rays}")
-    quiet = params.replace(exposure_noise=0.0)
+    # the exposure of the surface itself, as the rays see it: no noise, and no snow depth
+    # lifting the drawn points off the mesh the rays are cast against (f_e does not change)
+    quiet = params.replace(exposure_noise=0.0, displacement="off")
     frame = renderer.render(scene, camera, quiet)
     up = -np.asarray(quiet.direction, dtype=np.float64)
     counted = frame.mask & (np.nan_to_num(frame.normal) @ up > UP_FACING_COS)
