@@ -130,7 +130,8 @@ def test_layers_are_the_frame_made_again(made):
         cam = Camera.orbit(scene, draw.azimuth, draw.elevation, draw.distance, draw.fov, aspect=SIZE[0] / SIZE[1])
         frame = renderer.render(scene, cam, draw.params)
         np.testing.assert_array_equal(s["snowy"], frame.image())
-        np.testing.assert_array_equal(s["mask"], frame.mask & (frame.snow >= spec.mask_threshold))
+        np.testing.assert_array_equal(s["mask"], frame.mask & (frame.snow.astype(np.float16) >= spec.mask_threshold))
+        np.testing.assert_array_equal(s["mask"], s["coverage"] >= spec.mask_threshold)  # the file, as documented
         assert s["mask"].any() and (~s["mask"] & frame.mask).any()  # not all, not nothing
         np.testing.assert_allclose(s["coverage"], frame.snow, atol=1e-3)
         np.testing.assert_array_equal(s["clean"], renderer.image(scene, cam, draw.params, snow=False))
@@ -165,6 +166,15 @@ def test_a_sample_made_alone_gives_the_same_bytes(made, tmp_path):
     assert a == b and len(a) == len(LAYOUT)
     index = [json.loads(line) for line in (again / "index.jsonl").read_text().splitlines()]
     assert [e["status"] for e in index] == ["missing"] * 3 + ["done"] + ["missing"] * 2
+
+
+@pytest.mark.parametrize("given, says", [("5-2", "the range 5-2 runs backwards (write 2-5)"),
+                                         (",", "no index given"), ("a-b", "give indices and ranges")])
+def test_a_bad_samples_list_is_one_line(made, tmp_path, capsys, given, says):
+    _, spec = made
+    out = tmp_path / "none"
+    assert main(["dataset", spec.path, "--out", str(out), "--samples", given]) == 2
+    assert says in capsys.readouterr().err and not out.exists()
 
 
 def test_a_frame_shows_itself_in_a_notebook(made):
@@ -229,10 +239,58 @@ def test_an_interrupted_run_finished_by_a_second_equals_an_uninterrupted_one(tmp
     assert not [p for p in cut.rglob(".*")], "a temporary file was left"
 
 
+def _spawned_workers(pid: int) -> list:
+    """The pids of the multiprocessing workers a process started (Linux /proc)."""
+    try:
+        children = Path(f"/proc/{pid}/task/{pid}/children").read_text().split()
+    except OSError:
+        return []
+    out = []
+    for c in children:
+        try:
+            if b"spawn_main" in Path(f"/proc/{c}/cmdline").read_bytes():
+                out.append(int(c))
+        except OSError:
+            pass
+    return out
+
+
+def test_a_killed_worker_stops_the_run_in_one_line_and_a_second_run_finishes_it(tmp_path):
+    if not Path("/proc/self/task").is_dir():
+        pytest.skip("needs /proc to find the worker processes (Linux)")
+    spec = _spec(tmp_path, count=24)
+    whole = tmp_path / "whole"
+    assert main(["dataset", str(spec), "--out", str(whole)]) == 0
+    cut = tmp_path / "cut"
+    proc = subprocess.Popen([sys.executable, "-m", "snowcover", "dataset", str(spec), "--out", str(cut),
+                             "--workers", "2"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    _wait_for(cut / SAMPLES, 2, proc)
+    workers = _spawned_workers(proc.pid)
+    assert workers, "no worker process found"
+    os.kill(workers[0], signal.SIGKILL)
+    err = proc.communicate(timeout=120)[1].decode()
+    assert proc.returncode == 2, err
+    assert err.strip().splitlines()[-1].startswith("snowcover: error: a worker process died")
+    assert not [p for p in cut.rglob(".*")], "a temporary file was left"
+    assert main(["dataset", str(spec), "--out", str(cut)]) == 0
+    assert _files(cut) == _files(whole)
+
+
 def test_worker_processes_make_the_same_set(made, tmp_path):
     out, spec = made
     assert main(["dataset", spec.path, "--out", str(tmp_path / "two"), "--workers", "2"]) == 0
     assert _files(tmp_path / "two") == _files(out)
+
+
+def test_a_ray_cluster_that_is_not_there_is_one_line_and_writes_nothing(made, tmp_path, capsys, monkeypatch):
+    pytest.importorskip("ray", reason="Ray is the 'cluster' extra (make installs it)")
+    monkeypatch.delenv("RAY_ADDRESS", raising=False)
+    _, spec = made
+    out = tmp_path / "nowhere"
+    assert main(["dataset", spec.path, "--out", str(out), "--ray", "auto"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("snowcover: error: cannot start or join the Ray cluster at auto: ")
+    assert not out.exists()
 
 
 def test_ray_makes_the_same_set_as_worker_processes(made, tmp_path):

@@ -18,7 +18,7 @@ from snowcover.gl.context import egl_current
 from snowcover.gl.programs import MAX_PROGRAMS
 
 #: Most the resident set may grow over the measured frames of the long run, MB. Measured
-#: on llvmpipe: +3 to +9 MB once warm (programs of other sizes replacing the evicted
+#: on llvmpipe: +2 to +9 MB once warm (programs of other sizes replacing the evicted
 #: ones, heap noise). The code before the fix grew by 100 to 160 MB over the same frames
 #: (1 to 1.6 MB for each of the 72 programs compiled for the fresh shader defines, never
 #: released), and at 320x240 by up to 1 MB a frame with seeds alone (230 MB to 1.2 GB
@@ -106,13 +106,16 @@ def test_a_long_run_stays_flat(scene):
     and control maps: once warm, the resident set stays within RUN_GROWTH_LIMIT_MB."""
     with Renderer(SIZES[0]) as r:
         fresh = _run(r, scene, 0, WARM_FRAMES, 0)
-        # the warm-up fills the program cache to its bound: growth after it is a leak
+        # the warm-up fills the program cache to its bound, then runs one whole round of the
+        # measured pattern (programs of every size replacing evicted ones once: the first
+        # such round grew by about 32 MB, the next ones by 2 to 5): growth after it is a leak
         while len(r.programs) < MAX_PROGRAMS:
             r.image(scene, None, SnowParams(**_fresh_defines(fresh)))
             fresh += 1
+        fresh = _run(r, scene, WARM_FRAMES, RUN_FRAMES, fresh)
         before = rss_mb()
         evicted = r.programs.evicted
-        _run(r, scene, WARM_FRAMES, RUN_FRAMES, fresh)
+        _run(r, scene, WARM_FRAMES + RUN_FRAMES, RUN_FRAMES, fresh)
         growth = rss_mb() - before
         assert r.programs.evicted > evicted  # the run did need programs beyond the bound
         _check_caches_bounded(r)

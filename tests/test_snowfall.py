@@ -127,6 +127,23 @@ def test_a_box_that_moves_under_a_roof_keeps_its_snow_and_leaves_a_patch(r, stre
     np.testing.assert_allclose(f.position[box_top][:, 0].mean(), 3.0, atol=0.3)  # it is under the roof
 
 
+def test_a_box_under_the_roof_keeps_the_depth_it_carried_in(r, street):
+    """With the support limit on (the default), the box's snow stays r x 1 h deep under the
+    roof, in the thickness AOV and the instant's recorded limits."""
+    scene, tl = street
+    params = SnowParams(inclination_noise=0.0, exposure_noise=0.0)
+    fall = Snowfall(scene, tl, params)
+    fall.run(r, 2.0)
+    instant = fall.instant()
+    top = scene.meshes[1].normals[:, 1] > 0.99
+    assert np.all(instant.depth_limit[1][top] >= RATE * 0.9)
+    cam = Camera((3.0, 1.6, 6.0), (3.0, 1.0, 0.0), 40.0)
+    f = r.render(scene, cam, params, instant=instant)
+    box_top = f.mask & (f.instance == 1) & (f.normal[..., 1] > 0.9)
+    assert box_top.sum() > 20
+    np.testing.assert_allclose(np.median(f.thickness[box_top]), RATE * 1.0, rtol=0.15)
+
+
 def test_halving_the_step_moves_a_by_less_than_the_stated_bound(r, street):
     scene, tl = street
     runs = {}
@@ -180,6 +197,12 @@ def test_a_state_saved_and_loaded_runs_on_as_if_never_stopped(r, street, tmp_pat
     ('duration_h = 2.0\nrate_m_per_h = 0.1\ncover_h = 0.5\n[[move]]\nmesh = "Car"\n'
      'keys = [{t_h = 0.0, translate = [0, 0, 0]}]\n', "no mesh named 'Car'"),
     ('duration_h = 2.0\nrate_m_per_h = 0.1\ncover_h = 0.5\nsnow = 3\n', "unknown key(s) snow"),
+    ('duration_h = 2.0\nrate_m_per_h = 0.1\ncover_h = 0.5\n[[camera]]\nkeys = [{t_h = 0.0, fov = -5}]\n',
+     "camera: key 0 fov = -5 is out of range [1, 170]"),
+    ('duration_h = 2.0\nrate_m_per_h = 0.1\ncover_h = 0.5\n[[camera]]\nkeys = [{t_h = 0.0, elevation = 95}]\n',
+     "camera: key 0 elevation = 95 is out of range [-89, 89]"),
+    ('duration_h = 2.0\nrate_m_per_h = 0.1\ncover_h = 0.5\n[[wind]]\nkeys = [{t_h = 0.0, direction = [0, 1, 0]}]\n',
+     "wind: direction [0, 1, 0] must point downwards"),
 ])
 def test_a_bad_timeline_is_one_line(tmp_path, capsys, text, says):
     t = tmp_path / "t.toml"
@@ -232,6 +255,13 @@ def test_render_at_an_instant_writes_coverage_depth_and_exposure_time(street, tm
     covered = snow > 0
     np.testing.assert_allclose(snow[covered], np.clip(hours[covered] / TAU, 0, 1), atol=1e-5)
     assert hours.max() == pytest.approx(1.5, abs=1e-3)  # open ground: 1.5 h of full exposure
+    # with the noise on, where this moment's f_p differs from its vertices' (the rims of the
+    # moving box's shadow), A stays within [0, T] all the same
+    noisy = tmp_path / "noisy"
+    assert main(["render", str(src), "--timeline", str(timeline), "--at", "1.5", "-o", str(tmp_path / "n.png"),
+                 "--size", "192x128", "--aov", str(noisy)]) == 0
+    hours = np.load(noisy / "exposure_time.npy")
+    assert hours.min() >= 0.0 and hours.max() <= 1.5 + 1e-4
     assert main(["render", str(src), "--timeline", str(timeline), "--at", "3", "-o", str(tmp_path / "x.png")]) == 2
     assert "--at 3 is outside" in capsys.readouterr().err
 
@@ -252,9 +282,28 @@ def test_export_at_an_instant_puts_the_box_under_the_roof_with_its_snow(street, 
     box = back.geometry["box"]
     lo, hi = box.bounds
     assert (lo[0] + hi[0]) / 2 == pytest.approx(3.0, abs=0.05)  # where the timeline put it
-    assert hi[1] == pytest.approx(1.0 + RATE * 1.0, rel=0.1)  # its top raised by about r x 1 h
+    # its top raised by r x 1 h: the snow it carried in, though under the roof the support
+    # probe sees the roof and not the box (the room it had while the snow fell is kept)
+    assert hi[1] - 1.0 == pytest.approx(RATE * 1.0, rel=0.15)
     snow = np.asarray(box.vertex_attributes["_snow"])
     assert snow.max() == pytest.approx(1.0)
+
+
+def test_animate_writes_aovs_into_a_new_folder_at_the_rate_asked(tmp_path, capsys):
+    t = tmp_path / "t.toml"
+    t.write_text("duration_h = 1.0\nrate_m_per_h = 0.05\ncover_h = 0.5\nstep_h = 0.1\n")
+    out, aov = tmp_path / "a.gif", tmp_path / "aovs"
+    assert main(["animate", "-o", str(out), "--timeline", str(t), "--frames", "3", "--fps", "5",
+                 "--size", "48x32", "--aov", str(aov)]) == 0
+    assert sorted(p.name for p in aov.iterdir()) == ["frame_00000", "frame_00001", "frame_00002"]
+    assert (aov / "frame_00002" / "exposure_time.npy").is_file()
+    with Image.open(out) as gif:
+        assert gif.n_frames == 3 and gif.info["duration"] == 200  # 5 frames a second
+    # a run refused up front makes no folder
+    bad = tmp_path / "bad.gif"
+    assert main(["animate", "-o", str(bad), "--timeline", str(tmp_path / "missing.toml"), "--aov",
+                 str(tmp_path / "aovs2")]) == 2
+    assert not (tmp_path / "aovs2").exists() and not bad.exists()
 
 
 @pytest.mark.parametrize("name", ["a.mp4", "a.gif", "frames"])

@@ -76,6 +76,10 @@ FRAMING_MAX_POINTS = 100_000
 
 #: Field of view accepted, degrees; and the farthest camera, in scene radii.
 FOV_RANGE_DEG = (1.0, 170.0)
+#: Orbit keys a file may give (a data set's [camera], a timeline's [[camera]]) and their
+#: (lo, hi) bounds: degrees, distance in world units.
+ORBIT_KEY_RANGES = {"azimuth": (-3600.0, 3600.0), "elevation": (-89.0, 89.0), "fov": FOV_RANGE_DEG,
+                    "distance": (1e-9, 1e12)}
 MAX_DISTANCE_RADII = 1e6
 
 

@@ -551,9 +551,13 @@ def _indices(text: str) -> list[int]:
     try:
         for part in (p.strip() for p in text.split(",") if p.strip()):
             a, _, b = part.partition("-")
+            if b and int(b) < int(a):
+                raise ParamError(f"--samples {text}: the range {part} runs backwards (write {b}-{a})")
             out += list(range(int(a), int(b) + 1)) if b else [int(a)]
     except ValueError:
         raise ParamError(f"--samples {text}: give indices and ranges, like 0,5,10-19") from None
+    if not out:
+        raise ParamError(f"--samples {text!r}: no index given")
     return out
 
 

@@ -37,5 +37,13 @@ class GLError(SnowcoverError):
     """No usable OpenGL: no EGL, too old a context, or a shader that does not compile."""
 
 
+class ClusterError(SnowcoverError):
+    """A Ray cluster that cannot be reached or joined (dataset --ray)."""
+
+
+class WorkerError(SnowcoverError):
+    """A worker process that died in the middle of a run (killed, out of memory)."""
+
+
 class SnowcoverWarning(UserWarning):
     """Something in an input was repaired or dropped; the result is still usable."""

@@ -105,9 +105,12 @@ def _albedo(mesh) -> np.ndarray:
 def instant_snow(scene, params, instant, limits=None) -> list:
     """A snowfall's moment as per-vertex snow: VertexSnow per mesh whose ``snow`` is the
     coverage clamp(A / τ, 0, 1) and ``offset`` the depth r A along the welded normals
-    (world units, so the thickness is 1), no deeper than ``limits`` (per mesh, or None)."""
+    (world units, so the thickness is 1), no deeper than ``limits`` (per mesh, or None;
+    by default the room each vertex had while the snow fell, ``instant.depth_limit``)."""
     from .vertex_snow import VertexSnow, weld_offsets
 
+    if limits is None:
+        limits = instant.depth_limit
     out = []
     for k, (m, a) in enumerate(zip(scene.meshes, instant.exposure_time)):
         a = np.asarray(a, dtype=np.float64)
@@ -137,7 +140,8 @@ def snowy_meshes(scene, renderer, params, control=None, instant=None) -> list[Sn
         models = [None] * len(scene.meshes)
     else:
         now = renderer.vertex_snow(scene, params.replace(direction=instant.direction), control, pose=instant.pose)
-        snow = instant_snow(scene, params, instant, [v.limit for v in now])
+        recorded = instant.depth_limit or [None] * len(now)
+        snow = instant_snow(scene, params, instant, [v.limit if k is None else k for v, k in zip(now, recorded)])
         thickness, models = 1.0, instant.pose.transforms
     out = []
     for mesh, vs, model in zip(scene.meshes, snow, models):

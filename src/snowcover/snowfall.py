@@ -67,7 +67,9 @@ class Instant:
 
     elapsed_h: T, hours since the snow began; cover_h: τ; rate_m_per_h: r;
     direction: the snow's direction now; pose: where the meshes are;
-    exposure_time: per mesh (n,) float64 A per vertex, hours."""
+    exposure_time: per mesh (n,) float64 A per vertex, hours; depth_limit: per mesh (n,)
+    float64 the deepest snow each vertex has carried room for while snow reached it (its
+    slope's holding depth and its support's width then), world units, or None (no limit)."""
 
     elapsed_h: float
     cover_h: float
@@ -75,6 +77,7 @@ class Instant:
     direction: tuple
     pose: Pose
     exposure_time: tuple = field(repr=False)
+    depth_limit: tuple | None = field(default=None, repr=False)
 
 
 class Snowfall:
@@ -99,6 +102,10 @@ class Snowfall:
         self.start = [np.zeros(k) for k in n]
         self.fp = [np.zeros(k) for k in n]
         self.variation = [np.zeros(k) for k in n]  # total variation of f_p over the steps
+        # the deepest snow each vertex had room for while snow fell on it (None: unlimited):
+        # snow that lies stays when the mesh moves under a roof, where the support probe
+        # sees the roof and no longer the mesh
+        self.limit = [None] * len(n)
         self.steps_taken = 0
 
     # --- the state ---------------------------------------------------------------------------
@@ -127,8 +134,9 @@ class Snowfall:
     def instant(self) -> Instant:
         """What to draw now (hand it to ``Renderer.render(..., instant=)``)."""
         pose, direction = self.posed(self.t)
+        limits = None if all(x is None for x in self.limit) else tuple(self.limit)
         return Instant(self.t, self.timeline.cover_h, self.timeline.rate_m_per_h, direction, pose,
-                       tuple(self.exposure_time()))
+                       tuple(self.exposure_time()), limits)
 
     # --- time ---------------------------------------------------------------------------------
     def step(self, renderer, dt: float, control=None) -> None:
@@ -147,6 +155,11 @@ class Snowfall:
                 self.closed[k][changed] += self.fp[k][changed] * (self.t - self.start[k][changed])
                 self.start[k][changed] = self.t
                 self.fp[k][changed] = new[changed]
+            if vs.limit is not None:  # room for snow, recorded where snow reaches
+                if self.limit[k] is None:
+                    self.limit[k] = np.zeros(len(new))
+                reached = new > 0.0
+                self.limit[k][reached] = np.maximum(self.limit[k][reached], vs.limit[reached])
         self.t += dt
         self.steps_taken += 1
 
@@ -181,6 +194,8 @@ class Snowfall:
         for k in range(len(self.scene.meshes)):
             arrays[f"closed_{k}"], arrays[f"start_{k}"], arrays[f"fp_{k}"] = self.closed[k], self.start[k], self.fp[k]
             arrays[f"variation_{k}"] = self.variation[k]
+            if self.limit[k] is not None:
+                arrays[f"limit_{k}"] = self.limit[k]
         with atomic_path(path) as tmp:
             with open(tmp, "wb") as f:
                 np.savez(f, **arrays)
@@ -202,6 +217,8 @@ class Snowfall:
                 fall.start[k] = data[f"start_{k}"].astype(np.float64)
                 fall.fp[k] = data[f"fp_{k}"].astype(np.float64)
                 fall.variation[k] = data[f"variation_{k}"].astype(np.float64)
+                if f"limit_{k}" in data:
+                    fall.limit[k] = data[f"limit_{k}"].astype(np.float64)
         except FileNotFoundError:
             raise InputError(path, "file not found") from None
         except (OSError, KeyError, ValueError) as e:

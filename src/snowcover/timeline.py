@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .camera import ORBIT_KEY_RANGES
 from .errors import InputError, ParamError
 from .params import read_toml
 
@@ -126,8 +127,9 @@ class Timeline:
         if wind is not None:
             for d in np.asarray(wind.values.get("direction", np.zeros((0, 3)))):
                 if not np.isnan(d).any() and not d[1] < 0:
-                    raise ParamError(f"wind: direction {list(d)} must point downwards (negative y)")
-        camera = _track(cams[0], "camera", CAMERA_FIELDS) if cams else None
+                    raise ParamError(f"wind: direction [{', '.join(f'{x:g}' for x in d)}] must point "
+                                     "downwards (negative y)")
+        camera = _track(cams[0], "camera", CAMERA_FIELDS, ranges=ORBIT_KEY_RANGES) if cams else None
         return cls(duration, rate, cover, step, moves, wind, camera, source)
 
     # --- against a scene ---------------------------------------------------------------------
@@ -216,7 +218,7 @@ def _mesh(table: dict, i: int) -> str:
     return name
 
 
-def _track(table: dict, where: str, allowed: dict, extra=()) -> Track:
+def _track(table: dict, where: str, allowed: dict, extra=(), ranges: dict | None = None) -> Track:
     unknown = set(table) - {"keys", *extra}
     if unknown:
         raise ParamError(f"{where}: unknown key(s) {', '.join(sorted(unknown))}")
@@ -244,6 +246,7 @@ def _track(table: dict, where: str, allowed: dict, extra=()) -> Track:
             v = [v] if size == 1 and not isinstance(v, list) else v
             if not isinstance(v, list) or len(v) != size:
                 raise ParamError(f"{where}: key {j}: {name} must be {size} number{'s' if size > 1 else ''}")
-            values[name].append([_number(x, f"{where}: key {j} {name}", -1e12, 1e12) for x in v])
+            lo, hi = (ranges or {}).get(name, (-1e12, 1e12))
+            values[name].append([_number(x, f"{where}: key {j} {name}", lo, hi) for x in v])
     return Track(tuple(times), {k: tuple(map(tuple, v)) for k, v in values.items()
                                 if any(not math.isnan(x[0]) for x in v)})

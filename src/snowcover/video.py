@@ -131,6 +131,11 @@ class _Writer:
             self.tmp.unlink(missing_ok=True)
 
 
+def _remove_made(folder):
+    if folder is not None:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
 def animate(scene, path, renderer, params, timeline=None, frames: int = DEFAULT_FRAMES,
             fps: int = DEFAULT_FPS, turntable: bool = False, orbit: dict | None = None, aov=None,
             control=None, progress=None) -> dict:
@@ -150,6 +155,12 @@ def animate(scene, path, renderer, params, timeline=None, frames: int = DEFAULT_
     w, h = renderer.size
     fall = Snowfall(scene, timeline, params) if timeline is not None else None
     times = frame_times(timeline.duration_h, frames) if timeline is not None else np.zeros(frames)
+    made_aov = aov is not None and not Path(aov).exists()  # made here, so removed again on failure
+    if made_aov:
+        try:
+            Path(aov).mkdir()
+        except OSError as e:
+            raise OutputError(aov, os_cause(e)) from e
     writer = _Writer(path, kind, fps, (w, h))
     steps = bar(frames, "frames", "frame", progress)
     t0 = time.perf_counter()
@@ -172,9 +183,11 @@ def animate(scene, path, renderer, params, timeline=None, frames: int = DEFAULT_
         writer.close()
     except OSError as e:
         writer.abort()
+        _remove_made(aov if made_aov else None)
         raise OutputError(path, os_cause(e)) from e
     except BaseException:
         writer.abort()
+        _remove_made(aov if made_aov else None)
         raise
     finally:
         steps.close()

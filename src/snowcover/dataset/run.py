@@ -16,7 +16,7 @@ import shutil
 import time
 from pathlib import Path
 
-from ..errors import OutputError, ParamError
+from ..errors import ClusterError, OutputError, ParamError, WorkerError
 from ..outputs import atomic_path
 from .sample import SAMPLES, LAYOUT, Worker, folder_name
 from .spec import Spec
@@ -103,18 +103,25 @@ def run(spec: Spec, workers: int = 1, ray_address: str | None = None, use_ray: b
     for i in wanted:
         if not 0 <= i < spec.count:
             raise ParamError(f"sample {i} is out of range [0, {spec.count - 1}]")
-    _prepare(spec)
     # samples of one scene one after another: a worker then keeps that scene on its GPU
     todo = sorted((i for i in wanted if not done(spec, i)), key=lambda i: (i % len(spec.scenes), i))
-    t0 = time.perf_counter()
-    results = []
-    steps = bar(len(todo), "samples", "sample", progress)
+    joined = _join_ray(ray_address) if use_ray and todo else False  # before anything is written
     try:
-        for result in _execute(spec, todo, workers, use_ray, ray_address):
-            results.append(result)
-            steps.update()
+        _prepare(spec)
+        t0 = time.perf_counter()
+        results = []
+        steps = bar(len(todo), "samples", "sample", progress)
+        try:
+            for result in _execute(spec, todo, workers, use_ray, ray_address):
+                results.append(result)
+                steps.update()
+        finally:
+            steps.close()
     finally:
-        steps.close()
+        if joined:
+            import ray
+
+            ray.shutdown()
     elapsed = time.perf_counter() - t0
     failed = [r["record"] for r in results if r["record"]["status"] == "failed"]
     records = write_index(spec, {f["index"]: f["error"] for f in failed})
@@ -154,17 +161,27 @@ def _execute(spec: Spec, todo: list, workers: int, use_ray: bool, address):
     else:
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor, as_completed
+        from concurrent.futures.process import BrokenProcessPool
 
         # spawn, not fork: a forked GL driver is not safe, and each worker makes its own context
         pool = ProcessPoolExecutor(max_workers=min(workers, len(todo)),
                                    mp_context=multiprocessing.get_context("spawn"),
                                    initializer=_init, initargs=(spec, workers))
+        made = 0
         try:
             futures = [pool.submit(_make, c) for c in _chunks(todo, workers)]
             for f in as_completed(futures):
-                yield from f.result()
+                for result in f.result():
+                    made += 1
+                    yield result
+        except BrokenProcessPool as e:
+            raise WorkerError(f"a worker process died (killed, or out of memory) after {made} of {len(todo)} "
+                              "samples: run the same command again to finish the set (what is made is "
+                              "kept)") from e
         finally:
             pool.shutdown(wait=True, cancel_futures=True)
+            for stale in (Path(spec.out) / SAMPLES).glob(".*.tmp"):  # a dead worker's half-written sample
+                shutil.rmtree(stale, ignore_errors=True)
 
 
 #: Most samples a worker is handed at once: enough to write one while the next renders,
@@ -177,27 +194,36 @@ def _chunks(todo: list, workers: int) -> list:
     return [todo[i:i + size] for i in range(0, len(todo), size)]
 
 
-def _execute_ray(spec: Spec, todo: list, workers: int, address):
+def _join_ray(address) -> bool:
+    """Start a local Ray (``address`` None) or join a cluster ('auto', 'ray://host:port');
+    True if this call did (and so must shut it down), False if Ray was running already.
+    Raises ParamError without Ray, ClusterError when the cluster cannot be reached."""
     try:
         import ray
-        from ray.util import ActorPool
     except ImportError:
         raise ParamError("--ray needs Ray: pip install 'snowcover[cluster]'") from None
-    started = not ray.is_initialized()
-    if started:
-        import logging
+    if ray.is_initialized():
+        return False
+    import logging
 
+    where = "a local Ray" if address is None else f"the Ray cluster at {address}"
+    try:
         # the package travels with the tasks when the cluster does not have it installed
         ray.init(address=address, include_dashboard=False, log_to_driver=False, logging_level=logging.ERROR,
                  runtime_env=None if address is None else {"py_modules": [str(Path(__file__).parents[1])]})
-    try:
-        actor = _ray_actor()
-        pool = ActorPool([actor.remote(spec, workers) for _ in range(min(workers, len(todo)))])
-        for results in pool.map_unordered(lambda a, c: a.make.remote(c), _chunks(todo, workers)):
-            yield from results
-    finally:
-        if started:
-            ray.shutdown()
+    except (ConnectionError, ValueError, RuntimeError, TimeoutError, OSError) as e:
+        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        raise ClusterError(f"cannot start or join {where}: {first}") from e
+    return True
+
+
+def _execute_ray(spec: Spec, todo: list, workers: int, address):
+    from ray.util import ActorPool
+
+    actor = _ray_actor()
+    pool = ActorPool([actor.remote(spec, workers) for _ in range(min(workers, len(todo)))])
+    for results in pool.map_unordered(lambda a, c: a.make.remote(c), _chunks(todo, workers)):
+        yield from results
 
 
 def write_index(spec: Spec, failed: dict | None = None) -> list:

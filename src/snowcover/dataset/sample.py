@@ -194,7 +194,8 @@ class Worker:
         t3 = time.perf_counter()
         clean = r.image(scene, camera, draw.params, snow=False)  # drawn and read back
         t4 = time.perf_counter()
-        mask = frame.mask & (frame.snow >= spec.mask_threshold)
+        # thresholded as stored (float16), so mask.png is exactly coverage.npy >= threshold
+        mask = frame.mask & (frame.snow.astype(np.float16) >= spec.mask_threshold)
         record = {
             **base, "status": "done",
             "meshes": [{"instance": i + 1, "name": m.name} for i, m in enumerate(scene.meshes)],

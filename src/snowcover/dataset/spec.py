@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..camera import DEFAULT_AZIMUTH_DEG, DEFAULT_ELEVATION_DEG, DEFAULT_FOV_DEG, FOV_RANGE_DEG
+from ..camera import DEFAULT_AZIMUTH_DEG, DEFAULT_ELEVATION_DEG, DEFAULT_FOV_DEG, FOV_RANGE_DEG, ORBIT_KEY_RANGES
 from ..errors import InputError, ParamError
 from ..io import SUPPORTED
 from ..params import SnowParams, read_toml
@@ -39,8 +39,7 @@ DEFAULT_MASK_THRESHOLD = 0.5
 MAX_SIDE_PX = 16384
 MAX_COUNT = 10_000_000
 #: Camera keys and their (lo, hi) bounds; distance is in world units (None: framed).
-CAMERA_KEYS = {"azimuth": (-3600.0, 3600.0), "elevation": (-89.0, 89.0), "fov": FOV_RANGE_DEG,
-               "distance": (1e-9, 1e12)}
+CAMERA_KEYS = ORBIT_KEY_RANGES
 CAMERA_DEFAULTS = {"azimuth": DEFAULT_AZIMUTH_DEG, "elevation": DEFAULT_ELEVATION_DEG, "fov": DEFAULT_FOV_DEG,
                    "distance": None}
 #: The wind tilt key of [snow]: degrees from straight down, drawn with a uniform azimuth.

@@ -21,10 +21,12 @@ def upload_instant(gpu_scene, scene, instant, vertex_snow: list, displace: bool)
     ``displace``): offsets are uploaded as D / that, the thickness scales them back."""
     t, tau, rate = instant.elapsed_h, instant.cover_h, instant.rate_m_per_h
     residuals, depths = [], []
-    for a, vs in zip(instant.exposure_time, vertex_snow):
+    limits = instant.depth_limit or [None] * len(vertex_snow)
+    for a, vs, limit in zip(instant.exposure_time, vertex_snow, limits):
         a = np.asarray(a, dtype=np.float64)
         residuals.append(((a - t * vs.snow.astype(np.float64)) / tau).astype(np.float32))
-        depths.append(rate * a if vs.limit is None else np.minimum(rate * a, vs.limit))  # slope, support
+        limit = vs.limit if limit is None else limit  # the room it had while the snow fell
+        depths.append(rate * a if limit is None else np.minimum(rate * a, limit))  # slope, support
     gpu_scene.write_residuals(residuals)
     if not displace:
         return 0.0

@@ -32,8 +32,12 @@ float prediction(float fe, float finc) { return clamp(fe * finc, 0.0, 1.0); }
 uniform float u_cover_scale;         // T / τ
 uniform float u_cover_h;             // τ, hours
 
-// c; residual: R / τ at this point.
-float coverage(float fp, float residual) { return clamp(fp * u_cover_scale + residual, 0.0, 1.0); }
+// A, hours, in [0, T]: R is interpolated between vertices, so where this moment's f_p
+// differs from the vertices' (a moving shadow's edge), T f_p + R may leave the range a
+// point's exposure-time can have. residual: R / τ at this point.
+float exposure_time(float fp, float residual) {
+    return clamp(u_cover_h * (fp * u_cover_scale + residual), 0.0, u_cover_h * u_cover_scale);
+}
 
-// A, hours (never below 0).
-float exposure_time(float fp, float residual) { return max(u_cover_h * (fp * u_cover_scale + residual), 0.0); }
+// c = clamp(A / τ, 0, 1).
+float coverage(float fp, float residual) { return clamp(exposure_time(fp, residual) / u_cover_h, 0.0, 1.0); }
