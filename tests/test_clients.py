@@ -393,3 +393,20 @@ def test_leaf_cards_sharing_one_image_bake_into_an_atlas_and_stay_cut_out(r, tmp
     assert uv_area(np.asarray(back.visual.uv), np.asarray(back.faces)) <= 1.0  # an atlas: no overlap
     baked = np.asarray(Image.open(_baked_texture(out, doc["meshes"][0]["name"])))
     assert (baked[..., 3] == 0).mean() > 0.1 and (baked[..., 3] == 255).mean() > 0.1  # cut out, and leaf
+    assert np.all(baked[baked[..., 3] == 255][:, 0] < 250)  # the baked colours, not a white stand-in
+
+
+def test_bake_without_xatlas_keeps_vertex_colours_and_says_so(r, tmp_path, monkeypatch):
+    """A mesh without UVs needs xatlas for its layout; without it the export still works,
+    the snow in its vertex colours, with a warning naming the mesh."""
+    import sys
+
+    monkeypatch.setitem(sys.modules, "xatlas", None)  # import xatlas now fails
+    box = Mesh(trimesh.creation.box().vertices, trimesh.creation.box().faces, name="crate")
+    out = tmp_path / "crate.glb"
+    with pytest.warns(UserWarning, match="mesh 'crate' has no texture layout to bake into"):
+        export(Scene([box]), out, r, SnowParams(map_size=256), bake=64)
+    doc = _doc(out)
+    mat = doc["materials"][0]
+    assert "baseColorTexture" not in mat["pbrMetallicRoughness"]
+    assert "COLOR_0" in doc["meshes"][0]["primitives"][0]["attributes"]

@@ -152,5 +152,5 @@ def bake_meshes(scene, meshes: list, renderer, params, side, control=None, pose=
         white = np.concatenate([np.ones((len(vmap), 3), np.float32), snowy.colors[vmap, 3:4]], axis=1)
         out.append(replace(snowy, positions=snowy.positions[vmap], faces=faces, snow=snowy.snow[vmap], colors=white,
                            normals=pick(snowy.normals), uvs=bake_uv, texture=colour, alpha_cutoff=mesh.alpha_cutoff,
-                           coverage=cover))
+                           coverage=cover, cutout=None))  # the baked texture holds the alpha
     return out
