@@ -15,7 +15,7 @@ import trimesh
 from PIL import Image
 
 from snowcover import cli
-from snowcover.io import SUPPORTED
+from snowcover.formats import SUPPORTED
 
 SIZE = ("--size", "64x48")
 AOV_ARRAYS = {"snow": (48, 64), "exposure": (48, 64), "inclination": (48, 64),

@@ -20,7 +20,8 @@ from PIL import Image
 from snowcover import Camera, Mesh, Renderer, Scene, SnowParams, load
 from snowcover.cli import main
 from snowcover.demo import table_scene
-from snowcover.export import SNOW_COLOUR_SET, export, face_facing_normals, snow_layer, snowy_meshes
+from snowcover.export import export, face_facing_normals, snow_layer, snowy_meshes
+from snowcover.formats.gltf import SNOW_COLOUR_SET
 from snowcover.scene import vertex_normals
 from snowcover.refine import subdivide
 

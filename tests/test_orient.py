@@ -10,7 +10,7 @@ import trimesh
 
 from snowcover import Camera, SnowParams
 from snowcover.errors import SnowcoverWarning
-from snowcover.io import load
+from snowcover.formats import load
 from snowcover.orient import orient
 
 SIZE = (160, 120)

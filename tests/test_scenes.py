@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import snowcover
-from snowcover.io import SUPPORTED
+from snowcover.formats import SUPPORTED
 
 SCENES = Path(__file__).resolve().parents[2] / "shared" / "scenes"
 if not SCENES.is_dir():

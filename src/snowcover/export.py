@@ -3,29 +3,26 @@
 Every vertex is moved along its (welded) normal by thickness × f_p, the per-vertex snow
 of method 1 (§4.1.1). The snow amount travels as a vertex attribute (glTF ``_snow``,
 PLY property ``snow``) and, blended with the surface colour, as the vertex colour.
+This module makes the snowy meshes (displacement, snow layers, the bake); the formats'
+writers (formats.WRITERS: gltf.py, ply.py, obj.py) write them.
 """
 
 from __future__ import annotations
 
-import re
 import warnings
 from dataclasses import dataclass, replace
 
 import numpy as np
-import trimesh
-from trimesh.visual import TextureVisuals
-from trimesh.visual.material import PBRMaterial
 
+from . import formats, resolve
 from .errors import OutputError, SnowcoverWarning
-from .srgb import linear_to_srgb, srgb_to_linear, to_uint8
-from .outputs import atomic_path, check_output, os_cause
+from .srgb import srgb_to_linear
+from .outputs import check_output
 from .scene import Z_UP_TO_Y_UP, vertex_normals
 from .vertex_snow import weld
 
-#: Mesh formats written, by extension -> trimesh file type.
-MESH_EXTENSIONS = {".glb": "glb", ".ply": "ply", ".obj": "obj"}
-#: Name of the per-vertex snow attribute (glTF writes it as ``_snow``, PLY as ``snow``).
-SNOW_ATTRIBUTE = "snow"
+#: Mesh formats written, by extension -> format kind (the registered writers').
+MESH_EXTENSIONS = formats.WRITABLE
 #: Vertices at one position whose own normals agree once rounded to 1/NORMAL_GROUP_STEPS
 #: share one exported normal (split only for UVs or colours, they shade smoothly across
 #: the seam); vertices split for a hard edge keep it.
@@ -33,13 +30,6 @@ NORMAL_GROUP_STEPS = 256
 #: A face belongs to the snow layer of ``--snow-only`` when f_p exceeds this at all three
 #: corners (the layer then has a positive thickness everywhere, also at its rim).
 SNOW_LAYER_MIN = 0.02
-
-
-#: Exported materials: no metal (glTF's default is 1), and the matte of a snowy surface
-#: (roughness 1 is glTF's default, a mirror 0); the snow layer's a little more matte still.
-SURFACE_ROUGHNESS, SNOW_ROUGHNESS = 0.85, 0.9
-#: The colour set the snow amount is also written as (Blender keeps COLOR_n, drops `_snow`).
-SNOW_COLOUR_SET = "COLOR_1"
 
 
 @dataclass
@@ -136,10 +126,11 @@ def snowy_meshes(scene, renderer, params, control=None, instant=None) -> list[Sn
     """Displace every mesh of ``scene`` by its method-1 snow (renderer: any Renderer), or
     by a snowfall's ``instant``: each mesh where it is then, by the depth gathered."""
     if instant is None:
-        snow, thickness = renderer.vertex_snow(scene, params, control), renderer.thickness(scene, params)
+        snow, thickness = renderer.inputs.vertex_snow(scene, params, control), resolve.thickness(scene, params)
         models = [None] * len(scene.meshes)
     else:
-        now = renderer.vertex_snow(scene, params.replace(direction=instant.direction), control, pose=instant.pose)
+        now = renderer.inputs.vertex_snow(scene, params.replace(direction=instant.direction), control,
+                                          pose=instant.pose)
         recorded = instant.depth_limit or [None] * len(now)
         snow = instant_snow(scene, params, instant, [v.limit if k is None else k for v, k in zip(now, recorded)])
         thickness, models = 1.0, instant.pose.transforms
@@ -236,28 +227,6 @@ def _layer_faces(top: np.ndarray, n: int):
     return None, None
 
 
-def _material(m: SnowyMesh) -> PBRMaterial:
-    """The glTF material of an exported mesh: white, so the vertex colours show as they are
-    (Blender's importer wires COLOR_0 into the base colour), or the baked texture; the
-    snow's colour for a snow layer; not metal, matte; doubleSided and MASK as the input."""
-    from PIL import Image
-
-    texture = None if m.texture is None else Image.fromarray(m.texture, "RGBA")
-    if m.cutout is not None:  # white, with the input's alpha: the outline alone
-        rgba = np.full((*m.cutout.shape, 4), 255, np.uint8)
-        rgba[..., 3] = m.cutout
-        texture = Image.fromarray(rgba, "RGBA")
-    mode = "MASK" if m.alpha_cutoff is not None else "OPAQUE"
-    if m.layer:
-        colour = [*m.snow_color, 1.0]
-        return PBRMaterial(name=f"{m.name}_material", baseColorFactor=colour, metallicFactor=0.0,
-                           roughnessFactor=SNOW_ROUGHNESS, doubleSided=m.double_sided, baseColorTexture=texture,
-                           alphaMode=mode, alphaCutoff=m.alpha_cutoff)
-    return PBRMaterial(name=f"{m.name}_material", baseColorFactor=[1.0, 1.0, 1.0, 1.0], metallicFactor=0.0,
-                       roughnessFactor=SURFACE_ROUGHNESS, doubleSided=m.double_sided, baseColorTexture=texture,
-                       alphaMode=mode, alphaCutoff=m.alpha_cutoff)
-
-
 def face_facing_normals(m: SnowyMesh) -> SnowyMesh:
     """``m`` with no face corner whose normal points away from its face: such a corner
     (where a thin part's displaced surface bent further than its smooth normal allows)
@@ -285,31 +254,10 @@ def face_facing_normals(m: SnowyMesh) -> SnowyMesh:
                    normals=normals, uvs=pick(m.uvs))
 
 
-def _trimesh(m: SnowyMesh, kind: str, to_file=None) -> trimesh.Trimesh:
-    """One mesh for trimesh to write as ``kind`` ('glb', 'ply', 'obj'): glTF's COLOR_0 is
-    linear, PLY and OBJ readers take sRGB bytes. ``to_file``: (3, 3) rotation from
-    snowcover's y-up world back to the file's axes."""
-    linear_colours = kind == "glb"
-    rgb = m.colors[:, :3] if linear_colours else linear_to_srgb(m.colors[:, :3])
-    colours = np.concatenate([to_uint8(rgb), to_uint8(m.colors[:, 3:4])], axis=1)
-    pos = m.positions if to_file is None else (m.positions.astype(np.float64) @ to_file.T).astype(np.float32)
-    if kind == "glb" or (kind == "obj" and m.texture is not None):  # a material on every mesh
-        t = trimesh.Trimesh(pos, m.faces, visual=TextureVisuals(uv=m.uvs, material=_material(m)), process=False)
-        # COLOR_0 always (white where a texture or the layer's material gives the colour):
-        # Blender reads COLOR_1, the snow, only after a COLOR_0
-        plain = m.texture is not None or m.layer
-        t.visual.vertex_attributes["color"] = np.full_like(colours, 255) if plain else colours
-    else:
-        t = trimesh.Trimesh(pos, m.faces, vertex_colors=colours, process=False)
-    # the displaced surface's own normals (hard edges stay hard, UV seams stay smooth); every
-    # format writes the normals it is given
-    if m.normals is None:
-        normals = vertex_normals(pos, m.faces.astype(np.uint32))
-    else:
-        normals = m.normals if to_file is None else (m.normals.astype(np.float64) @ to_file.T).astype(np.float32)
-    t.vertex_normals = normals
-    t.vertex_attributes[SNOW_ATTRIBUTE] = m.snow.astype(np.float32)
-    return t
+def _writers_that(what: str) -> str:
+    """The extensions of the writers with capability ``what`` ("textures", "cutouts"), as
+    a message offers them (".glb")."""
+    return " or ".join(e for e, kind in formats.WRITABLE.items() if getattr(formats.WRITERS[kind], what))
 
 
 def export(scene, path, renderer, params, control=None, snow_only: bool = False, up: str = "y",
@@ -322,14 +270,15 @@ def export(scene, path, renderer, params, control=None, snow_only: bool = False,
     into the z-up axes the scene was read with. Returns counts for a report.
     """
     path = check_output(path, MESH_EXTENSIONS)
-    kind = MESH_EXTENSIONS[path.suffix.lower()]
+    writer = formats.writer_for(path)
     meshes = snowy_meshes(scene, renderer, params, control, instant)
     if snow_only:
-        thickness = renderer.thickness(scene, params) if instant is None else 1.0
+        thickness = resolve.thickness(scene, params) if instant is None else 1.0
         if thickness <= 0.0 or (instant is not None and params.displacement == "off"):
             why = "displacement is off" if params.displacement == "off" else "thickness is 0"
             raise OutputError(path, f"--snow-only needs snow with depth, and {why}")
-        snow = renderer.vertex_snow(scene, params, control) if instant is None else instant_snow(scene, params, instant)
+        snow = (renderer.inputs.vertex_snow(scene, params, control) if instant is None
+                else instant_snow(scene, params, instant))
         models = [None] * len(scene.meshes) if instant is None else instant.pose.transforms
         layers = [(snow_layer(m, vs, thickness, params.snow_color, f"{m.name}_snow"), model)
                   for m, vs, model in zip(scene.meshes, snow, models)]
@@ -350,118 +299,27 @@ def export(scene, path, renderer, params, control=None, snow_only: bool = False,
     elif bake is not None:
         from .passes.bake import bake_meshes
 
-        if kind != "glb":
-            raise OutputError(path, "--bake writes textures into the file: export to .glb")
+        if not writer.textures:
+            raise OutputError(path, f"--bake writes textures into the file: export to {_writers_that('textures')}")
         bake_params = params if instant is None else params.replace(direction=instant.direction)
-        meshes = bake_meshes(scene, meshes, renderer, bake_params, bake or None, control,
-                             None if instant is None else instant.pose)
+        pose = None if instant is None else instant.pose
+        inputs = renderer.inputs.surface(scene, bake_params, control, pose)
+        meshes = bake_meshes(renderer.kit, inputs, scene, meshes, bake_params, bake or None, pose)
     meshes = [face_facing_normals(m) for m in meshes]
-    if kind != "glb":
+    if not writer.cutouts:
         cut = [m.name for m in meshes if m.cutout is not None]
         if cut:
             warnings.warn(f"{path}: {', '.join(map(repr, cut))} {'is' if len(cut) == 1 else 'are'} cut out by "
-                          f"a texture's alpha, which a .{kind} file cannot carry here: export to .glb to keep "
-                          "the outline", SnowcoverWarning, stacklevel=2)
+                          f"a texture's alpha, which a .{writer.kind} file cannot carry here: export to "
+                          f"{_writers_that('cutouts')} to keep the outline", SnowcoverWarning, stacklevel=2)
             meshes = [replace(m, cutout=None, uvs=None, alpha_cutoff=None) if m.cutout is not None else m
                       for m in meshes]
     # write in the axes asked for: by default those the file came in
     to_file = Z_UP_TO_Y_UP.T if (write_up or up) == "z" else None
-    parts = [_trimesh(m, kind, to_file) for m in meshes]
-    if kind == "glb":  # one named mesh and node each
-        out = trimesh.Scene()
-        for m, t in zip(meshes, parts):
-            out.add_geometry(t, geom_name=m.name, node_name=m.name)
-    elif kind == "obj":  # one named object (`o`) each, as Blender and trimesh read them
-        out = _obj_objects(meshes, parts)
-    else:
-        out = trimesh.util.concatenate(parts) if len(parts) > 1 else parts[0]
-        out.vertex_attributes[SNOW_ATTRIBUTE] = np.concatenate([m.snow for m in meshes]).astype(np.float32)
-        if kind == "ply" and all(m.uvs is None for m in meshes):  # Blender's PLY importer keeps s, t only
-            out.vertex_attributes["s"] = np.concatenate([m.snow for m in meshes]).astype(np.float32)
-            out.vertex_attributes["t"] = np.zeros(len(out.vertices), np.float32)
-    try:
-        with atomic_path(path) as tmp:
-            if kind == "glb":  # the snow also as a second colour set, which Blender keeps
-                from .glb import add_grey_colour_set
-
-                tmp.write_bytes(add_grey_colour_set(out.export(file_type="glb"), "_" + SNOW_ATTRIBUTE,
-                                                    SNOW_COLOUR_SET))
-            elif kind == "obj":
-                tmp.write_text(out)
-            else:
-                out.export(tmp, file_type=kind)
-    except OSError as e:
-        raise OutputError(path, os_cause(e)) from e
+    formats.save(meshes, path, to_file)
     baked = [m for m in meshes if m.coverage is not None]
     if baked:  # the coverage of each baked texture, beside the file
-        _write_coverage(path, baked)
-    return {"meshes": len(parts), "vertices": sum(len(m.positions) for m in meshes),
+        formats.write_coverage(path, baked)
+    return {"meshes": len(meshes), "vertices": sum(len(m.positions) for m in meshes),
             "triangles": sum(len(m.faces) for m in meshes), "baked": len(baked),
-            "coverage": str(coverage_folder(path)) if baked else None}
-
-
-#: OBJ face corners: vertex[/uv[/normal]], 1-based.
-_OBJ_CORNER = re.compile(r"(\d+)(?:/(\d*))?(?:/(\d+))?")
-
-
-def _obj_objects(meshes, parts) -> str:
-    """The OBJ text of ``parts`` (trimesh meshes without textures) as one named object each,
-    with their own normals and colours: each written by trimesh, its indices then counted
-    on from the objects before it (trimesh's scene export would recompute the normals)."""
-    from trimesh.exchange.obj import export_obj
-
-    out, offsets = ["# snowcover"], [0, 0, 0]  # v, vt, vn written so far
-    for m, t in zip(meshes, parts):
-        t.metadata["name"] = m.name
-        text = export_obj(t, include_normals=True, include_texture=False, header=None)
-        counts = [0, 0, 0]
-        for line in text.splitlines():
-            head = line.split(" ", 1)[0]
-            if head in ("v", "vt", "vn"):
-                counts[("v", "vt", "vn").index(head)] += 1
-            elif head == "f":
-                def shift(c):
-                    v, vt, vn = c.group(1), c.group(2), c.group(3)
-                    s = str(int(v) + offsets[0])
-                    if vt is not None:
-                        s += "/" + (str(int(vt) + offsets[1]) if vt else "")
-                    if vn is not None:
-                        s += "/" + str(int(vn) + offsets[2])
-                    return s
-                line = "f " + " ".join(_OBJ_CORNER.sub(shift, w) for w in line.split()[1:])
-            out.append(line)
-        offsets = [a + b for a, b in zip(offsets, counts)]
-    return "\n".join(out) + "\n"
-
-
-def coverage_folder(path) -> "Path":
-    """Where --bake writes the coverage textures of ``path``: ``<name>.coverage/`` beside it."""
-    from pathlib import Path
-
-    path = Path(path)
-    return path.with_name(path.stem + ".coverage")
-
-
-def _write_coverage(path, meshes):
-    """One grey PNG per baked mesh (``<mesh name>.png``, 255 = full cover), in the texture's
-    layout, all or nothing."""
-    import os
-    import shutil
-    import tempfile
-    from pathlib import Path
-
-    from PIL import Image
-
-    folder = coverage_folder(path)
-    staging = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=folder.parent))
-    try:
-        for m in meshes:
-            safe = "".join(c if c.isalnum() or c in "._-" else "_" for c in m.name)
-            Image.fromarray(m.coverage).save(staging / f"{safe}.png")
-        os.chmod(staging, 0o755)  # mkdtemp makes it 0700; an ordinary folder's mode
-        if folder.exists():
-            shutil.rmtree(folder)
-        os.replace(staging, folder)
-    except OSError as e:
-        shutil.rmtree(staging, ignore_errors=True)
-        raise OutputError(folder, os_cause(e)) from e
+            "coverage": str(formats.coverage_folder(path)) if baked else None}

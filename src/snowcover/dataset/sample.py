@@ -116,7 +116,7 @@ class Worker:
         if path not in self._scenes:
             import warnings
 
-            from ..io import load
+            from ..formats import load
 
             try:
                 with warnings.catch_warnings():  # a repaired mesh is still a usable sample

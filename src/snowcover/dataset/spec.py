@@ -30,7 +30,7 @@ import numpy as np
 
 from ..camera import DEFAULT_AZIMUTH_DEG, DEFAULT_ELEVATION_DEG, DEFAULT_FOV_DEG, FOV_RANGE_DEG, ORBIT_KEY_RANGES
 from ..errors import InputError, ParamError
-from ..io import SUPPORTED
+from ..formats import SUPPORTED
 from ..params import SnowParams, read_toml
 
 #: Coverage (f_p) at or above which a pixel is in the binary snow mask.

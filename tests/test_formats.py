@@ -1,4 +1,4 @@
-"""Tests for snowcover.io.load: formats, transforms, colours, textures, bad input."""
+"""Tests for snowcover.formats: load by format, transforms, colours, textures, bad input, the registries."""
 
 from __future__ import annotations
 
@@ -11,8 +11,9 @@ import trimesh
 from PIL import Image
 
 from snowcover import Mesh, Scene
-from snowcover.errors import InputError, ParamError
-from snowcover.io import SnowcoverWarning, load, srgb_to_linear
+from snowcover.errors import InputError, ParamError, SnowcoverWarning
+from snowcover.formats import load
+from snowcover.srgb import srgb_to_linear
 
 SHARED_SCENES = Path(__file__).resolve().parents[2] / "shared" / "scenes"
 
@@ -277,7 +278,7 @@ def test_mesh_normals_are_unit_length_on_the_cpu_and_the_gpu_alike(renderer):
 
 
 def test_coordinates_too_large_for_float32_drawing_are_one_clear_error(tmp_path):
-    from snowcover.io import MAX_COORDINATE
+    from snowcover.formats.common import MAX_COORDINATE
 
     path = tmp_path / "huge.obj"
     for scale, ok in ((1e20, False), (MAX_COORDINATE / 10, True)):
@@ -517,3 +518,63 @@ def test_short_reprs():
     textured = Mesh([[0, 0, 0], [1, 0, 0], [0, 0, 1]], [[0, 2, 1]], uvs=np.zeros((3, 2)),
                     texture=np.zeros((512, 256, 4), np.uint8), name="card")
     assert repr(textured) == "<Mesh 'card': 3 vertices, 1 triangles, texture 256x512, UVs>"
+
+
+# --- the registries: a format is one module and one registration -------------------------------
+def test_every_format_is_registered_and_listed():
+    from snowcover import formats
+    from snowcover.formats import sniff as sniffing
+
+    assert {k: r.extensions for k, r in formats.READERS.items()} == {
+        "obj": (".obj",), "ply": (".ply",), "stl": (".stl",), "off": (".off",), "glb": (".glb",), "gltf": (".gltf",)}
+    assert {k: w.extensions for k, w in formats.WRITERS.items()} == {"obj": (".obj",), "ply": (".ply",), "glb": (".glb",)}
+    assert formats.SUPPORTED == {e: k for k, r in formats.READERS.items() for e in r.extensions}
+    assert formats.WRITABLE == {e: k for k, w in formats.WRITERS.items() for e in w.extensions}
+    from snowcover.export import MESH_EXTENSIONS
+
+    assert MESH_EXTENSIONS is formats.WRITABLE  # export writes what the writers write
+    # every reader's kind is one its content can be told by, and its name is said in messages
+    assert {kind for kind, _ in sniffing.SNIFFERS} == set(formats.READERS)
+    assert all(r.name for r in formats.READERS.values())
+
+
+def test_a_registered_reader_loads_through_load(tmp_path, monkeypatch):
+    """A made-up format: a reader and a sniffer registered, and formats.load reads it, tells
+    it by its content, and lists it among the supported types; nothing else changes."""
+    from snowcover import formats
+    from snowcover.formats import sniff as sniffing
+
+    for table in ("READERS", "SUPPORTED"):
+        monkeypatch.setattr(formats, table, dict(getattr(formats, table)))
+    monkeypatch.setattr(sniffing, "SNIFFERS", list(sniffing.SNIFFERS))
+
+    def read_toy(p, up, crease_deg):  # "TOY\n" then one triangle's nine coordinates
+        xyz = np.array(p.read_text().split()[1:], dtype=np.float64).reshape(3, 3)
+        return Scene([Mesh(xyz, [[0, 1, 2]], name=p.stem)], source="ignored")
+
+    formats.register_reader("toy", read_toy, extensions=(".toy",), name="TOY",
+                            sniff=lambda head, size: head.startswith(b"TOY\n"))
+    toy = tmp_path / "tri.toy"
+    toy.write_text("TOY\n0 0 0  1 0 0  0 0 1\n")
+    scene = formats.load(toy)
+    assert [m.name for m in scene.meshes] == ["tri"] and scene.triangle_count == 1
+    assert scene.source == str(toy)  # load names the scene after the path given
+    assert sniffing.sniff(toy.read_bytes(), toy.stat().st_size) == "toy"
+    with pytest.raises(InputError, match=r"is a TOY file, not OBJ: rename it to \.toy"):
+        load(toy.rename(tmp_path / "tri.obj"))
+    with pytest.raises(InputError, match=r"supported: .*\.gltf, \.toy$"):
+        load(_write(tmp_path / "x.usd", b"#usda 1.0\n"))
+    with pytest.raises(ValueError, match="not a new"):  # an extension is one format's
+        formats.register_reader("toy2", read_toy, extensions=(".obj",), name="TOY2")
+
+
+def test_load_control_reads_grey_images(tmp_path):
+    from snowcover.formats import load_control
+
+    Image.fromarray(np.full((3, 4), 128, np.uint8)).save(tmp_path / "c.png")
+    grey = load_control(tmp_path / "c.png")
+    assert grey.shape == (3, 4) and grey.dtype == np.float32 and abs(float(grey.mean()) - 128 / 255) < 1e-6
+    Image.fromarray(np.full((2, 2), 65535, np.uint16)).save(tmp_path / "wide.png")
+    assert float(load_control(tmp_path / "wide.png").min()) == 1.0
+    with pytest.raises(InputError, match="file not found"):
+        load_control(tmp_path / "none.png")

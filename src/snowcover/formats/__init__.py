@@ -1,0 +1,164 @@
+"""Scene files in, mesh files out: the format registries.
+
+Each format family is one module here that registers what it does:
+
+    register_reader("ply", read_ply, extensions=(".ply",), name="PLY", expected="no 'ply' header")
+    register_writer("ply", write_ply, extensions=(".ply",))
+
+:func:`load` picks a reader by the file's extension, after its content (sniff.py) has been
+checked to agree; :func:`save` picks a writer the same way. A new format is a module that
+registers itself, and one line in ``_FAMILIES`` below; nothing else changes. The modules
+import trimesh where they use it, so importing this package costs little.
+
+    obj.py     OBJ (read, written)            ply.py    PLY (read, written), STL, OFF (read)
+    gltf.py    GLB (read, written), glTF      image.py  control maps in, coverage textures out
+    sniff.py   what a file is, by content     common.py, writing.py   what the readers, writers share
+"""
+
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+from ..errors import InputError, OutputError, ParamError
+from ..normals import AUTO_SMOOTH_DEG
+from ..scene import UP_AXES, Scene
+from . import sniff as _sniff
+
+
+@dataclass(frozen=True)
+class Reader:
+    """A registered reader. ``read(p: Path, up: str, crease_deg: float) -> Scene``: the
+    file at ``p`` (it exists, is not empty, and its content does not say it is another
+    format) in snowcover's world, y up (``up``: the file's up axis, "y" or "z"), normals
+    smooth within ``crease_deg`` degrees where the file gives none; failures as InputError.
+    name: the format in messages ("OBJ"); expected: what a file of it starts with, said
+    when its content matches no format (None: nothing to say)."""
+
+    kind: str
+    read: Callable[[Path, str, float], Scene]
+    extensions: tuple[str, ...]
+    name: str
+    expected: str | None = None
+
+
+@dataclass(frozen=True)
+class Writer:
+    """A registered writer. ``write(meshes, path: Path, to_file) -> None`` writes snowy
+    meshes (export.SnowyMesh; see writing.py) to ``path`` (a temporary name: save renames
+    it), ``to_file`` a (3, 3) rotation from snowcover's y-up world to the file's axes or
+    None. textures: it carries a baked texture (export --bake); cutouts: it keeps an
+    alpha cut-out (glTF MASK)."""
+
+    kind: str
+    write: Callable
+    extensions: tuple[str, ...]
+    textures: bool = False
+    cutouts: bool = False
+
+
+#: Readers and writers by format kind ("obj", "glb", ...).
+READERS: dict[str, Reader] = {}
+WRITERS: dict[str, Writer] = {}
+#: File extension (lower case) -> format kind, of the files read and of the files written.
+SUPPORTED: dict[str, str] = {}
+WRITABLE: dict[str, str] = {}
+
+
+def _claim(table: dict, kind: str, extensions, what: str) -> tuple[str, ...]:
+    extensions = tuple(e.lower() for e in extensions)
+    for e in extensions:
+        if not e.startswith(".") or table.get(e, kind) != kind:
+            raise ValueError(f"{what} {kind!r}: extension {e!r} is not a new '.ext'")
+    table.update({e: kind for e in extensions})
+    return extensions
+
+
+def register_reader(kind: str, read: Callable[[Path, str, float], Scene], *, extensions, name: str,
+                    expected: str | None = None, sniff: Callable[[bytes, int], bool] | None = None) -> Reader:
+    """Read files with these ``extensions`` as format ``kind`` with ``read`` (see Reader).
+    ``sniff(head, size) -> bool``: tells the format's files by their content (see sniff.py),
+    for a format the built-in sniffers do not know."""
+    reader = Reader(kind, read, _claim(SUPPORTED, kind, extensions, "reader"), name, expected)
+    READERS[kind] = reader
+    if sniff is not None:
+        _sniff.register_sniffer(kind, sniff)
+    return reader
+
+
+def register_writer(kind: str, write: Callable, *, extensions, textures: bool = False,
+                    cutouts: bool = False) -> Writer:
+    """Write files with these ``extensions`` as format ``kind`` with ``write`` (see Writer)."""
+    writer = Writer(kind, write, _claim(WRITABLE, kind, extensions, "writer"), textures, cutouts)
+    WRITERS[kind] = writer
+    return writer
+
+
+def load(path, up: str = "y", crease_deg: float = AUTO_SMOOTH_DEG) -> Scene:
+    """Read a scene file into a :class:`Scene` (world units as in the file, y up).
+
+    path: a file of a registered format (SUPPORTED: .obj, .ply, .stl, .off, .glb, .gltf).
+    up: "y" if the file is y-up (kept as is), "z" if z-up (rotated by ``Z_UP_TO_Y_UP``).
+    One :class:`Mesh` per geometry instance (an OBJ: per object), with its node transform
+    applied; point clouds and paths are skipped. Faces touching NaN/inf vertices and
+    zero-area faces are dropped with a :class:`SnowcoverWarning`; faces wound against
+    their neighbours are turned (``orient``), with one. Normals the file gives are kept;
+    without them glTF meshes get flat normals (as its spec says) and other formats normals
+    smooth within ``crease_deg`` degrees and split across sharper edges (Blender's auto
+    smooth). Uncoloured meshes get DEFAULT_SURFACE_COLOR. The scene's source is ``path``.
+
+    Raises ParamError for a bad ``up``, InputError for a missing, unreadable,
+    corrupt or triangle-free file.
+    """
+    if up not in UP_AXES:
+        raise ParamError(f"up must be one of {', '.join(map(repr, UP_AXES))} (the file's up axis), got {up!r}")
+    p = Path(path)
+    if not p.exists():
+        raise InputError(p, "file not found")
+    if p.is_dir():
+        raise InputError(p, "is a directory, not a scene file")
+    kind = SUPPORTED.get(p.suffix.lower())
+    if kind is None:
+        raise InputError(p, f"unsupported file type {p.suffix or '(no extension)'!r}; supported: {', '.join(SUPPORTED)}")
+    if p.stat().st_size == 0:
+        raise InputError(p, "file is empty (0 bytes)")
+    _sniff.check_kind(p, kind, READERS)
+    scene = READERS[kind].read(p, up, crease_deg)
+    scene.source = str(path)
+    return scene
+
+
+def save(meshes, path, to_file=None) -> Path:
+    """Write snowy meshes (export.SnowyMesh) to ``path`` with the writer its extension names
+    (WRITABLE: .glb, .ply, .obj), through a temporary name renamed into place. ``to_file``:
+    (3, 3) rotation from snowcover's y-up world to the file's axes, or None. Returns the path;
+    raises OutputError for a path that cannot be written."""
+    from ..outputs import atomic_path, check_output, os_cause
+
+    path = check_output(path, WRITABLE)
+    writer = WRITERS[WRITABLE[path.suffix.lower()]]
+    try:
+        with atomic_path(path) as tmp:
+            writer.write(meshes, tmp, to_file)
+    except OSError as e:
+        raise OutputError(path, os_cause(e)) from e
+    return path
+
+
+def writer_for(path) -> Writer:
+    """The writer of ``path``'s extension (it must be one of WRITABLE)."""
+    return WRITERS[WRITABLE[Path(path).suffix.lower()]]
+
+
+#: The format families, imported in this order: each registers its formats (and so the
+#: order SUPPORTED lists them in).
+_FAMILIES = ("obj", "ply", "gltf")
+for _family in _FAMILIES:
+    importlib.import_module(f"{__name__}.{_family}")
+
+from .image import coverage_folder, load_control, write_coverage  # noqa: E402
+
+__all__ = ["load", "save", "load_control", "register_reader", "register_writer", "writer_for",
+           "Reader", "Writer", "READERS", "WRITERS", "SUPPORTED", "WRITABLE", "coverage_folder", "write_coverage"]

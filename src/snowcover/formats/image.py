@@ -1,0 +1,70 @@
+"""Images beside the scene: the control map read in, a bake's coverage textures written out.
+
+Both are Pillow's formats (PNG, TIFF, ...), one grey channel each.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError, OutputError
+from ..outputs import os_cause
+
+#: Pillow's modes of 16-bit (and 32-bit integer) greys, read at full precision.
+WIDE_GREY_MODES = ("I;16", "I;16B", "I;16L", "I")
+#: Full scale of a 16-bit grey and of an 8-bit one.
+GREY_16_MAX, GREY_8_MAX = 65535.0, 255.0
+#: Mode of the folder the coverage textures go in (mkdtemp makes it 0700; an ordinary folder's).
+FOLDER_MODE = 0o755
+
+
+def load_control(path) -> np.ndarray:
+    """A control map image -> (h, w) float32 in [0, 1] (grey level / 255), top row first."""
+    from PIL import Image, UnidentifiedImageError
+
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(path, "file not found" if not path.exists() else "is not a file")
+    try:
+        with Image.open(path) as im:
+            if im.mode in WIDE_GREY_MODES:  # 16-bit greys keep their precision
+                grey = np.clip(np.asarray(im, dtype=np.float32) / GREY_16_MAX, 0.0, 1.0)
+            elif im.mode == "F":
+                grey = np.clip(np.asarray(im, dtype=np.float32), 0.0, 1.0)
+            else:
+                grey = np.asarray(im.convert("L"), dtype=np.float32) / GREY_8_MAX
+    except (UnidentifiedImageError, OSError, ValueError) as e:
+        raise InputError(path, f"cannot read the control image: {e}") from e
+    return grey
+
+
+def coverage_folder(path) -> Path:
+    """Where --bake writes the coverage textures of ``path``: ``<name>.coverage/`` beside it."""
+    path = Path(path)
+    return path.with_name(path.stem + ".coverage")
+
+
+def write_coverage(path, meshes) -> None:
+    """One grey PNG per baked mesh (``<mesh name>.png``; ``coverage`` (h, w) uint8, 255 =
+    full cover, in the texture's layout) in coverage_folder(path), all or nothing."""
+    import os
+    import shutil
+    import tempfile
+
+    from PIL import Image
+
+    folder = coverage_folder(path)
+    staging = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=folder.parent))
+    try:
+        for m in meshes:
+            safe = "".join(c if c.isalnum() or c in "._-" else "_" for c in m.name)
+            Image.fromarray(m.coverage).save(staging / f"{safe}.png")
+        os.chmod(staging, FOLDER_MODE)
+        if folder.exists():
+            shutil.rmtree(folder)
+        os.replace(staging, folder)
+    except OSError as e:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise OutputError(folder, os_cause(e)) from e

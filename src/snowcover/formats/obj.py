@@ -1,0 +1,156 @@
+"""Wavefront OBJ: read (with its MTL materials and textures) and written.
+
+An OBJ's colours are 8-bit sRGB; it counts vertices from 1. Each object (``o``) is its
+own mesh, in file order; an exported OBJ holds one named object per mesh, with its own
+normals and the blended colours (OBJ has no place for a per-vertex value).
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+from ..errors import InputError
+from . import common, register_reader, register_writer
+from .writing import trimesh_mesh
+
+#: An OBJ face corner whose vertex index is 0 (OBJ counts from 1).
+_OBJ_ZERO_INDEX = re.compile(rb"(?m)^f[ \t](?:[^\n#]*[ \t])?0(?:/|[ \t]|\r?$)")
+#: An OBJ object (``o``) or group (``g``) statement and its name.
+_OBJ_NAMES = re.compile(rb"(?m)^([og])[ \t]+([^\r\n#]*?)[ \t]*\r?$")
+#: OBJ face corners: vertex[/uv[/normal]], 1-based.
+_OBJ_CORNER = re.compile(r"(\d+)(?:/(\d*))?(?:/(\d+))?")
+
+
+def _check_obj_indices(p: Path):
+    if _OBJ_ZERO_INDEX.search(p.read_bytes()):
+        raise InputError(p, "a face uses vertex index 0; OBJ counts vertices from 1")
+
+
+def _obj_index_past_vertices(p: Path) -> str | None:
+    """The first OBJ face corner naming a vertex the file has not defined, counted as the
+    file counts (from 1; negative: back from the last vertex so far), or None."""
+    vertices = 0
+    for number, line in enumerate(p.read_bytes().splitlines(), start=1):
+        words = line.split(b"#", 1)[0].split()
+        if not words:
+            continue
+        if words[0] == b"v":
+            vertices += 1
+        elif words[0] == b"f":
+            for corner in words[1:]:
+                try:
+                    i = int(corner.split(b"/", 1)[0])
+                except ValueError:
+                    continue
+                if i > vertices or -i > vertices:
+                    total = sum(1 for w in p.read_bytes().splitlines() if w.split()[:1] == [b"v"])
+                    where = (f"vertex {i}, and only {vertices} are defined above it" if i < 0 or i <= total
+                             else f"vertex {i}, and the file has {total} vertices")
+                    return f"face indices past the vertex array: line {number} uses {where} (OBJ counts from 1)"
+    return None
+
+
+def _obj_options(p: Path) -> tuple[dict, list[str]]:
+    """How to read an OBJ so each object stays its own mesh, as Blender and glTF viewers
+    show it: split at every ``o``; a file without any ``o`` (older exporters) is split at
+    its ``g`` groups instead (Blender writes ``g`` under ``o`` only as an option, and
+    splitting at both would cut every object in two). Returns trimesh's keywords and the
+    names in file order (to keep the meshes in that order)."""
+    found = _OBJ_NAMES.findall(p.read_bytes())
+    kind = b"o" if any(k == b"o" for k, _ in found) else b"g"
+    names = list(dict.fromkeys(n.decode("utf-8", "replace") for k, n in found if k == kind and n))
+    return {"split_objects": True, "split_groups": kind == b"g"}, names
+
+
+def _obj_meshes(nodes, names: list[str]) -> list[tuple[str, str]]:
+    """(node, mesh name) in file order. trimesh names a piece ``object`` or, in a file of
+    several materials, ``object_material``; an object drawn in one material is called by
+    its own name, one of several materials keeps the material in its name."""
+    def owner(node: str) -> int:
+        for i, n in enumerate(names):
+            if node == n or node.startswith(n + "_"):
+                return i
+        return len(names)
+
+    nodes = sorted(nodes, key=lambda n: (owner(n), n))
+    pieces = {}
+    for n in nodes:
+        pieces[owner(n)] = pieces.get(owner(n), 0) + 1
+    return [(n, names[owner(n)] if owner(n) < len(names) and pieces[owner(n)] == 1 else n) for n in nodes]
+
+
+def _image_uris(p: Path) -> list[str]:
+    """The image files an OBJ's materials name (map_Kd, relative to the file)."""
+    uris = []
+    for line in p.read_text(errors="replace").splitlines():
+        if line.startswith("mtllib"):
+            mtl = p.parent / line.split(None, 1)[1].strip()
+            if mtl.is_file():
+                for m in mtl.read_text(errors="replace").splitlines():
+                    if m.strip().startswith("map_Kd"):
+                        rest = m.strip().split(None, 1)[1] if len(m.split()) > 1 else ""
+                        # options (-s 1 1 1 …) come first; without them the rest is the name
+                        uris.append(rest.split()[-1] if rest.startswith("-") else rest.strip())
+    return uris
+
+
+def _index_error(p: Path, exc: Exception) -> str | None:
+    """trimesh's face-to-vertex lookup fails first on an index past the vertices: say which."""
+    if isinstance(exc, IndexError):
+        return _obj_index_past_vertices(p) or f"face indices past the vertex array ({common.reason(exc)})"
+    return None
+
+
+def read(p: Path, up: str, crease_deg: float):
+    """An OBJ as a Scene: one mesh per object (per group where it has no ``o``), in file order."""
+    _check_obj_indices(p)
+    common.warn_bad_textures(p, _image_uris(p))
+    options, names = _obj_options(p)
+    tscene = common.read_trimesh(p, "obj", on_error=_index_error, **options)
+    # trimesh gives the objects in reverse; keep the file's order
+    named = _obj_meshes(tscene.graph.nodes_geometry, names)
+    return common.to_scene(tscene, p, named, up, srgb=True, crease_deg=crease_deg)
+
+
+def _obj_objects(meshes, parts) -> str:
+    """The OBJ text of ``parts`` (trimesh meshes without textures) as one named object each,
+    with their own normals and colours: each written by trimesh, its indices then counted
+    on from the objects before it (trimesh's scene export would recompute the normals)."""
+    from trimesh.exchange.obj import export_obj
+
+    out, offsets = ["# snowcover"], [0, 0, 0]  # v, vt, vn written so far
+    for m, t in zip(meshes, parts):
+        t.metadata["name"] = m.name
+        text = export_obj(t, include_normals=True, include_texture=False, header=None)
+        counts = [0, 0, 0]
+        for line in text.splitlines():
+            head = line.split(" ", 1)[0]
+            if head in ("v", "vt", "vn"):
+                counts[("v", "vt", "vn").index(head)] += 1
+            elif head == "f":
+                def shift(c):
+                    v, vt, vn = c.group(1), c.group(2), c.group(3)
+                    s = str(int(v) + offsets[0])
+                    if vt is not None:
+                        s += "/" + (str(int(vt) + offsets[1]) if vt else "")
+                    if vn is not None:
+                        s += "/" + str(int(vn) + offsets[2])
+                    return s
+                line = "f " + " ".join(_OBJ_CORNER.sub(shift, w) for w in line.split()[1:])
+            out.append(line)
+        offsets = [a + b for a, b in zip(offsets, counts)]
+    return "\n".join(out) + "\n"
+
+
+def write(meshes, path: Path, to_file=None) -> None:
+    """Snowy meshes as an OBJ at ``path``: one named object (``o``) each, as Blender and
+    trimesh read them, sRGB vertex colours (the snow blended in) and the meshes' normals."""
+    parts = [trimesh_mesh(m, linear_colours=False, with_material=m.texture is not None, to_file=to_file)
+             for m in meshes]
+    Path(path).write_text(_obj_objects(meshes, parts))
+
+
+register_reader("obj", read, extensions=(".obj",), name="OBJ",
+                expected="its first line is no OBJ statement (v, f, o, ...)")
+register_writer("obj", write, extensions=(".obj",))
