@@ -162,7 +162,7 @@ def test_sixteen_bit_control_maps_keep_their_grey(tmp_path):
     import numpy as np
     from PIL import Image
 
-    from snowcover.cli import load_control
+    from snowcover.formats import load_control
 
     path = tmp_path / "c16.png"
     Image.fromarray(np.full((8, 8), 32768, np.uint16)).save(path)

@@ -731,3 +731,101 @@ def test_snow_only_says_when_the_solid_is_not_closed(capsys, tmp_path):
     trimesh.creation.box().subdivide().subdivide().export(box)
     rc, out, err = run(capsys, "export", box, "-o", tmp_path / "closed.glb", "--snow-only")
     assert rc == 0 and "not a closed solid" not in err
+
+
+# --- the package's face: light to import, one version, commands in their own modules ------------
+def test_import_snowcover_loads_neither_moderngl_nor_trimesh():
+    code = ("import sys, snowcover\n"
+            "heavy = lambda: sorted(m for m in ('moderngl', 'trimesh') if m in sys.modules)\n"
+            "assert heavy() == [], heavy()\n"
+            "snowcover.SnowParams(), snowcover.Scene, snowcover.Mesh, snowcover.Camera, snowcover.Frame\n"
+            "assert heavy() == [], heavy()\n"
+            "print(snowcover.__version__)\n"
+            "snowcover.Renderer\n"
+            "assert 'moderngl' in sys.modules\n")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0, res.stderr
+    from snowcover import __version__
+
+    assert res.stdout.strip() == __version__
+    import snowcover
+
+    assert set(snowcover.__all__) <= set(dir(snowcover))
+    with pytest.raises(AttributeError, match="no attribute 'nothing'"):
+        snowcover.nothing
+
+
+def test_help_works_without_trimesh_or_moderngl():
+    """Building the parser imports no command's heavy parts: --help of every command works
+    where trimesh and moderngl cannot be imported."""
+    from snowcover.commands import COMMANDS
+
+    code = ("import sys\nsys.modules['trimesh'] = None\nsys.modules['moderngl'] = None\n"
+            "from snowcover import cli\n"
+            "for argv in [['--help'], ['--version']] + [[c, '--help'] for c in sys.argv[1:]]:\n"
+            "    try:\n        cli.main(argv)\n    except SystemExit as e:\n        assert e.code == 0, (argv, e.code)\n"
+            "    else:\n        raise AssertionError(argv)\n")
+    res = subprocess.run([sys.executable, "-c", code, *COMMANDS], capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0, res.stderr
+    for name in COMMANDS:
+        assert f"usage: snowcover {name}" in res.stdout
+    assert "usage: snowcover [-h] [--version] [--debug]" in res.stdout
+
+
+def test_the_version_is_the_projects():
+    import tomllib
+
+    from snowcover import __version__
+    from snowcover._version import __version__ as own
+
+    project = tomllib.loads((Path(__file__).resolve().parents[1] / "pyproject.toml").read_text())["project"]
+    assert __version__ == own == project.get("version", own)
+
+
+def test_every_command_is_a_module_and_the_cli_a_short_table():
+    import importlib
+
+    from snowcover.commands import COMMANDS
+
+    parser = cli.build_parser()
+    sub = next(a for a in parser._actions if a.dest == "command").choices
+    assert list(sub) == list(COMMANDS)
+    for name in COMMANDS:
+        module = importlib.import_module(f"snowcover.commands.{name}")
+        assert callable(module.add_arguments) and callable(module.run) and module.HELP
+    assert len(Path(cli.__file__).read_text().splitlines()) <= 150
+    assert not hasattr(cli, "load_control")  # the control image is read by snowcover.formats
+
+
+def test_commands_offer_the_shared_options_they_honour():
+    parser = cli.build_parser()
+    sub = next(a for a in parser._actions if a.dest == "command").choices
+
+    def offered(name):
+        return {s for a in sub[name]._actions for s in a.option_strings}
+
+    snow = {"--seed", "--params", "--paper", "--snow-dir", "--control", "--max-edge", "--timeline", "--at"}
+    orbit = {"--azimuth", "--elevation", "--distance", "--fov"}
+    assert snow | orbit | {"--up", "--size", "--aov", "-o"} <= offered("render")
+    assert snow | orbit | {"--size", "--aov", "-o"} <= offered("demo") and "--up" not in offered("demo")
+    assert snow | {"--up", "-o"} <= offered("export") and not orbit & offered("export")
+    assert snow | orbit | {"--up", "--size"} <= offered("view")
+    assert (snow - {"--at"}) | orbit <= offered("animate") and "--at" not in offered("animate")
+    assert (snow - {"--seed"}) | orbit <= offered("validate") and "--seed" not in offered("validate")
+    assert offered("bench") & (snow | orbit) == {"--params"}
+    assert not offered("dataset") & (snow | orbit | {"--size"})
+
+
+def test_a_scene_merged_is_one_mesh_with_every_triangle():
+    from snowcover import Mesh, Scene
+
+    a = Mesh(np.float32([[0, 0, 0], [1, 0, 0], [0, 0, 1]]), [[0, 2, 1]], name="a")
+    b = Mesh(np.float32([[0, 1, 0], [1, 1, 0], [0, 1, 1], [1, 1, 1]]), [[0, 2, 1], [1, 2, 3]], name="b")
+    scene = Scene([a, b], source="two.glb")
+    one = scene.merged()
+    assert len(one.meshes) == 1 and one.source == "two.glb"
+    m = one.meshes[0]
+    assert m.triangle_count == 3 and len(m.positions) == 7
+    np.testing.assert_array_equal(m.positions[m.faces], np.concatenate([a.positions[a.faces], b.positions[b.faces]]))
+    single = Scene([a])
+    assert single.merged() is single

@@ -11,7 +11,8 @@ from snowcover import Mesh, Scene
 from snowcover.errors import InputError
 from snowcover.refine import refine_mesh
 from snowcover.refine import MAX_SUBDIVIDED_TRIANGLES, subdivide
-from snowcover.vertex_snow import weld, weld_offsets
+from snowcover.scene import weld
+from snowcover.vertex_snow import weld_offsets
 
 SCENES = Path(__file__).resolve().parents[2] / "shared" / "scenes"
 #: Ground of the target scene: a GROUND_M x GROUND_M quad of two triangles, metres.

@@ -24,7 +24,7 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from .vertex_snow import weld
+from .scene import weld
 
 
 @dataclass

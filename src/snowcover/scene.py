@@ -227,6 +227,16 @@ class Scene:
         """(N, 3) float32 every vertex of every mesh, stacked."""
         return np.concatenate([m.positions for m in self.meshes])
 
+    def merged(self) -> "Scene":
+        """The scene as one Mesh: every mesh's positions stacked and its faces renumbered
+        into them (geometry only: normals from the faces, the default colour); the scene
+        itself when it has one mesh already."""
+        if len(self.meshes) == 1:
+            return self
+        offsets = np.cumsum([0] + [len(m.positions) for m in self.meshes[:-1]])
+        faces = np.concatenate([m.faces.astype(np.int64) + off for m, off in zip(self.meshes, offsets)])
+        return Scene([Mesh(self.all_positions(), faces)], source=self.source)
+
 
 #: Rotation taking a z-up file into snowcover's y-up world: (x, y, z) -> (x, z, -y).
 Z_UP_TO_Y_UP = np.array([[1, 0, 0], [0, 0, 1], [0, -1, 0]], dtype=np.float64)

@@ -7,8 +7,10 @@ view, rays are cast from its surface point up through that cone, with a real ray
 (trimesh's ray module on Embree, through ``embreex``), and the share that escapes the
 scene is the reference exposure. Against it stands the renderer's f_e without its noise
 (the noise is a look, not an estimate), drawn without displacement so that the points
-the rays start from lie on the mesh they are cast against. The figures, over the up-facing pixels (those
-that can hold snow):
+the rays start from lie on the mesh they are cast against. A snowfall's instant is measured
+where it puts the meshes (the rays are cast at the posed meshes, along its wind), and a
+control map multiplies both exposures, each at its point's place in the occlusion map, as
+a render multiplies f_e. The figures, over the up-facing pixels (those that can hold snow):
 
 - ``agreement``: share of pixels where both say snow, or both say none (exposure >=
   SNOW_EXPOSURE);
@@ -65,15 +67,33 @@ def cone_directions(up, spread_deg: float, count: int) -> np.ndarray:
     return local @ np.stack([x, y, up])
 
 
-def _intersector(scene):
+def _intersector(scene, transforms=None):
+    """Embree over every mesh of ``scene``; ``transforms``: per mesh a (4, 4) rigid
+    object-to-world matrix or None (a snowfall's Pose.transforms), None: as they lie."""
     import trimesh
 
     try:
         from trimesh.ray.ray_pyembree import RayMeshIntersector
     except ImportError:
         raise GLError("validate casts its rays with Embree: pip install 'snowcover[truth]' (embreex)") from None
-    mesh = trimesh.util.concatenate([trimesh.Trimesh(m.positions, m.faces, process=False) for m in scene.meshes])
-    return RayMeshIntersector(mesh)
+    transforms = transforms or [None] * len(scene.meshes)
+    parts = []
+    for m, t in zip(scene.meshes, transforms):
+        p = np.asarray(m.positions, np.float64)
+        if t is not None:
+            t = np.asarray(t, np.float64)
+            p = p @ t[:3, :3].T + t[:3, 3]
+        parts.append(trimesh.Trimesh(p, m.faces, process=False))
+    return RayMeshIntersector(trimesh.util.concatenate(parts))
+
+
+def control_at(control, view, points: np.ndarray) -> np.ndarray:
+    """(k,) float64 in [0, 1]: the control map (h, w), stretched over the occlusion map of
+    ``view`` (camera.SkyView; row 0 = north, world -z), at world ``points`` (k, 3),
+    bilinear as the renderer samples it."""
+    from .vertex_snow import sample_control, sky_coordinates
+
+    return sample_control(control, sky_coordinates(view, points))
 
 
 def reference_exposure(scene, points: np.ndarray, normals: np.ndarray, direction, spread_deg: float,
@@ -126,28 +146,60 @@ def figures(reference: np.ndarray, ours: np.ndarray) -> dict:
     return out
 
 
-def validate(scene, renderer, camera, params, rays: int = DEFAULT_RAYS) -> Validation:
+def validate(scene, renderer, camera, params, rays: int = DEFAULT_RAYS, control=None,
+             instant=None) -> Validation:
     """Measure the renderer's exposure of ``scene`` from ``camera`` against rays to the
-    sky through the cone of ``params.fall_spread_deg``. Returns a :class:`Validation`."""
+    sky through the cone of ``params.fall_spread_deg``. ``control``: (h, w) array in
+    [0, 1] over the occlusion map, multiplying both exposures, as in a render.
+    ``instant``: a snowfall's moment (``Snowfall.instant()``): the meshes are measured
+    where its pose puts them, the snow falling along its direction. Returns a
+    :class:`Validation`."""
+    from .resolve import sky_view
+
     if rays < 1:
         raise ParamError(f"rays must be at least 1, not {rays}")
     # the exposure of the surface itself, as the rays see it: no noise, and no snow depth
     # lifting the drawn points off the mesh the rays are cast against (f_e does not change)
     quiet = params.replace(exposure_noise=0.0, displacement="off")
-    frame = renderer.render(scene, camera, quiet)
-    up = -np.asarray(quiet.direction, dtype=np.float64)
+    frame = renderer.render(scene, camera, quiet, control=control, instant=instant)
+    pose = None if instant is None else instant.pose
+    direction = quiet.direction if instant is None else tuple(instant.direction)
+    up = -np.asarray(direction, dtype=np.float64)
     counted = frame.mask & (np.nan_to_num(frame.normal) @ up > UP_FACING_COS)
     ref = np.full(frame.mask.shape, np.nan, np.float32)
     ours = np.full(frame.mask.shape, np.nan, np.float32)
     region = np.full(frame.mask.shape, -1, np.int8)
-    r = reference_exposure(scene, frame.position[counted], frame.normal[counted], quiet.direction,
-                           quiet.fall_spread_deg, rays)
+    points = frame.position[counted]
+    engine = _intersector(scene, None if pose is None else pose.transforms)
+    r = reference_exposure(scene, points, frame.normal[counted], direction, quiet.fall_spread_deg, rays,
+                           intersector=engine)
+    if control is not None:  # as the render: f_e times the map where the point lies in it
+        r = r * control_at(control, sky_view(scene, quiet.replace(direction=direction), pose), points)
     ref[counted], ours[counted] = r, frame.exposure[counted]
     region[counted] = np.where(r >= 1.0 - 1e-9, 0, np.where(r <= 1e-9, 1, 2))
     figs = figures(r, frame.exposure[counted])
     figs.update({"rays_per_pixel": len(cone_directions(up, quiet.fall_spread_deg, rays)),
                  "fall_spread_deg": quiet.fall_spread_deg, "rim_mode": quiet.rim, "size": list(renderer.size)})
+    if instant is not None:
+        figs["at_h"] = float(instant.elapsed_h)
+    if control is not None:
+        figs["control"] = True
     return Validation(figs, ref, ours, (ours - ref).astype(np.float32), region)
+
+
+def report(validation: Validation, source: str) -> list[str]:
+    """The figures as the lines ``snowcover validate`` prints, ``source`` naming the scene."""
+    f = validation.figures
+    what = "".join([f"; at {f['at_h']:g} h of the snowfall" if "at_h" in f else "",
+                    "; exposure times the control map" if f.get("control") else ""])
+    lines = [f"{source}: {f['pixels']:,} up-facing pixels, {f['rays_per_pixel']} rays each through a "
+             f"{f['fall_spread_deg']:g}° cone; rim = {f['rim_mode']}{what}",
+             f"  agreement (snow / no snow) {f['agreement']:.1%}   f_e mean abs error {f['mae']:.4f}"]
+    for name in REGIONS:
+        r = f[name]
+        lines.append(f"  {name:9s} {r['share']:6.1%} of pixels   mean abs error {r['mae']:.4f}   bias {r['bias']:+.4f}")
+    lines.append(f"  outside the rim: mean abs error {f['outside_rim_mae']:.4f}")
+    return lines
 
 
 def write(validation: Validation, folder) -> Path:

@@ -15,7 +15,7 @@ import numpy as np
 from scipy import ndimage
 
 from .noise import SECOND_LOOKUP_OFFSET, octave_noise, scalar_noise
-from .scene import weld  # noqa: F401  (where it used to live)
+from .scene import weld  # weld_offsets groups by it
 
 #: Largest receiver slope honoured, depth units per uv unit (as in exposure.glsl).
 MAX_SLOPE_DEPTH_PER_UV = 64.0

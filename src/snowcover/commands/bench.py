@@ -1,0 +1,65 @@
+"""``snowcover bench``: the paper's benchmark and its variants, timed."""
+
+from __future__ import annotations
+
+import argparse
+
+from ..errors import ParamError
+from . import common
+
+HELP = "time the paper's benchmark and its variants"
+
+
+def add_arguments(p) -> None:
+    p.add_argument("--mesh", help="model to use twice (default: a generated closed 16k-triangle stand-in)")
+    p.add_argument("--sizes", default="600x600,900x900,1920x1080", help="image sizes, comma-separated (default 600x600,900x900,1920x1080)")
+    p.add_argument("--frames", type=int, default=30, metavar="N", help="timed frames per variant (default 30)")
+    p.add_argument("--rounds", type=int, default=None, metavar="R",
+                   help="visit the variants in turn R times, frames split between them, so a drifting "
+                        "machine slows all alike (default 3)")
+    p.add_argument("--variants", help="only these variants, comma-separated (default: all)")
+    p.add_argument("--json", metavar="FILE", help="also write every figure as JSON")
+    common.add(p, "params", params="SnowParams of the full effect")
+
+
+def run(args) -> None:
+    import json
+    from pathlib import Path
+
+    from .. import bench, outputs
+    from ..params import SnowParams
+    from ..resolve import check_image_size
+
+    try:
+        sizes = [common.size(t) for t in args.sizes.split(",") if t.strip()]
+    except argparse.ArgumentTypeError as e:
+        raise ParamError(f"--sizes {args.sizes}: {e}") from None
+    if not sizes or args.frames < 1:
+        raise ParamError("--sizes needs at least one WxH and --frames at least 1")
+    for s in sizes:  # all checked before the first one runs
+        check_image_size(s, "--sizes")
+    rounds = bench.ROUNDS if args.rounds is None else args.rounds
+    if rounds < 1:
+        raise ParamError(f"--rounds must be at least 1, not {rounds}")
+    if args.json:
+        outputs.check_output(args.json, {".json"})
+    full = SnowParams.from_toml(args.params) if args.params else SnowParams()
+    if args.mesh:
+        from ..formats import load
+
+        mesh = load(args.mesh).merged().meshes[0]
+    else:
+        mesh = bench.standin_mesh()
+    scene = bench.bench_scene(mesh)
+    scene.source = args.mesh or "<stand-in>"
+    only = {n.strip() for n in args.variants.split(",") if n.strip()} if args.variants else None
+    known = [v.name for v in bench.variants(full)]
+    if only is not None and (not only or only - set(known)):
+        raise ParamError(f"--variants: unknown {', '.join(sorted(only - set(known))) or '(none given)'}; "
+                         f"choose from {', '.join(known)}")
+    report = bench.run(scene, sizes, args.frames, full, only, rounds=rounds)
+    print(bench.table(report))
+    if args.json:
+        with outputs.atomic_path(Path(args.json)) as tmp:
+            tmp.write_text(json.dumps(report, indent=2))
+        print(f"wrote {args.json}")

@@ -1,0 +1,48 @@
+"""``snowcover export SCENE -o OUT``: the snow-covered scene as a mesh."""
+
+from __future__ import annotations
+
+import time
+
+from ..errors import ParamError
+from . import common
+
+HELP = "write the snow-covered scene as a mesh (.glb, .ply, .obj)"
+
+
+def add_arguments(p) -> None:
+    common.add_scene(p)
+    p.add_argument("-o", "--output", required=True, help="mesh to write (.glb, .ply, .obj)")
+    common.add(p, "up")
+    p.add_argument("--snow-only", action="store_true",
+                   help="write the snow layer alone: a closed solid <name>_snow over each mesh that has snow")
+    p.add_argument("--bake", nargs="?", type=int, const=0, default=None, metavar="TEXELS",
+                   help="bake the per-pixel snow into each mesh's texture (GLB; an xatlas atlas for "
+                        "meshes without uvs) instead of vertex colours, TEXELS a side (default: the "
+                        "mesh's texture's size, else 1024); coverage textures go beside the file")
+    p.add_argument("--write-up", choices=("y", "z"), default=None,
+                   help="the up axis of the written file (default: --up); Blender's PLY importer "
+                        "takes z as up")
+    common.add(p, *common.SNOW)
+
+
+def run(args) -> None:
+    from .. import export, outputs
+    from ..progress import plural
+
+    out = outputs.check_output(args.output, export.MESH_EXTENSIONS)
+    job = common.build(args)
+    from ..renderer import Renderer
+
+    renderer = Renderer((1, 1))  # only the occlusion map is drawn
+    instant = job.instant(renderer)
+    if args.bake is not None and args.snow_only:
+        raise ParamError("--bake and --snow-only: the snow layer has no texture to bake into; give one")
+    counts = export.export(job.scene, out, renderer, job.params, control=job.control, snow_only=args.snow_only,
+                           up=args.up, instant=instant, write_up=args.write_up, bake=args.bake)
+    done = time.perf_counter()
+    print(f"wrote {out} ({plural(counts['meshes'], 'mesh', 'meshes')}, {plural(counts['vertices'], 'vertex', 'vertices')}, "
+          f"{plural(counts['triangles'], 'triangle')}; {done - job.loaded_at:.2f} s to load and export, "
+          f"{common.in_all():.2f} s in all)")
+    if counts.get("baked"):
+        print(f"wrote {counts['coverage']} (the snow coverage of {plural(counts['baked'], 'baked texture')})")

@@ -1,0 +1,55 @@
+"""``snowcover validate [SCENE]``: the snow's exposure measured against rays cast to the sky.
+
+It measures what ``render`` would draw: the params (``--paper``, ``--params``,
+``--snow-dir``), the geometry (``--up``, ``--max-edge``), the instant of a snowfall
+(``--timeline``, ``--at``: its pose, its wind and its camera keys) and the control map
+(``--control``, multiplying both exposures). ``--seed`` is not offered: the noise it
+seeds is left out of the measured exposure.
+"""
+
+from __future__ import annotations
+
+from . import common
+
+HELP = "measure the snow's exposure against rays cast to the sky"
+
+
+def add_arguments(p) -> None:
+    common.add_scene(p, optional=True, demo=True)
+    common.add(p, "up")
+    common.add_size(p, "320x240", "view size")
+    common.add(p, *common.ORBIT)
+    p.add_argument("--rays", type=int, default=64, metavar="N", help="rays per pixel through the cone (default 64)")
+    p.add_argument("--json", metavar="FILE", help="write the figures as JSON")
+    p.add_argument("--out", metavar="DIR", help="write error.png, reference.png, ours.png, region.png, figures.json")
+    common.add(p, *(name for name in common.SNOW if name != "seed"))
+
+
+def run(args) -> None:
+    import json
+    from pathlib import Path
+
+    from .. import outputs, validate
+
+    def preflight():
+        if args.json:
+            outputs.check_output(args.json, {".json"})
+        if args.out:
+            outputs.check_folder(args.out)
+
+    job = common.build(args, preflight)
+    camera = job.camera()
+    from ..renderer import Renderer
+
+    renderer = Renderer(job.size)
+    instant = job.instant(renderer)
+    v = validate.validate(job.scene, renderer, camera, job.params, rays=args.rays, control=job.control,
+                          instant=instant)
+    for line in validate.report(v, job.scene.source):
+        print(line)
+    if args.json:
+        with outputs.atomic_path(Path(args.json)) as tmp:
+            tmp.write_text(json.dumps(v.figures, indent=1))
+        print(f"wrote {args.json}")
+    if args.out:
+        print(f"wrote {validate.write(v, args.out)}")
