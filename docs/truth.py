@@ -17,7 +17,7 @@ import numpy as np
 import trimesh
 from PIL import Image
 
-from snowcover import Camera, Renderer, SnowParams, demo_scene, load
+from snowcover import Camera, Renderer, SnowParams, demo_scene, load, resolve
 from snowcover.demo import blocker_scene
 from snowcover.validate import validate
 
@@ -64,8 +64,8 @@ def twigs():
     print("|---|---|---|---|---|---|")
     for support in ("paper", "width"):
         params = SnowParams(support=support, slide="paper")
-        vs = r.vertex_snow(scene, params)[0]
-        t = r.thickness(scene, params)
+        vs = r.inputs.vertex_snow(scene, params)[0]
+        t = resolve.thickness(scene, params)
         depth = t * np.linalg.norm(vs.offset, axis=1)
         snowy = (vs.snow > 0.5) & np.isfinite(width) & (width > 0)
         ratio = depth[snowy] / width[snowy]

@@ -7,7 +7,7 @@ import trimesh
 from functools import partial
 
 import snowcover
-from snowcover import Camera, Mesh, Scene, demo_scene
+from snowcover import Camera, Mesh, Scene, demo_scene, resolve
 
 #: The paper's thickness (§3.3) everywhere: its fixed ring, its f_inc, every part the same
 #: depth (test_truth.py has the snow that slides and the depth a twig can carry).
@@ -46,10 +46,10 @@ def test_subdivide_splits_long_edges_and_keeps_attributes():
 
 def test_vertices_under_the_table_stay_and_open_ground_rises_by_the_thickness(renderer, fine_tables):
     params = SnowParams(thickness=THICK)
-    snow = renderer.vertex_snow(fine_tables, params)
+    snow = renderer.inputs.vertex_snow(fine_tables, params)
     ground, vs = fine_tables.meshes[0], snow[0]
     cheb = np.abs(ground.positions[:, [0, 2]]).max(axis=1)
-    radius = renderer.ring_radius(params)
+    radius = resolve.ring_radius(params, renderer.inputs.sky_map(fine_tables, params).view)
     under = cheb < TABLE_HALF_SIZE_M - radius - 0.05
     far = cheb > TABLE_HALF_SIZE_M + radius + 0.05
     assert under.sum() > 20 and far.sum() > 500
@@ -67,7 +67,7 @@ def test_displacement_is_along_the_normal_and_proportional_to_snow(renderer):
     ground = trimesh.creation.box((8, 0.1, 8))
     scene = Scene([Mesh(ball.vertices, ball.faces, normals=ball.vertex_normals),
                    Mesh(*_flat(ground))])
-    vs = renderer.vertex_snow(scene, SnowParams(thickness=THICK))[0]
+    vs = renderer.inputs.vertex_snow(scene, SnowParams(thickness=THICK))[0]
     n = scene.meshes[0].normals
     np.testing.assert_allclose(vs.offset, vs.snow[:, None] * n, atol=1e-5)
     assert vs.snow.max() > 0.9 and np.all(vs.snow[n[:, 1] < 0] == 0.0)
@@ -81,7 +81,7 @@ def test_vertex_snow_matches_the_fragment_snow(renderer):
     params = SnowParams(thickness=0.0, slope_bias="normal")
     renderer.resize((200, 150))
     f = renderer.render(scene, Camera.orbit(scene, elevation=60, aspect=200 / 150), params)
-    vs = renderer.vertex_snow(scene, params)[1]
+    vs = renderer.inputs.vertex_snow(scene, params)[1]
     board = scene.meshes[1]
     up = board.normals[:, 1] > 0.8
     assert np.median(vs.snow[up]) > 0.8
@@ -154,11 +154,11 @@ def test_thickness_aov(renderer, fine_tables):
 
 
 def test_vertex_snow_is_cached_with_the_occlusion_map(renderer, fine_tables):
-    renderer.vertex_snow(fine_tables, SnowParams())
+    renderer.inputs.vertex_snow(fine_tables, SnowParams())
     n = renderer.stats["vertex_snow"]
-    renderer.vertex_snow(fine_tables, SnowParams(thickness=1.0, diffuse_distortion=1.0))
+    renderer.inputs.vertex_snow(fine_tables, SnowParams(thickness=1.0, diffuse_distortion=1.0))
     assert renderer.stats["vertex_snow"] == n
-    renderer.vertex_snow(fine_tables, SnowParams(seed=9))
+    renderer.inputs.vertex_snow(fine_tables, SnowParams(seed=9))
     assert renderer.stats["vertex_snow"] == n + 1
 
 
@@ -237,7 +237,7 @@ def test_exported_normals_stay_smooth_across_a_uv_seam_and_hard_at_an_edge(rende
     b = Mesh(np.asarray(box.vertices) + (3, 0.5, 0), np.asarray(box.faces), name="box")
     scene = Scene([s, b])
     sphere_out, box_out = snowy_meshes(scene, renderer, SnowParams(thickness=0.05, map_size=512))
-    from snowcover.vertex_snow import weld
+    from snowcover.scene import weld
 
     _, at = weld(s.positions)
     used = np.zeros(len(s.positions), bool)
@@ -266,7 +266,7 @@ def test_export_obj_writes_colours(renderer, fine_tables, tmp_path):
     rows = [line.split() for line in path.read_text().splitlines() if line.startswith("v ")]
     assert len(rows) == len(loaded.vertices) and all(len(r) == 7 for r in rows)
     rgb = np.array([[float(c) for c in r[4:7]] for r in rows])
-    snow = np.concatenate([v.snow for v in renderer.vertex_snow(fine_tables, SnowParams(thickness=THICK))])
+    snow = np.concatenate([v.snow for v in renderer.inputs.vertex_snow(fine_tables, SnowParams(thickness=THICK))])
     assert rgb[snow > 0.99].min() > 0.8
     assert rgb[snow == 0.0, 1].mean() > rgb[snow == 0.0, 2].mean() + 0.1  # green ground
 
@@ -276,7 +276,7 @@ def test_export_obj_writes_colours(renderer, fine_tables, tmp_path):
 def test_snow_only_is_a_closed_solid(renderer, make):
     scene = make()
     params = SnowParams(thickness=THICK)
-    snow = renderer.vertex_snow(scene, params)
+    snow = renderer.inputs.vertex_snow(scene, params)
     solids = 0
     for m, vs in zip(scene.meshes, snow):
         layer = snow_layer(m, vs, THICK, params.snow_color, m.name)
@@ -359,19 +359,19 @@ def test_bunnies_render_with_either_method_without_nan(renderer, method):
 def test_no_snow_where_the_sky_is_hidden_under_the_bunnies(renderer, source):
     scene = two_bunnies_on_a_ground()
     params = SnowParams(vertex_snow=source)
-    snow = renderer.vertex_snow(scene, params)
-    sky = renderer.sky_data(scene, params)
+    snow = renderer.inputs.vertex_snow(scene, params)
+    sky = renderer.inputs.sky_map(scene, params).data()
     ground, vs = scene.meshes[2], snow[2]
     top = ground.positions[:, 1] > ground.positions[:, 1].max() - 1e-6
     # ground vertices whose sky view, all ring samples included, is blocked by a bunny
     from snowcover.vertex_snow import exposure_share, sky_coordinates
 
-    ring, _ = renderer._ring(params)
-    share = exposure_share(sky, sky_coordinates(sky, ground.positions), ground.normals, ring, params,
-                           renderer.ring_radius(params))
+    ring, _ = renderer.inputs.ring(params, renderer.inputs.sky_map(scene, params))
+    radius = resolve.ring_radius(params, renderer.inputs.sky_map(scene, params).view)
+    share = exposure_share(sky, sky_coordinates(sky, ground.positions), ground.normals, ring, params, radius)
     hidden = top & (share == 0.0)
     if source == "gpu":  # the GPU's float rounding may flip a comparison on the rim
-        hidden &= ~_near_open(ground.positions, top & ~hidden, renderer.ring_radius(params))
+        hidden &= ~_near_open(ground.positions, top & ~hidden, radius)
     assert hidden.sum() > 100
     assert np.all(vs.snow[hidden] == 0.0) and np.all(vs.offset[hidden] == 0.0)
     assert np.mean(vs.snow[top & (share == 1.0)] > 0.9) > 0.99
@@ -393,8 +393,8 @@ def test_gpu_and_readback_vertex_snow_agree(renderer, lookups):
     control = np.ones((32, 32), np.float32)
     control[:16, :16] = 0.0
     for ctl in (None, control):
-        gpu = renderer.vertex_snow(scene, SnowParams(vertex_snow="gpu", noise_lookups=lookups), ctl)
-        cpu = renderer.vertex_snow(scene, SnowParams(vertex_snow="readback", noise_lookups=lookups), ctl)
+        gpu = renderer.inputs.vertex_snow(scene, SnowParams(vertex_snow="gpu", noise_lookups=lookups), ctl)
+        cpu = renderer.inputs.vertex_snow(scene, SnowParams(vertex_snow="readback", noise_lookups=lookups), ctl)
         for a, b in zip(gpu, cpu):
             for name in ("exposure", "inclination", "snow"):
                 diff = np.abs(getattr(a, name) - getattr(b, name))
@@ -420,8 +420,8 @@ def test_per_vertex_snow_follows_every_parameter_it_depends_on(renderer):
     assert side.sum() > 100
     for vertex_snow in ("gpu", "readback"):
         base = SnowParams(vertex_snow=vertex_snow, map_size=512)
-        exposure = lambda p: np.concatenate([v.exposure for v in renderer.vertex_snow(scene, p)])
-        sides = lambda p: renderer.vertex_snow(scene, p)[board].exposure[side]
+        exposure = lambda p: np.concatenate([v.exposure for v in renderer.inputs.vertex_snow(scene, p)])
+        sides = lambda p: renderer.inputs.vertex_snow(scene, p)[board].exposure[side]
         first, first_sides = exposure(base), sides(base)
         for change in (dict(exposure_noise=0.0), dict(depth_bias=0.0), dict(curvature_bias=0.0)):
             again = exposure(base.replace(**change))
@@ -437,7 +437,7 @@ def test_exported_colours_come_back_as_they_went_in(renderer, fine_tables, tmp_p
     path = tmp_path / f"c.{ext}"
     export(fine_tables, path, renderer, SnowParams(thickness=THICK))
     back = load(path)
-    vs = renderer.vertex_snow(fine_tables, SnowParams(thickness=THICK))
+    vs = renderer.inputs.vertex_snow(fine_tables, SnowParams(thickness=THICK))
     if ext == "glb":  # one mesh per input mesh, by name
         by_name = {m.name: m for m in back.meshes}
         colours = np.concatenate([by_name[m.name].colors for m in fine_tables.meshes])

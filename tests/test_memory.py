@@ -97,8 +97,8 @@ def _check_caches_bounded(renderer):
     assert len(programs) <= MAX_PROGRAMS
     live = {p.glo for p in programs._cache.values()}
     # every cached VAO belongs to a live program: none left behind for evicted ones
-    assert {key[0] for key in renderer._gpu_scene._vaos} <= live
-    assert set(renderer._empty_vaos) <= live
+    assert {key[0] for key in renderer.inputs.cache.peek("scene")._vaos} <= live
+    assert set(renderer.kit.empty_vaos) <= live
 
 
 def test_a_long_run_stays_flat(scene):
@@ -164,7 +164,7 @@ def test_a_handed_in_context_is_never_released(scene):
         r.release()
         r = Renderer((32, 24), ctx=ctx)
         r.image(scene, None, params)
-        white = r._white
+        white = r.kit.white
         del r  # dropped while its context is current: its GL objects go, the context stays
         gc.collect()
         assert isinstance(white.mglo, moderngl.InvalidObject)
@@ -173,7 +173,7 @@ def test_a_handed_in_context_is_never_released(scene):
         # dropped while another context is current: the collector does not switch to the
         # host's context (its window may be gone); the objects go with that context
         r = Renderer((32, 24), ctx=ctx)
-        white = r._white
+        white = r.kit.white
         with Renderer((8, 8)) as other:
             other.gl_error()  # other's context is current
             del r

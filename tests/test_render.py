@@ -7,7 +7,7 @@ import pytest
 
 from functools import partial
 
-from snowcover import Camera, Mesh, Scene, SnowParams, demo_scene
+from snowcover import Camera, Mesh, Scene, SnowParams, demo_scene, resolve
 from snowcover.demo import (TABLE_HALF_SIZE_M, TABLE_UNDERSIDE_M,
                             slope_scene, table_scene)
 from snowcover.noise import noise_volume, octave_noise, scalar_noise
@@ -43,7 +43,7 @@ def test_open_flat_ground_is_fully_exposed(renderer, tables, shading):
     for params in (P(shading=shading), P(shading=shading, packed_ring=True),
                    P(shading=shading, slope_bias="normal")):
         f, ground, cheb = ground_from_below(renderer, tables, params)
-        radius = renderer.ring_radius(params)
+        radius = resolve.ring_radius(params, renderer.inputs.sky_map(tables, params).view)
         far = ground & (cheb > TABLE_HALF_SIZE_M + radius + 0.1)
         assert far.sum() > 5000
         assert np.all(f.exposure[far] == 1.0), params
@@ -297,7 +297,7 @@ def test_back_faces_of_closed_meshes_are_skipped_without_changing_a_pixel(render
     passed = []
     for scene in (culled, two_sided):
         params = SnowParams(displacement="off")
-        renderer.sky_map(scene, params)
+        renderer.inputs.sky_map(scene, params)
         query = renderer.ctx.query(samples=True)
         with query:
             renderer.draw(scene, cam, params, write_aovs=False)
@@ -396,13 +396,14 @@ def test_the_automatic_ring_radius_needs_only_the_scene(tables):
 
     fresh = Renderer((32, 24))
     try:
-        with pytest.raises(ParamError, match="pass it"):
-            fresh.ring_radius(SnowParams())
-        r = fresh.ring_radius(SnowParams(), tables)
+        # resolved without a GPU, from the scene's bounds: the map the renderer makes agrees
+        r = resolve.ring_radius(SnowParams(), resolve.sky_view(tables, SnowParams()))
         # the README's 1.2 % of the map's extent: the 10 m ground plus the map's small margin
         assert 0.012 * 10.0 <= r <= 0.012 * 10.0 * 1.06
-        assert r == pytest.approx(AUTO_RING_RADIUS_FRACTION * max(fresh.sky_map(tables, SnowParams()).view.extent))
-        assert fresh.ring_radius(SnowParams(ring_radius=0.3)) == 0.3
+        assert r == pytest.approx(AUTO_RING_RADIUS_FRACTION * max(fresh.inputs.sky_map(tables, SnowParams()).view.extent))
+        assert resolve.ring_radius(SnowParams(ring_radius=0.3), resolve.sky_view(tables, SnowParams())) == 0.3
+        with pytest.raises(ParamError, match="out of range"):
+            resolve.check_image_size((0, 24))
     finally:
         fresh.release()
 
@@ -464,7 +465,7 @@ def test_each_shading_parameter_reaches_the_picture_as_it_should(renderer, table
 def test_the_normalisation_cube_map_follows_the_gl_face_layout():
     """§4.3's cube map, checked against the GL specification's face table (sc, tc, ma per
     major axis): looking a direction up the way GL does returns that direction."""
-    from snowcover.renderer import normalize_cube_faces
+    from snowcover.passes.inputs import normalize_cube_faces
 
     size = 32
     faces = np.frombuffer(normalize_cube_faces(size), np.uint8).reshape(6, size, size, 3)

@@ -173,10 +173,10 @@ def _frames(renderer, scene, variant: Variant, first: int, frames: int, passes: 
             sky = _timed(lambda: fall.step(renderer, 1.0), ctx)
             instant = fall.instant()
         if variant.sky_every_frame:
-            renderer.invalidate_sky()
-            sky = _timed(lambda: renderer.sky_map(scene, variant.params), ctx)
+            renderer.inputs.invalidate_sky()
+            sky = _timed(lambda: renderer.inputs.sky_map(scene, variant.params), ctx)
             if variant.snow and variant.params.displacement == "method1":
-                vs = _timed(lambda: renderer.vertex_snow(scene, variant.params), ctx)
+                vs = _timed(lambda: renderer.inputs.vertex_snow(scene, variant.params), ctx)
         def draw():
             renderer.draw(scene, cam, variant.params, write_aovs=False, snow=variant.snow, instant=instant)
 

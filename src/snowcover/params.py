@@ -7,6 +7,7 @@ frozen and validated on construction, so an object that exists is a valid one.
 
 from __future__ import annotations
 
+import functools
 import math
 import tomllib
 from dataclasses import asdict, dataclass, field, fields, replace
@@ -69,11 +70,28 @@ def read_toml(path) -> dict:
         raise InputError(path, f"not valid TOML: {e}") from e
 
 
-def _p(default, unit, lo=None, hi=None, paper="", help="", choices=None):
+def _p(default, unit, lo=None, hi=None, paper="", help="", choices=None, reads=()):
+    """A field: its default, unit, inclusive range, choices, where in the paper, help, and
+    ``reads``: the cached GPU resources made from it (gl/resources.py derives their keys
+    from this, so a field that changes what a resource holds remakes it)."""
     return field(
         default=default,
-        metadata={"unit": unit, "range": (lo, hi), "paper": paper, "help": help, "choices": choices},
+        metadata={"unit": unit, "range": (lo, hi), "paper": paper, "help": help, "choices": choices,
+                  "reads": tuple(reads)},
     )
+
+
+#: The cached resources a field may name in ``reads`` (gl/resources.py): the occlusion map,
+#: the §6 packed ring, the noise volume, the normalisation cube map, method 1's per-vertex snow.
+RESOURCES = ("sky", "ring", "noise", "cube", "vertex_snow")
+RING, VERTEX = ("ring", "vertex_snow"), ("vertex_snow",)
+
+
+@functools.lru_cache(maxsize=None)
+def _fields_read_by(cls, resource: str) -> tuple[str, ...]:
+    if resource not in RESOURCES:
+        raise ValueError(f"unknown resource {resource!r}; resources: {', '.join(RESOURCES)}")
+    return tuple(f.name for f in fields(cls) if resource in f.metadata["reads"])
 
 
 @dataclass(frozen=True)
@@ -92,33 +110,33 @@ class SnowParams:
 
     # --- where snow comes from -------------------------------------------------------------
     direction: tuple = _p((0.0, -1.0, 0.0), "unit vector, world", paper="§4.1, §8 (wind tilt)",
-                          help="direction the snow falls; straight down by default")
+                          help="direction the snow falls; straight down by default", reads=("sky",))
     # --- occlusion map and exposure f_e (§4.1) ---------------------------------------------
     map_size: int = _p(2048, "texels per side", 64, 8192, paper="§4.1",
-                       help="resolution of the sky occlusion map")
+                       help="resolution of the sky occlusion map", reads=("sky",))
     ring_samples: int = _p(8, "samples", 0, 32, paper="§4.1, fig. 4 (4: 5 samples in all)",
-                           help="samples on the ring around the centre sample")
+                           help="samples on the ring around the centre sample", reads=RING)
     ring_radius: float | None = _p(None, "world units", 0.0, 1e9, paper="§4.1",
                                    help="ring radius; sets the width of the soft rim "
                                         f"(None: {AUTO_RING_RADIUS_FRACTION:g} of the map's extent); "
-                                        "with rim = blocker, the largest ring searched for blockers")
+                                        "with rim = blocker, the largest ring searched for blockers", reads=RING)
     rim: str = _p("blocker", "", choices=("blocker", "fixed"), paper="§4.1 (fixed)",
                   help="blocker: the ring grows with the height of what shelters the point (a "
                        "blocker search in the occlusion map, then a ring of that height × "
                        "tan(fall_spread_deg)), so snow reaches further under a high roof than a "
-                       "low bench; fixed: the paper's ring of ring_radius everywhere")
+                       "low bench; fixed: the paper's ring of ring_radius everywhere", reads=RING)
     fall_spread_deg: float = _p(10.0, "degrees", 0.0, 45.0,
                                 help="half-angle of the cone snow falls within round its direction "
                                      "(flakes drift): the rays of `snowcover validate`, and the "
-                                     "blocker rim's growth with height")
+                                     "blocker rim's growth with height", reads=RING)
     exposure_noise: float = _p(0.5, "f_e units", 0.0, 1.0, paper="§4.1",
-                               help="largest noise added to f_e where f_e > 0")
+                               help="largest noise added to f_e where f_e > 0", reads=VERTEX)
     depth_bias: float = _p(1.5, "occlusion-map texels of depth slope", 0.0, 64.0,
                            help="constant bias against acne, as the depth change over this many "
-                                "texels of the receiver's slope, plus one depth step")
+                                "texels of the receiver's slope, plus one depth step", reads=VERTEX)
     curvature_bias: float = _p(0.2, "world depth per world unit of ring radius", 0.0, 10.0,
                                help="extra bias for ring samples, so a surface that bends or "
-                                    "kinks within the ring radius does not shade itself")
+                                    "kinks within the ring radius does not shade itself", reads=VERTEX)
     slope_bias: str = _p("derivatives", "", choices=("derivatives", "normal"), paper="§4.1",
                          help="how the receiver's depth slope under the ring is found: from "
                               "screen-space derivatives of the map coordinates (the paper's way, "
@@ -126,47 +144,47 @@ class SnowParams:
                               "wrong where smooth normals round off hard edges)")
     # --- inclination f_inc (§3.1) ------------------------------------------------------------
     inclination_noise: float = _p(0.4, "f_inc units", 0.0, 1.0, paper="§3.1",
-                                  help="largest noise n added to cos θ")
+                                  help="largest noise n added to cos θ", reads=VERTEX)
     slide: str = _p("repose", "", choices=("repose", "paper"), paper="§3.1 (paper)",
                     help="repose: snow slides off steep faces: f_inc fades to 0 over the "
                          "slide_falloff_deg below slide_limit_deg, and the depth a slope holds is "
-                         "capped by its angle (SnowSlide holding depths); paper: cos θ + n up to 90°")
+                         "capped by its angle (SnowSlide holding depths); paper: cos θ + n up to 90°", reads=VERTEX)
     slide_limit_deg: float = _p(80.0, "degrees", 45.0, 90.0,
                                 help="faces steeper than this hold no snow (the SnowSlide holding "
-                                     "depth is down to about 10 cm at 80°)")
+                                     "depth is down to about 10 cm at 80°)", reads=VERTEX)
     slide_falloff_deg: float = _p(5.0, "degrees", 0.0, 45.0,
                                   help="the band below slide_limit_deg over which f_inc fades out, "
-                                       "so no facet flickers")
+                                       "so no facet flickers", reads=VERTEX)
     # --- noise (§4.2) --------------------------------------------------------------------------
-    seed: int = _p(0, "", 0, 2**32 - 1, paper="§4.2", help="seed of the random noise volume")
+    seed: int = _p(0, "", 0, 2**32 - 1, paper="§4.2", help="seed of the random noise volume", reads=("noise", "vertex_snow"))
     noise_size: int = _p(64, "texels per side", 4, 256, paper="§4.2",
-                         help="side of the 3D random texture")
+                         help="side of the 3D random texture", reads=("noise", "vertex_snow"))
     noise_octaves: int = _p(3, "octaves", 1, 8, paper="§4.2",
-                            help="octaves summed, each double the frequency and half the amplitude")
+                            help="octaves summed, each double the frequency and half the amplitude", reads=VERTEX)
     noise_lookups: int = _p(1, "lookups", 1, 2, paper="§4.2, §3.2",
                             help="1: the paper's one noise vector per point, for f_inc, f_e and both "
                                  "normal distortions; 2: a second, offset lookup for f_e and the "
-                                 "specular distortion (decorrelated; as many fetches again)")
+                                 "specular distortion (decorrelated; as many fetches again)", reads=VERTEX)
     noise_tile: float | None = _p(None, "world units", 1e-9, 1e12,
                                   help="world size of one tile of the base octave "
-                                       f"(None: {AUTO_NOISE_TILE_FRACTION:g} of the scene radius)")
+                                       f"(None: {AUTO_NOISE_TILE_FRACTION:g} of the scene radius)", reads=VERTEX)
     # --- thickness (§3.3, §4.1.1, §4.1.2) ----------------------------------------------------
     displacement: str = _p("method1", "", choices=("method1", "method2", "off"),
                            paper="§4.1.1, §4.1.2",
                            help="method1: per-vertex f_p from the occlusion map (see vertex_snow) "
                                 "as an attribute; "
-                                "method2: a second pass displaced by f_inc, blended by f_e; off")
+                                "method2: a second pass displaced by f_inc, blended by f_e; off", reads=VERTEX)
     vertex_snow: str = _p("gpu", "", choices=("gpu", "readback"), paper="§4.1.1",
                           help="method 1's per-vertex snow: computed by a vertex shader that reads "
                                "the map, or the paper's way: the map read back, the CPU finds "
-                               "each vertex in it")
+                               "each vertex in it", reads=VERTEX)
     thickness: float | None = _p(None, "world units", 0.0, 1e9, paper="§3.3",
                                  help="snow depth where f_p = 1 "
-                                      f"(None: {AUTO_THICKNESS_FRACTION:g} of the scene radius)")
+                                      f"(None: {AUTO_THICKNESS_FRACTION:g} of the scene radius)", reads=())
     support: str = _p("width", "", choices=("width", "paper"), paper="§6 (paper)",
                       help="width: snow is no deeper than the surface under it is wide, seen from "
                            "the sky (a twig carries a twig's worth, a roof its full depth); "
-                           "paper: every part the same depth")
+                           "paper: every part the same depth", reads=VERTEX)
     # --- snow shading (§3.2) -----------------------------------------------------------------
     diffuse_distortion: float = _p(0.4, "", 0.0, 4.0, paper="§3.2 (α = 0.4)",
                                    help="α for the diffuse normal N + α n − dE")
@@ -191,12 +209,12 @@ class SnowParams:
     # (the map itself is data and is handed to the renderer; see Renderer.render)
     # --- performance tricks (§4.3, §6) -----------------------------------------------------
     cube_map_normalize: bool = _p(False, "", paper="§4.3",
-                                  help="normalise through a lookup cube map instead of normalize()")
+                                  help="normalise through a lookup cube map instead of normalize()", reads=("cube",))
     cube_map_size: int = _p(64, "texels per side", 8, 1024, paper="§4.3 (64 or 128)",
-                            help="face size of the normalisation cube map")
+                            help="face size of the normalisation cube map", reads=("cube",))
     packed_ring: bool = _p(False, "", paper="§6",
                            help="fetch four ring samples at once from an RGBA texture made with "
-                                "the occlusion map")
+                                "the occlusion map", reads=RING)
     shading: str = _p("deferred", "", choices=("deferred", "forward"), paper="§5 (forward)",
                       help="deferred: a geometry pass stores position, normal, slope and albedo, "
                            "then one full-screen pass shades each pixel once; forward: the "
@@ -285,6 +303,15 @@ class SnowParams:
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+    @classmethod
+    def fields_read_by(cls, resource: str) -> tuple[str, ...]:
+        """The names of the fields whose metadata says ``resource`` is made from them."""
+        return _fields_read_by(cls, resource)
+
+    def read_by(self, resource: str) -> tuple:
+        """The values of the fields ``resource`` is made from (part of its cache key)."""
+        return tuple(getattr(self, name) for name in self.fields_read_by(resource))
 
     @classmethod
     def describe(cls) -> list[dict]:

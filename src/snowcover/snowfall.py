@@ -146,7 +146,7 @@ class Snowfall:
             raise ParamError(f"a step must be longer than 0 hours, not {dt}")
         pose, direction = self.posed(self.t + dt)
         params = self.params.replace(direction=direction)
-        snow = renderer.vertex_snow(self.scene, params, control, pose=pose)
+        snow = renderer.inputs.vertex_snow(self.scene, params, control, pose=pose)
         for k, vs in enumerate(snow):
             new = vs.snow.astype(np.float64)
             changed = new != self.fp[k]

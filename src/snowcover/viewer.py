@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import resolve
 from .camera import DEFAULT_AZIMUTH_DEG, DEFAULT_ELEVATION_DEG, DEFAULT_FOV_DEG, Camera
 from .errors import GLError, ParamError, SnowcoverError
 from .srgb import to_uint8
@@ -237,12 +238,12 @@ class Viewer:
     def _brush_radius(self) -> float:
         if self.brush_radius is not None:
             return self.brush_radius
-        return BRUSH_RADIUS_FRACTION * max(self.renderer.sky_map(self.scene, self.params).view.extent)
+        return BRUSH_RADIUS_FRACTION * max(self.renderer.inputs.sky_map(self.scene, self.params).view.extent)
 
     def paint_at(self, world, upload: bool = True):
         """Press the snow away in a round stamp centred on ``world`` (3,) world coordinates
         (``upload`` False: leave the GPU copy for a later upload, as a stroke does)."""
-        sky = self.renderer.sky_map(self.scene, self.params).view
+        sky = self.renderer.inputs.sky_map(self.scene, self.params).view
         uv = (sky.matrix[:3, :3] @ np.asarray(world, dtype=np.float64) + sky.matrix[:3, 3])[:2] * 0.5 + 0.5
         h, w = self.control.shape
         cx, cy = uv[0] * w, (1.0 - uv[1]) * h
@@ -257,7 +258,7 @@ class Viewer:
         falloff = np.clip(1.0 - d2, 0.0, 1.0) ** 2  # smooth edge, zero outside the radius
         self.control[y0:y1, x0:x1] *= 1.0 - self.brush_strength * falloff
         if upload:
-            self.renderer.update_control(self.control)
+            self.renderer.inputs.update_control(self.control)
 
     def paint_stroke(self, points, spacing=None):
         """Stamps along a polyline of world points, ``spacing`` world units apart
@@ -359,15 +360,15 @@ class Viewer:
         prog = self._display
         for unit, (name, tex) in enumerate((("u_color", t["color"]), ("u_snow", t["snow"]),
                                              ("u_normal", t["normal"]),
-                                             ("u_sky_depth", r.sky_map(self.scene, self.params).depth),
-                                             ("u_control", r._control_texture(self.control)))):
+                                             ("u_sky_depth", r.inputs.sky_map(self.scene, self.params).depth),
+                                             ("u_control", r.inputs.control(self.control)))):
             tex.use(unit)
             if name in prog:
                 prog[name].value = unit
         if "u_mode" in prog:
             prog["u_mode"].value = self.mode
         if "u_thickness_max" in prog:
-            prog["u_thickness_max"].value = max(r.thickness(self.scene, self.params), 1e-12)
+            prog["u_thickness_max"].value = max(resolve.thickness(self.scene, self.params), 1e-12)
         self.window.use()
         self.ctx.viewport = (0, 0, *self.window.buffer_size)
         self.ctx.disable(self.ctx.DEPTH_TEST | self.ctx.BLEND)
@@ -448,13 +449,13 @@ class Viewer:
         auto_r = self.brush_radius is None
         radius = self._brush_radius()
         changed, radius = imgui.slider_float("brush radius", radius, radius * 0.1 if auto_r else 1e-6,
-                                             max(self.renderer.sky_map(self.scene, self.params).view.extent) * 0.1)
+                                             max(self.renderer.inputs.sky_map(self.scene, self.params).view.extent) * 0.1)
         if changed:
             self.brush_radius = radius
         _, self.brush_strength = imgui.slider_float("brush strength", self.brush_strength, 0.0, 1.0)
         if imgui.button("clear footprints"):
             self.control[:] = 1.0
-            self.renderer.update_control(self.control)
+            self.renderer.inputs.update_control(self.control)
         imgui.same_line()
         if imgui.button("save control.png"):
             self.save_control("control.png")
@@ -522,12 +523,11 @@ class Viewer:
         return {name: v} if changed else {}
 
     def _auto_value(self, name) -> float:
-        r = self.renderer
         if name == "ring_radius":
-            return r.ring_radius(self.params)
+            return resolve.ring_radius(self.params, resolve.sky_view(self.scene, self.params))
         if name == "thickness":
-            return r.thickness(self.scene, self.params.replace(displacement="method1"))
-        return 1.0 / r.noise_frequency(self.scene, self.params)
+            return resolve.thickness(self.scene, self.params.replace(displacement="method1"))
+        return 1.0 / resolve.noise_frequency(self.scene, self.params)
 
 
 def view(scene, params=None, size=(1280, 800), control=None, frames=None, screenshot=None, ui=True,

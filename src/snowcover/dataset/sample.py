@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-from .. import __version__
+from .. import __version__, resolve
 from ..camera import Camera
 from ..errors import SnowcoverError
 from ..srgb import to_uint8
@@ -201,8 +201,8 @@ class Worker:
             "meshes": [{"instance": i + 1, "name": m.name} for i, m in enumerate(scene.meshes)],
             "camera": camera_record(camera, spec.size),
             "snow": {k: list(v) if isinstance(v, tuple) else v for k, v in draw.params.to_dict().items()},
-            "resolved": {"thickness": r.thickness(scene, draw.params),
-                         "ring_radius": r.ring_radius(draw.params, scene)},
+            "resolved": {"thickness": resolve.thickness(scene, draw.params),
+                         "ring_radius": resolve.ring_radius(draw.params, resolve.sky_view(scene, draw.params))},
             "mask_threshold": spec.mask_threshold,
             "coverage_mean": float(frame.snow[frame.mask].mean()) if frame.mask.any() else 0.0,
             "coco": coco_rle(mask),

@@ -106,3 +106,61 @@ def release_headless_current() -> None:
     display = egl.eglGetCurrentDisplay()
     if display and egl.eglGetCurrentContext():
         egl.eglMakeCurrent(display, None, None, None)
+
+
+class Released:
+    """Stands in for the GL parts of a released renderer: any use is one GLError."""
+
+    def __getattr__(self, name):
+        raise GLError("this Renderer was released (release() or close()); make a new Renderer")
+
+    def __bool__(self) -> bool:
+        return False
+
+
+RELEASED = Released()
+
+
+def release_with_context(state: dict, names: tuple, collected: bool = False) -> None:
+    """Free the GL objects ``state[name]`` (each with ``release()``) of an object, given its
+    attribute dict, and the context it made.
+
+    ``state`` holds ``ctx``, ``_owns_ctx`` (whether the object made it) and ``_egl_context``
+    (its EGL handle, None for a window's GLX context). Run once, by a ``release()`` or when
+    a dropped object is collected (``collected``: at any moment, maybe in the middle of
+    another renderer's work): the EGL context current before is current again afterwards
+    (unless it was this one), and the objects are deleted only when this context did become
+    current, so no other context loses objects of the same names. A context handed in (a
+    window's) is never released, and never made current by the collector (its window may be
+    gone by then: its objects are freed here only if it is current anyway, else with it).
+    """
+    ctx = state.get("ctx")
+    if ctx is None:
+        return
+    state["ctx"] = None  # from here on the object is released, whatever happens below
+    owned = state.get("_owns_ctx", False)
+    mine = state.get("_egl_context")
+    before = egl_current()
+    try:
+        usable = False
+        if collected and not owned and (mine is None or before is None or before[3] != mine):
+            pass  # the host's context, not current: leave it alone
+        elif not isinstance(ctx.mglo, moderngl.InvalidObject):  # a window may have gone first
+            ctx.__enter__()
+            now = egl_current()
+            # did this context become current? (its handle, for an EGL one; no EGL context
+            # at all, for a window's GLX one)
+            usable = (now is not None and now[3] == mine) if mine is not None else now is None
+        if usable:
+            for name in names:
+                if state.get(name) is not None:
+                    state[name].release()
+    finally:
+        for name in names:  # keep no GPU wrappers or data alive; a use is one clear error
+            state[name] = RELEASED
+        if before is not None and before[3] != mine:
+            egl_make_current(before)  # another renderer's context: current again
+        elif owned:
+            egl_make_current(None)  # this one: not current, so destroying it frees it now
+        if owned:
+            ctx.release()

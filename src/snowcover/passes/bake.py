@@ -64,9 +64,11 @@ def _fill(colour: np.ndarray, cover: np.ndarray, covered: np.ndarray):
     return colour[rows, cols], cover[rows, cols]
 
 
-def bake_mesh(ctx, programs, mesh, model, params, inputs, side: int):
+def bake_mesh(kit, mesh, model, params, inputs, side: int):
     """(layout or None, colour (side, side, 4) uint8 sRGB, cover (side, side) uint8): the
-    snow of ``mesh`` (posed by ``model``, or None) baked into its texture layout."""
+    snow of ``mesh`` (posed by ``model``, or None) baked into its texture layout.
+    ``kit``: gl.kit.Kit; ``inputs``: passes.surface.SurfaceInputs of the scene."""
+    ctx, programs = kit.ctx, kit.programs
     layout = _layout(mesh)
     if layout is None:
         return None, None, None
@@ -126,21 +128,21 @@ def bake_mesh(ctx, programs, mesh, model, params, inputs, side: int):
     return (bake_uv, vmap, faces), colour, to_uint8(value)
 
 
-def bake_meshes(scene, meshes: list, renderer, params, side, control=None, pose=None) -> list:
+def bake_meshes(kit, inputs, scene, meshes: list, params, side, pose=None) -> list:
     """The exported meshes (export.SnowyMesh, one per mesh of ``scene``) with the snow
     baked into a texture of ``side`` texels (None: each mesh's own texture's size, else
     DEFAULT_BAKE_SIDE): the base colour replaces the vertex colours, and each gets its
     coverage texture (``coverage``). A mesh that cannot be laid out (no uvs, no xatlas)
-    keeps its vertex colours, with a warning."""
+    keeps its vertex colours, with a warning. ``inputs``: passes.surface.SurfaceInputs of
+    ``scene`` for ``params`` (PassInputs.surface)."""
     if side is not None and not 1 <= side <= MAX_BAKE_SIDE:
         raise ParamError(f"--bake must be in [1, {MAX_BAKE_SIDE}] texels a side, not {side}")
-    inputs = renderer.surface_inputs(scene, params, control, pose)
-    renderer.ctx.__enter__()
+    kit.make_current()
     out = []
     models = [None] * len(scene.meshes) if pose is None else pose.transforms
     for mesh, snowy, model in zip(scene.meshes, meshes, models):
         size = side or (max(mesh.texture.shape[:2]) if mesh.texture is not None else DEFAULT_BAKE_SIDE)
-        layout, colour, cover = bake_mesh(renderer.ctx, renderer.programs, mesh, model, params, inputs, int(size))
+        layout, colour, cover = bake_mesh(kit, mesh, model, params, inputs, int(size))
         if layout is None:
             warnings.warn(f"mesh {mesh.name!r} has no texture layout to bake into (install xatlas: pip "
                           "install 'snowcover[bake]'); it keeps the snow in its vertex colours",

@@ -19,13 +19,13 @@ from . import surface
 VALUES_BYTES = 16
 
 
-def gpu_vertex_snow(ctx: moderngl.Context, programs, gpu_scene, params, inputs, fbo,
-                    support: bool = False) -> list[np.ndarray]:
+def gpu_vertex_snow(kit, gpu_scene, params, inputs, support: bool = False) -> list[np.ndarray]:
     """One (n, 4) float32 array (f_e, f_inc, f_p, w) per mesh of ``gpu_scene``; with
     ``support``, w is the world width of the surface under each vertex (the twin of
-    ``vertex_snow.support_width``, -1 where unlimited), else -1. ``fbo``: any complete
-    framebuffer (a headless context has none by default, and a draw needs one bound even
-    when nothing is rasterised)."""
+    ``vertex_snow.support_width``, -1 where unlimited), else -1. ``kit``: gl.kit.Kit (its
+    1x1 framebuffer is bound: a headless context has none, and a draw needs one even when
+    nothing is rasterised)."""
+    ctx, programs = kit.ctx, kit.programs
     defines = surface.defines(params, write_aovs=False, control=inputs.has_control)
     defines = {k: defines[k] for k in ("RING_SAMPLES", "NOISE_OCTAVES", "NOISE_LOOKUPS", "PACKED_RING",
                                          "HAS_CONTROL", "RIM_BLOCKER", "SLIDE")}
@@ -42,7 +42,7 @@ def gpu_vertex_snow(ctx: moderngl.Context, programs, gpu_scene, params, inputs, 
         prog["u_support_tolerance"].value = support_tolerance(view.extent, size, view.depth_range)
         prog["u_support_share"].value = SUPPORT_SHARE
     out = []
-    with ctx.scope(fbo):  # the scope restores the previous binding, so fbo may be released later
+    with ctx.scope(kit.bound()):  # the scope restores the previous binding
         for mesh, vao in zip(gpu_scene.meshes, gpu_scene.vertex_arrays(prog, indexed=False)):
             mesh.set_uniforms(prog)
             buf = ctx.buffer(reserve=mesh.vertices * VALUES_BYTES)

@@ -4,9 +4,55 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..frame import Frame
+
 
 def read_rgba(fbo, attachment: int, size) -> np.ndarray:
     """(h, w, 4) float32 from colour attachment ``attachment``, top row first."""
     w, h = size
     raw = fbo.read(components=4, attachment=attachment, dtype="f4")
     return np.frombuffer(raw, dtype=np.float32).reshape(h, w, 4)[::-1]
+
+
+def read_image(fbo, size) -> np.ndarray:
+    """(h, w, 3) uint8 sRGB from the 8-bit image target, top row first."""
+    w, h = size
+    return np.frombuffer(fbo.read(components=3), np.uint8).reshape(h, w, 3)[::-1]
+
+
+def read_frame(fbo, size, timeline: bool) -> Frame:
+    """A Frame from the four intermediate targets of a draw (gl.targets.Targets.aov):
+    colour (linear RGB, a snowfall's A in alpha), snow (f_p, f_e, f_inc, mesh index + 1),
+    position (xyz, view depth), normal (xyz, thickness). ``timeline``: the draw was a
+    snowfall's instant (``exposure_time`` is read)."""
+    color = read_rgba(fbo, 0, size)
+    snow = read_rgba(fbo, 1, size)
+    pos = read_rgba(fbo, 2, size)
+    nrm = read_rgba(fbo, 3, size)
+    mask = snow[..., 3] > 0.5  # coverage: the mesh's index + 1, 0 on background
+    instance = np.where(mask, np.rint(snow[..., 3]) - 1.0, -1.0).astype(np.int32)
+    position = np.where(mask[..., None], pos[..., :3], np.nan).astype(np.float32)
+    depth = np.where(mask, pos[..., 3], np.inf).astype(np.float32)
+    normal = np.where(mask[..., None], nrm[..., :3], 0.0).astype(np.float32)
+    thickness = np.where(mask, np.maximum(nrm[..., 3], 0.0), 0.0).astype(np.float32)  # (rounding: -1e-6)
+    hours = np.where(mask, color[..., 3], 0.0).astype(np.float32) if timeline else None
+    return Frame(
+        color=np.ascontiguousarray(np.clip(color[..., :3], 0.0, 1.0)),
+        mask=mask,
+        snow=np.where(mask, snow[..., 0], 0.0).astype(np.float32),
+        exposure=np.where(mask, snow[..., 1], 0.0).astype(np.float32),
+        inclination=np.where(mask, snow[..., 2], 0.0).astype(np.float32),
+        position=position, normal=normal, depth=depth, thickness=thickness, instance=instance,
+        exposure_time=hours)
+
+
+def read_world_point(fbo, size, x: int, y: int):
+    """World position (3,) float64 under pixel (x, y) (top row 0) of the intermediates, or
+    None on background."""
+    h = size[1]
+    view = (int(x), h - 1 - int(y), 1, 1)
+    raw = fbo.read(viewport=view, components=4, attachment=2, dtype="f4")
+    cov = fbo.read(viewport=view, components=4, attachment=1, dtype="f4")
+    if np.frombuffer(cov, np.float32)[3] < 0.5:
+        return None
+    return np.frombuffer(raw, np.float32)[:3].astype(np.float64)

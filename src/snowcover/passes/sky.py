@@ -42,18 +42,18 @@ class SkyMap:
         self.depth.release()
 
 
-def render_sky_map(ctx: moderngl.Context, programs, gpu_scene, direction, size: int,
-                   white: moderngl.Texture, fit_points=None, reuse: SkyMap | None = None,
+def render_sky_map(kit, gpu_scene, direction, size: int, fit_points=None, reuse: SkyMap | None = None,
                    only=None, base: SkyMap | None = None, restore=None, view: SkyView | None = None) -> SkyMap:
     """Render the scene's depth seen along ``direction`` into a size x size map, fitted
     tightly to the scene's vertices (or to ``fit_points`` (k, 3): a snowfall fits it to
     everywhere its meshes go, so the map's texels stay put while one moves), each mesh in
-    its pose (``GpuScene.set_pose``). ``reuse``: a map whose texture is drawn over again
+    its pose (``GpuScene.set_pose``); ``kit``: gl.kit.Kit. ``reuse``: a map whose texture is drawn over again
     (released at another size); ``only``: per mesh, whether to draw it (default all);
     ``base``: a map of the same fit to start from instead of an empty one (the meshes that
     stay, drawn once, under the ones that move); ``restore``: (x0, y0, x1, y1) texels, the
     only part of ``reuse`` to take from ``base`` again (where the moving meshes were: the
     rest of ``reuse`` already holds ``base``)."""
+    ctx, programs = kit.ctx, kit.programs
     if view is None:  # (given: the projection of a map it was fitted for already)
         points = gpu_scene.scene.all_positions() if fit_points is None else fit_points
         view = SkyView.fit(points, direction)
@@ -76,11 +76,11 @@ def render_sky_map(ctx: moderngl.Context, programs, gpu_scene, direction, size: 
             if x1 > x0 and y1 > y0:
                 ctx.scissor = (x0, y0, x1 - x0, y1 - y0)
                 try:
-                    _copy_depth(ctx, programs, base.depth)
+                    _copy_depth(kit, base.depth)
                 finally:
                     ctx.scissor = None
         else:
-            _copy_depth(ctx, programs, base.depth)
+            _copy_depth(kit, base.depth)
         for i, mesh in enumerate(gpu_scene.meshes):
             if only is not None and not only[i]:
                 continue
@@ -89,7 +89,7 @@ def render_sky_map(ctx: moderngl.Context, programs, gpu_scene, direction, size: 
             prog["u_sky_matrix"].write(gl_bytes(view.matrix))
             mesh.set_uniforms(prog)
             if cutout:
-                (mesh.texture if mesh.texture is not None else white).use(0)
+                (mesh.texture if mesh.texture is not None else kit.white).use(0)
                 prog["u_albedo"].value = 0
                 prog["u_alpha_cutoff"].value = mesh.alpha_cutoff
             gpu_scene.vertex_array(i, prog).render(moderngl.TRIANGLES)
@@ -118,18 +118,16 @@ def union(a: tuple, b: tuple) -> tuple:
     return (min(a[0], b[0]), min(a[1], b[1]), max(a[2], b[2]), max(a[3], b[3]))
 
 
-def _copy_depth(ctx, programs, depth: moderngl.Texture):
+def _copy_depth(kit, depth: moderngl.Texture):
     """Write ``depth`` into the bound framebuffer's depth, texel for texel."""
-    prog = programs.get("sky_copy.glsl", pin=True)
+    prog = kit.programs.get("sky_copy.glsl", pin=True)
     depth.use(0)
     prog["u_depth"].value = 0
-    ctx.depth_func = "1"  # always: every texel written
+    kit.ctx.depth_func = "1"  # always: every texel written
     try:
-        vao = ctx.vertex_array(prog, [])
-        vao.render(moderngl.TRIANGLES, vertices=3)
-        vao.release()
+        kit.empty_vao(prog).render(moderngl.TRIANGLES, vertices=3)
     finally:
-        ctx.depth_func = "<"
+        kit.ctx.depth_func = "<"
 
 
 def ring_offsets(ring_samples: int, radius_world: float, extent, size: int) -> np.ndarray:
@@ -143,8 +141,9 @@ def ring_offsets(ring_samples: int, radius_world: float, extent, size: int) -> n
     return np.rint(np.clip(off, -2 * size, 2 * size)).astype(np.int32)
 
 
-def pack_ring(ctx: moderngl.Context, programs, sky: SkyMap, offsets: np.ndarray) -> list:
+def pack_ring(kit, sky: SkyMap, offsets: np.ndarray) -> list:
     """§6: RGBA float textures holding the map's depth at the ring offsets, four a texel."""
+    ctx, programs = kit.ctx, kit.programs
     k = len(offsets)
     blocks = (k + 3) // 4
     textures = []
@@ -158,10 +157,8 @@ def pack_ring(ctx: moderngl.Context, programs, sky: SkyMap, offsets: np.ndarray)
     prog["u_ring"].write(offsets.astype(np.int32).tobytes())
     sky.depth.use(0)
     prog["u_sky_depth"].value = 0
-    vao = ctx.vertex_array(prog, [])
     with ctx.scope(fbo):
         ctx.viewport = (0, 0, sky.size, sky.size)
-        vao.render(moderngl.TRIANGLES, vertices=3)
-    vao.release()
+        kit.empty_vao(prog).render(moderngl.TRIANGLES, vertices=3)
     fbo.release()
     return textures

@@ -143,14 +143,15 @@ def near_reach(camera, aspect: float) -> float:
     return camera.near * math.sqrt(1.0 + t * t * (1.0 + aspect * aspect))
 
 
-def draw(ctx, programs, gpu_scene, pass_defines: dict, setup, camera=None, aspect: float = 1.0,
+def draw(kit, gpu_scene, pass_defines: dict, setup, camera=None, aspect: float = 1.0,
          program: str = "surface.glsl", thickness: float = 0.0):
     """Draw every mesh, in scene order, into the bound framebuffer, each with the variant
     of ``program`` (surface.glsl, or gbuffer.glsl for deferred shading) made for what it
     has (``GpuMesh.defines``). ``setup(prog)`` sets the per-pass uniforms, once for each
     program used. With ``camera``, back faces of closed meshes seen from outside are
     skipped (``GpuMesh.may_cull``; ``thickness``: how far method 1 moves the surface out):
-    the image is the same, the work smaller."""
+    the image is the same, the work smaller. ``kit``: gl.kit.Kit."""
+    ctx, programs = kit.ctx, kit.programs
     ready = set()
     margin = near_reach(camera, aspect) + thickness if camera is not None else 0.0
     if camera is not None:  # whatever a host application left set
@@ -177,14 +178,14 @@ def draw(ctx, programs, gpu_scene, pass_defines: dict, setup, camera=None, aspec
     ctx.disable(moderngl.CULL_FACE)
 
 
-def resolve(ctx, programs, camera, aspect: float, size, params, inputs: SurfaceInputs, gbuffer,
-            write_aovs: bool, empty_vao_cache: dict, timeline: bool = False):
+def resolve(kit, camera, aspect: float, size, params, inputs: SurfaceInputs, gbuffer,
+            write_aovs: bool, timeline: bool = False):
     """Deferred shading's second pass into the bound framebuffer (whose depth is the
     geometry pass's): one full-screen triangle, the snow of each covered pixel.
     ``gbuffer``: the two textures written by gbuffer.glsl (three with ``timeline``: the
     object-space point and residual)."""
     d = defines(params, write_aovs, control=inputs.has_control, timeline=timeline)
-    prog = programs.get("resolve.glsl", **{k: v for k, v in d.items() if k not in ("SNOW", "DISPLACE", "LAYER")})
+    prog = kit.programs.get("resolve.glsl", **{k: v for k, v in d.items() if k not in ("SNOW", "DISPLACE", "LAYER")})
     view_proj = camera.projection(aspect) @ camera.view()
     _set(prog, "u_inverse_view_proj", gl_bytes(np.linalg.inv(view_proj)))
     _set(prog, "u_viewport", (float(size[0]), float(size[1])))
@@ -194,7 +195,15 @@ def resolve(ctx, programs, camera, aspect: float, size, params, inputs: SurfaceI
     for unit, name, tex in zip(UNIT_GBUFFER, GBUFFER_SAMPLERS + ("u_gbuffer_object",), gbuffer):
         tex.use(unit)
         _set(prog, name, unit)
-    vao = empty_vao_cache.get(prog.glo)
-    if vao is None:
-        vao = empty_vao_cache[prog.glo] = ctx.vertex_array(prog, [])
-    vao.render(moderngl.TRIANGLES, vertices=3)
+    kit.empty_vao(prog).render(moderngl.TRIANGLES, vertices=3)
+
+
+def forward(kit, gpu_scene, camera, aspect: float, params, inputs: SurfaceInputs, timeline: bool = False,
+            **switches) -> None:
+    """The paper's single forward pass (or one layer of method 2: ``switches`` are those of
+    ``defines``) into the bound framebuffer."""
+    # method 2's layer is displaced along f_inc-weighted normals and may fold: no culling
+    cull = camera if switches.get("layer", 0) != 2 else None
+    draw(kit, gpu_scene, defines(params, control=inputs.has_control, timeline=timeline, **switches),
+         lambda prog: set_uniforms(prog, camera, aspect, params, inputs),
+         camera=cull, aspect=aspect, thickness=inputs.thickness if switches.get("displace", 0) == 1 else 0.0)

@@ -1,0 +1,85 @@
+"""The kit every pass is handed: a context, its programs, the textures all passes share.
+
+Passes are functions of (kit, explicit inputs); none is handed a renderer. The renderer
+makes one kit for its context and releases it with it.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import moderngl
+
+from ..errors import GLError
+from .programs import ProgramCache
+
+#: The stand-in texture of meshes without one and of "no control map": one white texel, RGBA8.
+WHITE_TEXEL = bytes([255, 255, 255, 255])
+
+
+def current(method):
+    """Make the kit's context current before ``method`` of an object with a ``kit``: several
+    contexts (renderers, a window) may live in one process, and GL calls go to whichever is
+    current. It stays current afterwards, so GL objects a caller holds keep working."""
+
+    @functools.wraps(method)
+    def wrapper(self, *args, **kwargs):
+        self.kit.make_current()
+        return method(self, *args, **kwargs)
+
+    return wrapper
+
+
+class Kit:
+    """ctx: the moderngl context; programs: its ProgramCache; white: a 1x1 white RGBA8
+    texture. ``empty_vao(program)``: a vertex array without buffers for ``program`` (a
+    full-screen pass), kept until the program is evicted; ``bound()``: a complete 1x1
+    framebuffer, for draws that rasterise nothing (transform feedback needs one bound)."""
+
+    def __init__(self, ctx: moderngl.Context):
+        self.ctx = ctx
+        self.released = False
+        self.programs = ProgramCache(ctx)
+        self.white = ctx.texture((1, 1), 4, WHITE_TEXEL)
+        self.empty_vaos: dict = {}
+        self._bound = None
+        self.programs.on_evict(self._forget)
+
+    @property
+    def kit(self) -> "Kit":
+        return self
+
+    def make_current(self) -> None:
+        """Make the context current (GLError once the kit is released)."""
+        if self.released:
+            raise GLError("this Renderer was released (release() or close()); make a new Renderer")
+        self.ctx.__enter__()  # eglMakeCurrent; deliberately not undone on return
+
+    def bound(self) -> moderngl.Framebuffer:
+        if self._bound is None:
+            self._bound = self.ctx.framebuffer(color_attachments=[self.ctx.texture((1, 1), 4)])
+        return self._bound
+
+    def empty_vao(self, program) -> moderngl.VertexArray:
+        vao = self.empty_vaos.get(program.glo)
+        if vao is None:
+            vao = self.empty_vaos[program.glo] = self.ctx.vertex_array(program, [])
+        return vao
+
+    def _forget(self, program) -> None:
+        vao = self.empty_vaos.pop(program.glo, None)
+        if vao is not None:
+            vao.release()
+
+    def release(self) -> None:
+        """Release the empty VAOs, the textures and every program (the context stays)."""
+        self.released = True
+        for vao in self.empty_vaos.values():
+            vao.release()
+        self.empty_vaos.clear()
+        if self._bound is not None:
+            for tex in self._bound.color_attachments:
+                tex.release()
+            self._bound.release()
+        self.white.release()
+        self.programs.release()
