@@ -13,21 +13,21 @@ Esc quit.
 from __future__ import annotations
 
 import math
-import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from . import resolve
 from .camera import DEFAULT_AZIMUTH_DEG, DEFAULT_ELEVATION_DEG, DEFAULT_FOV_DEG, Camera
-from .errors import GLError, ParamError, SnowcoverError
+from .errors import ParamError
 from .srgb import to_uint8
+from . import resolve
+from .brush import stamp
+from .panel import draw_panel
+from .window import has_display, open_window
 from .params import SnowParams
 
-#: View modes, in the order of the keys 1..7 and of display.glsl's u_mode.
-VIEW_MODES = ("final", "f_p", "f_e", "f_inc", "thickness", "occlusion map", "control map")
 #: Side of the control map the brush paints into, texels.
 CONTROL_SIZE = 1024
 #: Orbit speed, degrees per pixel of mouse motion; zoom factor per wheel step.
@@ -39,31 +39,6 @@ BRUSH_RADIUS_FRACTION = 0.01
 BRUSH_STRENGTH = 0.8
 #: How often the title's frame rate is refreshed, seconds.
 TITLE_REFRESH_S = 0.5
-
-INSTALL_HINT = ("the viewer needs its extras: pip install 'snowcover[view]' "
-                "(moderngl-window, pyglet, imgui-bundle)")
-DISPLAY_HINT = ("no display to open a window on: give --frames N --screenshot FILE to draw "
-                "without one (through EGL), run it under a virtual display (xvfb-run -a "
-                "snowcover view ...), or use 'snowcover render' for headless images")
-#: The window classes of moderngl-window: a real window (pyglet), or an offscreen
-#: framebuffer in a standalone EGL context, for scripted frames on a machine without a display.
-WINDOW_CLASS = "moderngl_window.context.pyglet.Window"
-HEADLESS_WINDOW_CLASS = "moderngl_window.context.headless.Window"
-
-
-def _headless_keys():
-    """moderngl-window's headless window names no keys; the viewer's own are given codes
-    here so its handlers (and scripts driving them) work the same without a window system."""
-    from moderngl_window.context.base import BaseKeys
-
-    names = ["ESCAPE", "R", "F", "P", "H", "S"] + [f"NUMBER_{i}" for i in range(1, 8)]
-    return type("HeadlessKeys", (BaseKeys,), {n: i + 1 for i, n in enumerate(names)})
-
-
-def has_display() -> bool:
-    """Whether a window system is reachable by name (X11's DISPLAY or Wayland's)."""
-    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
-
 
 @dataclass
 class Orbit:
@@ -81,14 +56,6 @@ class Orbit:
         return Camera(tuple(self.target + offset), tuple(self.target), self.fov)  # clip planes: fitted
 
 
-def _toolkit():
-    try:
-        import moderngl_window  # noqa: F401
-        from imgui_bundle import imgui  # noqa: F401
-    except ImportError as e:
-        raise GLError(f"{INSTALL_HINT} ({e.name} is missing)") from e
-
-
 class Viewer:
     """A window showing ``scene`` with live snow. ``frames``-driven for scripts and tests."""
 
@@ -101,39 +68,13 @@ class Viewer:
         (moderngl-window's headless window) instead of a window: no display needed, no
         input events from a window system (the handlers can still be called), the same
         Renderer, passes and panel."""
-        _toolkit()
-        import moderngl_window as mglw
-        from imgui_bundle import imgui
-        from moderngl_window.conf import settings
+        from imgui_bundle import imgui  # (open_window checks the toolkit first)
         from moderngl_window.integrations.imgui_bundle import ModernglWindowRenderer
 
         from .renderer import Renderer
 
-        settings.WINDOW.update({"class": HEADLESS_WINDOW_CLASS if headless else WINDOW_CLASS,
-                                "gl_version": (3, 3), "size": tuple(size), "title": "snowcover",
-                                "vsync": False, "resizable": True, "aspect_ratio": None,
-                                "samples": 0, "backend": "egl" if headless else None})
-        from .gl.context import release_headless_current
-
         self.headless = headless
-        if not headless:
-            release_headless_current()
-        try:
-            self.window = mglw.create_window_from_settings()
-        except Exception as e:  # pyglet raises its own NoSuchDisplayException and friends
-            if headless:
-                from .gl.context import NO_GL_HINT
-
-                raise GLError(f"no OpenGL 3.3 context through EGL ({str(e).strip() or type(e).__name__}): "
-                              f"{NO_GL_HINT}") from e
-            text = str(e).strip() or type(e).__name__
-            if "display" in text.lower() or "connect to" in text.lower():
-                shown = os.environ.get("DISPLAY")  # pyglet's own text says "None" either way
-                detail = f"cannot connect to display {shown}" if shown else "DISPLAY is not set"
-                raise GLError(f"{DISPLAY_HINT} ({detail})") from e
-            raise GLError(f"cannot open an OpenGL 3.3 window ({text}): {DISPLAY_HINT}") from e
-        if headless:
-            self.window.keys = _headless_keys()
+        self.window = open_window(size, headless)
         self.ctx = self.window.ctx
         self.scene = scene
         self.params = params or SnowParams()
@@ -235,7 +176,7 @@ class Viewer:
         return self.orbit.camera(self.scene)
 
     # --- painting (§8) --------------------------------------------------------------------------
-    def _brush_radius(self) -> float:
+    def brush_radius_world(self) -> float:
         if self.brush_radius is not None:
             return self.brush_radius
         return BRUSH_RADIUS_FRACTION * max(self.renderer.inputs.sky_map(self.scene, self.params).view.extent)
@@ -243,27 +184,15 @@ class Viewer:
     def paint_at(self, world, upload: bool = True):
         """Press the snow away in a round stamp centred on ``world`` (3,) world coordinates
         (``upload`` False: leave the GPU copy for a later upload, as a stroke does)."""
-        sky = self.renderer.inputs.sky_map(self.scene, self.params).view
-        uv = (sky.matrix[:3, :3] @ np.asarray(world, dtype=np.float64) + sky.matrix[:3, 3])[:2] * 0.5 + 0.5
-        h, w = self.control.shape
-        cx, cy = uv[0] * w, (1.0 - uv[1]) * h
-        rx = self._brush_radius() / sky.extent[0] * w
-        ry = self._brush_radius() / sky.extent[1] * h
-        x0, x1 = int(max(cx - rx - 1, 0)), int(min(cx + rx + 2, w))
-        y0, y1 = int(max(cy - ry - 1, 0)), int(min(cy + ry + 2, h))
-        if x0 >= x1 or y0 >= y1:
-            return
-        yy, xx = np.mgrid[y0:y1, x0:x1]
-        d2 = ((xx + 0.5 - cx) / rx) ** 2 + ((yy + 0.5 - cy) / ry) ** 2
-        falloff = np.clip(1.0 - d2, 0.0, 1.0) ** 2  # smooth edge, zero outside the radius
-        self.control[y0:y1, x0:x1] *= 1.0 - self.brush_strength * falloff
+        view = self.renderer.inputs.sky_map(self.scene, self.params).view
+        stamp(self.control, view, world, self.brush_radius_world(), self.brush_strength)
         if upload:
             self.renderer.inputs.update_control(self.control)
 
     def paint_stroke(self, points, spacing=None):
         """Stamps along a polyline of world points, ``spacing`` world units apart
         (default half the brush radius)."""
-        step = spacing or self._brush_radius() * 0.5
+        step = spacing or self.brush_radius_world() * 0.5
         pts = [np.asarray(p, dtype=np.float64) for p in points]
         for a, b in zip(pts[:-1], pts[1:]):
             n = max(1, int(math.ceil(np.linalg.norm(b - a) / step)))
@@ -424,110 +353,8 @@ class Viewer:
         self.renderer.release()
         self.window.destroy()
 
-    # --- the panel ------------------------------------------------------------------------------
     def _panel(self):
-        imgui = self.imgui
-        imgui.new_frame()
-        imgui.set_next_window_pos(imgui.ImVec2(8, 8), imgui.Cond_.first_use_ever)
-        imgui.set_next_window_size(imgui.ImVec2(340, 620), imgui.Cond_.first_use_ever)
-        imgui.begin("snowcover")
-        imgui.text(f"{self.renderer.info['renderer']}")
-        imgui.text(f"{self.frame_ms:.1f} ms  ({1000.0 / max(self.frame_ms, 1e-3):.0f} fps)  "
-                   f"sky maps made: {self.renderer.stats['sky']}")
-        if self.timeline is not None:
-            tl = self.timeline
-            changed, t = imgui.slider_float("time (h)", self.time_h, 0.0, tl.duration_h)
-            if changed:
-                self.set_time(t)
-            _, self.playing = imgui.checkbox("play", self.playing)
-            changed, rate = imgui.slider_float("snowfall (m/h)", tl.rate_m_per_h, 0.0, max(tl.rate_m_per_h * 4, 0.01))
-            if changed:
-                self.set_rate(rate)
-            imgui.text(f"cover after {tl.cover_h:g} h of full exposure; {self.fall.steps_taken if self.fall else 0} steps")
-        _, self.mode = imgui.combo("view", self.mode, list(VIEW_MODES))
-        _, self.paint = imgui.checkbox("paint footprints (P)", self.paint)
-        auto_r = self.brush_radius is None
-        radius = self._brush_radius()
-        changed, radius = imgui.slider_float("brush radius", radius, radius * 0.1 if auto_r else 1e-6,
-                                             max(self.renderer.inputs.sky_map(self.scene, self.params).view.extent) * 0.1)
-        if changed:
-            self.brush_radius = radius
-        _, self.brush_strength = imgui.slider_float("brush strength", self.brush_strength, 0.0, 1.0)
-        if imgui.button("clear footprints"):
-            self.control[:] = 1.0
-            self.renderer.inputs.update_control(self.control)
-        imgui.same_line()
-        if imgui.button("save control.png"):
-            self.save_control("control.png")
-        changes = {}
-        for d in SnowParams.describe():
-            changes.update(self._field(d))
-        imgui.end()
-        imgui.render()
-        self.ui.render(imgui.get_draw_data())
-        if changes:
-            try:
-                self.set_params(**changes)
-            except SnowcoverError:
-                pass  # a slider cannot leave its range; a typed value might: keep the last good
-
-    def _field(self, d) -> dict:
-        imgui = self.imgui
-        name, value = d["name"], getattr(self.params, d["name"])
-        lo, hi = d["range"]
-        if d["choices"]:
-            items = list(d["choices"])
-            changed, i = imgui.combo(name, items.index(value), items)
-            return {name: items[i]} if changed else {}
-        if isinstance(d["default"], bool):
-            changed, v = imgui.checkbox(name, value)
-            return {name: v} if changed else {}
-        if name == "direction":
-            tilt = math.degrees(math.acos(max(-1.0, min(1.0, -value[1]))))
-            az = math.degrees(math.atan2(value[0], value[2])) if tilt > 1e-6 else 0.0
-            c1, tilt = imgui.slider_float("wind tilt (deg)", tilt, 0.0, 80.0)
-            c2, az = imgui.slider_float("wind towards (deg)", az, -180.0, 180.0)
-            if c1 or c2:
-                t, a = math.radians(tilt), math.radians(az)
-                return {name: (math.sin(t) * math.sin(a), -math.cos(t), math.sin(t) * math.cos(a))}
-            return {}
-        if isinstance(d["default"], tuple):
-            if "RGB" in d["unit"]:
-                changed, v = imgui.color_edit3(name, list(value))
-            else:
-                changed, v = imgui.drag_float3(name, list(value), 0.01)
-            return {name: tuple(v)} if changed else {}
-        if name == "seed":
-            changed, v = imgui.input_int(name, value)
-            return {name: max(0, v)} if changed else {}
-        if name == "map_size":
-            sizes = sorted({256, 512, 1024, 2048, 4096, 8192, value})  # the current one too
-            i = sizes.index(value)
-            changed, i = imgui.combo(name, i, [str(s) for s in sizes])
-            return {name: sizes[i]} if changed else {}
-        if isinstance(d["default"], int):
-            changed, v = imgui.slider_int(name, value, lo, hi)
-            return {name: v} if changed else {}
-        # floats; open-ended ones (None = automatic) get a checkbox and a scene-sized range
-        span = {"ring_radius": 0.1, "thickness": 0.1, "noise_tile": 2.0}.get(name)
-        if d["default"] is None:
-            auto = value is None
-            c1, auto = imgui.checkbox(f"auto {name}", auto)
-            if auto:
-                return {name: None} if c1 else {}
-            current = value if value is not None else self._auto_value(name)
-            c2, v = imgui.slider_float(name, current, 0.0, span * self.scene.radius * 2.0)
-            return {name: v} if (c1 or c2) else {}
-        top = hi if hi is not None else value * 4 + 1
-        changed, v = imgui.slider_float(name, value, lo if lo is not None else 0.0, top)
-        return {name: v} if changed else {}
-
-    def _auto_value(self, name) -> float:
-        if name == "ring_radius":
-            return resolve.ring_radius(self.params, resolve.sky_view(self.scene, self.params))
-        if name == "thickness":
-            return resolve.thickness(self.scene, self.params.replace(displacement="method1"))
-        return 1.0 / resolve.noise_frequency(self.scene, self.params)
+        draw_panel(self)
 
 
 def view(scene, params=None, size=(1280, 800), control=None, frames=None, screenshot=None, ui=True,
