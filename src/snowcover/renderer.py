@@ -10,7 +10,6 @@ renderer dropped without release() is released when it is collected.
 
 from __future__ import annotations
 
-import functools
 import time
 import weakref
 from dataclasses import replace
@@ -20,8 +19,8 @@ import moderngl
 from .camera import Camera
 from .errors import GLError, ParamError
 from .frame import Frame
-from .gl.context import create_context, describe, egl_current, release_with_context
-from .gl.kit import Kit
+from .gl.context import create_context, describe, egl_current, max_image_side, release_with_context
+from .gl.kit import Kit, current
 from .gl.targets import Targets
 from .heap import fix_mmap_threshold
 from .params import SnowParams
@@ -29,7 +28,7 @@ from .passes import readback, surface
 from .passes.accumulate import upload_instant
 from .passes.deferred import draw_deferred
 from .passes.inputs import PassInputs
-from .resolve import MAX_IMAGE_SIDE, check_image_size
+from .resolve import check_image_size
 
 #: GL_FRAMEBUFFER_SRGB: writes to an sRGB target are encoded (and blended) by the GPU.
 GL_FRAMEBUFFER_SRGB = 0x8DB9
@@ -37,20 +36,6 @@ GL_FRAMEBUFFER_SRGB = 0x8DB9
 GL_PARTS = ("_targets", "inputs", "kit")
 #: ``stats`` names: how many times each cached thing was made (for tests and the viewer).
 STATS = {"sky": "sky", "ring": "ring", "noise": "noise", "upload": "scene", "vertex_snow": "vertex_snow"}
-
-
-def _current(method):
-    """Make this renderer's context current before ``method`` (gl.kit.current's twin, with
-    the error a released renderer gives)."""
-
-    @functools.wraps(method)
-    def wrapper(self, *args, **kwargs):
-        if self.ctx is None:
-            raise GLError("this Renderer was released (release() or close()); make a new Renderer")
-        self.ctx.__enter__()  # eglMakeCurrent; deliberately not undone on return
-        return method(self, *args, **kwargs)
-
-    return wrapper
 
 
 class Renderer:
@@ -103,25 +88,22 @@ class Renderer:
         return {name: self.inputs.cache.made[resource] for name, resource in STATS.items()}
 
     @property
-    @_current
+    @current
     def info(self) -> dict:
         return describe(self.ctx)
 
-    @_current
+    @current
     def gl_error(self) -> str:
         """The context's error flag ("GL_NO_ERROR" when all is well)."""
         return self.ctx.error
 
     @property
-    @_current
+    @current
     def max_image_side(self) -> int:
         """The largest image side this GL draws: its texture, renderbuffer and viewport limits."""
-        info = self.ctx.info
-        dims = info.get("GL_MAX_VIEWPORT_DIMS", (MAX_IMAGE_SIDE, MAX_IMAGE_SIDE))
-        return int(min(MAX_IMAGE_SIDE, info.get("GL_MAX_TEXTURE_SIZE", MAX_IMAGE_SIDE),
-                       info.get("GL_MAX_RENDERBUFFER_SIZE", MAX_IMAGE_SIDE), *dims))
+        return max_image_side(self.ctx)
 
-    @_current
+    @current
     def resize(self, size):
         """Draw at (width, height) pixels from now on (new targets; the caches stay)."""
         w, h = check_image_size(size)
@@ -143,7 +125,7 @@ class Renderer:
                           "size the GL can hold")
 
     @property
-    @_current
+    @current
     def targets(self) -> dict:
         """The render targets of the last draw: color (linear RGB), snow (f_p, f_e, f_inc,
         coverage), position (xyz, view depth), normal (xyz, thickness). Textures, GL origin."""
@@ -154,7 +136,7 @@ class Renderer:
         return {"color": color, **dict(zip(("snow", "position", "normal"), t.textures[1:4]))}
 
     # --- rendering ------------------------------------------------------------------------------
-    @_current
+    @current
     def draw(self, scene, camera: Camera, params: SnowParams, control=None, *,
              write_aovs=True, snow=True, instant=None):
         """Render into the renderer's own targets without reading back. The camera is
@@ -240,7 +222,7 @@ class Renderer:
             self.pass_ms[name] = (now - self._mark_time) * 1000.0
         self._mark_time = now
 
-    @_current
+    @current
     def image(self, scene, camera: Camera | None = None, params: SnowParams | None = None,
               control=None, snow: bool = True, instant=None):
         """The image alone, the fast way: (h, w, 3) uint8 sRGB, top row first. snow False:
@@ -251,13 +233,13 @@ class Renderer:
         self.draw(scene, camera, params or SnowParams(), control, write_aovs=False, snow=snow, instant=instant)
         return self.read_image()
 
-    @_current
+    @current
     def read_image(self):
         """(h, w, 3) uint8 sRGB image of the last draw made without intermediates."""
         self._check_size()
         return readback.read_image(self._targets.image_fbo, self.size)
 
-    @_current
+    @current
     def render(self, scene, camera: Camera | None = None, params: SnowParams | None = None,
                control=None, snow: bool = True, instant=None) -> Frame:
         """Render ``scene`` and read every intermediate back into a Frame.
@@ -274,7 +256,7 @@ class Renderer:
         self.draw(scene, camera, params or SnowParams(), control, snow=snow, instant=instant)
         return self.read_frame()
 
-    @_current
+    @current
     def read_frame(self) -> Frame:
         """The last draw made with intermediates (``render``, or ``draw`` with write_aovs),
         read back into a Frame."""
@@ -282,7 +264,7 @@ class Renderer:
             raise GLError("read_frame() reads the last draw's intermediates: draw() with write_aovs first")
         return readback.read_frame(self._targets.aov()[0], self.size, self._last[1])
 
-    @_current
+    @current
     def pick(self, x: int, y: int):
         """World position (3,) float64 under pixel (x, y) (top row 0) of the last draw made
         with AOVs (``render``, or ``draw`` with write_aovs), or None on background.

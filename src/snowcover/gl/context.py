@@ -42,6 +42,17 @@ def describe(ctx: moderngl.Context) -> dict:
             "gl_version": ctx.info.get("GL_VERSION", "?")}
 
 
+def max_image_side(ctx: moderngl.Context) -> int:
+    """The largest image side ``ctx`` draws: its texture, renderbuffer and viewport limits,
+    and resolve.MAX_IMAGE_SIDE."""
+    from ..resolve import MAX_IMAGE_SIDE
+
+    info = ctx.info
+    dims = info.get("GL_MAX_VIEWPORT_DIMS", (MAX_IMAGE_SIDE, MAX_IMAGE_SIDE))
+    return int(min(MAX_IMAGE_SIDE, info.get("GL_MAX_TEXTURE_SIZE", MAX_IMAGE_SIDE),
+                   info.get("GL_MAX_RENDERBUFFER_SIZE", MAX_IMAGE_SIDE), *dims))
+
+
 #: eglGetCurrentSurface's readdraw argument.
 EGL_DRAW, EGL_READ = 0x3059, 0x305A
 
