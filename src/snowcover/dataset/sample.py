@@ -20,7 +20,8 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-from .. import __version__, resolve
+from .. import resolve
+from .._version import __version__
 from ..camera import Camera
 from ..errors import SnowcoverError
 from ..srgb import to_uint8

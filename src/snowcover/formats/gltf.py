@@ -185,7 +185,7 @@ def add_grey_colour_set(data: bytes, attribute: str = "_snow", colour_set: str =
                                                     "componentType": FLOAT, "count": len(grey), "type": "VEC4"})
             attrs[colour_set] = len(doc["accessors"]) - 1
     doc["buffers"][0]["byteLength"] = len(blob)
-    from .. import __version__
+    from .._version import __version__
 
     doc.setdefault("asset", {})["generator"] = f"snowcover {__version__} (through trimesh)"
     return _pack(doc, bytes(blob))
