@@ -310,8 +310,13 @@ class SnowParams:
         return _fields_read_by(cls, resource)
 
     def read_by(self, resource: str) -> tuple:
-        """The values of the fields ``resource`` is made from (part of its cache key)."""
-        return tuple(getattr(self, name) for name in self.fields_read_by(resource))
+        """The values of the fields ``resource`` is made from (part of its cache key),
+        kept on the object (it is frozen) after the first ask."""
+        kept = self.__dict__.setdefault("_read_by", {})
+        values = kept.get(resource)
+        if values is None:
+            values = kept[resource] = tuple(getattr(self, name) for name in self.fields_read_by(resource))
+        return values
 
     @classmethod
     def describe(cls) -> list[dict]:

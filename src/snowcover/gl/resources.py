@@ -72,7 +72,7 @@ class ResourceCache:
         """The key of ``name`` for these params and inputs: the values of the fields read
         by it, the generations of what it is made after, and its declared inputs."""
         decl = self.declared[name]
-        if set(inputs) != set(decl.inputs):
+        if len(inputs) != len(decl.inputs) or not all(k in inputs for k in decl.inputs):
             raise TypeError(f"resource {name!r} takes inputs {decl.inputs}, not {tuple(inputs)}")
         source = decl.fields if decl.fields is not None else (name if name in PARAM_RESOURCES else None)
         if source is not None and params is None:
