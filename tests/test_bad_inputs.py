@@ -3,6 +3,8 @@ render, export and the library; and bad output paths through demo -o, render and
 
 A bad input gives one line naming the file and the cause, exit status 2, no traceback,
 and no output file. A partly bad input renders with a warning that counts what was dropped.
+(Bad options, parameters, timelines and specs on the command line: test_bad_inputs_cli.py;
+what the library refuses: test_bad_inputs_library.py.)
 """
 
 import os
@@ -16,7 +18,10 @@ import snowcover
 from snowcover.cli import main
 from snowcover.errors import InputError, SnowcoverWarning
 
+
 BAD = Path(__file__).parent / "data" / "bad"
+
+
 FAILING = {
     "empty.obj": "empty", "empty.glb": "empty",
     **{f"random.{e}": "cannot read" for e in ("obj", "ply", "stl", "off", "glb", "gltf")},
@@ -28,8 +33,12 @@ FAILING = {
     "truncated_ascii.ply": "320 face records, and it has", "ply_named.obj": "is a PLY file, not OBJ",
     "zero_index.obj": "vertex index 0", "short_buffer.gltf": "shorter than the file says", "huge.obj": "coordinates reach 1e+20",
 }
+
+
 WARNING = {"partly_nan.obj": "dropped 5 faces", "texture_missing.gltf": "is missing",
            "texture_corrupt.gltf": "is corrupt"}
+
+
 FINE = "välid scène ❄.glb"
 
 
@@ -141,29 +150,3 @@ def test_coordinates_beyond_float32_drop_only_their_faces(tmp_path):
     with pytest.warns(SnowcoverWarning, match="dropped 1 faces"):
         scene = snowcover.load(f)
     assert scene.triangle_count == 1
-
-
-def test_mtl_texture_names_with_spaces_are_found(tmp_path):
-    from PIL import Image
-
-    Image.new("RGB", (4, 4), (220, 0, 0)).save(tmp_path / "my tex é.png")
-    (tmp_path / "wall.mtl").write_text("newmtl m\nKd 1 1 1\nmap_Kd my tex é.png\n")
-    (tmp_path / "wall.obj").write_text("mtllib wall.mtl\nv 0 0 0\nv 1 0 0\nv 1 1 0\nvt 0 0\nvt 1 0\nvt 1 1\n"
-                                        "usemtl m\nf 1/1 2/2 3/3\n")
-    import warnings
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("error", SnowcoverWarning)
-        scene = snowcover.load(tmp_path / "wall.obj")
-    assert scene.meshes[0].texture is not None
-
-
-def test_sixteen_bit_control_maps_keep_their_grey(tmp_path):
-    import numpy as np
-    from PIL import Image
-
-    from snowcover.formats import load_control
-
-    path = tmp_path / "c16.png"
-    Image.fromarray(np.full((8, 8), 32768, np.uint16)).save(path)
-    assert abs(float(load_control(path).mean()) - 0.5) < 1e-3

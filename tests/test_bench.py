@@ -37,9 +37,3 @@ def test_bench_runs_and_writes_valid_json(tmp_path, capsys):
         deferred = r["variant"] not in ("plain", "forward", "method2", "paper")
         assert ("geometry" in r["ms"] and "resolve" in r["ms"]) == deferred, r
     assert "snow / plain" in capsys.readouterr().out
-
-
-def test_bench_refuses_bad_arguments(tmp_path, capsys):
-    assert main(["bench", "--frames", "0"]) == 2
-    assert main(["bench", "--rounds", "0", "--frames", "1"]) == 2
-    assert main(["bench", "--json", str(tmp_path / "nope" / "x.json"), "--frames", "1"]) == 2

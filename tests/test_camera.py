@@ -1,4 +1,5 @@
-"""Cameras frame what the image shows; the library's conveniences behave as documented."""
+"""Cameras frame what the image shows; the library's conveniences behave as documented.
+(A renderer's release, pick and resize: test_lifecycle.py.)"""
 
 from __future__ import annotations
 
@@ -6,9 +7,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from snowcover import Camera, Mesh, Renderer, Scene, SnowParams
+from snowcover import Camera, Mesh, Scene, SnowParams
 from snowcover.demo import table_scene
-from snowcover.errors import GLError, ParamError
 
 
 def _ndc(camera: Camera, aspect: float, points: np.ndarray) -> np.ndarray:
@@ -95,27 +95,3 @@ def test_frame_save_writes_what_image_gives(session_renderer, tmp_path):
     np.testing.assert_array_equal(np.asarray(Image.open(path)), f.image())
     assert (tmp_path / "aov" / "snow.npy").is_file()
     assert "Frame 64x48" in repr(f) and len(repr(f)) < 120
-
-
-def test_a_released_renderer_says_so():
-    r = Renderer((32, 32))
-    r.render(table_scene())
-    r.release()
-    with pytest.raises(GLError, match="released"):
-        r.render(table_scene())
-    r.release()  # a second release is harmless
-    with Renderer((16, 16)) as r2:
-        r2.image(table_scene())
-    with pytest.raises(GLError, match="released"):
-        r2.image(table_scene())
-
-
-def test_pick_outside_the_image_is_an_error(session_renderer):
-    r = session_renderer
-    r.resize((64, 48))
-    scene = table_scene()
-    r.render(scene, Camera.orbit(scene, elevation=80))
-    assert r.pick(32, 24) is not None
-    for x, y in ((-1, 0), (64, 0), (0, 48), (100, 100)):
-        with pytest.raises(ParamError, match="outside the 64x48 image"):
-            r.pick(x, y)

@@ -1,7 +1,8 @@
 """Exports that Blender, three.js and game engines take as they are: materials, names, the
-snow amount where their importers keep it, baked textures, upright PLY, sound normals — and
-checked by the real clients where they are installed (.ci/run installs both): the Khronos
-glTF validator (npm gltf-validator) and Blender's own importers, run headless."""
+snow amount where their importers keep it, cut-outs, upright PLY, sound normals — and checked
+by the real clients where they are installed (.ci/run installs both): the Khronos glTF
+validator (npm gltf-validator) and Blender's own importers, run headless. (Baked textures:
+test_export_bake.py.)"""
 
 from __future__ import annotations
 
@@ -17,20 +18,26 @@ import pytest
 import trimesh
 from PIL import Image
 
-from snowcover import Camera, Mesh, Renderer, Scene, SnowParams, load
+from helpers import baked_texture as _baked_texture, glb_json as _doc, textured_scene as _textured_scene
+from snowcover import Mesh, Scene, SnowParams, load
 from snowcover.cli import main
-from snowcover.demo import table_scene
 from snowcover.export import export, face_facing_normals, snow_layer, snowy_meshes
 from snowcover.formats.gltf import SNOW_COLOUR_SET
 from snowcover.scene import vertex_normals
 from snowcover.refine import subdivide
 
+
 HERE = Path(__file__).parent
+
+
 VALIDATOR = Path(os.environ.get("GLTF_VALIDATOR_MODULES", HERE.parent / ".ci" / "node" / "node_modules"))
+
+
 NO_VALIDATOR = ("the Khronos glTF validator is not installed, so no GLB was validated (npm install "
                 "--prefix .ci/node gltf-validator; .ci/run does)")
+
+
 NO_BLENDER = "Blender is not on PATH, so no export was imported into it (apt-get install blender; .ci/run does)"
-SHARED = HERE.parents[1] / "shared" / "scenes"
 
 
 def validate_glb(*paths) -> list:
@@ -50,36 +57,12 @@ def blender_import(path, picture=None) -> dict:
     return json.loads(Path(str(path) + ".json").read_text())
 
 
-def _doc(path) -> dict:
-    raw = Path(path).read_bytes()
-    return json.loads(raw[20:20 + struct.unpack("<I", raw[12:16])[0]])
-
-
-def _textured_scene(side=64):
-    """A ground with a 'logo' texture (a red disc on white) and a table over it."""
-    img = np.full((side, side, 4), 255, np.uint8)
-    yy, xx = np.mgrid[:side, :side]
-    img[(xx - side * 0.3) ** 2 + (yy - side * 0.6) ** 2 < (side * 0.15) ** 2] = [200, 20, 20, 255]
-    g = 4.0
-    ground = Mesh([[-g, 0, -g], [g, 0, -g], [g, 0, g], [-g, 0, g]], [[0, 2, 1], [0, 3, 2]],
-                  uvs=[[0, 1], [1, 1], [1, 0], [0, 0]], texture=img, name="ground")
-    table = table_scene().meshes[1]
-    return subdivide(Scene([ground, table], source="<textured>"), 0.25), img
-
-
 def _leaf_texture(side=32):
     """A green disc on a transparent card: a leaf's cut-out."""
     img = np.zeros((side, side, 4), np.uint8)
     yy, xx = np.mgrid[:side, :side]
     img[(xx - side / 2) ** 2 + (yy - side / 2) ** 2 < (side * 0.4) ** 2] = [40, 140, 40, 255]
     return img
-
-
-@pytest.fixture(scope="module")
-def r():
-    renderer = Renderer((128, 96))
-    yield renderer
-    renderer.release()
 
 
 @pytest.fixture(scope="module")
@@ -213,90 +196,6 @@ def test_every_glb_passes_the_khronos_validator(exports):
         assert report["errors"] == 0, report
 
 
-# --- baking the snow into the texture ----------------------------------------------------------
-def test_a_baked_texture_holds_the_frames_snow_at_each_point(r, tmp_path):
-    """The coverage baked into a textured ground equals, point for point within the noise,
-    the f_p a frame shows there; the baked colour keeps the logo where there is no snow."""
-    scene, img = _textured_scene(side=256)
-    params = SnowParams(map_size=1024, displacement="off")
-    out = tmp_path / "baked.glb"
-    assert main(["export", "--bake", "256", "-o", str(out), str(_write(scene, tmp_path)),
-                 "--params", _toml(tmp_path, 'map_size = 1024\ndisplacement = "off"\n')]) == 0
-    cover = np.asarray(Image.open(tmp_path / "baked.coverage" / "ground.png"), np.float64) / 255.0
-    r.resize((200, 200))
-    f = r.render(load(tmp_path / "scene.glb"), Camera.orbit(scene, elevation=89.0, azimuth=0.0), params)
-    on = f.mask & (np.abs(np.nan_to_num(f.position[..., 1], nan=9)) < 1e-4)
-    x, z = f.position[on][:, 0], f.position[on][:, 2]
-    u, v = (x + 4.0) / 8.0, 1.0 - (z + 4.0) / 8.0  # the ground's uvs: u along x, v against z
-    rows = np.clip(((1.0 - v) * 256).astype(int), 0, 255)
-    cols = np.clip((u * 256).astype(int), 0, 255)
-    diff = np.abs(cover[rows, cols] - f.snow[on])
-    assert on.sum() > 5000 and np.median(diff) < 0.02 and np.percentile(diff, 90) < 0.1
-    baked = np.asarray(Image.open(_baked_texture(out, "ground")))
-    under = cover < 0.05  # under the table: bare, the texture as it was
-    assert under.sum() > 100
-    np.testing.assert_allclose(baked[under][:, :3].astype(int), img[under][:, :3].astype(int), atol=3)
-
-
-def test_the_trucks_logo_survives_a_bake_at_its_triangle_count(tmp_path):
-    src = SHARED / "CesiumMilkTruck.glb"
-    if not src.is_file():
-        pytest.skip("../shared/scenes is not there")
-    out = tmp_path / "truck.glb"
-    assert main(["export", str(src), "-o", str(out), "--bake"]) == 0
-    back = trimesh.load(out, force="scene", process=False)
-    assert sum(len(g.faces) for g in back.geometry.values()) == load(src).triangle_count
-    body = load(src).meshes[0]
-    baked = np.asarray(Image.open(_baked_texture(out, "Cesium_Milk_Truck")).convert("RGB")).astype(int)
-    cover = np.asarray(Image.open(tmp_path / "truck.coverage" / "Cesium_Milk_Truck.png")).astype(int)
-    source = np.asarray(Image.fromarray(body.texture).convert("RGB").resize(baked.shape[1::-1])).astype(int)
-    # at the middle of every face in the texture's layout (its own uvs, kept by the bake)
-    uv = body.uvs[body.faces].mean(axis=1)
-    rows = np.clip(((1.0 - uv[:, 1]) * baked.shape[0]).astype(int), 0, baked.shape[0] - 1)
-    cols = np.clip((uv[:, 0] * baked.shape[1]).astype(int), 0, baked.shape[1] - 1)
-    bare = cover[rows, cols] < 10
-    assert bare.mean() > 0.2  # the sides
-    close = np.abs(baked[rows, cols] - source[rows, cols]).max(axis=1) < 24
-    assert np.mean(close[bare]) > 0.9  # logo and paint as they were where no snow lies
-
-
-def _baked_texture(glb: Path, mesh: str) -> Path:
-    """The PNG of ``mesh``'s base-colour texture in a GLB, extracted to a file."""
-    doc = _doc(glb)
-    raw = glb.read_bytes()
-    blob = raw[20 + struct.unpack("<I", raw[12:16])[0] + 8:]
-    m = next(x for x in doc["meshes"] if x["name"] == mesh)
-    mat = doc["materials"][m["primitives"][0]["material"]]
-    image = doc["images"][doc["textures"][mat["pbrMetallicRoughness"]["baseColorTexture"]["index"]]["source"]]
-    view = doc["bufferViews"][image["bufferView"]]
-    path = glb.with_name(f"{mesh}.png")
-    path.write_bytes(blob[view.get("byteOffset", 0): view.get("byteOffset", 0) + view["byteLength"]])
-    return path
-
-
-def _write(scene: Scene, folder: Path) -> Path:
-    """The scene as a GLB with its textures, uvs and names."""
-    from trimesh.visual.material import PBRMaterial
-    from trimesh.visual.texture import TextureVisuals
-
-    out = trimesh.Scene()
-    for m in scene.meshes:
-        visual = None
-        if m.texture is not None:
-            visual = TextureVisuals(uv=m.uvs, material=PBRMaterial(baseColorTexture=Image.fromarray(m.texture)))
-        t = trimesh.Trimesh(m.positions, m.faces, vertex_normals=m.normals, visual=visual, process=False)
-        out.add_geometry(t, geom_name=m.name, node_name=m.name)
-    path = folder / "scene.glb"
-    out.export(path)
-    return path
-
-
-def _toml(folder: Path, text: str) -> str:
-    p = folder / "p.toml"
-    p.write_text(text)
-    return str(p)
-
-
 # --- normals on thin parts, PLY upright ----------------------------------------------------------
 def test_no_exported_corner_normal_points_away_from_its_face(r):
     """A thin branch under snow far deeper than it is thick bends its top faces past its
@@ -360,54 +259,3 @@ def test_blender_imports_the_ply_upright_with_the_snow_as_a_uv_map(tmp_path):
     obj = blender_import(out)["objects"][0]
     assert obj["z_extent"] > 3.0 and obj["y_extent"] < 6.5  # upright: y-up input stands in Blender's z
     assert obj["uv_layers"] and obj["uv_u_max"] > 0.9  # the snow in U
-
-
-def test_leaf_cards_sharing_one_image_bake_into_an_atlas_and_stay_cut_out(r, tmp_path):
-    """Cards that all use the one leaf image overlap in texture space: each gets its own
-    place in an xatlas atlas, the leaf read from its own uvs, the cut-out kept (MASK)."""
-    pytest.importorskip("xatlas", reason="xatlas is the 'bake' extra (make installs it)")
-    from trimesh.visual.material import PBRMaterial
-    from trimesh.visual.texture import TextureVisuals
-
-    from snowcover.passes.bake import uv_area
-
-    leaf = np.zeros((64, 64, 4), np.uint8)
-    yy, xx = np.mgrid[:64, :64]
-    leaf[(xx - 32) ** 2 + (yy - 32) ** 2 < 20 ** 2] = [40, 120, 30, 255]  # a round leaf, cut out around
-    cards = []
-    for i in range(20):
-        x, z = (i % 5) * 1.2, (i // 5) * 1.2
-        cards.append(trimesh.Trimesh([[x, 1, z], [x + 1, 1, z], [x + 1, 1, z + 1], [x, 1, z + 1]],
-                                     [[0, 2, 1], [0, 3, 2]], process=False))
-    cards = trimesh.util.concatenate(cards)
-    cards.visual = TextureVisuals(uv=np.tile([[0, 0], [1, 0], [1, 1], [0, 1]], (20, 1)),
-                                  material=PBRMaterial(baseColorTexture=Image.fromarray(leaf), alphaMode="MASK",
-                                                       alphaCutoff=0.5, doubleSided=True))
-    src = tmp_path / "leaves.glb"
-    trimesh.Scene(cards).export(src)
-    out = tmp_path / "baked.glb"
-    assert main(["export", str(src), "-o", str(out), "--bake", "256"]) == 0
-    doc = _doc(out)
-    mat = doc["materials"][0]
-    assert mat["alphaMode"] == "MASK" and mat["alphaCutoff"] == pytest.approx(0.5) and mat["doubleSided"]
-    back = list(trimesh.load(out, force="scene", process=False).geometry.values())[0]
-    assert uv_area(np.asarray(back.visual.uv), np.asarray(back.faces)) <= 1.0  # an atlas: no overlap
-    baked = np.asarray(Image.open(_baked_texture(out, doc["meshes"][0]["name"])))
-    assert (baked[..., 3] == 0).mean() > 0.1 and (baked[..., 3] == 255).mean() > 0.1  # cut out, and leaf
-    assert np.all(baked[baked[..., 3] == 255][:, 0] < 250)  # the baked colours, not a white stand-in
-
-
-def test_bake_without_xatlas_keeps_vertex_colours_and_says_so(r, tmp_path, monkeypatch):
-    """A mesh without UVs needs xatlas for its layout; without it the export still works,
-    the snow in its vertex colours, with a warning naming the mesh."""
-    import sys
-
-    monkeypatch.setitem(sys.modules, "xatlas", None)  # import xatlas now fails
-    box = Mesh(trimesh.creation.box().vertices, trimesh.creation.box().faces, name="crate")
-    out = tmp_path / "crate.glb"
-    with pytest.warns(UserWarning, match="mesh 'crate' has no texture layout to bake into"):
-        export(Scene([box]), out, r, SnowParams(map_size=256), bake=64)
-    doc = _doc(out)
-    mat = doc["materials"][0]
-    assert "baseColorTexture" not in mat["pbrMetallicRoughness"]
-    assert "COLOR_0" in doc["meshes"][0]["primitives"][0]["attributes"]

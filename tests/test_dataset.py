@@ -1,4 +1,5 @@
-"""`snowcover dataset`: the spec, the layout, the layers, resuming, processes and Ray."""
+"""`snowcover dataset`: the spec, the layout, the layers, resuming, processes and Ray.
+(The set ``made`` is conftest.py's; bad specs and sample lists, test_bad_inputs_cli.py.)"""
 
 from __future__ import annotations
 
@@ -12,38 +13,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import trimesh
 from PIL import Image
 
+from helpers import DATASET_SIZE as SIZE, dataset_spec as _spec
 from snowcover import Camera, Renderer, load
 from snowcover.cli import main
 from snowcover.dataset import Spec, load as load_set
-from snowcover.dataset.sample import LAYOUT, SAMPLES, Worker
-
-SIZE = [64, 48]
-
-
-def _scenes(folder: Path):
-    """Two small scenes made in code: a box on a ground (PLY), a box and a slab (GLB)."""
-    ground = trimesh.Trimesh([[-3, 0, -3], [3, 0, -3], [3, 0, 3], [-3, 0, 3]], [[0, 2, 1], [0, 3, 2]])
-    box = trimesh.creation.box(extents=(1.0, 1.0, 1.0))
-    box.apply_translation([0, 0.5, 0])
-    trimesh.util.concatenate([ground.subdivide().subdivide(), box]).export(folder / "yard.ply")
-    slab = trimesh.creation.box(extents=(2.0, 0.1, 2.0))
-    slab.apply_translation([0, 1.2, 0])
-    scene = trimesh.Scene()
-    scene.add_geometry(ground.subdivide().subdivide(), geom_name="ground")
-    scene.add_geometry(slab, geom_name="slab")
-    scene.export(folder / "table.glb")
-
-
-def _spec(folder: Path, count=6, extra="", scenes='["*.glb", "yard.ply"]', out="set") -> Path:
-    _scenes(folder)
-    path = folder / "spec.toml"
-    path.write_text(f'out = "{out}"\nseed = 7\nsize = {SIZE}\ncount = {count}\nscenes = {scenes}\n'
-                    "[camera]\nazimuth = [0, 360]\nelevation = [15, 45]\nfov = [40, 60]\n"
-                    "[snow]\nring_radius = [0.05, 0.2]\ndirection_tilt_deg = [0, 20]\nmap_size = 512\n" + extra)
-    return path
+from snowcover.dataset.sample import LAYOUT, SAMPLES
 
 
 def _files(folder: Path) -> dict:
@@ -52,39 +28,7 @@ def _files(folder: Path) -> dict:
             if p.is_file() and p.name != "run.json"}
 
 
-@pytest.fixture(scope="module")
-def made(tmp_path_factory):
-    """One set of six samples made in this process, shared by the tests that only read it."""
-    folder = tmp_path_factory.mktemp("ds")
-    spec = _spec(folder)
-    assert main(["dataset", str(spec)]) == 0
-    return folder / "set", Spec.read(spec)
-
-
-# --- the spec ------------------------------------------------------------------------------------
-@pytest.mark.parametrize("extra, says", [
-    ("colour = 3\n", "unknown key 'colour'"),
-    ("ring_samples = [0, 64]\n", "ring_samples = 64 is out of range"),
-    ("exposure_noise = [0.8, 0.2]\n", "runs backwards"),
-    ("direction = [0, -1, 0]\n", "direction or direction_tilt_deg"),
-])
-def test_a_bad_spec_is_one_line_before_any_rendering(tmp_path, capsys, extra, says):
-    spec = _spec(tmp_path, extra=extra)
-    assert main(["dataset", str(spec)]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "spec.toml" in err[0] and says in err[0], err
-    assert not (tmp_path / "set").exists()
-
-
-def test_an_empty_glob_and_an_unknown_top_key_are_named(tmp_path, capsys):
-    spec = _spec(tmp_path, scenes='["nothing/*.obj"]')
-    assert main(["dataset", str(spec)]) == 2
-    assert "'nothing/*.obj' matches no scene file" in capsys.readouterr().err
-    spec.write_text(spec.read_text().replace("count = 6", "count = 6\nworkers = 3"))
-    assert main(["dataset", str(spec)]) == 2
-    assert "unknown key(s) workers" in capsys.readouterr().err
-
-
+# --- the spec (a bad one: test_bad_inputs_cli.py) ------------------------------------------------
 def test_draws_are_a_pure_function_of_spec_and_index(tmp_path):
     spec = Spec.read(_spec(tmp_path, count=50))
     a, b = spec.draw(17), Spec.read(tmp_path / "spec.toml").draw(17)
@@ -166,15 +110,6 @@ def test_a_sample_made_alone_gives_the_same_bytes(made, tmp_path):
     assert a == b and len(a) == len(LAYOUT)
     index = [json.loads(line) for line in (again / "index.jsonl").read_text().splitlines()]
     assert [e["status"] for e in index] == ["missing"] * 3 + ["done"] + ["missing"] * 2
-
-
-@pytest.mark.parametrize("given, says", [("5-2", "the range 5-2 runs backwards (write 2-5)"),
-                                         (",", "no index given"), ("a-b", "give indices and ranges")])
-def test_a_bad_samples_list_is_one_line(made, tmp_path, capsys, given, says):
-    _, spec = made
-    out = tmp_path / "none"
-    assert main(["dataset", spec.path, "--out", str(out), "--samples", given]) == 2
-    assert says in capsys.readouterr().err and not out.exists()
 
 
 def test_a_frame_shows_itself_in_a_notebook(made):

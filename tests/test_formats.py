@@ -1,4 +1,6 @@
-"""Tests for snowcover.formats: load by format, transforms, colours, textures, bad input, the registries."""
+"""snowcover.formats: load by format, transforms, colours, textures, objects and their names,
+the registries, control images. (Normals and colours a file lacks: test_formats_normals.py;
+bad files: test_bad_inputs_library.py.)"""
 
 from __future__ import annotations
 
@@ -10,16 +12,15 @@ import pytest
 import trimesh
 from PIL import Image
 
+import snowcover
+from helpers import blender_obj as _blender_obj, box as _box, three_objects as _three_objects, write_file as _write
 from snowcover import Mesh, Scene
-from snowcover.errors import InputError, ParamError, SnowcoverWarning
+from snowcover.errors import InputError, SnowcoverWarning
 from snowcover.formats import load
 from snowcover.srgb import srgb_to_linear
 
+
 SHARED_SCENES = Path(__file__).resolve().parents[2] / "shared" / "scenes"
-
-
-def _box(extents=(1.0, 2.0, 3.0)):
-    return trimesh.creation.box(extents=extents)
 
 
 @pytest.mark.parametrize("ext", ["obj", "ply", "stl", "off", "glb"])
@@ -43,16 +44,6 @@ def test_gltf_text_round_trip(tmp_path):
     assert scene.triangle_count == 12
 
 
-def test_outward_normals_kept(tmp_path):
-    # a box written by trimesh carries normals; they must point away from the centre
-    path = tmp_path / "box.obj"
-    box = _box()
-    _ = box.vertex_normals
-    box.export(path)
-    m = load(path).meshes[0]
-    assert (np.einsum("ij,ij->i", m.normals, m.positions) > 0).all()
-
-
 def test_two_instances(tmp_path):
     box = _box((1, 1, 1))
     sc = trimesh.Scene()
@@ -73,6 +64,16 @@ def test_two_instances(tmp_path):
         out = p[f].mean(axis=1) - m.bounds.mean(axis=0)
         assert (np.einsum("ij,ij->i", fn, out) > 0).all()
         assert (np.einsum("ij,ij->i", m.normals, p - m.bounds.mean(axis=0)) > 0).all()
+
+
+def test_up_z(tmp_path):
+    path = tmp_path / "tri.obj"
+    path.write_text("v 0 0 1\nv 1 0 1\nv 0 1 1\nf 1 2 3\n")
+    m = load(path, up="z").meshes[0]
+    np.testing.assert_allclose(m.positions[0], [0, 1, 0], atol=1e-7)
+    np.testing.assert_allclose(m.normals[0], [0, 1, 0], atol=1e-6)  # +z face normal -> world +y
+    m = load(path).meshes[0]
+    np.testing.assert_allclose(m.positions[0], [0, 0, 1], atol=1e-7)
 
 
 def test_vertex_colours_ply(tmp_path):
@@ -129,108 +130,19 @@ def test_base_colour_factor_glb_is_linear(tmp_path):
     assert m.texture is None and m.alpha_cutoff is None
 
 
-def test_up_z(tmp_path):
-    path = tmp_path / "tri.obj"
-    path.write_text("v 0 0 1\nv 1 0 1\nv 0 1 1\nf 1 2 3\n")
-    m = load(path, up="z").meshes[0]
-    np.testing.assert_allclose(m.positions[0], [0, 1, 0], atol=1e-7)
-    np.testing.assert_allclose(m.normals[0], [0, 1, 0], atol=1e-6)  # +z face normal -> world +y
-    m = load(path).meshes[0]
-    np.testing.assert_allclose(m.positions[0], [0, 0, 1], atol=1e-7)
+def test_mtl_texture_names_with_spaces_are_found(tmp_path):
+    from PIL import Image
 
+    Image.new("RGB", (4, 4), (220, 0, 0)).save(tmp_path / "my tex é.png")
+    (tmp_path / "wall.mtl").write_text("newmtl m\nKd 1 1 1\nmap_Kd my tex é.png\n")
+    (tmp_path / "wall.obj").write_text("mtllib wall.mtl\nv 0 0 0\nv 1 0 0\nv 1 1 0\nvt 0 0\nvt 1 0\nvt 1 1\n"
+                                        "usemtl m\nf 1/1 2/2 3/3\n")
+    import warnings
 
-def test_bad_up(tmp_path):
-    path = tmp_path / "box.obj"
-    _box().export(path)
-    with pytest.raises(ParamError, match="up"):
-        load(path, up="x")
-
-
-def test_nan_faces_dropped_with_warning(tmp_path):
-    path = tmp_path / "nan.obj"
-    path.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv nan 0 0\nv 2 2 0\nf 1 2 3\nf 1 2 4\nf 1 2 2\nf 2 5 3\n")
-    with pytest.warns(SnowcoverWarning, match=r"dropped 2 faces"):
-        scene = load(path)
-    m = scene.meshes[0]
-    assert m.triangle_count == 2
-    assert np.isfinite(m.positions).all() and len(m.positions) == 4
-
-
-def test_all_nan_is_input_error(tmp_path):
-    path = tmp_path / "nan.obj"
-    path.write_text("v nan 0 0\nv 1 inf 0\nv 0 1 nan\nf 1 2 3\n")
-    with pytest.raises(InputError, match="NaN/inf") as e:
-        load(path)
-    assert str(path) in str(e.value)
-
-
-def test_point_cloud_is_input_error(tmp_path):
-    path = tmp_path / "pc.ply"
-    trimesh.PointCloud(np.random.default_rng(1).random((20, 3))).export(path)
-    with pytest.raises(InputError, match="no triangles"):
-        load(path)
-
-
-def test_out_of_range_faces(tmp_path):
-    box = trimesh.Trimesh(_box().vertices, _box().faces, process=False)
-    box.faces[0, 0] = 50
-    path = tmp_path / "oob.ply"
-    box.export(path)
-    with pytest.raises(InputError, match="face indices past the vertex array"):
-        load(path)
-
-
-def test_out_of_range_faces_obj(tmp_path):
-    path = tmp_path / "oob.obj"
-    path.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 5\n")
-    with pytest.raises(InputError, match="face indices past the vertex array"):
-        load(path)
-
-
-def _write(path: Path, data: bytes | None) -> Path:
-    if data is None:
-        path.mkdir()
-    else:
-        path.write_bytes(data)
-    return path
-
-
-NOISE = np.random.default_rng(512).bytes(512)  # fixed bytes: no run can draw a lucky header
-
-
-@pytest.mark.parametrize("name,data,cause", [
-    ("missing.obj", "absent", "file not found"),
-    ("folder.glb", None, "is a directory"),
-    ("scene.fbx", b"x", "unsupported file type"),
-    ("noise.glb", NOISE, "cannot read GLB file"),
-    ("noise.ply", NOISE, "cannot read PLY file"),
-    ("brace.ply", b"{" + NOISE, "cannot read PLY file"),  # a brace alone does not make JSON
-    ("noise.obj", bytes(range(128, 256)) * 4, "cannot read OBJ file"),
-    ("broken.gltf", b"{not json", "cannot read GLTF file: invalid JSON"),
-    ("empty.glb", b"", "empty"),
-    ("empty.stl", b"", "empty"),
-])
-def test_bad_input(tmp_path, name, data, cause):
-    path = tmp_path / name
-    if data != "absent":
-        _write(path, data)
-    with pytest.raises(InputError) as e:
-        load(path)
-    msg = str(e.value)
-    assert str(path) in msg and cause in msg
-    assert "\n" not in msg
-
-
-def test_unsupported_lists_formats(tmp_path):
-    path = _write(tmp_path / "a.dae", b"x")
-    with pytest.raises(InputError, match=r"\.obj.*\.gltf"):
-        load(path)
-
-
-def test_obj_without_faces(tmp_path):
-    path = _write(tmp_path / "pts.obj", b"v 0 0 0\nv 1 0 0\n")
-    with pytest.raises(InputError, match="no triangles"):
-        load(path)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", SnowcoverWarning)
+        scene = snowcover.load(tmp_path / "wall.obj")
+    assert scene.meshes[0].texture is not None
 
 
 @pytest.mark.skipif(not SHARED_SCENES.is_dir(), reason="shared/scenes not present")
@@ -257,79 +169,18 @@ def test_shared_scenes():
     assert load(SHARED_SCENES / "bunny_stanford_16k.ply").triangle_count == 16301
 
 
-def test_mesh_normals_are_unit_length_on_the_cpu_and_the_gpu_alike(renderer):
-    """Library users may hand in unnormalised normals; the CPU mirror and the shaders then
-    see the same unit vectors (a zero one is replaced by the face normal)."""
-    from snowcover import Camera, SnowParams
-    from snowcover.demo import table_scene
+def test_short_reprs():
+    from snowcover import demo_scene
 
-    scene = table_scene()
-    scaled = Scene([Mesh(m.positions, m.faces, m.normals * 3.0, m.colors, name=m.name) for m in scene.meshes])
-    for a, b in zip(scene.meshes, scaled.meshes):
-        np.testing.assert_allclose(b.normals, a.normals, atol=1e-6)
-    broken = np.array([[0, 0, 2.0], [0, 0, 0], [np.nan, 0, 0]])
-    tri = Mesh([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]], normals=broken)
-    np.testing.assert_allclose(tri.normals, [[0, 0, 1]] * 3, atol=1e-6)
-    renderer.resize((96, 72))
-    cam = Camera.orbit(scene, aspect=96 / 72, elevation=30)
-    for vertex_snow in ("gpu", "readback"):
-        p = SnowParams(vertex_snow=vertex_snow, map_size=512)
-        np.testing.assert_array_equal(renderer.render(scaled, cam, p).color, renderer.render(scene, cam, p).color)
+    scene = demo_scene()
+    assert len(repr(scene)) < 300 and "15 meshes" in repr(scene) and "10,500 triangles" in repr(scene)
+    assert all(len(repr(m)) < 200 for m in scene.meshes)
+    textured = Mesh([[0, 0, 0], [1, 0, 0], [0, 0, 1]], [[0, 2, 1]], uvs=np.zeros((3, 2)),
+                    texture=np.zeros((512, 256, 4), np.uint8), name="card")
+    assert repr(textured) == "<Mesh 'card': 3 vertices, 1 triangles, texture 256x512, UVs>"
 
 
-def test_coordinates_too_large_for_float32_drawing_are_one_clear_error(tmp_path):
-    from snowcover.formats.common import MAX_COORDINATE
-
-    path = tmp_path / "huge.obj"
-    for scale, ok in ((1e20, False), (MAX_COORDINATE / 10, True)):
-        trimesh.creation.box(extents=(2 * scale, scale, scale)).export(path)
-        if ok:
-            assert load(path).meshes
-        else:
-            with pytest.raises(InputError, match=r"huge.obj: coordinates reach 1e\+20 world units"):
-                load(path)
-
-
-def test_ply_headers_are_read_as_headers(tmp_path):
-    """A comment that mentions an element, and a polygon of two corners (dropped), are no
-    reason to call a whole file truncated."""
-    path = tmp_path / "odd.ply"
-    path.write_text("ply\nformat ascii 1.0\ncomment element face 99\nelement vertex 3\nproperty float x\n"
-                    "property float y\nproperty float z\nelement face 2\nproperty list uchar int vertex_indices\n"
-                    "end_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n2 0 1\n")
-    assert load(path).triangle_count == 1
-    path.write_text(path.read_text().rsplit("3 0 1 2", 1)[0])  # cut before the faces
-    with pytest.raises(InputError, match="truncated: its header promises 3 vertex and 2 face records"):
-        load(path)
-
-
-def _blender_obj(path: Path, parts: dict, material: str | None = "Material", statement: str = "o"):
-    """An OBJ laid out as Blender writes one: a statement per object, global 1-based
-    indices, normals and UVs per corner, one shared material."""
-    lines = ["# made like Blender's OBJ exporter", "mtllib scene.mtl" if material else ""]
-    (path.parent / "scene.mtl").write_text(f"newmtl {material}\nKd 0.8 0.8 0.8\n" if material else "")
-    base = 0
-    for name, mesh in parts.items():
-        lines.append(f"{statement} {name}")
-        lines += [f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in mesh.vertices]
-        lines += [f"vn {x:.4f} {y:.4f} {z:.4f}" for x, y, z in mesh.vertex_normals]
-        lines += [f"vt {u:.4f} {v:.4f}" for u, v in mesh.vertices[:, [0, 2]] * 0.1]
-        lines += ["s 1"] + ([f"usemtl {material}"] if material else [])
-        lines += ["f " + " ".join(f"{i}/{i}/{i}" for i in face + base + 1) for face in mesh.faces]
-        base += len(mesh.vertices)
-    path.write_text("\n".join(lines) + "\n")
-    return path
-
-
-def _three_objects():
-    ground = trimesh.Trimesh([[-3, 0, -3], [3, 0, -3], [3, 0, 3], [-3, 0, 3]], [[0, 2, 1], [0, 3, 2]])
-    sphere = trimesh.creation.icosphere(subdivisions=3, radius=0.5)
-    sphere.apply_translation([0, 0.5, 0])
-    monkey = trimesh.creation.capsule(height=0.5, radius=0.3)
-    monkey.apply_translation([1.5, 0.6, 0])
-    return {"Ground": ground, "Sphere": sphere, "Monkey": monkey}
-
-
+# --- objects and their names ---------------------------------------------------------------------
 @pytest.mark.parametrize("statement", ["o", "g"])
 def test_obj_objects_stay_objects(tmp_path, statement):
     """A Blender OBJ of three objects in one material loads as three named meshes, in file
@@ -371,153 +222,6 @@ def test_glb_meshes_keep_the_files_node_order(tmp_path):
     assert [m.name for m in load(tmp_path / "three.glb").meshes] == ["Ground", "Sphere", "Torus"]
     trimesh.creation.box().export(tmp_path / "crate.ply")
     assert [m.name for m in load(tmp_path / "crate.ply").meshes] == ["crate"]
-
-
-def test_obj_objects_export_as_their_own_meshes(tmp_path):
-    from snowcover.cli import main
-
-    src = _blender_obj(tmp_path / "scene.obj", _three_objects())
-    out = tmp_path / "snowy.glb"
-    assert main(["export", str(src), "-o", str(out)]) == 0
-    back = trimesh.load(out, force="scene", process=False)
-    assert len(back.geometry) == 3
-    assert sorted(back.geometry) == ["Ground", "Monkey", "Sphere"]
-
-
-# --- files without normals or colours ------------------------------------------------------------
-def _bare_box(tmp_path, ext):
-    """A box written with no normals and no colour, as a minimal exporter leaves it."""
-    box = trimesh.creation.box(extents=(1.0, 1.0, 1.0))
-    plain = trimesh.Trimesh(box.vertices, box.faces, process=False)
-    path = tmp_path / f"bare.{ext}"
-    if ext == "obj":  # trimesh would write vn lines; an exporter without normals writes none
-        path.write_text("".join(f"v {x} {y} {z}\n" for x, y, z in plain.vertices)
-                        + "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in plain.faces))
-    elif ext == "ply":
-        plain.export(path, vertex_normal=False, include_attributes=False)
-    else:
-        plain.export(path)
-    return path
-
-
-@pytest.mark.parametrize("ext", ["glb", "obj", "ply", "stl", "off"])
-def test_a_box_without_normals_is_flat_shaded(tmp_path, ext):
-    """Without normals in the file a box gets flat ones (glTF's rule; for the others, smooth
-    within 30° and split across its 90° edges), from every format alike."""
-    m = load(_bare_box(tmp_path, ext)).meshes[0]
-    face_n = np.cross(*(m.positions[m.faces[:, k]] - m.positions[m.faces[:, 0]] for k in (1, 2)))
-    face_n /= np.linalg.norm(face_n, axis=1, keepdims=True)
-    for k in range(3):  # every corner's normal is its face's normal
-        np.testing.assert_allclose(m.normals[m.faces[:, k]], face_n, atol=1e-6)
-
-
-def test_a_box_without_normals_gets_no_snow_on_its_sides(renderer, tmp_path):
-    from snowcover import Camera, Scene, SnowParams
-
-    for ext in ("glb", "obj", "ply"):
-        box = load(_bare_box(tmp_path, ext))
-        renderer.resize((160, 120))
-        f = renderer.render(box, Camera.orbit(box, elevation=30), SnowParams(displacement="off"))
-        side = f.mask & (np.abs(f.normal[..., 1]) < 0.1)
-        top = f.mask & (f.normal[..., 1] > 0.9)
-        assert side.sum() > 1000 and top.sum() > 200
-        assert np.mean(f.snow[side] > 0.5) == 0.0, ext
-        assert f.snow[top].mean() > 0.9
-
-
-def test_smooth_surfaces_stay_smooth_and_creases_split(tmp_path):
-    """A cylinder without normals: its side (5.6° between facets) is one smooth surface, its
-    rims (90°) are creases; the crease angle is a parameter."""
-    cyl = trimesh.creation.cylinder(radius=1.0, height=1.0, sections=64)
-    path = tmp_path / "cyl.ply"
-    trimesh.Trimesh(cyl.vertices, cyl.faces, process=False).export(path, vertex_normal=False, include_attributes=False)
-    m = load(path).meshes[0]
-    side = np.abs(m.normals[:, 2]) < 1e-6  # (trimesh's cylinder runs along z)
-    radial = m.positions[side][:, :2] / np.linalg.norm(m.positions[side][:, :2], axis=1, keepdims=True)
-    np.testing.assert_allclose(m.normals[side][:, :2], radial, atol=1e-3)  # smooth: radial normals
-    assert len(m.positions) == 4 * 64 + 2
-    flat = load(path, crease_deg=0.0).meshes[0]
-    assert len(flat.positions) > len(m.positions)
-    rounded = load(path, crease_deg=100.0).meshes[0]
-    assert len(rounded.positions) == len(cyl.vertices)
-
-
-def test_given_normals_are_kept(tmp_path):
-    box = trimesh.creation.box()
-    path = tmp_path / "n.obj"
-    _ = box.vertex_normals  # the smooth ones trimesh computes, written as vn
-    box.export(path)
-    m = load(path).meshes[0]
-    assert len(m.positions) == 8  # not split: the file's normals are the author's
-
-
-@pytest.mark.parametrize("ext", ["glb", "obj", "ply", "stl", "off"])
-def test_an_uncoloured_mesh_is_grey_not_snow(tmp_path, ext):
-    from snowcover.scene import DEFAULT_SURFACE_COLOR
-
-    m = load(_bare_box(tmp_path, ext)).meshes[0]
-    np.testing.assert_allclose(m.colors[:, :3], np.broadcast_to(DEFAULT_SURFACE_COLOR, (len(m.colors), 3)))
-    assert max(DEFAULT_SURFACE_COLOR) < 0.7  # well apart from the snow's 0.92
-    assert np.allclose(Mesh(m.positions, m.faces).colors[:, :3], DEFAULT_SURFACE_COLOR)
-
-
-def test_a_coloured_mesh_keeps_its_colour(tmp_path):
-    box = trimesh.creation.box()
-    box.visual.face_colors = [255, 255, 255, 255]
-    path = tmp_path / "white.ply"
-    box.export(path)
-    assert np.allclose(load(path).meshes[0].colors[:, :3], 1.0)
-
-
-# --- a file's content, whatever its name -----------------------------------------------------
-@pytest.mark.parametrize("real, named", [("obj", "stl"), ("stl", "obj"), ("off", "ply"), ("ply", "off"),
-                                         ("glb", "obj"), ("obj", "ply"), ("stl", "off"), ("off", "obj"),
-                                         ("glb", "gltf")])
-def test_every_wrong_extension_is_named(tmp_path, real, named):
-    box = trimesh.creation.box()
-    src = tmp_path / f"box.{real}"
-    box.export(src)  # trimesh writes binary STL
-    wrong = tmp_path / f"box_as.{named}"
-    wrong.write_bytes(src.read_bytes())
-    label = {"obj": "OBJ", "ply": "PLY", "stl": "STL", "off": "OFF", "glb": "GLB"}[real]
-    with pytest.raises(InputError, match=rf"box_as\.{named}: is an? {label} file, not .*rename it to \.{real}"):
-        load(wrong)
-
-
-def test_an_ascii_stl_is_told_apart_from_a_binary_one(tmp_path):
-    path = tmp_path / "tri.obj"
-    path.write_text("solid t\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nvertex 0 1 0\n"
-                    "endloop\nendfacet\nendsolid t\n")
-    with pytest.raises(InputError, match="is an STL file, not OBJ"):
-        load(path)
-
-
-def test_face_index_errors_count_as_the_file_does(tmp_path):
-    obj = tmp_path / "past.obj"
-    obj.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf 1 2 9\n")
-    with pytest.raises(InputError, match=r"line 5 uses vertex 9, and the file has 3 vertices \(OBJ counts from 1\)"):
-        load(obj)
-    ply = tmp_path / "past.ply"
-    ply.write_text("ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
-                   "property float z\nelement face 2\nproperty list uchar int vertex_indices\nend_header\n"
-                   "0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n3 0 1 9\n")
-    with pytest.raises(InputError, match=r"uses vertex 9, and it has 3 vertices \(PLY counts vertices from 0\)"):
-        load(ply)
-    off = tmp_path / "past.off"
-    off.write_text("OFF\n# a comment\n3 2 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n3 0 1 9\n")
-    with pytest.raises(InputError, match=r"line 8 uses vertex 9, and the file has 3 vertices \(OFF counts from 0\)"):
-        load(off)
-
-
-def test_short_reprs():
-    from snowcover import demo_scene
-
-    scene = demo_scene()
-    assert len(repr(scene)) < 300 and "15 meshes" in repr(scene) and "10,500 triangles" in repr(scene)
-    assert all(len(repr(m)) < 200 for m in scene.meshes)
-    textured = Mesh([[0, 0, 0], [1, 0, 0], [0, 0, 1]], [[0, 2, 1]], uvs=np.zeros((3, 2)),
-                    texture=np.zeros((512, 256, 4), np.uint8), name="card")
-    assert repr(textured) == "<Mesh 'card': 3 vertices, 1 triangles, texture 256x512, UVs>"
 
 
 # --- the registries: a format is one module and one registration -------------------------------
@@ -568,6 +272,7 @@ def test_a_registered_reader_loads_through_load(tmp_path, monkeypatch):
         formats.register_reader("toy2", read_toy, extensions=(".obj",), name="TOY2")
 
 
+# --- control images ------------------------------------------------------------------------------
 def test_load_control_reads_grey_images(tmp_path):
     from snowcover.formats import load_control
 
@@ -578,3 +283,14 @@ def test_load_control_reads_grey_images(tmp_path):
     assert float(load_control(tmp_path / "wide.png").min()) == 1.0
     with pytest.raises(InputError, match="file not found"):
         load_control(tmp_path / "none.png")
+
+
+def test_sixteen_bit_control_maps_keep_their_grey(tmp_path):
+    import numpy as np
+    from PIL import Image
+
+    from snowcover.formats import load_control
+
+    path = tmp_path / "c16.png"
+    Image.fromarray(np.full((8, 8), 32768, np.uint16)).save(path)
+    assert abs(float(load_control(path).mean()) - 0.5) < 1e-3

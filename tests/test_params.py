@@ -5,7 +5,7 @@ from pathlib import Path
 import pytest
 
 from snowcover import SnowParams
-from snowcover.errors import InputError, ParamError
+from snowcover.errors import InputError
 
 
 def test_paper_defaults():
@@ -35,17 +35,6 @@ def test_the_papers_own_set_up_is_one_call_away(tmp_path):
     f.write_text("ring_samples = 16\n")
     p = SnowParams.from_toml(f, SnowParams.paper())
     assert p.ring_samples == 16 and p.cube_map_normalize  # the file applies over the base
-
-
-@pytest.mark.parametrize("change", [dict(map_size=3), dict(ring_samples=-1), dict(exposure_noise=1.5),
-                                    dict(direction=(0, 1, 0)), dict(direction=(0, 0, 0)),
-                                    dict(seed=1.5), dict(slope_bias="magic"), dict(thickness=-1.0),
-                                    dict(packed_ring="yes"), dict(snow_color=(1, 1)),
-                                    dict(ring_radius=float("nan")), dict(nonsense=1)])
-def test_out_of_range_is_a_clear_error(change):
-    with pytest.raises(ParamError) as e:
-        SnowParams().replace(**change)
-    assert next(iter(change)) in str(e.value)
 
 
 def test_direction_is_normalised_and_numbers_coerced():

@@ -1,33 +1,16 @@
-"""Properties of the rendered snow on scenes where a wrong answer fails."""
+"""Properties of the rendered snow on scenes where a wrong answer fails: the paper's §3-§4.1
+on the surface itself (helpers.paper_surface: its fixed ring, its f_inc, no displacement).
+(The faster paths to the same picture: test_render_paths.py.)"""
 
 import math
 
 import numpy as np
 import pytest
 
-from functools import partial
-
+from helpers import paper_surface as P, render
 from snowcover import Camera, Mesh, Scene, SnowParams, demo_scene, resolve
-from snowcover.demo import (TABLE_HALF_SIZE_M, TABLE_UNDERSIDE_M,
-                            slope_scene, table_scene)
+from snowcover.demo import TABLE_HALF_SIZE_M, TABLE_UNDERSIDE_M, slope_scene
 from snowcover.noise import noise_volume, octave_noise, scalar_noise
-
-SIZE = (160, 120)
-#: These tests are about §3-§4.1 on the surface itself, the paper's way: its fixed ring and
-#: its f_inc (test_truth.py has the rim that follows the blocker and the snow that slides),
-#: and no displacement (test_displace.py has it).
-P = partial(SnowParams, displacement="off", rim="fixed", slide="paper")
-
-
-def render(renderer, scene, params=None, size=SIZE, control=None, **orbit):
-    renderer.resize(size)
-    cam = Camera.orbit(scene, aspect=size[0] / size[1], **orbit)
-    return renderer.render(scene, cam, params or P(), control=control)
-
-
-@pytest.fixture(scope="module")
-def tables():
-    return table_scene()
 
 
 def ground_from_below(renderer, scene, params):
@@ -130,28 +113,6 @@ def test_gpu_noise_matches_the_cpu_mirror(renderer, tables):
     assert np.percentile(err, 99) < 0.01
 
 
-def test_packed_ring_gives_the_same_exposure(renderer):
-    scene = demo_scene()
-    a = render(renderer, scene, P(packed_ring=False))
-    b = render(renderer, scene, P(packed_ring=True))
-    np.testing.assert_array_equal(a.exposure, b.exposure)
-    for k in (4, 5, 17):  # partial last blocks
-        a = render(renderer, scene, P(ring_samples=k))
-        b = render(renderer, scene, P(ring_samples=k, packed_ring=True))
-        np.testing.assert_array_equal(a.exposure, b.exposure)
-
-
-def test_cube_map_normalisation_looks_like_normalize(renderer):
-    scene = demo_scene()
-    f = render(renderer, scene, P())
-    b = render(renderer, scene, P(cube_map_normalize=True, cube_map_size=128)).color
-    diff = np.abs(f.color - b).max(axis=-1)[f.mask]  # over the scene, not the background
-    # a 128² cube map interpolates directions to about 1e-3: the 99th percentile within
-    # 0.01, all but a few pixels within 0.02 (the exceptions sit on exposure rims, where dE
-    # tilts the normal steeply from one pixel to the next); and really a different path
-    assert np.percentile(diff, 99) < 0.01 and np.mean(diff > 0.02) < 0.002 and diff.max() > 0.0
-
-
 def test_control_map_presses_snow_away(renderer, tables):
     control = np.ones((64, 64), np.float32)
     control[:32] = 0.0  # top rows = north = world -z
@@ -218,40 +179,6 @@ def _box_arrays(center, half):
     return b.vertices, b.faces
 
 
-def test_the_fast_image_path_matches_the_full_frame(renderer):
-    scene = demo_scene()
-    renderer.resize((160, 120))
-    cam = Camera.orbit(scene, aspect=160 / 120)
-    for params in (SnowParams(), P(), SnowParams(shading="forward")):
-        full = renderer.render(scene, cam, params).image().astype(int)
-        fast = renderer.image(scene, cam, params).astype(int)
-        assert fast.shape == full.shape and fast.dtype == np.int64
-        assert np.abs(full - fast).max() <= 1  # the GPU's sRGB encoding rounds like ours
-
-
-@pytest.mark.parametrize("displacement", ["method1", "off"])
-def test_deferred_shading_matches_the_forward_pass(renderer, displacement):
-    """The same equations, once per pixel instead of once per fragment: equal but for
-    rounding, and for dE on the one-pixel seams where a pixel's neighbour is another surface."""
-    scene = demo_scene()
-    renderer.resize((320, 240))
-    cam = Camera.orbit(scene, aspect=320 / 240)
-    fwd = renderer.render(scene, cam, P(displacement=displacement, shading="forward"))
-    dfr = renderer.render(scene, cam, P(displacement=displacement, shading="deferred"))
-    assert np.array_equal(fwd.mask, dfr.mask) and fwd.mask.sum() > 15000
-    m = fwd.mask
-    for a, b in ((fwd.snow, dfr.snow), (fwd.exposure, dfr.exposure), (fwd.inclination, dfr.inclination)):
-        err = np.abs(a - b)[m]
-        assert np.percentile(err, 99.9) < 2e-3 and err.mean() < 1e-4
-    np.testing.assert_array_equal(fwd.position, dfr.position)
-    np.testing.assert_array_equal(fwd.normal, dfr.normal)
-    np.testing.assert_array_equal(fwd.thickness, dfr.thickness)
-    colour = np.abs(fwd.color - dfr.color).max(axis=-1)
-    assert colour.mean() < 2e-3 and np.mean(colour > 0.02) < 0.01
-    # deferred shading skips pixels where nothing was drawn
-    np.testing.assert_array_equal(dfr.color[~m], fwd.color[~m])
-
-
 def test_one_noise_lookup_drives_exposure_and_inclination_alike(renderer, tables):
     """The paper's one noise vector (noise_lookups = 1): f_e = share + 0.5 n and
     f_inc = 1 + 0.4 n on flat ground carry the same n, so the share recovered from them is
@@ -269,124 +196,6 @@ def test_one_noise_lookup_drives_exposure_and_inclination_alike(renderer, tables
     two, whole_two = fitted_share(2)
     np.testing.assert_array_equal(one.inclination, two.inclination)
     assert whole_one > 0.95 and whole_two < 0.5, (whole_one, whole_two)
-
-
-def test_back_faces_of_closed_meshes_are_skipped_without_changing_a_pixel(renderer):
-    from snowcover.bench import bench_scene, standin_mesh
-    from snowcover.gl.meshes import GpuScene
-    from snowcover.passes.surface import near_reach
-
-    blob = standin_mesh(4000)
-    assert blob.closed
-    flipped = Mesh(blob.positions, blob.faces[:, ::-1], -blob.normals)
-    assert not flipped.closed  # inward winding: its front faces are the far ones
-    opened = Mesh(blob.positions, blob.faces[:-10])
-    assert not opened.closed
-    culled = bench_scene(blob)
-    two_sided = Scene([Mesh(m.positions, m.faces, m.normals, m.colors, double_sided=True, name=m.name)
-                       for m in culled.meshes])
-    renderer.resize((200, 150))
-    for shading in ("deferred", "forward"):
-        params = SnowParams(shading=shading)
-        cam = Camera.orbit(culled, aspect=200 / 150, elevation=20)
-        a = renderer.render(culled, cam, params)
-        b = renderer.render(two_sided, cam, params)
-        np.testing.assert_array_equal(a.color, b.color)
-        np.testing.assert_array_equal(a.snow, b.snow)
-    # ... and the back faces really are skipped: fewer fragments pass the depth test
-    passed = []
-    for scene in (culled, two_sided):
-        params = SnowParams(displacement="off")
-        renderer.inputs.sky_map(scene, params)
-        query = renderer.ctx.query(samples=True)
-        with query:
-            renderer.draw(scene, cam, params, write_aovs=False)
-        passed.append(query.samples)
-    assert passed[0] < passed[1], passed
-    gpu = GpuScene(renderer.ctx, culled)
-    try:
-        blob_gpu, ground_gpu = gpu.meshes[0], gpu.meshes[2]
-        margin = near_reach(cam, 200 / 150)
-        assert blob_gpu.may_cull(cam.eye, margin) and not ground_gpu.may_cull(cam.eye, margin)
-        inside = blob_gpu.bounds.mean(axis=0)
-        assert not blob_gpu.may_cull(inside, margin)
-    finally:
-        gpu.release()
-
-
-def test_no_culling_where_back_faces_can_show(renderer, monkeypatch):
-    """Cut-outs, an inward-wound part and a camera inside the snow layer keep back faces."""
-    import trimesh
-
-    from snowcover.gl.meshes import GpuMesh, GpuScene
-    from snowcover.refine import subdivide
-
-    box = trimesh.creation.box(extents=(2.0, 1.0, 2.0))
-    v, f = np.asarray(box.vertices) + (0.0, 0.5, 0.0), np.asarray(box.faces)
-    solid = Mesh(v, f, colors=(0.6, 0.4, 0.3, 1.0), name="box")
-    assert solid.closed
-    # a small inside-out box next to it: edges pair up, the total volume is positive
-    inner = Mesh(np.concatenate([v, v * 0.2 + (3.0, 0.0, 0.0)]), np.concatenate([f, f[:, ::-1] + len(v)]))
-    assert not inner.closed
-    cutout = Mesh(v, f, uvs=np.zeros((len(v), 2)), texture=np.full((2, 2, 4), 255, np.uint8), alpha_cutoff=0.5)
-    gpu = GpuScene(renderer.ctx, Scene([solid, cutout]))
-    try:
-        assert gpu.meshes[0].closed and not gpu.meshes[1].closed
-    finally:
-        gpu.release()
-    # the eye 0.12 above the box top, inside a 0.2 thick method-1 layer
-    ground = Mesh([[-4, 0, -4], [4, 0, -4], [4, 0, 4], [-4, 0, 4]], [[0, 2, 1], [0, 3, 2]], name="ground")
-    scene = subdivide(Scene([solid, ground]), 0.1)
-    cam = Camera(eye=(0.0, 1.12, 0.9), target=(0.0, 1.12, -1.0), fov=60.0, near=0.01, far=50.0)
-    renderer.resize((160, 120))
-    for shading in ("forward", "deferred"):
-        params = SnowParams(shading=shading, map_size=512, thickness=0.2)
-        a = renderer.render(scene, cam, params)
-        with monkeypatch.context() as m:  # the reference: culling never allowed
-            m.setattr(GpuMesh, "may_cull", lambda self, eye, margin: False)
-            b = renderer.render(scene, cam, params)
-        np.testing.assert_array_equal(a.mask, b.mask)
-        np.testing.assert_array_equal(a.color, b.color)
-
-
-def test_culling_ignores_the_hosts_winding_and_state_survives_an_error(renderer, monkeypatch):
-    from snowcover.bench import bench_scene, standin_mesh
-    from snowcover.passes import surface
-
-    scene = bench_scene(standin_mesh(2000))
-    renderer.resize((96, 72))
-    cam = Camera.orbit(scene, aspect=96 / 72, elevation=30)
-    ref = renderer.render(scene, cam, SnowParams(map_size=512))
-    renderer.ctx.front_face = "cw"  # as a host sharing its context might leave it
-    try:
-        np.testing.assert_array_equal(renderer.render(scene, cam, SnowParams(map_size=512)).color, ref.color)
-    finally:
-        renderer.ctx.front_face = "ccw"
-    real = surface.resolve
-
-    def interrupted(*args, **kwargs):
-        real(*args, **kwargs)
-        raise KeyboardInterrupt
-
-    monkeypatch.setattr(surface, "resolve", interrupted)
-    with pytest.raises(KeyboardInterrupt):
-        renderer.render(scene, cam, SnowParams(map_size=512))
-    monkeypatch.setattr(surface, "resolve", real)
-    after = renderer.render(scene, cam, SnowParams(map_size=512))  # depth test and mask restored
-    np.testing.assert_array_equal(after.mask, ref.mask)
-    np.testing.assert_array_equal(after.color, ref.color)
-
-
-@pytest.mark.parametrize("vertex_snow", ["gpu", "readback"])
-def test_a_control_map_outside_0_1_is_refused_not_clipped(renderer, tables, vertex_snow):
-    from snowcover.errors import ParamError
-
-    renderer.resize((64, 48))
-    cam = Camera.orbit(tables, aspect=64 / 48)
-    for bad, shown in ((np.full((8, 8), 255.0), "255"), (np.full((8, 8), -0.5), "-0.5")):
-        with pytest.raises(ParamError, match=rf"control map must lie in \[0, 1\], not \[{shown}"):
-            renderer.render(tables, cam, SnowParams(vertex_snow=vertex_snow, map_size=256), control=bad)
-    renderer.render(tables, cam, SnowParams(vertex_snow=vertex_snow, map_size=256), control=np.ones((8, 8)))
 
 
 def test_the_automatic_ring_radius_needs_only_the_scene(tables):
@@ -460,27 +269,3 @@ def test_each_shading_parameter_reaches_the_picture_as_it_should(renderer, table
     flat_de = render(renderer, tables, base.replace(exposure_gradient=0.0), **look)
     rim = lit.mask & (lit.exposure > 0.1) & (lit.exposure < 0.9)
     assert np.max(np.abs(lit.color - flat_de.color)[rim]) > 0.02
-
-
-def test_the_normalisation_cube_map_follows_the_gl_face_layout():
-    """§4.3's cube map, checked against the GL specification's face table (sc, tc, ma per
-    major axis): looking a direction up the way GL does returns that direction."""
-    from snowcover.passes.inputs import normalize_cube_faces
-
-    size = 32
-    faces = np.frombuffer(normalize_cube_faces(size), np.uint8).reshape(6, size, size, 3)
-    rng = np.random.default_rng(4)
-    dirs = rng.normal(size=(2000, 3))
-    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
-    for rx, ry, rz in dirs:
-        axis = int(np.argmax(np.abs([rx, ry, rz])))
-        if axis == 0:
-            face, sc, tc, ma = (0, -rz, -ry, rx) if rx > 0 else (1, rz, -ry, rx)
-        elif axis == 1:
-            face, sc, tc, ma = (2, rx, rz, ry) if ry > 0 else (3, rx, -rz, ry)
-        else:
-            face, sc, tc, ma = (4, rx, -ry, rz) if rz > 0 else (5, -rx, -ry, rz)
-        s, t = (sc / abs(ma) + 1) / 2, (tc / abs(ma) + 1) / 2
-        texel = faces[face, min(int(t * size), size - 1), min(int(s * size), size - 1)]
-        decoded = texel / 255.0 * 2.0 - 1.0
-        assert np.dot(decoded, (rx, ry, rz)) > 0.99, (face, (rx, ry, rz), decoded)

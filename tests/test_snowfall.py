@@ -1,49 +1,28 @@
-"""Snow in time: a snowfall's state, its step, moving meshes that keep their snow, output."""
+"""Snow in time: a snowfall's state, its step, moving meshes that keep their snow, output.
+(The street scene is conftest.py's; a bad timeline, test_bad_inputs_cli.py.)"""
 
 from __future__ import annotations
 
-import json
-import subprocess
-import sys
 from functools import partial
 
 import numpy as np
 import pytest
-import trimesh
 from PIL import Image
 
-from snowcover import Camera, Mesh, Renderer, Scene, SnowParams
+from helpers import RATE, TAU, make_timeline as _timeline, quiet_toml as _quiet_toml, street_files as _street_files
+from snowcover import Camera, Renderer, SnowParams
 from snowcover.cli import main
 from snowcover.demo import table_scene
 from snowcover.refine import subdivide
 from snowcover.snowfall import Snowfall
 from snowcover.timeline import Timeline
 
+
 SIZE = (160, 120)
-RATE, TAU = 0.05, 0.5  # m/h, h
+
+
 #: The paper's terms without their noise, so exposures are exact and comparisons sharp.
 QUIET = partial(SnowParams, inclination_noise=0.0, exposure_noise=0.0, displacement="off")
-
-
-def _timeline(**extra) -> Timeline:
-    return Timeline.from_dict({"duration_h": 2.0, "rate_m_per_h": RATE, "cover_h": TAU, "step_h": 0.02, **extra})
-
-
-@pytest.fixture(scope="module")
-def street():
-    """A ground, a box that stands in the open at x = -3 for the first hour and then slides
-    under a roof at x = +3 (from 1.0 to 1.1 h), and the roof, 2.5 m up."""
-    ground = trimesh.Trimesh([[-6, 0, -3], [6, 0, -3], [6, 0, 3], [-6, 0, 3]], [[0, 2, 1], [0, 3, 2]])
-    box = trimesh.creation.box(extents=(1, 1, 1))
-    box.apply_translation([-3, 0.5, 0])
-    roof = trimesh.creation.box(extents=(3, 0.1, 3))
-    roof.apply_translation([3, 2.5, 0])
-    scene = subdivide(Scene([Mesh(ground.vertices, ground.faces, name="ground"),
-                             Mesh(box.vertices, box.faces, name="box"),
-                             Mesh(roof.vertices, roof.faces, name="roof")], source="<street>"), 0.2)
-    moves = [{"mesh": "box", "keys": [{"t_h": 0.0, "translate": [0, 0, 0]}, {"t_h": 1.0, "translate": [0, 0, 0]},
-                                      {"t_h": 1.1, "translate": [6, 0, 0]}]}]
-    return scene, _timeline(move=moves)
 
 
 @pytest.fixture(scope="module")
@@ -188,32 +167,7 @@ def test_a_state_saved_and_loaded_runs_on_as_if_never_stopped(r, street, tmp_pat
         Snowfall.load(path, table_scene(), Timeline.from_dict({"duration_h": 1, "rate_m_per_h": 1, "cover_h": 1}))
 
 
-# --- the timeline file ------------------------------------------------------------------------
-@pytest.mark.parametrize("text, says", [
-    ('duration_h = 2.0\nrate_m_per_h = -0.1\ncover_h = 0.5\n', "rate_m_per_h = -0.1 is out of range"),
-    ('duration_h = nan\nrate_m_per_h = 0.1\ncover_h = 0.5\n', "duration_h must be a finite number"),
-    ('duration_h = 2.0\nrate_m_per_h = 0.1\ncover_h = 0.5\n[[move]]\nmesh = "car"\n'
-     'keys = [{t_h = 1.0, translate = [0, 0, 0]}, {t_h = 0.5, translate = [1, 0, 0]}]\n', "keys out of order"),
-    ('duration_h = 2.0\nrate_m_per_h = 0.1\ncover_h = 0.5\n[[move]]\nmesh = "Car"\n'
-     'keys = [{t_h = 0.0, translate = [0, 0, 0]}]\n', "no mesh named 'Car'"),
-    ('duration_h = 2.0\nrate_m_per_h = 0.1\ncover_h = 0.5\nsnow = 3\n', "unknown key(s) snow"),
-    ('duration_h = 2.0\nrate_m_per_h = 0.1\ncover_h = 0.5\n[[camera]]\nkeys = [{t_h = 0.0, fov = -5}]\n',
-     "camera: key 0 fov = -5 is out of range [1, 170]"),
-    ('duration_h = 2.0\nrate_m_per_h = 0.1\ncover_h = 0.5\n[[camera]]\nkeys = [{t_h = 0.0, elevation = 95}]\n',
-     "camera: key 0 elevation = 95 is out of range [-89, 89]"),
-    ('duration_h = 2.0\nrate_m_per_h = 0.1\ncover_h = 0.5\n[[wind]]\nkeys = [{t_h = 0.0, direction = [0, 1, 0]}]\n',
-     "wind: direction [0, 1, 0] must point downwards"),
-])
-def test_a_bad_timeline_is_one_line(tmp_path, capsys, text, says):
-    t = tmp_path / "t.toml"
-    t.write_text(text)
-    out = tmp_path / "o.png"
-    assert main(["demo", "--timeline", str(t), "-o", str(out), "--size", "32x24"]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "t.toml" in err[0] and says in err[0], err
-    assert not out.exists()
-
-
+# --- the timeline --------------------------------------------------------------------------------
 def test_keys_are_linear_and_held(street):
     scene, tl = street
     box = scene.meshes[1]
@@ -229,22 +183,7 @@ def test_keys_are_linear_and_held(street):
     np.testing.assert_allclose(d, np.array([0.5, -1, 0]) / np.linalg.norm([0.5, -1, 0]))
 
 
-# --- out: a still, an export, an animation, the viewer -------------------------------------------
-def _street_files(scene, tl, folder):
-    path = folder / "street.glb"
-    out = trimesh.Scene()
-    for m in scene.meshes:
-        t = trimesh.Trimesh(m.positions, m.faces, vertex_normals=m.normals, process=False)
-        out.add_geometry(t, geom_name=m.name, node_name=m.name)
-    out.export(path)
-    timeline = folder / "t.toml"
-    timeline.write_text(f"duration_h = 2.0\nrate_m_per_h = {RATE}\ncover_h = {TAU}\nstep_h = 0.05\n"
-                        '[[move]]\nmesh = "box"\nkeys = [{t_h = 0.0, translate = [0, 0, 0]}, '
-                        '{t_h = 1.0, translate = [0, 0, 0]}, {t_h = 1.1, translate = [6, 0, 0]}]\n'
-                        "[[camera]]\nkeys = [{t_h = 0.0, azimuth = 0, elevation = 50}, {t_h = 2.0, azimuth = 90}]\n")
-    return path, timeline
-
-
+# --- out: a still, an animation, the viewer (the export: test_export.py) -------------------------
 def test_render_at_an_instant_writes_coverage_depth_and_exposure_time(street, tmp_path, capsys):
     scene, tl = street
     src, timeline = _street_files(scene, tl, tmp_path)
@@ -264,29 +203,6 @@ def test_render_at_an_instant_writes_coverage_depth_and_exposure_time(street, tm
     assert hours.min() >= 0.0 and hours.max() <= 1.5 + 1e-4
     assert main(["render", str(src), "--timeline", str(timeline), "--at", "3", "-o", str(tmp_path / "x.png")]) == 2
     assert "--at 3 is outside" in capsys.readouterr().err
-
-
-def _quiet_toml(folder) -> str:
-    p = folder / "quiet.toml"
-    p.write_text("inclination_noise = 0.0\nexposure_noise = 0.0\n")
-    return str(p)
-
-
-def test_export_at_an_instant_puts_the_box_under_the_roof_with_its_snow(street, tmp_path):
-    scene, tl = street
-    src, timeline = _street_files(scene, tl, tmp_path)
-    out = tmp_path / "snowy.glb"
-    assert main(["export", str(src), "--timeline", str(timeline), "--at", "2.0", "-o", str(out),
-                 "--params", _quiet_toml(tmp_path)]) == 0
-    back = trimesh.load(out, force="scene", process=False)
-    box = back.geometry["box"]
-    lo, hi = box.bounds
-    assert (lo[0] + hi[0]) / 2 == pytest.approx(3.0, abs=0.05)  # where the timeline put it
-    # its top raised by r x 1 h: the snow it carried in, though under the roof the support
-    # probe sees the roof and not the box (the room it had while the snow fell is kept)
-    assert hi[1] - 1.0 == pytest.approx(RATE * 1.0, rel=0.15)
-    snow = np.asarray(box.vertex_attributes["_snow"])
-    assert snow.max() == pytest.approx(1.0)
 
 
 def test_animate_writes_aovs_into_a_new_folder_at_the_rate_asked(tmp_path, capsys):

@@ -1,0 +1,195 @@
+"""The faster ways to the paper's picture give the same picture: the packed ring, the
+normalisation cube map, deferred shading, the 8-bit image path, back-face culling."""
+
+import numpy as np
+import pytest
+
+from helpers import paper_surface as P, render
+from snowcover import Camera, Mesh, Scene, SnowParams, demo_scene
+
+
+def test_packed_ring_gives_the_same_exposure(renderer):
+    scene = demo_scene()
+    a = render(renderer, scene, P(packed_ring=False))
+    b = render(renderer, scene, P(packed_ring=True))
+    np.testing.assert_array_equal(a.exposure, b.exposure)
+    for k in (4, 5, 17):  # partial last blocks
+        a = render(renderer, scene, P(ring_samples=k))
+        b = render(renderer, scene, P(ring_samples=k, packed_ring=True))
+        np.testing.assert_array_equal(a.exposure, b.exposure)
+
+
+def test_cube_map_normalisation_looks_like_normalize(renderer):
+    scene = demo_scene()
+    f = render(renderer, scene, P())
+    b = render(renderer, scene, P(cube_map_normalize=True, cube_map_size=128)).color
+    diff = np.abs(f.color - b).max(axis=-1)[f.mask]  # over the scene, not the background
+    # a 128² cube map interpolates directions to about 1e-3: the 99th percentile within
+    # 0.01, all but a few pixels within 0.02 (the exceptions sit on exposure rims, where dE
+    # tilts the normal steeply from one pixel to the next); and really a different path
+    assert np.percentile(diff, 99) < 0.01 and np.mean(diff > 0.02) < 0.002 and diff.max() > 0.0
+
+
+def test_the_normalisation_cube_map_follows_the_gl_face_layout():
+    """§4.3's cube map, checked against the GL specification's face table (sc, tc, ma per
+    major axis): looking a direction up the way GL does returns that direction."""
+    from snowcover.passes.inputs import normalize_cube_faces
+
+    size = 32
+    faces = np.frombuffer(normalize_cube_faces(size), np.uint8).reshape(6, size, size, 3)
+    rng = np.random.default_rng(4)
+    dirs = rng.normal(size=(2000, 3))
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    for rx, ry, rz in dirs:
+        axis = int(np.argmax(np.abs([rx, ry, rz])))
+        if axis == 0:
+            face, sc, tc, ma = (0, -rz, -ry, rx) if rx > 0 else (1, rz, -ry, rx)
+        elif axis == 1:
+            face, sc, tc, ma = (2, rx, rz, ry) if ry > 0 else (3, rx, -rz, ry)
+        else:
+            face, sc, tc, ma = (4, rx, -ry, rz) if rz > 0 else (5, -rx, -ry, rz)
+        s, t = (sc / abs(ma) + 1) / 2, (tc / abs(ma) + 1) / 2
+        texel = faces[face, min(int(t * size), size - 1), min(int(s * size), size - 1)]
+        decoded = texel / 255.0 * 2.0 - 1.0
+        assert np.dot(decoded, (rx, ry, rz)) > 0.99, (face, (rx, ry, rz), decoded)
+
+
+def test_the_fast_image_path_matches_the_full_frame(renderer):
+    scene = demo_scene()
+    renderer.resize((160, 120))
+    cam = Camera.orbit(scene, aspect=160 / 120)
+    for params in (SnowParams(), P(), SnowParams(shading="forward")):
+        full = renderer.render(scene, cam, params).image().astype(int)
+        fast = renderer.image(scene, cam, params).astype(int)
+        assert fast.shape == full.shape and fast.dtype == np.int64
+        assert np.abs(full - fast).max() <= 1  # the GPU's sRGB encoding rounds like ours
+
+
+@pytest.mark.parametrize("displacement", ["method1", "off"])
+def test_deferred_shading_matches_the_forward_pass(renderer, displacement):
+    """The same equations, once per pixel instead of once per fragment: equal but for
+    rounding, and for dE on the one-pixel seams where a pixel's neighbour is another surface."""
+    scene = demo_scene()
+    renderer.resize((320, 240))
+    cam = Camera.orbit(scene, aspect=320 / 240)
+    fwd = renderer.render(scene, cam, P(displacement=displacement, shading="forward"))
+    dfr = renderer.render(scene, cam, P(displacement=displacement, shading="deferred"))
+    assert np.array_equal(fwd.mask, dfr.mask) and fwd.mask.sum() > 15000
+    m = fwd.mask
+    for a, b in ((fwd.snow, dfr.snow), (fwd.exposure, dfr.exposure), (fwd.inclination, dfr.inclination)):
+        err = np.abs(a - b)[m]
+        assert np.percentile(err, 99.9) < 2e-3 and err.mean() < 1e-4
+    np.testing.assert_array_equal(fwd.position, dfr.position)
+    np.testing.assert_array_equal(fwd.normal, dfr.normal)
+    np.testing.assert_array_equal(fwd.thickness, dfr.thickness)
+    colour = np.abs(fwd.color - dfr.color).max(axis=-1)
+    assert colour.mean() < 2e-3 and np.mean(colour > 0.02) < 0.01
+    # deferred shading skips pixels where nothing was drawn
+    np.testing.assert_array_equal(dfr.color[~m], fwd.color[~m])
+
+
+# --- back-face culling ---------------------------------------------------------------------------
+def test_back_faces_of_closed_meshes_are_skipped_without_changing_a_pixel(renderer):
+    from snowcover.bench import bench_scene, standin_mesh
+    from snowcover.gl.meshes import GpuScene
+    from snowcover.passes.surface import near_reach
+
+    blob = standin_mesh(4000)
+    assert blob.closed
+    flipped = Mesh(blob.positions, blob.faces[:, ::-1], -blob.normals)
+    assert not flipped.closed  # inward winding: its front faces are the far ones
+    opened = Mesh(blob.positions, blob.faces[:-10])
+    assert not opened.closed
+    culled = bench_scene(blob)
+    two_sided = Scene([Mesh(m.positions, m.faces, m.normals, m.colors, double_sided=True, name=m.name)
+                       for m in culled.meshes])
+    renderer.resize((200, 150))
+    for shading in ("deferred", "forward"):
+        params = SnowParams(shading=shading)
+        cam = Camera.orbit(culled, aspect=200 / 150, elevation=20)
+        a = renderer.render(culled, cam, params)
+        b = renderer.render(two_sided, cam, params)
+        np.testing.assert_array_equal(a.color, b.color)
+        np.testing.assert_array_equal(a.snow, b.snow)
+    # ... and the back faces really are skipped: fewer fragments pass the depth test
+    passed = []
+    for scene in (culled, two_sided):
+        params = SnowParams(displacement="off")
+        renderer.inputs.sky_map(scene, params)
+        query = renderer.ctx.query(samples=True)
+        with query:
+            renderer.draw(scene, cam, params, write_aovs=False)
+        passed.append(query.samples)
+    assert passed[0] < passed[1], passed
+    gpu = GpuScene(renderer.ctx, culled)
+    try:
+        blob_gpu, ground_gpu = gpu.meshes[0], gpu.meshes[2]
+        margin = near_reach(cam, 200 / 150)
+        assert blob_gpu.may_cull(cam.eye, margin) and not ground_gpu.may_cull(cam.eye, margin)
+        inside = blob_gpu.bounds.mean(axis=0)
+        assert not blob_gpu.may_cull(inside, margin)
+    finally:
+        gpu.release()
+
+
+def test_no_culling_where_back_faces_can_show(renderer, monkeypatch):
+    """Cut-outs, an inward-wound part and a camera inside the snow layer keep back faces."""
+    import trimesh
+
+    from snowcover.gl.meshes import GpuMesh, GpuScene
+    from snowcover.refine import subdivide
+
+    box = trimesh.creation.box(extents=(2.0, 1.0, 2.0))
+    v, f = np.asarray(box.vertices) + (0.0, 0.5, 0.0), np.asarray(box.faces)
+    solid = Mesh(v, f, colors=(0.6, 0.4, 0.3, 1.0), name="box")
+    assert solid.closed
+    # a small inside-out box next to it: edges pair up, the total volume is positive
+    inner = Mesh(np.concatenate([v, v * 0.2 + (3.0, 0.0, 0.0)]), np.concatenate([f, f[:, ::-1] + len(v)]))
+    assert not inner.closed
+    cutout = Mesh(v, f, uvs=np.zeros((len(v), 2)), texture=np.full((2, 2, 4), 255, np.uint8), alpha_cutoff=0.5)
+    gpu = GpuScene(renderer.ctx, Scene([solid, cutout]))
+    try:
+        assert gpu.meshes[0].closed and not gpu.meshes[1].closed
+    finally:
+        gpu.release()
+    # the eye 0.12 above the box top, inside a 0.2 thick method-1 layer
+    ground = Mesh([[-4, 0, -4], [4, 0, -4], [4, 0, 4], [-4, 0, 4]], [[0, 2, 1], [0, 3, 2]], name="ground")
+    scene = subdivide(Scene([solid, ground]), 0.1)
+    cam = Camera(eye=(0.0, 1.12, 0.9), target=(0.0, 1.12, -1.0), fov=60.0, near=0.01, far=50.0)
+    renderer.resize((160, 120))
+    for shading in ("forward", "deferred"):
+        params = SnowParams(shading=shading, map_size=512, thickness=0.2)
+        a = renderer.render(scene, cam, params)
+        with monkeypatch.context() as m:  # the reference: culling never allowed
+            m.setattr(GpuMesh, "may_cull", lambda self, eye, margin: False)
+            b = renderer.render(scene, cam, params)
+        np.testing.assert_array_equal(a.mask, b.mask)
+        np.testing.assert_array_equal(a.color, b.color)
+
+
+def test_culling_ignores_the_hosts_winding_and_state_survives_an_error(renderer, monkeypatch):
+    from snowcover.bench import bench_scene, standin_mesh
+    from snowcover.passes import surface
+
+    scene = bench_scene(standin_mesh(2000))
+    renderer.resize((96, 72))
+    cam = Camera.orbit(scene, aspect=96 / 72, elevation=30)
+    ref = renderer.render(scene, cam, SnowParams(map_size=512))
+    renderer.ctx.front_face = "cw"  # as a host sharing its context might leave it
+    try:
+        np.testing.assert_array_equal(renderer.render(scene, cam, SnowParams(map_size=512)).color, ref.color)
+    finally:
+        renderer.ctx.front_face = "ccw"
+    real = surface.resolve
+
+    def interrupted(*args, **kwargs):
+        real(*args, **kwargs)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(surface, "resolve", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        renderer.render(scene, cam, SnowParams(map_size=512))
+    monkeypatch.setattr(surface, "resolve", real)
+    after = renderer.render(scene, cam, SnowParams(map_size=512))  # depth test and mask restored
+    np.testing.assert_array_equal(after.mask, ref.mask)
+    np.testing.assert_array_equal(after.color, ref.color)
