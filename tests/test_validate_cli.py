@@ -123,7 +123,8 @@ def test_the_printed_report_says_which_instant_and_map(capsys, tmp_path, street)
                  "--control", str(control)]) == 0
     out = capsys.readouterr().out.splitlines()
     assert "at 0.25 h of the snowfall" in out[0] and "control map" in out[0]
-    assert out[1].startswith("  agreement (snow / no snow)") and len(out) == 6
+    assert out[1].startswith("  agreement (snow / no snow)") and len(out) == 7
+    assert out[6].startswith("  as seen (exposure noise 0.5): agreement") and "shown snowy" in out[6]
 
 
 def _offered(command: str) -> set[str]:

@@ -3,8 +3,9 @@
 It measures what ``render`` would draw: the params (``--paper``, ``--params``,
 ``--snow-dir``), the geometry (``--up``, ``--max-edge``), the instant of a snowfall
 (``--timeline``, ``--at``: its pose, its wind and its camera keys) and the control map
-(``--control``, multiplying both exposures). ``--seed`` is not offered: the noise it
-seeds is left out of the measured exposure.
+(``--control``, multiplying both exposures). It measures the method with the noise off
+and the picture a user sees with the noise on (the "as seen" line); ``--seed`` is not
+offered, so the noise is the one the params' seed (default, or ``--params``) gives.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ def add_arguments(p) -> None:
     common.add(p, *common.ORBIT)
     p.add_argument("--rays", type=int, default=64, metavar="N", help="rays per pixel through the cone (default 64)")
     p.add_argument("--json", metavar="FILE", help="write the figures as JSON")
-    p.add_argument("--out", metavar="DIR", help="write error.png, reference.png, ours.png, region.png, figures.json")
+    p.add_argument("--out", metavar="DIR", help="write error.png, reference.png, ours.png, seen.png, region.png, figures.json")
     common.add(p, *(name for name in common.SNOW if name != "seed"))
 
 
