@@ -247,7 +247,7 @@ def test_commands_offer_the_shared_options_they_honour():
     assert snow | {"--up", "-o"} <= offered("export") and not orbit & offered("export")
     assert snow | orbit | {"--up", "--size"} <= offered("view")
     assert (snow - {"--at"}) | orbit <= offered("animate") and "--at" not in offered("animate")
-    assert (snow - {"--seed"}) | orbit <= offered("validate") and "--seed" not in offered("validate")
+    assert snow | orbit <= offered("validate")  # --seed: the noise of the picture "as seen"
     assert offered("bench") & (snow | orbit) == {"--params"}
     assert not offered("dataset") & (snow | orbit | {"--size"})
 

@@ -133,15 +133,19 @@ def _offered(command: str) -> set[str]:
     return {s for a in sub._actions for s in a.option_strings}
 
 
-def test_validate_offers_only_what_it_honours(capsys, ground):
+def test_validate_offers_only_what_it_honours(capsys, tmp_path, ground):
     offered = _offered("validate")
     assert {"--control", "--timeline", "--at", "--max-edge", "--snow-dir", "--paper", "--params", "--up",
             "--size", "--rays", "--azimuth"} <= offered
-    assert "--seed" not in offered  # the noise it seeds is left out of the measured f_e
-    with pytest.raises(SystemExit) as stop:  # a usage mistake, as argparse reports it
-        main(["validate", str(ground), *FAST, "--seed", "3"])
-    err = capsys.readouterr().err
-    assert stop.value.code == 2 and "unrecognized arguments: --seed" in err and len(err.strip().splitlines()) == 1
+    assert "--seed" in offered  # the noise of the picture "as seen"; the method's figures ignore it
+    method = ("agreement", "mae", "open", "sheltered", "rim")
+    runs = []
+    for seed in ("0", "3"):
+        path = tmp_path / f"seed{seed}.json"
+        assert main(["validate", *FAST, "--seed", seed, "--json", str(path)]) == 0
+        runs.append(json.loads(path.read_text()))
+    assert all(runs[0][k] == runs[1][k] for k in method)
+    assert runs[0]["seen"] != runs[1]["seen"]
     assert "--at" not in _offered("animate")  # animate runs the whole timeline
 
 

@@ -4,8 +4,8 @@ It measures what ``render`` would draw: the params (``--paper``, ``--params``,
 ``--snow-dir``), the geometry (``--up``, ``--max-edge``), the instant of a snowfall
 (``--timeline``, ``--at``: its pose, its wind and its camera keys) and the control map
 (``--control``, multiplying both exposures). It measures the method with the noise off
-and the picture a user sees with the noise on (the "as seen" line); ``--seed`` is not
-offered, so the noise is the one the params' seed (default, or ``--params``) gives.
+and the picture a user sees with the noise on (the "as seen" line), whose noise
+``--seed`` seeds (the method's figures do not depend on it).
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ def add_arguments(p) -> None:
     p.add_argument("--rays", type=int, default=64, metavar="N", help="rays per pixel through the cone (default 64)")
     p.add_argument("--json", metavar="FILE", help="write the figures as JSON")
     p.add_argument("--out", metavar="DIR", help="write error.png, reference.png, ours.png, seen.png, region.png, figures.json")
-    common.add(p, *(name for name in common.SNOW if name != "seed"))
+    common.add(p, *common.SNOW)
 
 
 def run(args) -> None:
