@@ -91,6 +91,13 @@ def main():
     _short_buffer_gltf(BAD)
     (BAD / "lying_json.glb").write_bytes(_lying_glb())
     (BAD / "faces_past_vertices.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf 1 2 9\n")
+    # texture and normal indices past their arrays, and a texture index 0 (trimesh drops the
+    # first two and takes the third for the first coordinate, silently)
+    (BAD / "texture_past.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nvt 1 1\n"
+                                          "f 1/1 2/2 3/3\nf 1/1 2/2 3/9\n")
+    (BAD / "normal_past.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\nvn 0 0 1\n"
+                                         "f 1//1 2//2 3//1\nf 1//1 3//2 2//7\n")
+    (BAD / "texture_zero.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvn 0 0 1\nf 1/0/1 2/1/1 3/1/1\n")
     (BAD / "faces_past_vertices.ply").write_text(
         "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
         "element face 2\nproperty list uchar int vertex_indices\nend_header\n"

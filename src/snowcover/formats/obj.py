@@ -14,40 +14,79 @@ from ..errors import InputError
 from . import common, register_reader, register_writer
 from .writing import trimesh_mesh
 
-#: An OBJ face corner whose vertex index is 0 (OBJ counts from 1).
-_OBJ_ZERO_INDEX = re.compile(rb"(?m)^f[ \t](?:[^\n#]*[ \t])?0(?:/|[ \t]|\r?$)")
+#: An OBJ face corner whose vertex, texture or normal index is 0 (OBJ counts from 1).
+_OBJ_ZERO_INDEX = re.compile(rb"(?m)^f[ \t](?:[^\n#]*[ \t/])?0(?:/|[ \t]|\r?$)")
 #: An OBJ object (``o``) or group (``g``) statement and its name.
 _OBJ_NAMES = re.compile(rb"(?m)^([og])[ \t]+([^\r\n#]*?)[ \t]*\r?$")
 #: OBJ face corners: vertex[/uv[/normal]], 1-based.
 _OBJ_CORNER = re.compile(r"(\d+)(?:/(\d*))?(?:/(\d+))?")
 
 
+#: The index slots of an OBJ face corner (v/vt/vn): the statement each counts, its name
+#: (one, many) and what an index past its array is called.
+_OBJ_SLOTS = ((b"v", "vertex", "vertices", "face indices past the vertex array"),
+              (b"vt", "texture coordinate", "texture coordinates",
+               "texture indices past the texture coordinate array"),
+              (b"vn", "normal", "normals", "normal indices past the normal array"))
+#: A face that names a texture coordinate (v/vt...), and one that names a normal (v/vt/vn, v//vn).
+_OBJ_VT_USED = re.compile(rb"(?m)^[ \t]*f[ \t]+-?\d+/-?\d")
+_OBJ_VN_USED = re.compile(rb"(?m)^[ \t]*f[ \t]+-?\d+/-?\d*/-?\d")
+
+
+def _many(count: int, one: str, many: str) -> str:
+    return f"{count} {one if count == 1 else many}"
+
+
 def _check_obj_indices(p: Path):
+    """A face corner with an index 0 (vertex, texture or normal; OBJ counts from 1): one
+    InputError naming the line. One search of the file; the line only where it matches."""
     if _OBJ_ZERO_INDEX.search(p.read_bytes()):
-        raise InputError(p, "a face uses vertex index 0; OBJ counts vertices from 1")
+        raise InputError(p, _obj_index_past(p) or "a face uses index 0; OBJ counts from 1")
 
 
-def _obj_index_past_vertices(p: Path) -> str | None:
-    """The first OBJ face corner naming a vertex the file has not defined, counted as the
-    file counts (from 1; negative: back from the last vertex so far), or None."""
-    vertices = 0
-    for number, line in enumerate(p.read_bytes().splitlines(), start=1):
+def _check_dropped(p: Path, tscene) -> None:
+    """trimesh drops an object's texture coordinates or normals, silently, where a face's
+    index runs past their array: where the file's faces name some and an object came
+    without, look for the line, and say it as for vertices (one InputError)."""
+    geoms = list(tscene.geometry.values())
+    no_uv = any(getattr(g.visual, "uv", None) is None for g in geoms)
+    no_normals = any("vertex_normals" not in g._cache for g in geoms)
+    if not (no_uv or no_normals):
+        return
+    data = p.read_bytes()
+    if (no_uv and _OBJ_VT_USED.search(data)) or (no_normals and _OBJ_VN_USED.search(data)):
+        message = _obj_index_past(p)
+        if message:
+            raise InputError(p, message)
+
+
+def _obj_index_past(p: Path) -> str | None:
+    """The first OBJ face corner naming a vertex, texture coordinate or normal the file has
+    not defined, counted as the file counts (from 1; negative: back from the last one so
+    far), or naming index 0, as one message; or None."""
+    lines = p.read_bytes().splitlines()
+    so_far = {slot[0]: 0 for slot in _OBJ_SLOTS}
+    for number, line in enumerate(lines, start=1):
         words = line.split(b"#", 1)[0].split()
         if not words:
             continue
-        if words[0] == b"v":
-            vertices += 1
+        if words[0] in so_far:
+            so_far[words[0]] += 1
         elif words[0] == b"f":
             for corner in words[1:]:
-                try:
-                    i = int(corner.split(b"/", 1)[0])
-                except ValueError:
-                    continue
-                if i > vertices or -i > vertices:
-                    total = sum(1 for w in p.read_bytes().splitlines() if w.split()[:1] == [b"v"])
-                    where = (f"vertex {i}, and only {vertices} are defined above it" if i < 0 or i <= total
-                             else f"vertex {i}, and the file has {total} vertices")
-                    return f"face indices past the vertex array: line {number} uses {where} (OBJ counts from 1)"
+                for (kind, one, many, past), part in zip(_OBJ_SLOTS, corner.split(b"/")):
+                    try:
+                        i = int(part)
+                    except ValueError:
+                        continue  # an empty slot (1//3), or a word trimesh reports itself
+                    if i == 0:
+                        return f"a face uses {one} index 0 (line {number}); OBJ counts {many} from 1"
+                    if i > so_far[kind] or -i > so_far[kind]:
+                        total = sum(1 for w in lines if w.split()[:1] == [kind])
+                        where = (f"{one} {i}, and only {so_far[kind]} {'is' if so_far[kind] == 1 else 'are'} "
+                                 "defined above it" if i < 0 or i <= total
+                                 else f"{one} {i}, and the file has {_many(total, one, many)}")
+                        return f"{past}: line {number} uses {where} (OBJ counts from 1)"
     return None
 
 
@@ -98,7 +137,7 @@ def _image_uris(p: Path) -> list[str]:
 def _index_error(p: Path, exc: Exception) -> str | None:
     """trimesh's face-to-vertex lookup fails first on an index past the vertices: say which."""
     if isinstance(exc, IndexError):
-        return _obj_index_past_vertices(p) or f"face indices past the vertex array ({common.reason(exc)})"
+        return _obj_index_past(p) or f"face indices past the vertex array ({common.reason(exc)})"
     return None
 
 
@@ -108,6 +147,7 @@ def read(p: Path, up: str, crease_deg: float):
     common.warn_bad_textures(p, _image_uris(p))
     options, names = _obj_options(p)
     tscene = common.read_trimesh(p, "obj", on_error=_index_error, **options)
+    _check_dropped(p, tscene)
     # trimesh gives the objects in reverse; keep the file's order
     named = _obj_meshes(tscene.graph.nodes_geometry, names)
     return common.to_scene(tscene, p, named, up, srgb=True, crease_deg=crease_deg)

@@ -1,0 +1,68 @@
+"""OBJ face corners name a vertex, a texture coordinate and a normal (v/vt/vn), each counted
+from 1. An index past its array, or 0, is one line naming the file line and the count, as
+for vertices; trimesh alone drops such texture coordinates or normals without a word.
+(The files are in tests/data/bad, made by tests/data/make_bad.py.)"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import snowcover
+from helpers import assert_user_error, run
+from snowcover.errors import InputError
+
+BAD = Path(__file__).parent / "data" / "bad"
+
+#: file in tests/data/bad: the whole cause its one line gives.
+CAUSES = {
+    "texture_past.obj": "texture indices past the texture coordinate array: line 9 uses texture coordinate 9, "
+                        "and the file has 4 texture coordinates (OBJ counts from 1)",
+    "normal_past.obj": "normal indices past the normal array: line 7 uses normal 7, and the file has 2 normals "
+                       "(OBJ counts from 1)",
+    "texture_zero.obj": "a face uses texture coordinate index 0 (line 6); OBJ counts texture coordinates from 1",
+    "faces_past_vertices.obj": "face indices past the vertex array: line 5 uses vertex 9, and the file has "
+                               "3 vertices (OBJ counts from 1)",
+}
+
+
+@pytest.mark.parametrize("name", sorted(CAUSES))
+def test_the_library_names_the_line_and_the_count(name):
+    with pytest.raises(InputError) as e:
+        snowcover.load(BAD / name)
+    assert str(e.value) == f"{BAD / name}: {CAUSES[name]}"
+
+
+@pytest.mark.parametrize("name", sorted(CAUSES))
+@pytest.mark.parametrize("command,out", [("render", "o.png"), ("export", "o.glb")])
+def test_the_command_line_says_one_line_and_exits_2(capsys, tmp_path, name, command, out):
+    target = tmp_path / out
+    rc, _, err = run(capsys, command, BAD / name, "-o", target, *(["--size", "32x24"] if command == "render" else []))
+    assert_user_error(rc, err, target, name, CAUSES[name])
+
+
+@pytest.mark.parametrize("corner,cause", [
+    ("1/1/1 2/1/1 3/1/-3", "normal -3, and only 2 are defined above it"),  # counted back from the last
+    ("1/-2 2/1 3/1", "texture coordinate -2, and only 1 is defined above it"),
+    ("1//1 2//1 3//0", r"normal index 0 \(line 7\)"),
+    ("1/1/1 2/1/1 3/1/3", "line 7 uses normal 3, and the file has 2 normals"),
+])
+def test_negative_and_zero_indices_count_as_the_file_does(tmp_path, corner, cause):
+    path = tmp_path / "bad.obj"
+    path.write_text(f"v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvn 0 0 1\nvn 0 0 1\nf {corner}\n")
+    with pytest.raises(InputError, match=cause):
+        snowcover.load(path)
+
+
+def test_good_indices_load_with_their_coordinates_and_normals(tmp_path):
+    """Within their arrays, counted forwards or back: every corner keeps its uv and normal."""
+    path = tmp_path / "good.obj"
+    path.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nvn 0 0 1\n"
+                    "f 1/1/1 2/2/1 3/3/1\nf -3/-3/-1 -1/-1/-1 -2/-2/-1\n")
+    mesh = snowcover.load(path).meshes[0]
+    assert mesh.uvs is not None and len(mesh.uvs) == len(mesh.positions)
+    np.testing.assert_allclose(np.abs(mesh.normals[:, 2]), 1.0)
+    uv_of = {tuple(p): tuple(t) for p, t in zip(np.round(mesh.positions, 6), np.round(mesh.uvs, 6))}
+    assert uv_of[(1.0, 0.0, 0.0)] == (1.0, 0.0) and uv_of[(0.0, 1.0, 0.0)] == (0.0, 1.0)
