@@ -126,3 +126,28 @@ def test_a_coloured_mesh_keeps_its_colour(tmp_path):
     path = tmp_path / "white.ply"
     box.export(path)
     assert np.allclose(load(path).meshes[0].colors[:, :3], 1.0)
+
+
+def test_a_files_normals_follow_the_faces_turned_to_face_the_sky(tmp_path):
+    """A ground whose faces mostly run against each other, with normals made from those
+    faces (pointing down where most do): loaded, its faces are turned to face the sky and
+    the file's normals with them, so it is lit and holds snow from above."""
+    pytest.importorskip("embreex", reason="turning open pieces by what the sky sees needs embreex")
+    n = 16
+    x, z = np.meshgrid(np.linspace(-2, 2, n + 1), np.linspace(-2, 2, n + 1))
+    vertices = np.stack([x.ravel(), 0.02 * np.sin(7 * x.ravel()), z.ravel()], axis=1)
+    quads = [(i * (n + 1) + j, (i + 1) * (n + 1) + j, (i + 1) * (n + 1) + j + 1, i * (n + 1) + j + 1)
+             for i in range(n) for j in range(n)]
+    faces = np.array([f for a, b, c, d in quads for f in ((a, b, c), (a, c, d))])
+    flipped = faces.copy()
+    turn = np.random.default_rng(4).random(len(faces)) < 0.8
+    flipped[turn] = flipped[turn][:, ::-1]
+    ground = trimesh.Trimesh(vertices, flipped, process=False)
+    assert (ground.vertex_normals[:, 1] < 0).mean() > 0.5
+    path = tmp_path / "ground.obj"
+    ground.export(path, include_normals=True)
+    with pytest.warns(Warning, match="by which side the sky sees"):
+        mesh = load(path).meshes[0]
+    up = np.cross(*(mesh.positions[mesh.faces[:, k]] - mesh.positions[mesh.faces[:, 0]] for k in (1, 2)))
+    assert (up[:, 1] > 0).all()
+    assert (mesh.normals[:, 1] > 0).mean() > 0.95

@@ -194,12 +194,13 @@ def _instance(geom, matrix: np.ndarray, name: str, srgb: bool, path, textures: d
     turned = orient(pos.astype(np.float32), faces, normals)
     # stacklevel 6: the caller of formats.load's caller (instance < to_scene < read < load)
     if turned.turned:
+        seen = f", {turned.by_view} of them by which side the sky sees" if turned.by_view else ""
         warnings.warn(f"{path}: mesh {name!r}: turned {turned.turned} of {len(faces)} faces that were wound "
-                      "against their neighbours", SnowcoverWarning, stacklevel=6)
+                      f"against their neighbours{seen}", SnowcoverWarning, stacklevel=6)
     if turned.two_sided and not s["double_sided"]:
         warnings.warn(f"{path}: mesh {name!r} cannot be wound one way (a one-sided surface, such as a "
                       "Möbius band); shading it from both sides", SnowcoverWarning, stacklevel=6)
-    faces = turned.faces
+    faces, normals = turned.faces, turned.normals  # given normals follow their turned faces
     if normals is None:  # flat for glTF (its spec), else smooth within the crease angle
         source, faces, normals = crease_normals(pos, faces, crease_deg)
         pos, colors = pos[source], colors[source]
