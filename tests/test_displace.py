@@ -109,7 +109,9 @@ def test_method2_shows_as_much_snow_as_method1_at_occlusion_rims(renderer, fine_
                           (SnowParams(thickness=thin, displacement="method2", inclination_noise=1.0), None)):
         frame = frame or renderer.render(fine_tables, cam, params)
         levels = np.abs(renderer.image(fine_tables, cam, params).astype(int) - frame.image().astype(int)).max(axis=-1)
-        assert np.mean(levels > 2) < 0.001 and levels.max() <= 24, (np.mean(levels > 2), levels.max())
+        # (a rim pixel whose layer is partly snowy and glitters past 1 is clamped before the
+        # blend; the centred noise leaves more of them partly snowy than the paper's did)
+        assert np.mean(levels > 2) < 0.0025 and levels.max() <= 24, (np.mean(levels > 2), levels.max())
 
 
 def test_method2_floats_snow_over_sheltered_ground_and_method1_does_not(renderer, fine_tables):
@@ -251,7 +253,8 @@ def test_per_vertex_snow_follows_every_parameter_it_depends_on(renderer):
     side = np.abs(scene.meshes[board].normals @ up) < 0.5
     assert side.sum() > 100
     for vertex_snow in ("gpu", "readback"):
-        base = SnowParams(vertex_snow=vertex_snow, map_size=512)
+        # (the paper's noise only adds; the centred one is held by test_shelter.py)
+        base = SnowParams(vertex_snow=vertex_snow, map_size=512, exposure_noise_shape="paper")
         exposure = lambda p: np.concatenate([v.exposure for v in renderer.inputs.vertex_snow(scene, p)])
         sides = lambda p: renderer.inputs.vertex_snow(scene, p)[board].exposure[side]
         first, first_sides = exposure(base), sides(base)

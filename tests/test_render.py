@@ -184,8 +184,8 @@ def test_one_noise_lookup_drives_exposure_and_inclination_alike(renderer, tables
     f_inc = 1 + 0.4 n on flat ground carry the same n, so the share recovered from them is
     a whole number of ninths; with a second lookup it is not. f_inc is the same either way."""
     def fitted_share(lookups):
-        f = render(renderer, tables, P(noise_lookups=lookups, seed=5), elevation=-89.5, azimuth=0.0,
-                   fov=50, size=(200, 200))
+        f = render(renderer, tables, P(noise_lookups=lookups, seed=5, exposure_noise_shape="paper"),
+                   elevation=-89.5, azimuth=0.0, fov=50, size=(200, 200))
         rim = f.mask & (np.abs(f.position[..., 1]) < 1e-3) & (f.exposure > 0) & (f.exposure < 0.99)
         assert rim.sum() > 50
         n = (f.inclination[rim] - 1.0) / P().inclination_noise

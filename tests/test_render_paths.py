@@ -68,7 +68,9 @@ def test_the_fast_image_path_matches_the_full_frame(renderer):
 @pytest.mark.parametrize("displacement", ["method1", "off"])
 def test_deferred_shading_matches_the_forward_pass(renderer, displacement):
     """The same equations, once per pixel instead of once per fragment: equal but for
-    rounding, and for dE on the one-pixel seams where a pixel's neighbour is another surface."""
+    rounding, and for dE on the one-pixel seams where a pixel's neighbour is another surface,
+    and where f_e changes from pixel to pixel (forward takes d(f_e) over a triangle's quad,
+    its helper lanes extended over the triangle's plane; deferred over the screen's)."""
     scene = demo_scene()
     renderer.resize((320, 240))
     cam = Camera.orbit(scene, aspect=320 / 240)
@@ -83,7 +85,9 @@ def test_deferred_shading_matches_the_forward_pass(renderer, displacement):
     np.testing.assert_array_equal(fwd.normal, dfr.normal)
     np.testing.assert_array_equal(fwd.thickness, dfr.thickness)
     colour = np.abs(fwd.color - dfr.color).max(axis=-1)
-    assert colour.mean() < 2e-3 and np.mean(colour > 0.02) < 0.01
+    # (0.0006 and 0.4 % under the paper's noise, which lifts most rims to f_e = 1; 0.005 and
+    # 2.3 % with the centred noise, or none, whose rims keep their gradient)
+    assert colour.mean() < 8e-3 and np.mean(colour > 0.02) < 0.04
     # deferred shading skips pixels where nothing was drawn
     np.testing.assert_array_equal(dfr.color[~m], fwd.color[~m])
 

@@ -274,5 +274,6 @@ def test_the_papers_behaviour_is_still_produced_when_selected(r):
     cam = Camera.orbit(scene)
     a = r.render(scene, cam, SnowParams.paper())
     b = r.render(scene, cam, SnowParams(ring_samples=4, cube_map_normalize=True, shading="forward",
-                                        vertex_snow="readback", rim="fixed", slide="paper", support="paper"))
+                                        vertex_snow="readback", rim="fixed", slide="paper", support="paper",
+                                        exposure_noise_shape="paper"))
     np.testing.assert_array_equal(a.color, b.color)

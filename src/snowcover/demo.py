@@ -373,3 +373,26 @@ def blocker_scene(height_m: float) -> Scene:
     ground = subdivide(Scene([_test_ground()]), 0.1).meshes[0]
     return Scene([ground, _flat(roof, C["wood"], "roof")], source=f"<blocker {height_m:g} m>")
 
+
+
+#: arcade_scene: a courtyard floor ARCADE_SIZE_M square in ARCADE_CELLS² quads; a gallery
+#: GALLERY_DEPTH_M deep, its slab (and back wall) GALLERY_SLAB_M thick, on columns COLUMN_M
+#: square every COLUMN_BAY_M.
+ARCADE_SIZE_M, ARCADE_CELLS, GALLERY_DEPTH_M, GALLERY_SLAB_M, COLUMN_M, COLUMN_BAY_M = 16.0, 64, 4.0, 0.3, 0.4, 4.0
+
+
+def arcade_scene(height_m: float = 4.0, storey_m: float = 4.0) -> Scene:
+    """A courtyard with one gallery, for measuring shelter seen from inside it.
+
+    Floor: ARCADE_SIZE_M square at y = 0 (x, z in [-8, 8]), normals +y. Gallery along its
+    -z edge (z in [-8, -4]): a ceiling ``height_m`` up under a slab and a building
+    ``storey_m`` tall (0: the bare slab), a back wall at z = -8, columns along z = -4."""
+    e = ARCADE_SIZE_M / 2.0
+    pos, faces = _grid(ARCADE_SIZE_M, ARCADE_CELLS, lambda x, z: np.zeros_like(x))
+    floor = Mesh(pos, faces, np.tile(UP, (len(pos), 1)), C["stone"], name="floor")
+    front, top = -e + GALLERY_DEPTH_M, height_m + GALLERY_SLAB_M + storey_m
+    parts = [_span_box((-e, height_m, -e), (e, top, front)), _span_box((-e, 0.0, -e - GALLERY_SLAB_M), (e, top, -e))]
+    parts += [_span_box((x - COLUMN_M / 2, 0.0, front - COLUMN_M), (x + COLUMN_M / 2, height_m, front))
+              for x in np.arange(-e + COLUMN_BAY_M / 2, e, COLUMN_BAY_M)]
+    gallery = _flat(trimesh.util.concatenate(parts), C["wall"], "gallery")
+    return Scene([floor, gallery], source=f"<arcade {height_m:g} m, storey {storey_m:g} m>")

@@ -27,7 +27,8 @@ AUTO_NOISE_TILE_FRACTION = 0.6
 
 #: Where SnowParams() departs from the paper's own set-up (see SnowParams.paper).
 PAPER_SETUP = {"ring_samples": 4, "cube_map_normalize": True, "shading": "forward",
-               "vertex_snow": "readback", "rim": "fixed", "slide": "paper", "support": "paper"}
+               "vertex_snow": "readback", "rim": "fixed", "slide": "paper", "support": "paper",
+               "exposure_noise_shape": "paper"}
 #: Snow-slide holding depth of a slope (Bernhardt & Schulz 2010, the SnowSlide model of
 #: CHM: about 3.1 m at 30°, 1.1 m at 45°, 0.45 m at 60°, 0.15 m at 75°), fitted as
 #: HOLD_AT_0_M · exp(-HOLD_PER_DEG · slope in degrees), metres (world units as metres).
@@ -105,7 +106,8 @@ class SnowParams:
     method 1's per-vertex snow on the GPU (the paper reads the map back, §4.1.1); and three
     made by measurement against rays to the sky (docs/truth.md): a rim that follows the
     blocker (``rim``), snow that slides off steep faces (``slide``), depth no more than the
-    support's width (``support``). ``SnowParams.paper()`` gives the paper's own set-up.
+    support's width (``support``), and a noise that roughens the rim without moving it
+    (``exposure_noise_shape``). ``SnowParams.paper()`` gives the paper's own set-up.
     """
 
     # --- where snow comes from -------------------------------------------------------------
@@ -129,8 +131,26 @@ class SnowParams:
                                 help="half-angle of the cone snow falls within round its direction "
                                      "(flakes drift): the rays of `snowcover validate`, and the "
                                      "blocker rim's growth with height", reads=RING)
+    rim_receiver: str = _p("plane", "", choices=("plane", "ignored"),
+                           help="rim = blocker: plane: the receiver's own plane stops the snow paths "
+                                "under it (a face within fall_spread_deg of vertical sees part of the "
+                                "cone, a wall half), and the ring and the blocker search leave out the "
+                                "directions under it, so a curved flank is not its own blocker; "
+                                "ignored: every sample counts and the cone is whole", reads=VERTEX)
+    blocker_height: str = _p("lowest", "", choices=("lowest", "mean"),
+                             help="rim = blocker: the height that sizes a point's ring: the lowest "
+                                  "blocker the search finds above it (the first surface snow paths "
+                                  "meet: a wheel's fender, not the van's roof), or the mean of those "
+                                  "found (as soft shadows average theirs)", reads=VERTEX)
     exposure_noise: float = _p(0.5, "f_e units", 0.0, 1.0, paper="§4.1",
-                               help="largest noise added to f_e where f_e > 0", reads=VERTEX)
+                               help="scale of f_e's noise (how it is added: exposure_noise_shape)", reads=VERTEX)
+    exposure_noise_shape: str = _p("centred", "", choices=("centred", "paper"), paper="§4.1 (paper)",
+                                   help="centred: the noise is exposure_noise × (2n − 1) × min(share, "
+                                        "1 − share) round the exposure share, so it roughens the rim (as "
+                                        "much as the paper's at its middle) without moving it, and leaves "
+                                        "open ground and deep shelter as they are; paper: noise in [0, "
+                                        "exposure_noise] added wherever the share is > 0, so a point that "
+                                        "sees one ring sample in nine shows as snow", reads=VERTEX)
     depth_bias: float = _p(1.5, "occlusion-map texels of depth slope", 0.0, 64.0,
                            help="constant bias against acne, as the depth change over this many "
                                 "texels of the receiver's slope, plus one depth step", reads=VERTEX)

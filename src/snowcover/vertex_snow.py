@@ -78,6 +78,24 @@ def sky_coordinates(sky: SkyData, positions: np.ndarray) -> np.ndarray:
     return clip * 0.5 + 0.5
 
 
+def cone_above_plane(rise: np.ndarray, spread_deg: float) -> np.ndarray:
+    """(n,) float64 in [0.5, 1]: the share of the fall cone (half-angle ``spread_deg`` round
+    the snow direction) above a receiver's own plane of world slope ``rise`` (n,), the
+    tangent of its tilt: 1 unless the plane tilts past 90° − spread; then, exactly, the cap
+    less the part a great circle c = 90° − tilt from its axis cuts off (as exposure.glsl)."""
+    rise = np.asarray(rise, dtype=np.float64)
+    a = np.radians(spread_deg)
+    cut = rise * np.tan(a) > 1.0
+    if not cut.any():
+        return np.ones(len(rise))
+    r = rise[cut]
+    lost = (np.arccos(np.minimum(1.0 / np.sqrt(1.0 + r * r) / np.sin(a), 1.0))
+            - np.cos(a) * np.arccos(np.minimum(1.0 / r / np.tan(a), 1.0)))
+    out = np.ones(len(rise))
+    out[cut] = np.clip(1.0 - lost / (np.pi * (1.0 - np.cos(a))), 0.5, 1.0)
+    return out
+
+
 def exposure_share(sky: SkyData, coords: np.ndarray, normals: np.ndarray, ring: np.ndarray,
                    params, ring_radius: float) -> np.ndarray:
     """(n,) float64: share of open samples (centre + ring) as exposure.glsl computes it,
@@ -94,34 +112,58 @@ def exposure_share(sky: SkyData, coords: np.ndarray, normals: np.ndarray, ring: 
     centre = sky.depth[texel[:, 1], texel[:, 0]]
     open_ = (centre >= d - bias).astype(np.float64)
     ring_bias = bias + params.curvature_bias * ring_radius / sky.depth_range
-    scale = np.ones(len(d))
-    if params.rim == "blocker" and len(ring):  # as exposure.glsl: search, then scale the ring
+    scale, counted = np.ones(len(d)), np.full(len(d), len(ring) + 1.0)
+    blocker = params.rim == "blocker" and len(ring)
+    if blocker:  # as exposure.glsl: search, then scale the ring
+        from .params import RING_OF_CONE
+
+        cone_tan = np.tan(np.radians(params.fall_spread_deg))
+        plane, lowest = params.rim_receiver == "plane", params.blocker_height == "lowest"
+        # how steeply each receiver's plane rises towards each ring direction (world / world)
+        rise = [-(g @ (o * texel_uv)) / max(np.linalg.norm(o * texel_uv * per_view), 1e-30) for o in ring]
         blockers = (centre < d - bias).astype(np.float64)
-        depth_sum = blockers * centre
-        for o in ring:
+        depth_sum = blockers * centre  # the sum, or the largest depth (the lowest blocker)
+        for o, up in zip(ring, rise):
+            searched = ~(plane & (up * cone_tan > 1.0))  # not a direction under the plane
             for reach in (1.0, 0.5):
                 off = np.rint(o * reach)
                 s_ = sky.depth[tuple(np.clip(texel + off.astype(np.int64), 0, size - 1)[:, ::-1].T)]
-                blocks = s_ < d + (g @ (off * texel_uv)) - ring_bias
+                blocks = searched & (s_ < d + (g @ (off * texel_uv)) - ring_bias)
                 blockers += blocks
-                depth_sum += np.where(blocks, s_, 0.0)
-        height = np.maximum(d - depth_sum / np.maximum(blockers, 1.0), 0.0) * sky.depth_range
+                depth_sum = np.where(blocks, np.maximum(depth_sum, s_) if lowest else depth_sum + s_, depth_sum)
+        depth = depth_sum if lowest else depth_sum / np.maximum(blockers, 1.0)
+        height = np.maximum(d - depth, 0.0) * sky.depth_range
         reach_texels = max(float(np.abs(ring).max()), 1.0)
-        from .params import RING_OF_CONE
-
-        scale = np.clip(height * RING_OF_CONE * np.tan(np.radians(params.fall_spread_deg)) / max(ring_radius, 1e-30),
-                        min(1.0, 1.0 / reach_texels), 1.0)
+        spread_tan = RING_OF_CONE * cone_tan
+        scale = np.clip(height * spread_tan / max(ring_radius, 1e-30), min(1.0, 1.0 / reach_texels), 1.0)
         ring_bias = bias + (ring_bias - bias) * scale
         none = blockers == 0
-    for o in ring:
-        off = np.rint(o[None, :] * scale[:, None]) if params.rim == "blocker" else np.broadcast_to(o, (len(d), 2))
+        counted = np.ones(len(d))
+    for k, o in enumerate(ring):
+        off = np.rint(o[None, :] * scale[:, None]) if blocker else np.broadcast_to(o, (len(d), 2))
         t = np.clip(texel + off.astype(np.int64), 0, size - 1)
         receiver = d + np.einsum("ij,ij->i", g, off * texel_uv) - ring_bias
-        open_ += sky.depth[t[:, 1], t[:, 0]] >= receiver
-    share = open_ / (len(ring) + 1)
-    if params.rim == "blocker" and len(ring):
-        share = np.where(none, 1.0, share)
+        is_open = sky.depth[t[:, 1], t[:, 0]] >= receiver
+        if blocker:  # paths under the receiver's own plane are in cone_above_plane's share
+            kept = ~(plane & (rise[k] * spread_tan > 1.0))
+            counted += kept
+            is_open &= kept
+        open_ += is_open
+    share = open_ / counted
+    if blocker:
+        cone = cone_above_plane(np.linalg.norm(g / per_view, axis=1), params.fall_spread_deg) if plane else 1.0
+        share = np.where(none, 1.0, share) * cone
     return share
+
+
+def noisy_exposure(share: np.ndarray, noise01: np.ndarray, params) -> np.ndarray:
+    """(n,) f_e in [0, 1] before the control map: the share (n,) plus its noise (noise01
+    (n,) in [0, 1]) as exposure.glsl's exposure_with_slope adds it: centred on the share,
+    exposure_noise × (2 noise01 − 1) × min(share, 1 − share), or the paper's
+    exposure_noise × noise01 wherever the share is > 0 (``exposure_noise_shape``)."""
+    if params.exposure_noise_shape == "centred":
+        return np.clip(share + params.exposure_noise * (2.0 * noise01 - 1.0) * np.minimum(share, 1.0 - share), 0.0, 1.0)
+    return np.where(share > 0, np.clip(share + params.exposure_noise * noise01, 0.0, 1.0), 0.0)
 
 
 def slide_fade(cos_up: np.ndarray, params) -> np.ndarray:
@@ -188,7 +230,7 @@ def vertex_snow(mesh, sky: SkyData, params, ring: np.ndarray, ring_radius: float
                                                    params.noise_octaves))
     else:  # the paper's one noise vector serves f_e too
         noise_b[open_] = scalar_noise(octave_noise(noise_volume, p[open_], params.noise_octaves))
-    fe = np.where(open_, np.clip(share + params.exposure_noise * noise_b, 0.0, 1.0), 0.0)
+    fe = noisy_exposure(share, noise_b, params)
     fe = fe * sample_control(control, coords)
     finc = np.where(lit, c + params.inclination_noise * noise_a, 0.0) * slide_fade(c, params)
     fp = np.clip(fe * finc, 0.0, 1.0)

@@ -94,6 +94,7 @@ def set_snow_uniforms(prog, params, inputs: SurfaceInputs):
     _set(prog, "u_depth_epsilon", DEPTH_EPSILON_STEPS * DEPTH_STEP)
     _set(prog, "u_ring_bias", params.curvature_bias * inputs.ring_radius / sky.view.depth_range)
     _set(prog, "u_exposure_noise", params.exposure_noise)
+    _set(prog, "u_noise_centred", int(params.exposure_noise_shape == "centred"))
     if len(inputs.ring):
         _set(prog, "u_ring", inputs.ring.astype(np.int32).tobytes())
     _set(prog, "u_snow_up", tuple(-c for c in params.direction))
@@ -114,6 +115,10 @@ def set_snow_uniforms(prog, params, inputs: SurfaceInputs):
     _set(prog, "u_slide_cos_limit", limit)
     _set(prog, "u_slide_cos_start", start)
     _set(prog, "u_spread_tan", RING_OF_CONE * math.tan(math.radians(params.fall_spread_deg)))
+    _set(prog, "u_cone_tan", math.tan(math.radians(params.fall_spread_deg)))
+    _set(prog, "u_cone_cos", math.cos(math.radians(params.fall_spread_deg)))
+    _set(prog, "u_receiver_plane", int(params.rim_receiver == "plane"))
+    _set(prog, "u_lowest_blocker", int(params.blocker_height == "lowest"))
     _set(prog, "u_depth_range_world", sky.view.depth_range)
     _set(prog, "u_ring_world", max(inputs.ring_radius, 1e-30))
     reach_texels = float(np.abs(inputs.ring).max()) if len(inputs.ring) else 1.0

@@ -22,6 +22,10 @@
 // Largest receiver slope honoured, in depth units per uv unit, so surfaces seen edge-on
 // from the sky do not get an unbounded bias.
 #define MAX_SLOPE_DEPTH_PER_UV 64.0
+// Below this |det| / (|d(uv)/dx| |d(uv)/dy|) (the sine of the angle between the two
+// screen derivatives in the map) the sky sees a face edge-on: its derivatives span no plane.
+#define EDGE_ON_SINE 1e-3
+#define PI 3.14159265358979
 
 uniform mat4 u_sky_matrix;            // world -> sky clip space
 uniform sampler2D u_sky_depth;        // the occlusion map, nearest filtering
@@ -32,6 +36,7 @@ uniform float u_bias_texels;          // SnowParams.depth_bias
 uniform float u_depth_epsilon;        // one depth step, depth units
 uniform float u_ring_bias;            // SnowParams.curvature_bias over the ring radius, depth units
 uniform float u_exposure_noise;       // SnowParams.exposure_noise
+uniform int u_noise_centred;          // SnowParams.exposure_noise_shape: 1 centred, 0 the paper's
 uniform sampler2D u_control;          // §8 control map over the sky map, [0, 1]
 #if RING_SAMPLES > 0
 uniform ivec2 u_ring[RING_SAMPLES];   // ring offsets, whole texels
@@ -42,16 +47,28 @@ uniform sampler2D u_ring_packed[(RING_SAMPLES + 3) / 4];
 #endif
 #if RIM_BLOCKER
 // The ring u_ring reaches u_ring_world world units (the widest rim); a point's own ring is
-// that, scaled to its blocker's height × tan(fall spread), down to one texel.
-uniform float u_spread_tan;           // tan(SnowParams.fall_spread_deg)
+// that, scaled to its blocker's height × RING_OF_CONE × tan(fall spread), down to one texel.
+uniform float u_spread_tan;           // RING_OF_CONE × tan(fall_spread_deg): the ring's tilt
+uniform float u_cone_tan;             // tan(SnowParams.fall_spread_deg): the cone's edge
+uniform float u_cone_cos;             // cos(SnowParams.fall_spread_deg)
 uniform float u_depth_range_world;    // world units per unit of map depth
 uniform float u_ring_world;           // world radius of u_ring
 uniform float u_ring_min_scale;       // one texel, as a share of u_ring
+uniform int u_receiver_plane;         // SnowParams.rim_receiver: 1 plane, 0 ignored
+uniform int u_lowest_blocker;         // SnowParams.blocker_height: 1 lowest, 0 mean
 #endif
 
 // A world point's place in the map: xy in [0, 1], z its depth from the sky in [0, 1].
 vec3 sky_coordinates(vec3 world) {
     return (u_sky_matrix * vec4(world, 1.0)).xyz * 0.5 + 0.5;
+}
+
+// The plane through the fragment with its shading normal, seen from the sky:
+// d(depth)/d(u, v), unclamped.
+vec2 normal_slope(vec3 normal) {
+    vec3 n = u_sky_rotation * normal;
+    float nz = max(abs(n.z), 1e-3);
+    return n.xy * u_sky_depth_per_view / nz * sign(n.z + 1e-9);
 }
 
 // Receiver depth change per uv unit: d(depth)/d(u, v).
@@ -62,11 +79,14 @@ vec2 receiver_slope(vec3 sky, vec3 normal) {
     mat2 j = mat2(dx.xy, dy.xy);           // columns: d(uv)/dx, d(uv)/dy
     float det = determinant(j);
     vec2 g = abs(det) > 1e-12 ? vec2(dx.z, dy.z) * inverse(j) : vec2(0.0);
+#if RIM_BLOCKER
+    // A face seen edge-on from the sky has no plane in its derivatives (g was 0, flat); the
+    // blocker rim cuts the fall cone by the receiver's plane, so it takes the normal's there.
+    if (u_receiver_plane != 0 && abs(det) <= EDGE_ON_SINE * length(dx.xy) * length(dy.xy))
+        g = normal_slope(normal);
+#endif
 #else
-    // The plane through the fragment with its shading normal, seen from the sky.
-    vec3 n = u_sky_rotation * normal;
-    float nz = max(abs(n.z), 1e-3);
-    vec2 g = n.xy * u_sky_depth_per_view / nz * sign(n.z + 1e-9);
+    vec2 g = normal_slope(normal);
 #endif
     return clamp(g, -MAX_SLOPE_DEPTH_PER_UV, MAX_SLOPE_DEPTH_PER_UV);
 }
@@ -88,10 +108,40 @@ float packed_block(sampler2D block, int b, ivec2 texel, float depth, vec2 g, flo
 #endif
 
 #if RIM_BLOCKER
-// Open samples among the centre and the ring scaled by ``scale`` (in (0, 1]).
-float scaled_ring_open(ivec2 texel, ivec2 size, float depth, vec2 g, float bias, float scale) {
+// How steeply the receiver's plane rises towards the map offset o_uv: world height per
+// world distance, the cotangent of the tilt from the snow direction at which a snow path
+// that way meets the plane.
+float plane_rise(vec2 g, vec2 o_uv) {
+    return -dot(g, o_uv) / max(length(o_uv * u_sky_depth_per_view), 1e-30);
+}
+
+// Whether snow paths towards ring offset ``o`` at this tilt (its tangent) lie under the
+// receiver's own plane, so the plane, not a blocker, stops them (rim_receiver = plane).
+bool under_plane(vec2 g, ivec2 o, float tilt_tan) {
+    return u_receiver_plane != 0 && plane_rise(g, vec2(o) * u_sky_texel) * tilt_tan > 1.0;
+}
+
+// The share of the fall cone (half-angle α = acos(u_cone_cos)) above the receiver's own
+// plane: 1 unless the plane's normal is more than 90° − α from the snow direction; then the
+// cap less the part cut off by a great circle c from its axis, exactly:
+// cut = [acos(sin c / sin α) − cos α · acos(tan c / tan α)] / (π (1 − cos α)); a wall 1/2.
+float cone_above_plane(vec2 g) {
+    float rise = length(g / u_sky_depth_per_view);   // world slope, tan of the plane's tilt
+    if (u_receiver_plane == 0 || rise * u_cone_tan <= 1.0) return 1.0;
+    float sin_c = inversesqrt(1.0 + rise * rise), tan_c = 1.0 / rise;
+    float sin_a = sqrt(max(1.0 - u_cone_cos * u_cone_cos, 0.0));
+    float cut = acos(min(sin_c / sin_a, 1.0)) - u_cone_cos * acos(min(tan_c / u_cone_tan, 1.0));
+    return clamp(1.0 - cut / (PI * (1.0 - u_cone_cos)), 0.5, 1.0);
+}
+
+// Open samples among the ring scaled by ``scale`` (in (0, 1]); ``counted`` grows by the
+// samples counted (those whose paths are not under the receiver's plane).
+float scaled_ring_open(ivec2 texel, ivec2 size, float depth, vec2 g, float bias, float scale,
+                       inout float counted) {
     float open = 0.0;
     for (int k = 0; k < RING_SAMPLES; ++k) {
+        if (under_plane(g, u_ring[k], u_spread_tan)) continue;  // in cone_above_plane's share
+        counted += 1.0;
         ivec2 o = ivec2(round(vec2(u_ring[k]) * scale));
         ivec2 t = clamp(texel + o, ivec2(0), size - 1);
         float receiver = depth + dot(g, vec2(o) * u_sky_texel) - bias;
@@ -102,32 +152,41 @@ float scaled_ring_open(ivec2 texel, ivec2 size, float depth, vec2 g, float bias,
 
 // The share of open samples with a rim that follows the blocker (as soft shadows find
 // theirs): a search over the ring at its full and half reach for samples nearer the sky
-// than the receiver's plane; their mean depth is the blocker's; the point's ring is then
-// the blocker's height above it × tan(fall spread), as wide as the cone of falling snow
-// is at that height. No blocker in reach: open.
+// than the receiver's plane (leaving out directions in which the whole cone lies under
+// that plane: there the receiver's own surface rises, not a blocker); the lowest of them
+// (blocker_height = lowest: the first surface snow paths meet) or their mean is the
+// blocker; the point's ring is then the blocker's height above it × RING_OF_CONE ×
+// tan(fall spread), as wide as the cone of falling snow is at that height. Times the
+// share of the cone above the receiver's own plane (cone_above_plane), the ring counting
+// only samples whose paths are not under it. No blocker in reach: that share.
 float exposure_share(vec3 sky, vec2 g) {
     float bias = u_bias_texels * dot(abs(g), u_sky_texel) + u_depth_epsilon;
     ivec2 size = textureSize(u_sky_depth, 0);
     ivec2 texel = clamp(ivec2(sky.xy * vec2(size)), ivec2(0), size - 1);
     float centre = texelFetch(u_sky_depth, texel, 0).r;
+    bool lowest = u_lowest_blocker != 0;
     float blockers = centre < sky.z - bias ? 1.0 : 0.0;
-    float blocker_depth = blockers * centre;
+    float blocker_depth = blockers * centre;  // their sum, or the largest (the lowest blocker)
     float search_bias = bias + u_ring_bias;
     for (int k = 0; k < RING_SAMPLES; ++k) {
+        if (under_plane(g, u_ring[k], u_cone_tan)) continue;
         for (int half_reach = 0; half_reach < 2; ++half_reach) {
             ivec2 o = ivec2(round(vec2(u_ring[k]) * (half_reach == 1 ? 0.5 : 1.0)));
             float d = texelFetch(u_sky_depth, clamp(texel + o, ivec2(0), size - 1), 0).r;
             bool blocks = d < sky.z + dot(g, vec2(o) * u_sky_texel) - search_bias;
             blockers += blocks ? 1.0 : 0.0;
-            blocker_depth += blocks ? d : 0.0;
+            blocker_depth = blocks ? (lowest ? max(blocker_depth, d) : blocker_depth + d) : blocker_depth;
         }
     }
-    if (blockers == 0.0) return 1.0;
-    float height = max(sky.z - blocker_depth / blockers, 0.0) * u_depth_range_world;
+    float cone = cone_above_plane(g);
+    if (blockers == 0.0) return cone;
+    float depth = lowest ? blocker_depth : blocker_depth / blockers;
+    float height = max(sky.z - depth, 0.0) * u_depth_range_world;
     float scale = clamp(height * u_spread_tan / u_ring_world, u_ring_min_scale, 1.0);
     float open = centre >= sky.z - bias ? 1.0 : 0.0;
-    open += scaled_ring_open(texel, size, sky.z, g, bias + u_ring_bias * scale, scale);
-    return open / float(RING_SAMPLES + 1);
+    float counted = 1.0;
+    open += scaled_ring_open(texel, size, sky.z, g, bias + u_ring_bias * scale, scale, counted);
+    return cone * open / counted;
 }
 #else
 // The raw share of open samples, in [0, 1] (before noise and the control map).
@@ -174,11 +233,18 @@ float exposure_share(vec3 sky, vec2 g) {
 }
 #endif
 
-// f_e: share, plus noise in [0, exposure_noise] where the share is > 0, clamped to
-// [0, 1], times the control map. g: the receiver's slope, receiver_slope().
+// f_e: the share plus its noise, clamped to [0, 1], times the control map. The noise
+// (noise01 in [0, 1], mean 1/2): centred, exposure_noise × (2 noise01 − 1) × min(share,
+// 1 − share): it roughens the rim where the share is between 0 and 1, as much as the
+// paper's at the rim's middle, and moves it nowhere (zero mean); it never takes snow from
+// open ground, nor lifts a share under 1 / (2 + 2 exposure_noise) (1/3 at 0.5) to 1/2, so
+// a point sheltered from most paths stays bare. The paper's: exposure_noise × noise01
+// added wherever the share is > 0 (a share of 1/9 may show as snow). g: receiver_slope().
 float exposure_with_slope(vec3 sky, vec2 g, float noise01) {
     float share = exposure_share(sky, g);
-    float fe = share > 0.0 ? clamp(share + u_exposure_noise * noise01, 0.0, 1.0) : 0.0;
+    float fe = u_noise_centred != 0
+        ? clamp(share + u_exposure_noise * (2.0 * noise01 - 1.0) * min(share, 1.0 - share), 0.0, 1.0)
+        : (share > 0.0 ? clamp(share + u_exposure_noise * noise01, 0.0, 1.0) : 0.0);
 #if HAS_CONTROL
     return fe * texture(u_control, sky.xy).r;
 #else
