@@ -119,6 +119,11 @@ def set_snow_uniforms(prog, params, inputs: SurfaceInputs):
     _set(prog, "u_cone_cos", math.cos(math.radians(params.fall_spread_deg)))
     _set(prog, "u_receiver_plane", int(params.rim_receiver == "plane"))
     _set(prog, "u_lowest_blocker", int(params.blocker_height == "lowest"))
+    if len(inputs.ring):  # each ring offset, uv, over its world length in depth units
+        uv = inputs.ring.astype(np.float64) / sky.size
+        per_view = np.array([w, h]) / sky.view.depth_range
+        rise = uv / np.maximum(np.linalg.norm(uv * per_view, axis=1, keepdims=True), 1e-30)
+        _set(prog, "u_ring_rise", rise.astype(np.float32).tobytes())
     _set(prog, "u_depth_range_world", sky.view.depth_range)
     _set(prog, "u_ring_world", max(inputs.ring_radius, 1e-30))
     reach_texels = float(np.abs(inputs.ring).max()) if len(inputs.ring) else 1.0

@@ -56,6 +56,9 @@ uniform float u_ring_world;           // world radius of u_ring
 uniform float u_ring_min_scale;       // one texel, as a share of u_ring
 uniform int u_receiver_plane;         // SnowParams.rim_receiver: 1 plane, 0 ignored
 uniform int u_lowest_blocker;         // SnowParams.blocker_height: 1 lowest, 0 mean
+// Per ring offset, its uv offset over its world length in depth units: -dot(g, it) is how
+// steeply the receiver's plane rises that way (world height per world distance).
+uniform vec2 u_ring_rise[RING_SAMPLES];
 #endif
 
 // A world point's place in the map: xy in [0, 1], z its depth from the sky in [0, 1].
@@ -82,7 +85,8 @@ vec2 receiver_slope(vec3 sky, vec3 normal) {
 #if RIM_BLOCKER
     // A face seen edge-on from the sky has no plane in its derivatives (g was 0, flat); the
     // blocker rim cuts the fall cone by the receiver's plane, so it takes the normal's there.
-    if (u_receiver_plane != 0 && abs(det) <= EDGE_ON_SINE * length(dx.xy) * length(dy.xy))
+    if (u_receiver_plane != 0
+        && det * det <= EDGE_ON_SINE * EDGE_ON_SINE * dot(dx.xy, dx.xy) * dot(dy.xy, dy.xy))
         g = normal_slope(normal);
 #endif
 #else
@@ -108,26 +112,19 @@ float packed_block(sampler2D block, int b, ivec2 texel, float depth, vec2 g, flo
 #endif
 
 #if RIM_BLOCKER
-// How steeply the receiver's plane rises towards the map offset o_uv: world height per
-// world distance, the cotangent of the tilt from the snow direction at which a snow path
-// that way meets the plane.
-float plane_rise(vec2 g, vec2 o_uv) {
-    return -dot(g, o_uv) / max(length(o_uv * u_sky_depth_per_view), 1e-30);
-}
-
-// Whether snow paths towards ring offset ``o`` at this tilt (its tangent) lie under the
-// receiver's own plane, so the plane, not a blocker, stops them (rim_receiver = plane).
-bool under_plane(vec2 g, ivec2 o, float tilt_tan) {
-    return u_receiver_plane != 0 && plane_rise(g, vec2(o) * u_sky_texel) * tilt_tan > 1.0;
+// Whether snow paths towards ring offset k at this tilt (its tangent) lie under the
+// receiver's own plane, so the plane, not a blocker, stops them. ``steep``: the plane
+// tilts past 90° − fall spread (else it rises less steeply than that in every direction).
+bool under_plane(vec2 g, int k, float tilt_tan, bool steep) {
+    return steep && -dot(g, u_ring_rise[k]) * tilt_tan > 1.0;
 }
 
 // The share of the fall cone (half-angle α = acos(u_cone_cos)) above the receiver's own
-// plane: 1 unless the plane's normal is more than 90° − α from the snow direction; then the
-// cap less the part cut off by a great circle c from its axis, exactly:
+// plane, of world slope ``rise`` (the tangent of its tilt), when ``steep`` (see above):
+// the cap less the part cut off by a great circle c = 90° − tilt from its axis, exactly:
 // cut = [acos(sin c / sin α) − cos α · acos(tan c / tan α)] / (π (1 − cos α)); a wall 1/2.
-float cone_above_plane(vec2 g) {
-    float rise = length(g / u_sky_depth_per_view);   // world slope, tan of the plane's tilt
-    if (u_receiver_plane == 0 || rise * u_cone_tan <= 1.0) return 1.0;
+float cone_above_plane(float rise, bool steep) {
+    if (!steep) return 1.0;
     float sin_c = inversesqrt(1.0 + rise * rise), tan_c = 1.0 / rise;
     float sin_a = sqrt(max(1.0 - u_cone_cos * u_cone_cos, 0.0));
     float cut = acos(min(sin_c / sin_a, 1.0)) - u_cone_cos * acos(min(tan_c / u_cone_tan, 1.0));
@@ -137,15 +134,15 @@ float cone_above_plane(vec2 g) {
 // Open samples among the ring scaled by ``scale`` (in (0, 1]); ``counted`` grows by the
 // samples counted (those whose paths are not under the receiver's plane).
 float scaled_ring_open(ivec2 texel, ivec2 size, float depth, vec2 g, float bias, float scale,
-                       inout float counted) {
+                       bool steep, inout float counted) {
     float open = 0.0;
     for (int k = 0; k < RING_SAMPLES; ++k) {
-        if (under_plane(g, u_ring[k], u_spread_tan)) continue;  // in cone_above_plane's share
-        counted += 1.0;
+        float kept = under_plane(g, k, u_spread_tan, steep) ? 0.0 : 1.0;  // else in the cone's share
+        counted += kept;
         ivec2 o = ivec2(round(vec2(u_ring[k]) * scale));
         ivec2 t = clamp(texel + o, ivec2(0), size - 1);
         float receiver = depth + dot(g, vec2(o) * u_sky_texel) - bias;
-        open += texelFetch(u_sky_depth, t, 0).r >= receiver ? 1.0 : 0.0;
+        open += texelFetch(u_sky_depth, t, 0).r >= receiver ? kept : 0.0;
     }
     return open;
 }
@@ -168,24 +165,26 @@ float exposure_share(vec3 sky, vec2 g) {
     float blockers = centre < sky.z - bias ? 1.0 : 0.0;
     float blocker_depth = blockers * centre;  // their sum, or the largest (the lowest blocker)
     float search_bias = bias + u_ring_bias;
+    float rise = length(g / u_sky_depth_per_view);   // world slope, tan of the plane's tilt
+    bool steep = u_receiver_plane != 0 && rise * u_cone_tan > 1.0;
     for (int k = 0; k < RING_SAMPLES; ++k) {
-        if (under_plane(g, u_ring[k], u_cone_tan)) continue;
+        bool searched = !under_plane(g, k, u_cone_tan, steep);
         for (int half_reach = 0; half_reach < 2; ++half_reach) {
             ivec2 o = ivec2(round(vec2(u_ring[k]) * (half_reach == 1 ? 0.5 : 1.0)));
             float d = texelFetch(u_sky_depth, clamp(texel + o, ivec2(0), size - 1), 0).r;
-            bool blocks = d < sky.z + dot(g, vec2(o) * u_sky_texel) - search_bias;
+            bool blocks = searched && d < sky.z + dot(g, vec2(o) * u_sky_texel) - search_bias;
             blockers += blocks ? 1.0 : 0.0;
             blocker_depth = blocks ? (lowest ? max(blocker_depth, d) : blocker_depth + d) : blocker_depth;
         }
     }
-    float cone = cone_above_plane(g);
+    float cone = cone_above_plane(rise, steep);
     if (blockers == 0.0) return cone;
     float depth = lowest ? blocker_depth : blocker_depth / blockers;
     float height = max(sky.z - depth, 0.0) * u_depth_range_world;
     float scale = clamp(height * u_spread_tan / u_ring_world, u_ring_min_scale, 1.0);
     float open = centre >= sky.z - bias ? 1.0 : 0.0;
     float counted = 1.0;
-    open += scaled_ring_open(texel, size, sky.z, g, bias + u_ring_bias * scale, scale, counted);
+    open += scaled_ring_open(texel, size, sky.z, g, bias + u_ring_bias * scale, scale, steep, counted);
     return cone * open / counted;
 }
 #else
