@@ -16,6 +16,7 @@ from scipy import ndimage
 
 from .noise import SECOND_LOOKUP_OFFSET, octave_noise, scalar_noise
 from .scene import weld  # weld_offsets groups by it
+from .support import support_width
 
 #: Largest receiver slope honoured, depth units per uv unit (as in exposure.glsl).
 MAX_SLOPE_DEPTH_PER_UV = 64.0
@@ -56,20 +57,10 @@ class VertexSnow:
     snow: np.ndarray
     offset: np.ndarray
     #: (n,) float64 deepest snow each vertex can carry, world units (inf: no limit): the
-    #: slope's holding depth and the width of what supports it (``depth_limits``).
+    #: slope's holding depth and the width of what supports it (``depth_limits``; not
+    #: measured, inf, where f_p = 0: there is no snow to limit).
     limit: np.ndarray | None = None
 
-
-#: Radii at which ``support_width`` probes the occlusion map round a vertex, map texels.
-SUPPORT_PROBE_TEXELS = (1, 2, 4, 8, 16, 32, 64)
-#: Share of a probe ring that must lie on the vertex's own surface for it to count as
-#: supported that far out.
-SUPPORT_SHARE = 0.5
-#: How far from the receiver's plane a probe sample may lie and still be on it, in map
-#: texels of depth (a slope of about 63° between neighbours).
-SUPPORT_TOLERANCE_TEXELS = 2.0
-#: Directions of each probe ring.
-SUPPORT_DIRECTIONS = 8
 
 def sky_coordinates(sky: SkyData, positions: np.ndarray) -> np.ndarray:
     """(n, 3) float64 map coordinates (u, v, depth), each in [0, 1] inside the map."""
@@ -238,59 +229,13 @@ def vertex_snow(mesh, sky: SkyData, params, ring: np.ndarray, ring_radius: float
                       weld_offsets(mesh.positions, mesh.normals.astype(np.float64), fp, mesh.weld_group))
 
 
-def support_offsets() -> np.ndarray:
-    """(len(SUPPORT_PROBE_TEXELS), SUPPORT_DIRECTIONS, 2) int32 texel offsets of the probe
-    rings of ``support_width``, smallest radius first (the GPU takes the same ones)."""
-    angle = 2.0 * np.pi * np.arange(SUPPORT_DIRECTIONS) / SUPPORT_DIRECTIONS
-    ring = np.stack([np.cos(angle), np.sin(angle)], axis=1)
-    return np.stack([np.rint(ring * r) for r in SUPPORT_PROBE_TEXELS]).astype(np.int32)
-
-
-def support_texel(extent, size: int) -> float:
-    """One texel of a size² occlusion map over ``extent`` (world width, height), world units."""
-    return max(extent) / size
-
-
-def support_tolerance(extent, size: int, depth_range: float) -> float:
-    """How far (map depth units) a probe sample may lie off the vertex's plane and still be
-    on it, for radii up to 4 texels (wider rings allow radius / 4 times as much)."""
-    return SUPPORT_TOLERANCE_TEXELS * support_texel(extent, size) / depth_range
-
-
-def support_width(sky: SkyData, world: np.ndarray, normals: np.ndarray) -> np.ndarray:
-    """(n,) float64: how wide the surface under each vertex is, seen from the sky, world
-    units: twice the largest probe radius (SUPPORT_PROBE_TEXELS) at which at least
-    SUPPORT_SHARE of a ring of samples round it still lies on its plane in the occlusion
-    map (neither above it, sheltering, nor fallen away, past its edge); one texel where even
-    the smallest ring falls off (a twig thinner than a texel); inf where the widest holds."""
-    size = sky.depth.shape[0]
-    texel_world = support_texel(sky.extent, size)
-    coords = sky_coordinates(sky, world)
-    n = np.asarray(normals, dtype=np.float64) @ sky.rotation.T
-    nz = np.maximum(np.abs(n[:, 2]), MIN_SKY_NORMAL_Z) * np.sign(n[:, 2] + 1e-9)
-    g = np.clip(n[:, :2] * (np.array(sky.extent) / sky.depth_range) / nz[:, None],
-                -MAX_SLOPE_DEPTH_PER_UV, MAX_SLOPE_DEPTH_PER_UV)
-    texel = np.clip((coords[:, :2] * size).astype(np.int64), 0, size - 1)
-    tol = support_tolerance(sky.extent, size, sky.depth_range)
-    width = np.full(len(world), texel_world)
-    alive = np.ones(len(world), bool)
-    for r, off in zip(SUPPORT_PROBE_TEXELS, support_offsets()):
-        on = np.zeros(len(world))
-        for o in off:
-            t = np.clip(texel + o.astype(np.int64), 0, size - 1)
-            plane = coords[:, 2] + g @ (o / size)
-            on += np.abs(sky.depth[t[:, 1], t[:, 0]] - plane) <= tol * max(1.0, r / 4.0)
-        alive &= on >= SUPPORT_SHARE * SUPPORT_DIRECTIONS
-        width = np.where(alive, 2.0 * r * texel_world, width)
-    return np.where(alive, np.inf, width)
-
-
-def depth_limits(mesh, params, sky: SkyData | None, model=None, width=None) -> np.ndarray | None:
+def depth_limits(mesh, params, sky: SkyData | None, model=None, width=None, where=None) -> np.ndarray | None:
     """(n,) float64 the deepest snow each vertex of ``mesh`` (in its pose ``model``) can
     carry, world units: with slide = repose, the holding depth of its slope (world units
     taken as metres); with support = width, the width of the surface under it
     (``width``, (n,) world units, inf where unlimited, when the GPU measured it; else
-    ``support_width`` of the read-back map ``sky``). None when neither limits it."""
+    ``support.support_width`` of the read-back map ``sky`` at the vertices ``where``
+    ((n,) bool, those with snow; None: all)). None when neither limits it."""
     from .params import hold_depth
 
     if params.slide != "repose" and params.support != "width":
@@ -307,7 +252,7 @@ def depth_limits(mesh, params, sky: SkyData | None, model=None, width=None) -> n
     if params.support == "width" and width is not None:
         limit = np.minimum(limit, width)
     elif params.support == "width" and sky is not None:
-        limit = np.minimum(limit, support_width(sky, world, normals))
+        limit = np.minimum(limit, support_width(sky, world, normals, where))
     return limit
 
 

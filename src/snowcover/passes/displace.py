@@ -11,8 +11,7 @@ from __future__ import annotations
 import moderngl
 import numpy as np
 
-from ..vertex_snow import (SUPPORT_DIRECTIONS, SUPPORT_PROBE_TEXELS, SUPPORT_SHARE, support_offsets,
-                           support_tolerance, support_texel)
+from .. import support as sw
 from . import surface
 
 #: Bytes per vertex written back: f_e, f_inc, f_p and the support width, float32.
@@ -21,26 +20,31 @@ VALUES_BYTES = 16
 
 def gpu_vertex_snow(kit, gpu_scene, params, inputs, support: bool = False) -> list[np.ndarray]:
     """One (n, 4) float32 array (f_e, f_inc, f_p, w) per mesh of ``gpu_scene``; with
-    ``support``, w is the world width of the surface under each vertex (the twin of
-    ``vertex_snow.support_width``, -1 where unlimited), else -1. ``kit``: gl.kit.Kit (its
-    1x1 framebuffer is bound: a headless context has none, and a draw needs one even when
-    nothing is rasterised)."""
+    ``support``, w is the world width of the surface under each vertex with snow (the
+    twin of ``support.support_width``; -1 where unlimited or f_p = 0), else -1. ``kit``:
+    gl.kit.Kit (its 1x1 framebuffer is bound: a headless context has none, and a draw needs
+    one even when nothing is rasterised)."""
     ctx, programs = kit.ctx, kit.programs
     defines = surface.defines(params, write_aovs=False, control=inputs.has_control)
     defines = {k: defines[k] for k in ("RING_SAMPLES", "NOISE_OCTAVES", "NOISE_LOOKUPS", "PACKED_RING",
                                          "HAS_CONTROL", "RIM_BLOCKER", "SLIDE")}
     if support:
-        defines.update(SUPPORT_WIDTH=1, SUPPORT_PROBES=len(SUPPORT_PROBE_TEXELS),
-                       SUPPORT_DIRECTIONS=SUPPORT_DIRECTIONS)
+        defines.update(SUPPORT_WIDTH=1, SUPPORT_DIRECTIONS=sw.SUPPORT_DIRECTIONS, SUPPORT_RINGS=sw.SUPPORT_RINGS,
+                       SUPPORT_LEVELS=sw.SUPPORT_LEVELS, SUPPORT_COARSE_STEP=sw.SUPPORT_COARSE_STEP,
+                       SUPPORT_NEAR_STEP=sw.SUPPORT_NEAR_STEP, SUPPORT_FAR_STEP=sw.SUPPORT_FAR_STEP,
+                       SUPPORT_FLAT_TEXELS=f"{sw.SUPPORT_FLAT_TEXELS:.1f}",
+                       SUPPORT_MAX_STRETCH=f"{sw.SUPPORT_MAX_STRETCH:.1f}")
     prog = programs.get("vertex_snow.glsl", varyings=("out_snow",), **defines)
     surface.set_snow_uniforms(prog, params, inputs)
     if support:
-        view, size = inputs.sky.view, inputs.sky.size
-        prog["u_support_offsets"].write(support_offsets().tobytes())
-        prog["u_support_radii"].write(np.float32(SUPPORT_PROBE_TEXELS).tobytes())
-        prog["u_support_texel_world"].value = support_texel(view.extent, size)
-        prog["u_support_tolerance"].value = support_tolerance(view.extent, size, view.depth_range)
-        prog["u_support_share"].value = SUPPORT_SHARE
+        extent, size, depth_range = inputs.sky.view.extent, inputs.sky.size, inputs.sky.view.depth_range
+        prog["u_support_steps"].write(sw.ring_steps(extent, size).tobytes())
+        prog["u_support_fit"].write(np.float32(sw.ring_fit(extent, size)).tobytes())
+        prog["u_support_rim_tolerance"].write(np.float32(sw.rim_tolerances(extent, size, depth_range)).tobytes())
+        prog["u_support_radii"].write(np.float32(sw.ring_radii(extent, size)).tobytes())
+        prog["u_support_cell"].value = tuple(float(c) for c in sw.texel_world(extent, size))
+        prog["u_support_unit"].value = sw.support_texel(extent, size)
+        prog["u_support_tolerance"].value = sw.support_tolerance(extent, size, depth_range)
     out = []
     with ctx.scope(kit.bound()):  # the scope restores the previous binding
         for mesh, vao in zip(gpu_scene.meshes, gpu_scene.vertex_arrays(prog, indexed=False)):

@@ -261,7 +261,7 @@ class PassInputs:
             # the GPU measured the support widths; the read-back path measures them on the CPU
             data = sky.data() if params.support == "width" and not measured else None
             thickness = resolve.thickness(scene, params)
-            snow = [limited(m, v, thickness, depth_limits(m, params, data, model, w))
+            snow = [limited(m, v, thickness, depth_limits(m, params, data, model, w, where=v.snow > 0))
                     for m, v, model, w in zip(scene.meshes, snow, models, widths)]
         return snow
 
