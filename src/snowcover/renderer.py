@@ -38,6 +38,16 @@ GL_PARTS = ("_targets", "inputs", "kit")
 STATS = {"sky": "sky", "ring": "ring", "noise": "noise", "upload": "scene", "vertex_snow": "vertex_snow"}
 
 
+def describe_renderer(renderer) -> str:
+    """Renderer's one-line repr: image size and GL backend (no GL call: moderngl keeps the
+    strings it read when the renderer was made), or that it was released."""
+    size = "no image" if renderer.size is None else "x".join(map(str, renderer.size))
+    if renderer.ctx is None:
+        return f"<Renderer {size}, released>"
+    backend = "headless EGL" if renderer._owns_ctx else "a window's context"
+    return f"<Renderer {size}, {renderer.ctx.info.get('GL_RENDERER', '?')} through {backend}>"
+
+
 class Renderer:
     """Renders scenes with snow at a fixed image size.
 
@@ -76,6 +86,8 @@ class Renderer:
 
     def __exit__(self, *exc) -> None:
         self.release()
+
+    __repr__ = describe_renderer
 
     @property
     def programs(self):

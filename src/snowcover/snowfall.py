@@ -28,16 +28,21 @@ renderer is handed in to ``step`` and draws an :class:`Instant`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import hashlib
+import json
+import warnings
+import zipfile
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError, ParamError
-from .timeline import Timeline
+from .errors import InputError, ParamError, SnowcoverWarning
+from .timeline import Move, Timeline, Track
 
-#: Version of the saved state's layout (``Snowfall.save``).
-STATE_VERSION = 1
+#: Version of the saved state's layout (``Snowfall.save``): 2 keeps the params, the meshes'
+#: geometry and the timeline it was made with; 1 (before) kept the meshes' names alone.
+STATE_VERSION = 2
 
 
 @dataclass(frozen=True)
@@ -85,7 +90,8 @@ class Snowfall:
 
     ``step(renderer, dt)`` moves time on by dt hours; ``run(renderer, until_h)`` steps to
     a time at the timeline's step_h; ``instant()`` is the state to draw now;
-    ``save``/``load`` keep it in an .npz so a long simulation can resume.
+    ``save``/``load`` keep it in an .npz so a long simulation can resume: with the params
+    it was made with, and only over the scene and timeline it was made on.
     """
 
     def __init__(self, scene, timeline: Timeline, params=None):
@@ -138,6 +144,14 @@ class Snowfall:
         return Instant(self.t, self.timeline.cover_h, self.timeline.rate_m_per_h, direction, pose,
                        tuple(self.exposure_time()), limits)
 
+    def __repr__(self) -> str:
+        a = np.concatenate(self.exposure_time()) if self.closed else np.zeros(0)
+        deepest = self.timeline.rate_m_per_h * float(a.max()) if a.size else 0.0
+        covered = float((a >= self.timeline.cover_h).mean()) if a.size else 0.0
+        return (f"<Snowfall of {self.scene.source!r} at {self.t:g} h of {self.timeline.duration_h:g} h "
+                f"({self.steps_taken:,} step{'s' if self.steps_taken != 1 else ''}): deepest snow {deepest:.3g} "
+                f"world units, full cover on {covered:.0%} of {a.size:,} vertices>")
+
     # --- time ---------------------------------------------------------------------------------
     def step(self, renderer, dt: float, control=None) -> None:
         """Accumulate dt hours: f_p of every vertex against the occlusion map of the step's
@@ -185,12 +199,16 @@ class Snowfall:
         return np.array([f"{m.name}:{len(m.positions)}" for m in self.scene.meshes])
 
     def save(self, path) -> Path:
-        """Write the state to an .npz (atomically): time, steps, and per mesh the epochs."""
+        """Write the state to an .npz (atomically): time, steps, per mesh the epochs, and
+        what it was made with: the params (``SnowParams.to_dict``), a fingerprint of each
+        mesh's geometry and the timeline's keys that shape the snow (``load`` checks them)."""
         from .outputs import atomic_path, check_output
 
         path = check_output(path, {".npz"})
         arrays = {"version": np.array(STATE_VERSION), "t": np.array(self.t), "steps": np.array(self.steps_taken),
-                  "meshes": self._fingerprint()}
+                  "meshes": self._fingerprint(), "geometry": _geometry_prints(self.scene),
+                  "timeline": np.array(json.dumps(_timeline_state(self.timeline), sort_keys=True)),
+                  "params": np.array(json.dumps(self.params.to_dict(), sort_keys=True))}
         for k in range(len(self.scene.meshes)):
             arrays[f"closed_{k}"], arrays[f"start_{k}"], arrays[f"fp_{k}"] = self.closed[k], self.start[k], self.fp[k]
             arrays[f"variation_{k}"] = self.variation[k]
@@ -203,14 +221,21 @@ class Snowfall:
 
     @classmethod
     def load(cls, path, scene, timeline: Timeline, params=None) -> "Snowfall":
-        """A snowfall resumed from ``save``; the scene must be the one it was made on."""
-        fall = cls(scene, timeline, params)
+        """A snowfall resumed from ``save``, with the params it was saved with (``params``
+        None) or with ``params``, which must equal them. The scene must have the meshes and
+        geometry it was made on, and the timeline the same duration_h, rate_m_per_h,
+        cover_h, step_h, moves and wind (its camera may differ: TIMELINE_NOT_STATE). Any
+        mismatch is an InputError naming the file and what differs. A state saved before
+        these were kept (version 1) loads with a SnowcoverWarning: nothing can be checked,
+        and its params are ``params`` or the defaults."""
         try:
-            data = np.load(path, allow_pickle=False)
-            if int(data["version"]) != STATE_VERSION:
-                raise InputError(path, f"a snowfall state of version {int(data['version'])}, not {STATE_VERSION}")
-            if list(data["meshes"]) != list(fall._fingerprint()):
-                raise InputError(path, f"was saved for other meshes than those of {scene.source}")
+            with np.load(path, allow_pickle=False) as npz:
+                data = {name: npz[name] for name in npz.files}
+            version = int(data["version"])
+            if version not in (1, STATE_VERSION):
+                raise InputError(path, f"a snowfall state of version {version}; this snowcover reads "
+                                       f"versions 1 and {STATE_VERSION}")
+            fall = cls(scene, timeline, _saved_params(path, data, scene, timeline, params))
             fall.t, fall.steps_taken = float(data["t"]), int(data["steps"])
             for k in range(len(scene.meshes)):
                 fall.closed[k] = data[f"closed_{k}"].astype(np.float64)
@@ -221,8 +246,11 @@ class Snowfall:
                     fall.limit[k] = data[f"limit_{k}"].astype(np.float64)
         except FileNotFoundError:
             raise InputError(path, "file not found") from None
-        except (OSError, KeyError, ValueError) as e:
-            raise InputError(path, f"not a snowfall state: {e}") from e
+        except KeyError as e:
+            raise InputError(path, f"not a snowfall state (no {e} array)") from e
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile) as e:
+            cause = "not an .npz numpy reads" if "pickle" in str(e) else e  # numpy's hint to unpickle misleads
+            raise InputError(path, f"not a snowfall state: {cause}") from e
         return fall
 
 
@@ -250,3 +278,98 @@ def _swept_points(scene, timeline: Timeline):
                 corners.append(box @ tr[:3, :3].T + tr[:3, 3])
     return np.concatenate(still + corners)
 
+
+# --- what a saved state was made with --------------------------------------------------------------
+#: The timeline's fields a snowfall's state does not depend on (every other one it does): the
+#: camera only films the snow, the source is where the timeline was read from.
+TIMELINE_NOT_STATE = ("camera", "source")
+#: Timeline fields named otherwise in its TOML (and so in a refusal).
+TOML_NAMES = {"moves": "move"}
+#: Most differing fields or meshes one refusal lists by name (the rest are counted).
+MAX_NAMED = 6
+
+
+def _timeline_state(timeline: Timeline) -> dict:
+    """Every field of the timeline but TIMELINE_NOT_STATE, named as in its TOML, as
+    JSON-ready values (a track as its times and values, NaN where a key leaves a field out)."""
+    def plain(v):
+        if isinstance(v, Track):
+            return {"times": list(v.times), "values": {k: [list(x) for x in xs] for k, xs in sorted(v.values.items())}}
+        if isinstance(v, Move):
+            return {"mesh": v.mesh, **plain(v.track)}
+        return [plain(x) for x in v] if isinstance(v, tuple) else v
+
+    return {TOML_NAMES.get(f.name, f.name): plain(getattr(timeline, f.name)) for f in fields(timeline)
+            if f.name not in TIMELINE_NOT_STATE}
+
+
+def _geometry_prints(scene) -> np.ndarray:
+    """(meshes,) str: per mesh a SHA-256 of what its snow depends on: name, positions, faces,
+    normals, two sides, and where it has cut-outs their cutoff, UVs and texture alpha (its
+    colours do not count)."""
+    prints = []
+    for m in scene.meshes:
+        h = hashlib.sha256(f"{m.name}|{m.double_sided}|{m.alpha_cutoff}".encode())
+        parts = [m.positions, m.faces, m.normals]
+        if m.alpha_cutoff is not None:
+            parts += [a for a in (m.uvs, None if m.texture is None else m.texture[..., 3]) if a is not None]
+        for a in parts:
+            h.update(np.ascontiguousarray(a).tobytes())
+        prints.append(h.hexdigest())
+    return np.array(prints)
+
+
+def _differing(saved: dict, now: dict) -> list:
+    """The keys of either dict whose values differ (compared as JSON, so NaN equals NaN)."""
+    return [k for k in sorted(set(saved) | set(now))
+            if json.dumps(saved.get(k), sort_keys=True) != json.dumps(now.get(k), sort_keys=True)]
+
+
+def _named(items: list) -> str:
+    shown = ", ".join(items[:MAX_NAMED])
+    return shown + (f" and {len(items) - MAX_NAMED} more" if len(items) > MAX_NAMED else "")
+
+
+def _value(v) -> str:
+    if isinstance(v, list):
+        return "[" + ", ".join(_value(x) for x in v) + "]"
+    return f"{v:g}" if isinstance(v, float) else json.dumps(v)
+
+
+def _saved_params(path, data: dict, scene, timeline: Timeline, params):
+    """The SnowParams to resume with, after checking the scene and the timeline against the
+    state ``data`` of ``path``; InputError naming what differs."""
+    from .params import SnowParams
+
+    if list(data["meshes"]) != [f"{m.name}:{len(m.positions)}" for m in scene.meshes]:
+        raise InputError(path, f"was saved for other meshes than those of {scene.source}")
+    if int(data["version"]) == 1:  # version 1: snowcover before the state kept what it was made with
+        warnings.warn(f"{path}: an older snowfall state, saved without its snow parameters, scene or "
+                      f"timeline; resumed with {'the params passed' if params else 'the default SnowParams()'}, "
+                      "unchecked (save it again to keep them)", SnowcoverWarning, stacklevel=3)
+        return params
+    moved = [m.name for m, a, b in zip(scene.meshes, data["geometry"], _geometry_prints(scene)) if a != b]
+    if moved:
+        raise InputError(path, f"was saved for other geometry than that of {scene.source} "
+                               f"(mesh{'es' if len(moved) > 1 else ''} {_named([repr(n) for n in moved])})")
+    keys = _differing(json.loads(str(data["timeline"])), _timeline_state(timeline))
+    if keys:
+        raise InputError(path, f"was saved over another timeline than {timeline.source}: its "
+                               f"{_named(keys)} differ{'s' if len(keys) == 1 else ''}")
+    saved = json.loads(str(data["params"]))
+    if params is not None:
+        now = json.loads(json.dumps(params.to_dict()))
+        fields = _differing(saved, now)
+        if fields:
+            said = [f"{k} {_value(saved.get(k))} there, {_value(now.get(k))} here" for k in fields]
+            raise InputError(path, f"was saved with other snow parameters than those passed ({_named(said)}); "
+                                   "leave params out to go on with its own")
+        return params
+    try:
+        restored = SnowParams().replace(**saved)
+    except ParamError as e:
+        raise InputError(path, f"holds snow parameters this snowcover cannot use: {e}") from None
+    for name, value in saved.items():  # vectors bit for bit: normalising a unit one again may move its last bit
+        if isinstance(value, list):
+            object.__setattr__(restored, name, tuple(float(x) for x in value))
+    return restored

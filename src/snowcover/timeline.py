@@ -89,6 +89,21 @@ class Timeline:
     camera: Track | None = None
     source: str = "<timeline>"
 
+    #: Moved meshes a repr names before "...".
+    REPR_MOVERS = 4
+
+    def __repr__(self) -> str:
+        steps = len(self.steps()) - 1
+        names = [m.mesh for m in self.moves]
+        shown = (", ".join(repr(n) for n in names[:self.REPR_MOVERS])
+                 + (", ..." if len(names) > self.REPR_MOVERS else ""))
+        moves = f"moves {shown}" if names else "nothing moves"
+        tracks = "".join(f", {name} {len(t.times)} key{'s' if len(t.times) != 1 else ''}"
+                         for name, t in (("wind", self.wind), ("camera", self.camera)) if t is not None)
+        return (f"<Timeline {self.source!r}: {self.duration_h:g} h of snow at {self.rate_m_per_h:g} world units/h, "
+                f"full cover after {self.cover_h:g} h, {steps:,} step{'s' if steps != 1 else ''} of "
+                f"{self.step_h:g} h; {moves}{tracks}>")
+
     @classmethod
     def read(cls, path) -> "Timeline":
         path = Path(path)

@@ -35,6 +35,14 @@ class DataSet:
         self.index = [json.loads(line) for line in index.read_text().splitlines() if line.strip()]
         self.samples = [e for e in self.index if e["status"] == "done"]
 
+    def __repr__(self) -> str:
+        status = [e.get("status") for e in self.index]
+        made = status.count("done")
+        rest = "".join(f", {n} {what}" for what in ("failed", "missing") if (n := status.count(what)))
+        scenes = len({e.get("scene") for e in self.index})
+        return (f"<DataSet {str(self.folder)!r}: {made:,} of {len(status):,} samples made{rest}, "
+                f"from {scenes} scene{'s' if scenes != 1 else ''}>")
+
     def __len__(self) -> int:
         return len(self.samples)
 
