@@ -10,7 +10,8 @@ rim before is ``rim_receiver = "ignored", blocker_height = "mean"``. All at 320x
 rays a pixel through the default 10° cone, llvmpipe, ``displacement = "off"`` (so the
 points the rays start from are the file's). ``--bench`` also times ``snowcover bench
 --variants full,rim_fixed --sizes 600x600,900x900 --frames 20``, the code before the issue
-(PYTHONPATH=/tmp/base/src, or BEFORE=path) and the tree taking turns, three pairs.
+(PYTHONPATH=/tmp/base/src, or BEFORE=path) and the tree's src (or AFTER=path) taking
+turns, three pairs.
 """
 
 from __future__ import annotations
@@ -133,13 +134,15 @@ def picture():
 
 
 def bench():
-    """Frame ms of full and rim_fixed, before (BEFORE or /tmp/base/src) and after taking
-    turns, BENCH_PAIRS pairs; the after / before ratio of each pair and their mean."""
+    """Frame ms of full and rim_fixed, before (BEFORE or /tmp/base/src) and after (AFTER or
+    the tree's src) taking turns, BENCH_PAIRS pairs; the after / before ratio of each pair,
+    their mean, and full / rim_fixed within each run."""
     before = os.environ.get("BEFORE", "/tmp/base/src")
+    after = os.environ.get("AFTER", str(Path(__file__).resolve().parents[1] / "src"))
     runs = {"before": [], "after": []}
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(BENCH_PAIRS):
-            for side, path in (("before", before), ("after", str(Path(__file__).resolve().parents[1] / "src"))):
+            for side, path in (("before", before), ("after", after)):
                 out = Path(tmp) / f"{side}{i}.json"
                 env = {**os.environ, "PYTHONPATH": path}
                 subprocess.run([sys.executable, "-m", "snowcover.cli", *BENCH, "--json", str(out)], env=env,
