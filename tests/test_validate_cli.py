@@ -123,8 +123,9 @@ def test_the_printed_report_says_which_instant_and_map(capsys, tmp_path, street)
                  "--control", str(control)]) == 0
     out = capsys.readouterr().out.splitlines()
     assert "at 0.25 h of the snowfall" in out[0] and "control map" in out[0]
-    assert out[1].startswith("  agreement (snow / no snow)") and len(out) == 7
-    assert out[6].startswith("  as seen (exposure noise 0.5): agreement") and "shown snowy" in out[6]
+    assert out[1].startswith("  agreement (snow / no snow)") and len(out) == 9
+    assert out[7].startswith("  as seen (exposure noise 0.5): agreement") and "shown snowy" in out[7]
+    assert "s to simulate the snowfall (1 step)" in out[8] and out[8].endswith(" s in all")
 
 
 def _offered(command: str) -> set[str]:

@@ -59,6 +59,13 @@ RAY_BATCH = 2_000_000
 #: still crossing them after that many counts as blocked (``Sky.cut_short`` counts them).
 MAX_CUTOUT_CROSSINGS = 64
 REGIONS = ("open", "sheltered", "rim")
+#: A region's bias (ours - reference exposure) smaller than this in size is printed as none:
+#: half the last digit the report shows (4 decimals).
+BIAS_SHOWN = 5e-5
+#: region.png's colours (8-bit sRGB) in the order of REGIONS, then the pixels not counted,
+#: each with what its key says.
+REGION_KEY = (("open: every ray escapes", (235, 235, 245)), ("sheltered: none does", (40, 40, 60)),
+              ("rim: some do", (230, 150, 40)), ("not counted (facing down, background)", (90, 90, 90)))
 
 
 def cone_directions(up, spread_deg: float, count: int) -> np.ndarray:
@@ -327,10 +334,13 @@ def report(validation: Validation, source: str) -> list[str]:
                     "; exposure times the control map" if f.get("control") else ""])
     lines = [f"{source}: {f['pixels']:,} up-facing pixels, {f['rays_per_pixel']} rays each through a "
              f"{f['fall_spread_deg']:g}° cone; rim = {f['rim_mode']}{what}",
-             f"  agreement (snow / no snow) {f['agreement']:.1%}   f_e mean abs error {f['mae']:.4f}"]
+             f"  agreement (snow / no snow) {f['agreement']:.1%}   f_e mean abs error {f['mae']:.4f}",
+             "  bias = ours - rays' exposure: + is too much snow, - too little"]
     for name in REGIONS:
         r = f[name]
-        lines.append(f"  {name:9s} {r['share']:6.1%} of pixels   mean abs error {r['mae']:.4f}   bias {r['bias']:+.4f}")
+        sign = ("none" if abs(r["bias"]) < BIAS_SHOWN else "too much snow" if r["bias"] > 0 else "too little snow")
+        lines.append(f"  {name:9s} {r['share']:6.1%} of pixels   mean abs error {r['mae']:.4f}   "
+                     f"bias {r['bias']:+.4f} ({sign})")
     lines.append(f"  outside the rim: mean abs error {f['outside_rim_mae']:.4f}")
     if "seen" in f:
         s = f["seen"]
@@ -342,10 +352,12 @@ def report(validation: Validation, source: str) -> list[str]:
 
 def write(validation: Validation, folder) -> Path:
     """error.png (blue: too little exposure, red: too much, white: right, grey: not
-    counted), reference.png, ours.png, seen.png (f_e with the noise), region.png and
-    figures.json into ``folder``."""
+    counted), reference.png, ours.png, seen.png (f_e with the noise), region.png (the
+    regions in REGION_KEY's colours, their key drawn below the map) and figures.json into
+    ``folder``."""
     from PIL import Image
 
+    from .legend import with_key
     from .srgb import to_uint8
     from .outputs import check_folder
 
@@ -359,7 +371,8 @@ def write(validation: Validation, folder) -> Path:
     for name in ("reference", "ours", "seen"):
         if getattr(validation, name) is not None:
             Image.fromarray(to_uint8(np.nan_to_num(getattr(validation, name), nan=0.0))).save(folder / f"{name}.png")
-    palette = np.array([[235, 235, 245], [40, 40, 60], [230, 150, 40], [90, 90, 90]], np.uint8)
-    Image.fromarray(palette[np.where(validation.region < 0, 3, validation.region)]).save(folder / "region.png")
+    palette = np.array([color for _, color in REGION_KEY], np.uint8)
+    region = palette[np.where(validation.region < 0, len(REGIONS), validation.region)]
+    with_key(region, REGION_KEY).save(folder / "region.png")
     (folder / "figures.json").write_text(json.dumps(validation.figures, indent=1))
     return folder

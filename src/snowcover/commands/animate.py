@@ -2,9 +2,16 @@
 
 from __future__ import annotations
 
+import sys
+
+from ..errors import ParamError
 from . import common
 
-HELP = "render a snowfall (or a turntable) to .mp4, .gif or a folder of PNGs"
+HELP = ("render a snowfall (--timeline) or a turntable (--turntable, and the default without "
+        "--timeline) to .mp4, .gif or a folder of PNGs")
+#: Said on stderr when neither --timeline nor --turntable is given, before the first frame.
+TURNTABLE_NOTE = ("snowcover: animate: neither --timeline nor --turntable given: making a turntable "
+                  "of the snow as it lies (--timeline T.toml for a snowfall)")
 
 
 def add_arguments(p) -> None:
@@ -16,7 +23,7 @@ def add_arguments(p) -> None:
     p.add_argument("--fps", type=int, default=12, help="frames a second of the video (default 12)")
     p.add_argument("--turntable", action="store_true",
                    help="spin the camera once round the scene over the frames (without --timeline: "
-                        "a static snowy scene)")
+                        "a static snowy scene, which is also what animate makes with neither option)")
     common.add(p, *common.ORBIT, azimuth="camera azimuth (default 35; a turntable starts there)")
     p.add_argument("--aov", metavar="DIR", help="also write every frame's intermediates into DIR/frame_NNNNN")
     # the whole timeline is run: no --at
@@ -28,6 +35,9 @@ def run(args) -> None:
     from ..progress import plural
 
     def preflight():
+        for flag, value, most in (("--frames", args.frames, video.MAX_FRAMES), ("--fps", args.fps, video.MAX_FPS)):
+            if not 1 <= value <= most:
+                raise ParamError(f"{flag} must be in [1, {most:,}], not {value}")
         if video.output_kind(args.output) == "frames":
             outputs.check_folder(args.output)
         else:
@@ -37,6 +47,8 @@ def run(args) -> None:
 
     job = common.build(args, preflight)
     job.camera(timeline=False)  # a bad camera is refused before any frame
+    if job.timeline is None and not args.turntable:
+        print(TURNTABLE_NOTE, file=sys.stderr)
     from ..renderer import Renderer
 
     renderer = Renderer(job.size)
@@ -44,6 +56,13 @@ def run(args) -> None:
                          fps=args.fps, turntable=args.turntable, orbit=job.orbit, aov=args.aov, control=job.control)
     timeline = job.timeline
     w, h = job.size
-    what = f"{timeline.duration_h:g} h of snow in {done['steps']} steps" if timeline else "a turntable"
-    print(f"wrote {args.output} ({plural(done['frames'], 'frame')} of {w}x{h} at {args.fps} fps, {what}; "
-          f"{done['fps_rendered']:.1f} frames/s made on {renderer.info['renderer']}, {common.in_all():.1f} s in all)")
+    if timeline:
+        what = f"{timeline.duration_h:g} h of snow in {plural(done['steps'], 'step')}"
+        what += ", the camera turning once round" if args.turntable else ""
+    else:
+        what = "a turntable of the snow as it lies"
+    aov = f" and each frame's intermediates into {args.aov}/frame_NNNNN" if args.aov else ""
+    print(f"wrote {args.output}{aov} ({plural(done['frames'], 'frame')} of {w}x{h} at {args.fps} fps, {what}; "
+          f"{done['seconds']:.2f} s to make them ({done['fps_rendered']:.1f} frames/s"
+          f"{', the snowfall included' if timeline else ''}) on {renderer.info['renderer']}, "
+          f"{common.in_all():.2f} s in all)")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import time
 
 from ..errors import ParamError
 from . import common
@@ -11,7 +12,8 @@ HELP = "time the paper's benchmark and its variants"
 
 
 def add_arguments(p) -> None:
-    p.add_argument("--mesh", help="model to use twice (default: a generated closed 16k-triangle stand-in)")
+    p.add_argument("--mesh", help="model to use twice, or demo for the built-in scene's meshes as one "
+                                  "(default: a generated closed 16k-triangle stand-in)")
     p.add_argument("--sizes", default="600x600,900x900,1920x1080", help="image sizes, comma-separated (default 600x600,900x900,1920x1080)")
     p.add_argument("--frames", type=int, default=30, metavar="N", help="timed frames per variant (default 30)")
     p.add_argument("--rounds", type=int, default=None, metavar="R",
@@ -34,8 +36,10 @@ def run(args) -> None:
         sizes = [common.size(t) for t in args.sizes.split(",") if t.strip()]
     except argparse.ArgumentTypeError as e:
         raise ParamError(f"--sizes {args.sizes}: {e}") from None
-    if not sizes or args.frames < 1:
-        raise ParamError("--sizes needs at least one WxH and --frames at least 1")
+    if not sizes:
+        raise ParamError(f"--sizes {args.sizes!r}: give at least one WxH")
+    if args.frames < 1:
+        raise ParamError(f"--frames must be at least 1, not {args.frames}")
     for s in sizes:  # all checked before the first one runs
         check_image_size(s, "--sizes")
     rounds = bench.ROUNDS if args.rounds is None else args.rounds
@@ -45,9 +49,7 @@ def run(args) -> None:
         outputs.check_output(args.json, {".json"})
     full = SnowParams.from_toml(args.params) if args.params else SnowParams()
     if args.mesh:
-        from ..formats import load
-
-        mesh = load(args.mesh).merged().meshes[0]
+        mesh = common.load_scene(args.mesh).merged().meshes[0]
     else:
         mesh = bench.standin_mesh()
     scene = bench.bench_scene(mesh)
@@ -57,9 +59,12 @@ def run(args) -> None:
     if only is not None and (not only or only - set(known)):
         raise ParamError(f"--variants: unknown {', '.join(sorted(only - set(known))) or '(none given)'}; "
                          f"choose from {', '.join(known)}")
+    t0 = time.perf_counter()
     report = bench.run(scene, sizes, args.frames, full, only, rounds=rounds)
+    timed = time.perf_counter() - t0
     print(bench.table(report))
     if args.json:
         with outputs.atomic_path(Path(args.json)) as tmp:
             tmp.write_text(json.dumps(report, indent=2))
-        print(f"wrote {args.json}")
+    wrote = f"wrote {args.json}; " if args.json else ""
+    print(f"{wrote}{timed:.1f} s to benchmark, {common.in_all():.1f} s in all")

@@ -1,8 +1,8 @@
 """What the commands share: their options, declared once, and the one Job built from them.
 
 A command names the options it honours (``add(parser, "seed", "control", ...)``) and
-builds its Job with ``build(args)``: the scene (the file, or the demo scene without one;
-``--up``, ``--max-edge``), the params (``--paper``, ``--params``, ``--seed``,
+builds its Job with ``build(args)``: the scene (the file, or the demo scene without one
+or for ``demo``; ``--up``, ``--max-edge``), the params (``--paper``, ``--params``, ``--seed``,
 ``--snow-dir``), the control map (``--control``), the timeline and its instant
 (``--timeline``, ``--at``), the camera's orbit and the image size, checked once. Options a
 command does not offer read as absent. Nothing heavy is imported here at module level:
@@ -15,13 +15,18 @@ import argparse
 import os
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
 from ..errors import ParamError
 
 #: Exit status for bad input, bad parameters, no GL, unwritable output.
 EXIT_USER_ERROR = 2
+#: The scene name that stands for the built-in demo scene wherever a scene file is asked
+#: for (a command's SCENE, bench's --mesh, a data-set spec's scenes), unless a file of
+#: that name lies where the name is read (the current folder; a spec's folder).
+DEMO_SCENE_NAME = "demo"
 #: What a scene argument may be.
-SCENE_HELP = "OBJ, PLY, STL, OFF, GLB or glTF file"
+SCENE_HELP = f"OBJ, PLY, STL, OFF, GLB or glTF file, or {DEMO_SCENE_NAME} for the built-in scene"
 #: The orbit options, in the order they are offered.
 ORBIT = ("azimuth", "elevation", "distance", "fov")
 
@@ -55,6 +60,32 @@ def start_clock() -> None:
 def in_all() -> float:
     """Seconds since this command started."""
     return time.perf_counter() - _started[0]
+
+
+def is_demo_name(text, folder=".") -> bool:
+    """Whether the scene name ``text`` means the built-in demo scene: it is DEMO_SCENE_NAME
+    and no file of that name lies in ``folder`` (a file really named so wins)."""
+    return str(text) == DEMO_SCENE_NAME and not (Path(folder) / DEMO_SCENE_NAME).is_file()
+
+
+def load_scene(name, up: str = "y"):
+    """The Scene of a scene argument: the built-in demo scene for ``demo`` (see
+    is_demo_name; ``up`` does not turn it: it is made y-up), else the file read with the
+    ``up`` axis."""
+    if is_demo_name(name):
+        from ..demo import demo_scene
+
+        return demo_scene()
+    from ..errors import InputError
+    from ..formats import load
+
+    try:
+        return load(name, up=up)
+    except InputError as e:
+        if str(name) != DEMO_SCENE_NAME:
+            raise
+        raise InputError(e.path, f"{e.cause} (this file is read instead of the built-in scene: rename it, "
+                                 "or run from another folder)") from e
 
 
 # --- the option types ------------------------------------------------------------------------------
@@ -142,7 +173,9 @@ class Job:
     (h, w) float32 in [0, 1] or None; timeline: Timeline or None, and at: its instant,
     hours (None without one); orbit: the orbit options given (azimuth, elevation,
     distance, fov); size: (w, h) pixels, checked, or None for a command without --size;
-    loaded_at: time.perf_counter() when the scene began to load."""
+    loaded_at: time.perf_counter() when the scene began to load; simulated_s and
+    steps: seconds the snowfall's simulation took in ``instant`` and the steps it ran
+    (0 until then, and without a timeline)."""
 
     scene: object
     params: object
@@ -152,6 +185,8 @@ class Job:
     orbit: dict
     size: tuple | None
     loaded_at: float
+    simulated_s: float = 0.0
+    steps: int = 0
 
     @property
     def aspect(self) -> float:
@@ -172,13 +207,25 @@ class Job:
         from ..progress import bar
         from ..snowfall import Snowfall
 
+        t0 = time.perf_counter()
         fall = Snowfall(self.scene, self.timeline, self.params)
         steps = bar(len(self.timeline.steps(self.at)) - 1, "snowfall", "step")
         try:
             fall.run(renderer, self.at, control=self.control, progress=lambda t: steps.update())
         finally:
             steps.close()
-        return fall.instant()
+        instant = fall.instant()
+        self.simulated_s, self.steps = time.perf_counter() - t0, fall.steps_taken
+        return instant
+
+    def simulated(self) -> str:
+        """How long the snowfall's simulation took, for a command's times ("1.20 s to
+        simulate the snowfall (100 steps), "); "" without a timeline."""
+        if self.timeline is None:
+            return ""
+        from ..progress import plural
+
+        return f"{self.simulated_s:.2f} s to simulate the snowfall ({plural(self.steps, 'step')}), "
 
 
 def build(args: argparse.Namespace, preflight=None) -> Job:
@@ -223,16 +270,15 @@ def read_params(args):
 
 
 def read_scene(args):
-    """The scene file (--up), or the demo scene without one; --max-edge splits its faces."""
+    """The scene file (--up), or the demo scene without one or for ``demo``; --max-edge
+    splits its faces."""
     path = getattr(args, "scene", None)
-    if path is None:
+    if path is None:  # no scene given: the demo scene, whatever files lie here
         from ..demo import demo_scene
 
         scene = demo_scene()
     else:
-        from ..formats import load
-
-        scene = load(path, up=getattr(args, "up", "y"))
+        scene = load_scene(path, up=getattr(args, "up", "y"))
     max_edge = getattr(args, "max_edge", None)
     if max_edge is not None:
         from ..refine import subdivide

@@ -40,9 +40,9 @@ def run(args) -> None:
         raise ParamError("--bake and --snow-only: the snow layer has no texture to bake into; give one")
     counts = export.export(job.scene, out, renderer, job.params, control=job.control, snow_only=args.snow_only,
                            up=args.up, instant=instant, write_up=args.write_up, bake=args.bake)
-    done = time.perf_counter()
+    done = time.perf_counter() - job.simulated_s  # the snowfall's steps are timed apart
     print(f"wrote {out} ({plural(counts['meshes'], 'mesh', 'meshes')}, {plural(counts['vertices'], 'vertex', 'vertices')}, "
-          f"{plural(counts['triangles'], 'triangle')}; {done - job.loaded_at:.2f} s to load and export, "
+          f"{plural(counts['triangles'], 'triangle')}; {job.simulated()}{done - job.loaded_at:.2f} s to load and export, "
           f"{common.in_all():.2f} s in all)")
     if counts.get("baked"):
         print(f"wrote {counts['coverage']} (the snow coverage of {plural(counts['baked'], 'baked texture')})")

@@ -55,16 +55,17 @@ def run(args) -> None:
 
     t0 = time.perf_counter()
     renderer = Renderer(job.size)
-    instant = job.instant(renderer)
+    instant = job.instant(renderer)  # the snowfall's steps, timed apart from the drawing
     if args.aov:  # every intermediate read back as float32 arrays
         frame = renderer.render(job.scene, camera, job.params, control=job.control, instant=instant)
         image = frame.image()
     else:  # the picture alone: an 8-bit target, a fraction of the memory and time
         image = renderer.image(job.scene, camera, job.params, control=job.control, instant=instant)
-    elapsed = time.perf_counter() - t0
+    elapsed = time.perf_counter() - t0 - job.simulated_s
     if args.aov:
         outputs.write_aovs(args.aov, frame)
     outputs.write_image(out, image)
     w, h = job.size
-    print(f"wrote {out} ({w}x{h}, {plural(job.scene.triangle_count, 'triangle')}; "
+    aov = f" and the intermediates into {args.aov}" if args.aov else ""
+    print(f"wrote {out}{aov} ({w}x{h}, {plural(job.scene.triangle_count, 'triangle')}; {job.simulated()}"
           f"{elapsed:.2f} s to draw on {renderer.info['renderer']}, {common.in_all():.2f} s in all)")

@@ -10,6 +10,7 @@ and the picture a user sees with the noise on (the "as seen" line), whose noise
 
 from __future__ import annotations
 
+from ..errors import ParamError
 from . import common
 
 HELP = "measure the snow's exposure against rays cast to the sky"
@@ -28,11 +29,14 @@ def add_arguments(p) -> None:
 
 def run(args) -> None:
     import json
+    import time
     from pathlib import Path
 
     from .. import outputs, validate
 
     def preflight():
+        if args.rays < 1:
+            raise ParamError(f"--rays must be at least 1, not {args.rays}")
         if args.json:
             outputs.check_output(args.json, {".json"})
         if args.out:
@@ -42,10 +46,12 @@ def run(args) -> None:
     camera = job.camera()
     from ..renderer import Renderer
 
+    t0 = time.perf_counter()
     renderer = Renderer(job.size)
-    instant = job.instant(renderer)
+    instant = job.instant(renderer)  # the snowfall's steps, timed apart from the measuring
     v = validate.validate(job.scene, renderer, camera, job.params, rays=args.rays, control=job.control,
                           instant=instant)
+    measured = time.perf_counter() - t0 - job.simulated_s
     for line in validate.report(v, job.scene.source):
         print(line)
     if args.json:
@@ -54,3 +60,5 @@ def run(args) -> None:
         print(f"wrote {args.json}")
     if args.out:
         print(f"wrote {validate.write(v, args.out)}")
+    print(f"{job.simulated()}{measured:.2f} s to draw and cast the rays on {renderer.info['renderer']}, "
+          f"{common.in_all():.2f} s in all")

@@ -42,9 +42,13 @@ def run(args) -> None:
     shown = view(job.scene, job.params, job.size, job.control, frames=args.frames, screenshot=args.screenshot,
                  ui=not args.no_ui, headless=True if args.headless else None, timeline=job.timeline, at=job.at,
                  **job.orbit)
-    if args.screenshot:
+    where = f"{'offscreen' if shown['headless'] else 'in a window'} on {shown['renderer']}"
+    times = f"{shown['frame_ms']:.1f} ms the last frame, {common.in_all():.2f} s in all"
+    if not args.screenshot:  # nothing written: what was drawn, and the two times
+        from ..progress import plural
+
+        print(f"drew {plural(shown['frames'], 'frame')} {where}; {times}")
+    else:
         w, h = shown["size"]
         print(f"wrote {args.screenshot} ({w}x{h}, frame {shown['frames']} of {args.frames}, "
-              f"{'with' if not args.no_ui else 'without'} the panel, "
-              f"{'offscreen' if shown['headless'] else 'in a window'} on {shown['renderer']}; "
-              f"{shown['frame_ms']:.1f} ms the last frame, {common.in_all():.2f} s in all)")
+              f"{'with' if not args.no_ui else 'without'} the panel, {where}; {times})")
