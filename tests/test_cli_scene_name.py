@@ -87,7 +87,7 @@ def test_a_file_named_demo_wins(capsys, here):
 
 
 def test_is_demo_name_looks_in_the_folder_given(tmp_path):
-    from snowcover.commands.common import DEMO_SCENE_NAME, is_demo_name
+    from snowcover.builtin import DEMO_SCENE_NAME, is_demo_name
 
     assert DEMO_SCENE_NAME == "demo"
     assert is_demo_name("demo", tmp_path) and not is_demo_name("demo.glb", tmp_path)

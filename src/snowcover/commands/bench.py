@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import time
 
+from ..builtin import load_scene
 from ..errors import ParamError
 from . import common
 
@@ -49,7 +50,7 @@ def run(args) -> None:
         outputs.check_output(args.json, {".json"})
     full = SnowParams.from_toml(args.params) if args.params else SnowParams()
     if args.mesh:
-        mesh = common.load_scene(args.mesh).merged().meshes[0]
+        mesh = load_scene(args.mesh).merged().meshes[0]
     else:
         mesh = bench.standin_mesh()
     scene = bench.bench_scene(mesh)

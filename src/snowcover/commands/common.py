@@ -15,16 +15,12 @@ import argparse
 import os
 import time
 from dataclasses import dataclass
-from pathlib import Path
 
+from ..builtin import DEMO_SCENE_NAME, load_scene
 from ..errors import ParamError
 
 #: Exit status for bad input, bad parameters, no GL, unwritable output.
 EXIT_USER_ERROR = 2
-#: The scene name that stands for the built-in demo scene wherever a scene file is asked
-#: for (a command's SCENE, bench's --mesh, a data-set spec's scenes), unless a file of
-#: that name lies where the name is read (the current folder; a spec's folder).
-DEMO_SCENE_NAME = "demo"
 #: What a scene argument may be.
 SCENE_HELP = f"OBJ, PLY, STL, OFF, GLB or glTF file, or {DEMO_SCENE_NAME} for the built-in scene"
 #: The orbit options, in the order they are offered.
@@ -60,32 +56,6 @@ def start_clock() -> None:
 def in_all() -> float:
     """Seconds since this command started."""
     return time.perf_counter() - _started[0]
-
-
-def is_demo_name(text, folder=".") -> bool:
-    """Whether the scene name ``text`` means the built-in demo scene: it is DEMO_SCENE_NAME
-    and no file of that name lies in ``folder`` (a file really named so wins)."""
-    return str(text) == DEMO_SCENE_NAME and not (Path(folder) / DEMO_SCENE_NAME).is_file()
-
-
-def load_scene(name, up: str = "y"):
-    """The Scene of a scene argument: the built-in demo scene for ``demo`` (see
-    is_demo_name; ``up`` does not turn it: it is made y-up), else the file read with the
-    ``up`` axis."""
-    if is_demo_name(name):
-        from ..demo import demo_scene
-
-        return demo_scene()
-    from ..errors import InputError
-    from ..formats import load
-
-    try:
-        return load(name, up=up)
-    except InputError as e:
-        if str(name) != DEMO_SCENE_NAME:
-            raise
-        raise InputError(e.path, f"{e.cause} (this file is read instead of the built-in scene: rename it, "
-                                 "or run from another folder)") from e
 
 
 # --- the option types ------------------------------------------------------------------------------
