@@ -80,8 +80,12 @@ def test_layers_are_the_frame_made_again(made):
         np.testing.assert_allclose(s["coverage"], frame.snow, atol=1e-3)
         np.testing.assert_array_equal(s["clean"], renderer.image(scene, cam, draw.params, snow=False))
         assert not np.array_equal(s["clean"], s["snowy"])
-        np.testing.assert_array_equal(s["instance"], frame.instance)
-        assert set(np.unique(s["instance"])) == {-1, *range(len(scene.meshes))}
+        # numbered as instance.png and record.json number them: 0 background, 1 + the mesh's index
+        np.testing.assert_array_equal(s["instance"], frame.instance + 1)
+        png = np.asarray(Image.open(out / SAMPLES / f"{i:06d}" / "instance.png"))
+        np.testing.assert_array_equal(s["instance"], png)
+        assert set(np.unique(s["instance"])) == {0, *(m["instance"] for m in s["record"]["meshes"])}
+        assert {m["instance"] for m in s["record"]["meshes"]} == set(range(1, len(scene.meshes) + 1))
         np.testing.assert_array_equal(s["depth"], frame.depth)
         np.testing.assert_allclose(s["normal"], frame.normal, atol=1e-3)
         assert [m["name"] for m in s["record"]["meshes"]] == [m.name for m in scene.meshes]
@@ -172,6 +176,48 @@ def test_an_interrupted_run_finished_by_a_second_equals_an_uninterrupted_one(tmp
     assert main(["dataset", str(spec), "--out", str(cut)]) == 0
     assert _files(cut) == _files(whole)
     assert not [p for p in cut.rglob(".*")], "a temporary file was left"
+
+
+#: The issue promises a run with worker processes stops within 1 s of SIGTERM or Ctrl-C
+#: (it took 5.3 s and 3.7 s); doubled here for a shared 2-core test machine.
+STOP_BOUND_S = 2.0
+#: Samples of the set cut mid-way by a signal, and of 640x480 px (so each takes a while).
+CUT_COUNT, CUT_SIZE = 200, [640, 480]
+
+
+@pytest.mark.parametrize("how", [signal.SIGTERM, signal.SIGINT])
+def test_a_signal_stops_worker_processes_at_once_and_indexes_what_was_made(tmp_path, how):
+    """SIGTERM to the command, or Ctrl-C to its whole process group as a terminal sends
+    it: the workers are ended, not waited for, and index.jsonl and annotations.json list
+    exactly the samples made."""
+    spec = _spec(tmp_path, count=CUT_COUNT)
+    spec.write_text(spec.read_text().replace(f"size = {SIZE}", f"size = {CUT_SIZE}"))
+    out = tmp_path / "set"
+    proc = subprocess.Popen([sys.executable, "-m", "snowcover", "dataset", str(spec), "--workers", "2"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
+    try:
+        _wait_for(out / SAMPLES, 3, proc)
+        assert proc.poll() is None, proc.communicate()[1].decode()
+        sent = time.monotonic()
+        if how == signal.SIGINT:
+            os.killpg(proc.pid, how)
+        else:
+            os.kill(proc.pid, how)
+        err = proc.communicate(timeout=60)[1].decode()
+        took = time.monotonic() - sent
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == (143 if how == signal.SIGTERM else 130), err
+    assert len(err.strip().splitlines()) == 1, err
+    made = sorted(int(p.name) for p in (out / SAMPLES).iterdir() if not p.name.startswith("."))
+    assert 3 <= len(made) < CUT_COUNT
+    index = [json.loads(line) for line in (out / "index.jsonl").read_text().splitlines()]
+    assert len(index) == CUT_COUNT and [e["index"] for e in index if e["status"] == "done"] == made
+    coco = json.loads((out / "annotations.json").read_text())
+    assert [im["id"] - 1 for im in coco["images"]] == made and len(coco["annotations"]) == len(made)
+    assert not [p for p in out.rglob(".*")], "a temporary file was left"
+    assert took < STOP_BOUND_S, f"stopped {took:.2f} s after the signal"
 
 
 def _spawned_workers(pid: int) -> list:

@@ -71,6 +71,27 @@ def read_toml(path) -> dict:
         raise InputError(path, f"not valid TOML: {e}") from e
 
 
+#: How alike a misspelt key and a valid one must be to be offered as "did you mean"
+#: (difflib's ratio, 0..1: 0.6 is its default; "ring_radious" vs "ring_radius" is 0.96).
+DID_YOU_MEAN_CUTOFF = 0.6
+
+
+def did_you_mean(name: str, known) -> str:
+    """The hint for a misspelt ``name``: ' (did you mean ring_radius?)', the nearest of
+    ``known`` (difflib.get_close_matches), or '' when none is near enough. For messages."""
+    import difflib
+
+    near = difflib.get_close_matches(str(name), sorted(str(k) for k in known), n=1, cutoff=DID_YOU_MEAN_CUTOFF)
+    return f" (did you mean {near[0]}?)" if near else ""
+
+
+def unknown_names(unknown, known) -> str:
+    """The unknown keys, sorted and comma-separated, each followed by its nearest valid
+    key where one is near: ``{"ring_radious", "x"}`` against the SnowParams fields ->
+    "ring_radious (did you mean ring_radius?), x". For error messages."""
+    return ", ".join(f"{name}{did_you_mean(name, known)}" for name in sorted(str(u) for u in unknown))
+
+
 def _p(default, unit, lo=None, hi=None, paper="", help="", choices=None, reads=()):
     """A field: its default, unit, inclusive range, choices, where in the paper, help, and
     ``reads``: the cached GPU resources made from it (gl/resources.py derives their keys
@@ -302,9 +323,10 @@ class SnowParams:
 
     def replace(self, **changes) -> "SnowParams":
         """A copy with some fields changed (validated)."""
-        unknown = set(changes) - {f.name for f in fields(self)}
+        known = {f.name for f in fields(self)}
+        unknown = set(changes) - known
         if unknown:
-            raise ParamError(f"unknown parameter(s): {', '.join(sorted(unknown))}")
+            raise ParamError(f"unknown parameter(s): {unknown_names(unknown, known)}")
         return replace(self, **changes)
 
     @classmethod

@@ -29,7 +29,7 @@ import numpy as np
 
 from .camera import ORBIT_KEY_RANGES
 from .errors import InputError, ParamError
-from .params import read_toml
+from .params import read_toml, unknown_names
 
 #: Simulation steps over the whole duration when the timeline gives no step_h.
 DEFAULT_STEPS = 100
@@ -117,7 +117,7 @@ class Timeline:
     def from_dict(cls, data: dict, source: str = "<timeline>") -> "Timeline":
         unknown = set(data) - TOP_KEYS
         if unknown:
-            raise ParamError(f"unknown key(s) {', '.join(sorted(unknown))}; a timeline takes "
+            raise ParamError(f"unknown key(s) {unknown_names(unknown, TOP_KEYS)}; a timeline takes "
                              f"{', '.join(sorted(TOP_KEYS))}")
         for key in ("duration_h", "rate_m_per_h", "cover_h"):
             if key not in data:
@@ -236,7 +236,7 @@ def _mesh(table: dict, i: int) -> str:
 def _track(table: dict, where: str, allowed: dict, extra=(), ranges: dict | None = None) -> Track:
     unknown = set(table) - {"keys", *extra}
     if unknown:
-        raise ParamError(f"{where}: unknown key(s) {', '.join(sorted(unknown))}")
+        raise ParamError(f"{where}: unknown key(s) {unknown_names(unknown, {'keys', *extra})}")
     keys = table.get("keys")
     if not isinstance(keys, list) or not keys or not all(isinstance(k, dict) for k in keys):
         raise ParamError(f"{where}: 'keys' must be a list of {{t_h = ..., ...}}")
@@ -251,8 +251,8 @@ def _track(table: dict, where: str, allowed: dict, extra=(), ranges: dict | None
         times.append(t)
         bad = set(key) - {"t_h", *allowed}
         if bad:
-            raise ParamError(f"{where}: key {j}: unknown field(s) {', '.join(sorted(bad))}; it takes "
-                             f"t_h, {', '.join(allowed)}")
+            raise ParamError(f"{where}: key {j}: unknown field(s) {unknown_names(bad, {'t_h', *allowed})}; "
+                             f"it takes t_h, {', '.join(allowed)}")
         for name, size in allowed.items():
             v = key.get(name)
             if v is None:

@@ -1,11 +1,14 @@
 """Making a whole set: in this process, in worker processes, or as Ray tasks.
 
 Samples already made (their folder complete) are skipped, so an interrupted run is
-finished by running it again; stale temporary folders of a killed worker are removed
-first. The index (``index.jsonl``) and the COCO annotations (``annotations.json``) are
-written at the end from every sample's record, in index order, so they are the same
-whichever way and in whatever order the samples were made. ``run.json`` holds what is
-not part of the set: how long it took, and where the time went.
+finished by running it again, and a spec that differs from the set's only in ``count``
+grows it (a sample does not depend on the count); stale temporary folders of a killed
+worker are removed first. The index (``index.jsonl``) and the COCO annotations
+(``annotations.json``) are written at the end from every sample's record, in index
+order, so they are the same whichever way and in whatever order the samples were made;
+a run stopped by Ctrl-C, SIGTERM or a dead worker writes them too, for what is made, once
+its worker processes are ended (not waited for). ``run.json`` holds what is not part of
+the set: how long it took, and where the time went.
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import signal
 import time
 from pathlib import Path
 
@@ -40,6 +44,9 @@ def _share_cores(workers: int):
 def _init(spec: Spec, workers: int):
     """Start-up of a worker process: its own Worker (and, on first use, its own GL context)."""
     global _worker
+    # Ctrl-C reaches every process of the terminal's group: the parent alone decides, and
+    # ends the workers itself (a worker would otherwise break off a sample mid-way)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     _share_cores(workers)
     _worker = Worker(spec)
 
@@ -67,24 +74,58 @@ def _ray_actor():
 
 # --- the set ------------------------------------------------------------------------------------
 def done(spec: Spec, index: int) -> bool:
-    return (Path(spec.out) / SAMPLES / folder_name(index, spec.count) / "record.json").is_file()
+    return (Path(spec.out) / SAMPLES / folder_name(index) / "record.json").is_file()
+
+
+def _spec_record(spec: Spec) -> dict:
+    """What spec.json holds: the spec as JSON values, without its own path and the out folder."""
+    return json.loads(json.dumps({k: v for k, v in spec.to_dict().items() if k not in ("spec", "out")}))
+
+
+def _differences(stored: dict, mine: dict) -> list:
+    """The keys (``snow.ring_radius`` inside a table) whose values differ, count aside, as
+    "key (the set's: a, this spec's: b)"."""
+    out = []
+    for key in sorted(set(stored) | set(mine)):
+        a, b = stored.get(key), mine.get(key)
+        if key == "count" or a == b:
+            continue
+        if isinstance(a, dict) and isinstance(b, dict):
+            out += [f"{key}.{k} (the set's: {json.dumps(a.get(k))}, this spec's: {json.dumps(b.get(k))})"
+                    for k in sorted(set(a) | set(b)) if a.get(k) != b.get(k)]
+        else:
+            out.append(f"{key} (the set's: {json.dumps(a)}, this spec's: {json.dumps(b)})")
+    return out
 
 
 def _prepare(spec: Spec):
-    """Make the set's folder (or check that one from the same spec is there) and remove
-    temporary folders that a killed worker left."""
+    """Make the set's folder (or check that one from the same spec is there, or from one
+    that differs only in a larger count: the set grows) and remove temporary folders that
+    a killed worker left."""
     out = Path(spec.out)
     if out.exists() and not out.is_dir():
         raise OutputError(out, "exists and is not a folder")
-    (out / SAMPLES).mkdir(parents=True, exist_ok=True)
-    mine = json.dumps({k: v for k, v in spec.to_dict().items() if k not in ("spec", "out")}, indent=1, sort_keys=True)
+    mine, stored = _spec_record(spec), None
     copy = out / SPEC_COPY
-    if copy.is_file() and copy.read_text() != mine:
-        raise OutputError(out, f"holds a set made from another spec (see its {SPEC_COPY}); give another "
-                               "out folder, or remove this one")
-    if not copy.is_file():
+    if copy.is_file():
+        try:
+            stored = json.loads(copy.read_text(encoding="utf-8"))
+        except (ValueError, UnicodeDecodeError) as e:
+            raise OutputError(copy, f"is not the JSON a data set's {SPEC_COPY} holds ({e}); remove the folder "
+                                    "or give another out folder") from None
+        differs = _differences(stored, mine) if isinstance(stored, dict) else [SPEC_COPY]
+        if differs:
+            raise OutputError(out, f"holds a set made from another spec: {'; '.join(differs)} differ (see its "
+                                   f"{SPEC_COPY}; only count may change, to grow the set): give another out "
+                                   "folder, or remove this one")
+        if mine["count"] < stored.get("count", 0):
+            raise OutputError(out, f"holds a set of count = {stored['count']}, and this spec has count = "
+                                   f"{mine['count']}: a set grows but does not shrink (give count >= "
+                                   f"{stored['count']}, or --samples to make some again elsewhere)")
+    (out / SAMPLES).mkdir(parents=True, exist_ok=True)
+    if stored is None or mine["count"] != stored.get("count"):
         with atomic_path(copy) as tmp:
-            tmp.write_text(mine)
+            tmp.write_text(json.dumps(mine, indent=1, sort_keys=True))
     for stale in (out / SAMPLES).glob(".*.tmp"):
         shutil.rmtree(stale, ignore_errors=True)
 
@@ -111,10 +152,15 @@ def run(spec: Spec, workers: int = 1, ray_address: str | None = None, use_ray: b
         t0 = time.perf_counter()
         results = []
         steps = bar(len(todo), "samples", "sample", progress)
+        making = _execute(spec, todo, workers, use_ray, ray_address)
         try:
-            for result in _execute(spec, todo, workers, use_ray, ray_address):
+            for result in making:
                 results.append(result)
                 steps.update()
+        except BaseException:  # Ctrl-C, SIGTERM, a dead worker: the index of what is made
+            making.close()  # the workers ended and their temporary folders removed first
+            write_index(spec, _failed(results))
+            raise
         finally:
             steps.close()
     finally:
@@ -124,7 +170,7 @@ def run(spec: Spec, workers: int = 1, ray_address: str | None = None, use_ray: b
             ray.shutdown()
     elapsed = time.perf_counter() - t0
     failed = [r["record"] for r in results if r["record"]["status"] == "failed"]
-    records = write_index(spec, {f["index"]: f["error"] for f in failed})
+    records = write_index(spec, _failed(results))
     stages = {}
     for r in results:
         for k, v in r["seconds"].items():
@@ -138,6 +184,11 @@ def run(spec: Spec, workers: int = 1, ray_address: str | None = None, use_ray: b
     with atomic_path(Path(spec.out) / RUN_REPORT) as tmp:
         tmp.write_text(json.dumps(summary, indent=1))
     return summary
+
+
+def _failed(results: list) -> dict:
+    """index -> error of the samples among ``results`` that failed."""
+    return {r["record"]["index"]: r["record"]["error"] for r in results if r["record"]["status"] == "failed"}
 
 
 def _execute(spec: Spec, todo: list, workers: int, use_ray: bool, address):
@@ -178,10 +229,25 @@ def _execute(spec: Spec, todo: list, workers: int, use_ray: bool, address):
             raise WorkerError(f"a worker process died (killed, or out of memory) after {made} of {len(todo)} "
                               "samples: run the same command again to finish the set (what is made is "
                               "kept)") from e
+        except BaseException:  # Ctrl-C, SIGTERM, or this generator closed: stop now, not after the chunks
+            _end_workers(pool)
+            raise
         finally:
             pool.shutdown(wait=True, cancel_futures=True)
             for stale in (Path(spec.out) / SAMPLES).glob(".*.tmp"):  # a dead worker's half-written sample
                 shutil.rmtree(stale, ignore_errors=True)
+
+
+def _end_workers(pool):
+    """End a process pool's workers at once (SIGTERM) instead of letting them finish the
+    samples they were handed; a sample caught mid-way leaves only its temporary folder,
+    which the caller removes once the pool is shut down. (``pool._processes``: Python 3.14
+    has ProcessPoolExecutor.terminate_workers for this.)"""
+    for process in list((getattr(pool, "_processes", None) or {}).values()):
+        try:
+            process.terminate()
+        except (OSError, ValueError, AttributeError):  # gone already, or never started
+            pass
 
 
 #: Most samples a worker is handed at once: enough to write one while the next renders,
@@ -234,7 +300,7 @@ def write_index(spec: Spec, failed: dict | None = None) -> list:
     out = Path(spec.out)
     records = []
     for i in range(spec.count):
-        name = folder_name(i, spec.count)
+        name = folder_name(i)
         path = out / SAMPLES / name / "record.json"
         if path.is_file():
             records.append(json.loads(path.read_text()))

@@ -32,7 +32,8 @@ from .spec import Draw, Spec
 PNG_COMPRESS_LEVEL = 1
 #: Name of the folder holding the samples, inside the set's folder.
 SAMPLES = "samples"
-#: Fewest digits in a sample folder's name.
+#: Fewest digits in a sample folder's name (zero-padded; sample 1,000,000 on takes more).
+#: Not derived from the count, so a set that grows keeps its folders' names.
 MIN_DIGITS = 6
 #: The files of a sample, what each holds (the layout the README documents).
 LAYOUT = {
@@ -49,8 +50,9 @@ LAYOUT = {
 }
 
 
-def folder_name(index: int, count: int) -> str:
-    return str(index).zfill(max(MIN_DIGITS, len(str(max(count - 1, 0)))))
+def folder_name(index: int) -> str:
+    """The folder of sample ``index`` inside ``samples/``: "000042" (whatever the count)."""
+    return str(index).zfill(MIN_DIGITS)
 
 
 def _png(path: Path, image: np.ndarray):
@@ -178,7 +180,7 @@ class Worker:
     def _render(self, index: int) -> dict:
         spec = self.spec
         draw = spec.draw(index)
-        name = folder_name(index, spec.count)
+        name = folder_name(index)
         base = {"index": index, "folder": f"{SAMPLES}/{name}", "scene": spec.scene_name(draw.scene)}
         t0 = time.perf_counter()
         try:
@@ -230,7 +232,7 @@ class Worker:
             np.save(tmp / "depth.npy", frame.depth.astype(np.float32))
             np.save(tmp / "normal.npy", frame.normal.astype(np.float16))
             np.save(tmp / "snow_depth.npy", frame.thickness.astype(np.float16))
-            _png(tmp / "instance.png", (frame.instance + 1).astype(np.uint16))
+            _png(tmp / "instance.png", (frame.instance + 1).astype(np.uint16))  # 0: background
             (tmp / "record.json").write_text(json.dumps(record, indent=1, sort_keys=True))
             if final.exists():  # made meanwhile by another run: the same bytes
                 shutil.rmtree(tmp)

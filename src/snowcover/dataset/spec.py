@@ -31,7 +31,7 @@ import numpy as np
 from ..camera import DEFAULT_AZIMUTH_DEG, DEFAULT_ELEVATION_DEG, DEFAULT_FOV_DEG, FOV_RANGE_DEG, ORBIT_KEY_RANGES
 from ..errors import InputError, ParamError
 from ..formats import SUPPORTED
-from ..params import SnowParams, read_toml
+from ..params import SnowParams, did_you_mean, read_toml, unknown_names
 
 #: Coverage (f_p) at or above which a pixel is in the binary snow mask.
 DEFAULT_MASK_THRESHOLD = 0.5
@@ -98,7 +98,8 @@ class Spec:
     def _parse(cls, path: Path, data: dict, out) -> "Spec":
         unknown = set(data) - TOP_KEYS
         if unknown:
-            raise ParamError(f"unknown key(s) {', '.join(sorted(unknown))}; a spec takes {', '.join(sorted(TOP_KEYS))}")
+            raise ParamError(f"unknown key(s) {unknown_names(unknown, TOP_KEYS)}; a spec takes "
+                             f"{', '.join(sorted(TOP_KEYS))}")
         base = path.parent
         for key in ("out", "scenes"):
             if key not in data:
@@ -230,7 +231,8 @@ def _camera(table) -> dict:
         raise ParamError("[camera] must be a table")
     unknown = set(table) - set(CAMERA_KEYS)
     if unknown:
-        raise ParamError(f"[camera]: unknown key(s) {', '.join(sorted(unknown))}; it takes {', '.join(CAMERA_KEYS)}")
+        raise ParamError(f"[camera]: unknown key(s) {unknown_names(unknown, CAMERA_KEYS)}; it takes "
+                         f"{', '.join(CAMERA_KEYS)}")
     return {k: _range(v, f"camera.{k}", *CAMERA_KEYS[k]) for k, v in table.items()}
 
 
@@ -247,7 +249,8 @@ def _snow(table) -> dict:
             out[name] = _range(v, f"snow.{name}", 0.0, MAX_TILT_DEG)
             continue
         if name not in known:
-            raise ParamError(f"[snow]: unknown key {name!r}; it takes any SnowParams field or {TILT_KEY}")
+            raise ParamError(f"[snow]: unknown key {name!r}{did_you_mean(name, [*known, TILT_KEY])}; it takes "
+                             f"any SnowParams field or {TILT_KEY}")
         if name == "direction" and TILT_KEY in table:
             raise ParamError(f"[snow]: give direction or {TILT_KEY}, not both")
         default = known[name].default
