@@ -259,6 +259,26 @@ def test_input_through_the_window_system_moves_the_camera_and_resizes(display, n
         v.close()
 
 
+def test_a_resized_window_fits_the_panel_again(display, no_display):
+    """Larger window, larger font and panel: both follow a resize sent through X."""
+    if not shutil.which("xdotool"):
+        pytest.skip(NO_XDOTOOL)
+    os.environ["DISPLAY"] = display
+    from snowcover.viewer import Viewer
+
+    v = Viewer(table_scene(), size=(640, 480), ui=True)
+    try:
+        _pump(v)
+        font, width = v.panel.font_px, v.panel.rect[2]
+        _xdotool("windowsize", str(v.window._window._window), "1280", "800")
+        _pump(v, 10)
+        assert tuple(v.window.size) == (1280, 800)
+        assert v.panel.font_px > font and v.panel.rect[2] > width
+        assert v.panel.rect[3] > 0.9 * 800  # down the window again
+    finally:
+        v.close()
+
+
 def _scene_file(scene, folder: Path) -> str:
     import trimesh
 

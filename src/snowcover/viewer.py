@@ -6,8 +6,8 @@ display, the command says what to install or how to run headless.
 
 Mouse: left-drag orbits, right- or middle-drag pans, the wheel zooms; with painting on
 (P, or the panel), left-drag presses the snow away into the control map (§8).
-Keys: R reset view, F frame all, S screenshot, P paint, H hide the panel, 1-7 view modes,
-Esc quit.
+Keys: R reset view, F frame all, S screenshot, P paint, C collapse or open the panel, H hide
+it, 1-7 view modes, Esc quit.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from .errors import ParamError
 from .srgb import to_uint8
 from . import resolve
 from .brush import stamp
-from .panel import draw_panel
+from .panel import Panel, check_start, draw_panel
 from .window import has_display, open_window
 from .params import SnowParams
 
@@ -61,9 +61,11 @@ class Viewer:
 
     def __init__(self, scene, params: SnowParams | None = None, size=(1280, 800), control=None,
                  azimuth=DEFAULT_AZIMUTH_DEG, elevation=DEFAULT_ELEVATION_DEG, distance=None,
-                 fov=DEFAULT_FOV_DEG, ui=True, headless=False, timeline=None, at=None):
+                 fov=DEFAULT_FOV_DEG, ui=True, headless=False, timeline=None, at=None, panel="auto"):
         """``timeline``: a snowfall (timeline.Timeline) shown at ``at`` hours (default its
         end), with a time slider, play/pause and its rate on the panel.
+        ``panel``: how the panel starts (panel.PANEL_STATES): "auto" open where it fits in
+        panel.PANEL_MAX_SHARE of the window's width and collapsed where not, "open", "collapsed".
         ``headless``: draw into an offscreen framebuffer of a standalone EGL context
         (moderngl-window's headless window) instead of a window: no display needed, no
         input events from a window system (the handlers can still be called), the same
@@ -73,6 +75,7 @@ class Viewer:
 
         from .renderer import Renderer
 
+        check_start(panel)  # before the window opens
         self.headless = headless
         self.window = open_window(size, headless)
         self.ctx = self.window.ctx
@@ -100,9 +103,13 @@ class Viewer:
         self._display = self.renderer.programs.get("display.glsl", pin=True)  # kept: never evicted
         self._quad = self.ctx.vertex_array(self._display, [])
         self.imgui = imgui
-        imgui.create_context()
+        # a context of its own, made current (create_context keeps an older one current):
+        # another viewer's panel, mouse and fonts stay that viewer's
+        self.imgui_context = imgui.create_context()
+        imgui.set_current_context(self.imgui_context)
         imgui.get_io().set_ini_filename("")  # no imgui.ini left in the user's folder
         self.ui = ModernglWindowRenderer(self.window)
+        self.panel = Panel(imgui, self.ui, panel)
         w = self.window
         w.mouse_drag_event_func = self._on_drag
         w.mouse_press_event_func = self._on_press
@@ -207,7 +214,7 @@ class Viewer:
 
     # --- events ---------------------------------------------------------------------------------
     def _ui_wants_mouse(self) -> bool:
-        return self.show_ui and self.imgui.get_io().want_capture_mouse
+        return self.show_ui and self.ui.io.want_capture_mouse
 
     def _on_press(self, x, y, button):
         self.ui.mouse_press_event(x, y, button)
@@ -253,7 +260,7 @@ class Viewer:
     def _on_key(self, key, action, modifiers):
         self.ui.key_event(key, action, modifiers)
         keys = self.window.keys
-        if action != keys.ACTION_PRESS or (self.show_ui and self.imgui.get_io().want_capture_keyboard):
+        if action != keys.ACTION_PRESS or (self.show_ui and self.ui.io.want_capture_keyboard):
             return
         digits = [keys.NUMBER_1, keys.NUMBER_2, keys.NUMBER_3, keys.NUMBER_4, keys.NUMBER_5,
                   keys.NUMBER_6, keys.NUMBER_7]
@@ -265,6 +272,8 @@ class Viewer:
             self.frame_all()
         elif key == keys.P:
             self.paint = not self.paint
+        elif key == keys.C and self.show_ui:
+            self.panel.toggle()
         elif key == keys.H:
             self.show_ui = not self.show_ui
         elif key == keys.S:
@@ -351,24 +360,29 @@ class Viewer:
         # collector would leave a window's context alone, and the window with it)
         self._quad.release()
         self.renderer.release()
+        self.ui.shutdown()  # the panel's GL objects (its font), then its imgui context
+        self.imgui.destroy_context(self.imgui_context)
         self.window.destroy()
 
     def _panel(self):
+        self.imgui.set_current_context(self.imgui_context)
         draw_panel(self)
 
 
 def view(scene, params=None, size=(1280, 800), control=None, frames=None, screenshot=None, ui=True,
-         headless=None, timeline=None, at=None, **orbit):
+         headless=None, timeline=None, at=None, panel="auto", **orbit):
     """Open the viewer on ``scene``; with ``frames``, render that many and return what was
     drawn (frames, the last frame's milliseconds, renderer, headless, size).
 
     headless: None chooses: frames to draw (``frames`` given) and no display to show them
-    on means the offscreen EGL window; True forces it (``frames`` is then required)."""
+    on means the offscreen EGL window; True forces it (``frames`` is then required).
+    panel: how the panel starts, "auto", "open" or "collapsed" (see Viewer)."""
     if headless is None:
         headless = frames is not None and not has_display()
     if headless and frames is None:
         raise ParamError("a headless viewer draws a given number of frames: give --frames N")
-    v = Viewer(scene, params, size, control, ui=ui, headless=headless, timeline=timeline, at=at, **orbit)
+    v = Viewer(scene, params, size, control, ui=ui, headless=headless, timeline=timeline, at=at, panel=panel,
+               **orbit)
     try:
         v.run(frames, screenshot)
         return {"frames": v.frames, "frame_ms": v.frame_ms, "renderer": v.renderer.info["renderer"],

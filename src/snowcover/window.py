@@ -26,7 +26,7 @@ def _headless_keys():
     here so its handlers (and scripts driving them) work the same without a window system."""
     from moderngl_window.context.base import BaseKeys
 
-    names = ["ESCAPE", "R", "F", "P", "H", "S"] + [f"NUMBER_{i}" for i in range(1, 8)]
+    names = ["ESCAPE", "R", "F", "P", "H", "S", "C"] + [f"NUMBER_{i}" for i in range(1, 8)]
     return type("HeadlessKeys", (BaseKeys,), {n: i + 1 for i, n in enumerate(names)})
 
 
