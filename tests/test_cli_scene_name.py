@@ -94,3 +94,26 @@ def test_is_demo_name_looks_in_the_folder_given(tmp_path):
     assert not is_demo_name("./demo", tmp_path)  # a path is a file's name, never the scene's
     (tmp_path / "demo").write_text("a file")
     assert not is_demo_name("demo", tmp_path)
+
+
+def test_a_data_set_spec_takes_demo(capsys, tmp_path):
+    """scenes = ["demo"] is the built-in scene (it used to match no scene file); a file
+    named demo in the spec's folder would be read instead."""
+    import json
+
+    from helpers import dataset_spec
+    from snowcover.builtin import DEMO_SCENE_NAME
+    from snowcover.dataset import Spec
+
+    spec = dataset_spec(tmp_path, count=2, scenes='["demo", "yard.ply"]')
+    assert Spec.read(spec).scenes[0] == DEMO_SCENE_NAME
+    rc, out, err = run(capsys, "dataset", str(spec))
+    assert rc == 0, err
+    records = [json.loads(line) for line in (tmp_path / "set" / "index.jsonl").read_text().splitlines()]
+    assert {r["status"] for r in records} == {"done"}
+    made = [json.loads((tmp_path / "set" / r["folder"] / "record.json").read_text()) for r in records]
+    demo = [m for m in made if m["scene"] == "demo"]
+    assert demo and len(demo[0]["meshes"]) == 15  # the demo scene's meshes, named
+    (tmp_path / "demo").write_text("not a scene")
+    with pytest.raises(Exception, match="demo"):
+        Spec.read(spec)  # the file wins: it is no scene file, so the spec's scene matches none

@@ -22,6 +22,7 @@ from PIL import Image
 
 from .. import resolve
 from .._version import __version__
+from ..builtin import DEMO_SCENE_NAME
 from ..camera import Camera
 from ..errors import SnowcoverError
 from ..srgb import to_uint8
@@ -124,7 +125,12 @@ class Worker:
             try:
                 with warnings.catch_warnings():  # a repaired mesh is still a usable sample
                     warnings.simplefilter("ignore")
-                    self._scenes[path] = load(path, up=self.spec.up)
+                    if path == DEMO_SCENE_NAME:  # (the spec found no file of that name)
+                        from ..demo import demo_scene
+
+                        self._scenes[path] = demo_scene()
+                    else:
+                        self._scenes[path] = load(path, up=self.spec.up)
             except SnowcoverError as e:
                 self._scenes[path] = e
         found = self._scenes[path]

@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from ..camera import DEFAULT_AZIMUTH_DEG, DEFAULT_ELEVATION_DEG, DEFAULT_FOV_DEG, FOV_RANGE_DEG, ORBIT_KEY_RANGES
+from ..builtin import DEMO_SCENE_NAME, is_demo_name
 from ..errors import InputError, ParamError
 from ..formats import SUPPORTED
 from ..params import SnowParams, did_you_mean, read_toml, unknown_names
@@ -199,6 +200,9 @@ def _scenes(base: Path, patterns) -> tuple:
     for pattern in patterns:
         if not isinstance(pattern, str):
             raise ParamError(f"scenes: {pattern!r} is not a file name or pattern")
+        if is_demo_name(pattern, base):  # the built-in scene, unless the spec's folder has a file named so
+            found.append(DEMO_SCENE_NAME)
+            continue
         full = pattern if Path(pattern).is_absolute() else str(base / pattern)
         matches = sorted(p for p in glob.glob(full, recursive=True) if Path(p).suffix.lower() in SUPPORTED)
         if not matches:
