@@ -183,3 +183,24 @@ def test_the_font_and_width_follow_the_window_within_bounds(viewer):
 def test_an_unknown_panel_state_is_one_line_before_a_window_opens(viewer):
     with pytest.raises(ParamError, match="'shut'"):
         viewer((160, 120), panel="shut")
+
+
+def test_the_command_line_starts_the_panel_collapsed_or_open(tmp_path, capsys):
+    """view --panel collapsed draws the title bar alone; --panel open the whole panel, even
+    where auto would collapse it (a small window)."""
+    from PIL import Image
+
+    from snowcover.cli import main
+
+    shots = {}
+    for panel in ("collapsed", "open"):
+        out = tmp_path / f"{panel}.png"
+        assert main(["view", "--frames", "2", "--headless", "--size", "320x240", "--panel", panel,
+                     "--screenshot", str(out)]) == 0
+        shots[panel] = np.asarray(Image.open(out).convert("RGB")).astype(int)
+    bare = tmp_path / "bare.png"
+    assert main(["view", "--frames", "2", "--headless", "--size", "320x240", "--no-ui",
+                 "--screenshot", str(bare)]) == 0
+    plain = np.asarray(Image.open(bare).convert("RGB")).astype(int)
+    covered = {k: (np.abs(v - plain).max(axis=2) > 8).mean() for k, v in shots.items()}
+    assert covered["collapsed"] < 0.08 < covered["open"], covered

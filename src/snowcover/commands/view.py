@@ -16,6 +16,9 @@ def add_arguments(p) -> None:
     p.add_argument("--frames", type=int, default=None, metavar="N", help="render N frames, then exit")
     p.add_argument("--screenshot", metavar="FILE.png", help="with --frames: save the last frame")
     p.add_argument("--no-ui", action="store_true", help="hide the parameter panel")
+    p.add_argument("--panel", choices=("auto", "open", "collapsed"), default="auto",
+                   help="how the panel starts: open, collapsed to its title bar, or auto (collapsed where "
+                        "it would take more than 40%% of the window's width); C collapses and opens it")
     p.add_argument("--headless", action="store_true",
                    help="with --frames: draw offscreen through EGL, no window (the default when "
                         "there is no display)")
@@ -41,7 +44,7 @@ def run(args) -> None:
 
     shown = view(job.scene, job.params, job.size, job.control, frames=args.frames, screenshot=args.screenshot,
                  ui=not args.no_ui, headless=True if args.headless else None, timeline=job.timeline, at=job.at,
-                 **job.orbit)
+                 panel=args.panel, **job.orbit)
     where = f"{'offscreen' if shown['headless'] else 'in a window'} on {shown['renderer']}"
     times = f"{shown['frame_ms']:.1f} ms the last frame, {common.in_all():.2f} s in all"
     if not args.screenshot:  # nothing written: what was drawn, and the two times
