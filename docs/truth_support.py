@@ -104,7 +104,7 @@ def figures() -> dict:
     from snowcover import Mesh, Renderer, Scene, SnowParams, load, resolve
     from snowcover.snowfall import Snowfall
     from snowcover.timeline import Timeline
-    from snowcover.vertex_snow import sky_coordinates
+    from snowcover.skydata import sky_coordinates
 
     r = Renderer((64, 48))
     out = {"boxes": {}, "bars": {}}

@@ -198,7 +198,8 @@ def test_no_snow_where_the_sky_is_hidden_under_the_bunnies(renderer, source):
     ground, vs = scene.meshes[2], snow[2]
     top = ground.positions[:, 1] > ground.positions[:, 1].max() - 1e-6
     # ground vertices whose sky view, all ring samples included, is blocked by a bunny
-    from snowcover.vertex_snow import exposure_share, sky_coordinates
+    from snowcover.skydata import sky_coordinates
+    from snowcover.vertex_snow import exposure_share
 
     ring, _ = renderer.inputs.ring(params, renderer.inputs.sky_map(scene, params))
     radius = resolve.ring_radius(params, renderer.inputs.sky_map(scene, params).view)

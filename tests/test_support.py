@@ -19,7 +19,7 @@ from snowcover import Mesh, Scene, SnowParams, load, resolve
 from snowcover.normals import AUTO_SMOOTH_DEG, FLAT_DEG, crease_normals
 from snowcover.refine import subdivide
 from snowcover.snowfall import Snowfall
-from snowcover.vertex_snow import sky_coordinates
+from snowcover.skydata import sky_coordinates
 
 SCENES = Path(__file__).resolve().parents[2] / "shared" / "scenes"
 ASH = SCENES / "tree_ez_ash_large_branches.ply"

@@ -33,6 +33,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .skydata import sky_coordinates
+
 #: Samples on a disc's rim, and directions of the centres round the vertex (COMPASS).
 SUPPORT_DIRECTIONS = 8
 #: Largest disc radius probed, map texels: a surface that holds it is unlimited.
@@ -223,7 +225,6 @@ def support_width(sky, world: np.ndarray, normals: np.ndarray, where=None) -> np
     the widest holds (SUPPORT_MAX_TEXELS).
     ``sky``: vertex_snow.SkyData. ``where``: (n,) bool, the vertices to measure (others:
     inf; the renderer measures those with snow)."""
-    from .vertex_snow import sky_coordinates
 
     size = sky.depth.shape[0]
     t = _tables(sky)

@@ -209,7 +209,8 @@ def control_at(control, view, points: np.ndarray) -> np.ndarray:
     """(k,) float64 in [0, 1]: the control map (h, w), stretched over the occlusion map of
     ``view`` (camera.SkyView; row 0 = north, world -z), at world ``points`` (k, 3),
     bilinear as the renderer samples it."""
-    from .vertex_snow import sample_control, sky_coordinates
+    from .skydata import sky_coordinates
+    from .vertex_snow import sample_control
 
     return sample_control(control, sky_coordinates(view, points))
 

@@ -16,6 +16,7 @@ from scipy import ndimage
 
 from .noise import SECOND_LOOKUP_OFFSET, octave_noise, scalar_noise
 from .scene import weld  # weld_offsets groups by it
+from .skydata import SkyData, sky_coordinates
 from .support import support_width
 
 #: Largest receiver slope honoured, depth units per uv unit (as in exposure.glsl).
@@ -26,21 +27,6 @@ MIN_SKY_NORMAL_Z = 1e-3
 DEPTH_STEP = 2.0 ** -24
 #: Depth epsilon added to every comparison, in depth steps (rounding of the rasteriser).
 DEPTH_EPSILON_STEPS = 64
-
-
-@dataclass
-class SkyData:
-    """What the CPU needs of an occlusion map.
-
-    depth: (size, size) float32 in [0, 1], indexed [v_texel, u_texel] (GL order: row 0
-    is the map's bottom, world +z). matrix/rotation/extent/depth_range: as SkyView.
-    """
-
-    depth: np.ndarray
-    matrix: np.ndarray
-    rotation: np.ndarray
-    extent: tuple
-    depth_range: float
 
 
 @dataclass
@@ -60,13 +46,6 @@ class VertexSnow:
     #: slope's holding depth and the width of what supports it (``depth_limits``; not
     #: measured, inf, where f_p = 0: there is no snow to limit).
     limit: np.ndarray | None = None
-
-
-def sky_coordinates(sky: SkyData, positions: np.ndarray) -> np.ndarray:
-    """(n, 3) float64 map coordinates (u, v, depth), each in [0, 1] inside the map."""
-    p = np.asarray(positions, dtype=np.float64)
-    clip = p @ sky.matrix[:3, :3].T + sky.matrix[:3, 3]
-    return clip * 0.5 + 0.5
 
 
 def cone_above_plane(rise: np.ndarray, spread_deg: float) -> np.ndarray:
