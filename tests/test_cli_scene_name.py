@@ -115,5 +115,5 @@ def test_a_data_set_spec_takes_demo(capsys, tmp_path):
     demo = [m for m in made if m["scene"] == "demo"]
     assert demo and len(demo[0]["meshes"]) == 15  # the demo scene's meshes, named
     (tmp_path / "demo").write_text("not a scene")
-    with pytest.raises(Exception, match="demo"):
-        Spec.read(spec)  # the file wins: it is no scene file, so the spec's scene matches none
+    with pytest.raises(Exception, match="read instead of the built-in scene"):
+        Spec.read(spec)  # the file wins, and it is no scene file

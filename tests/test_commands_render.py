@@ -84,7 +84,9 @@ def test_view_screenshot_says_what_it_wrote_and_no_ui_decides_the_panel(tmp_path
     shots = {}
     for flag in ([], ["--no-ui"]):
         shot = tmp_path / f"shot{len(flag)}.png"
-        res = run_subprocess("view", "--frames", "2", "--screenshot", shot, "--size", "320x240", *flag, env=env)
+        # (--panel open: at 320x240 the panel would start collapsed, its title bar only)
+        res = run_subprocess("view", "--frames", "2", "--screenshot", shot, "--size", "320x240", "--panel", "open",
+                             *flag, env=env)
         assert res.returncode == 0, res.stderr
         assert f"wrote {shot}" in res.stdout and ("without the panel" in res.stdout) == bool(flag)
         shots[bool(flag)] = np.asarray(Image.open(shot).convert("RGB")).astype(int)

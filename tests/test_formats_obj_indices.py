@@ -66,3 +66,14 @@ def test_good_indices_load_with_their_coordinates_and_normals(tmp_path):
     np.testing.assert_allclose(np.abs(mesh.normals[:, 2]), 1.0)
     uv_of = {tuple(p): tuple(t) for p, t in zip(np.round(mesh.positions, 6), np.round(mesh.uvs, 6))}
     assert uv_of[(1.0, 0.0, 0.0)] == (1.0, 0.0) and uv_of[(0.0, 1.0, 0.0)] == (0.0, 1.0)
+
+
+def test_a_texture_coordinate_defined_further_down_is_no_error(tmp_path):
+    """An object whose faces name texture coordinates written after them, beside an object
+    without any: readers take the file's whole list, so it loads (it was refused as
+    "only 0 are defined above it")."""
+    path = tmp_path / "forward.obj"
+    path.write_text("o a\nv 0 0 0\nv 1 0 0\nv 0 0 1\nf 1/1 2/2 3/3\nvt 0 0\nvt 1 0\nvt 0 1\n"
+                    "o b\nv 0 1 0\nv 1 1 0\nv 0 1 1\nf 4 5 6\n")
+    scene = snowcover.load(path)
+    assert [m.name for m in scene.meshes] == ["a", "b"]

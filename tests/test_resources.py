@@ -138,3 +138,26 @@ def test_the_thickness_remakes_vertex_snow_only_where_the_limits_compare_with_it
 def test_a_field_naming_an_unknown_resource_is_refused():
     with pytest.raises(ValueError, match="unknown resource"):
         SnowParams.fields_read_by("shadow")
+
+
+def test_a_rebuild_that_fails_leaves_nothing_released_in_the_cache(renderer, monkeypatch):
+    """Interrupted while it uploads scene B (Ctrl-C in a notebook), the renderer draws scene
+    A again afresh: the upload of A it had released first is not handed out again (it drew
+    one flat colour)."""
+    from snowcover import Camera, demo_scene
+    import snowcover.passes.inputs as inputs_module
+
+    a, b = _scene(), demo_scene()
+    camera = Camera.orbit(a, azimuth=30)
+    want = renderer.image(a, camera, _small())
+    real = inputs_module.GpuScene
+
+    def interrupted(ctx, scene):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(inputs_module, "GpuScene", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        renderer.image(b, camera, _small())
+    monkeypatch.setattr(inputs_module, "GpuScene", real)
+    again = renderer.image(a, camera, _small())
+    assert again.std() > 5 and np.array_equal(again, want)

@@ -170,7 +170,8 @@ def test_the_command_reports_and_writes_the_seen_picture(tmp_path, capsys):
     out, figs = tmp_path / "val", tmp_path / "f.json"
     assert main(["validate", "--size", "96x64", "--rays", "8", "--out", str(out), "--json", str(figs)]) == 0
     said = capsys.readouterr().out.splitlines()
-    assert said[-3].startswith("  as seen (exposure noise 0.5): agreement") and "shown snowy" in said[-3]
+    seen = [line for line in said if line.startswith("  as seen (exposure noise 0.5): agreement")]
+    assert len(seen) == 1 and "shown snowy" in seen[0]
     f = json.loads(figs.read_text())
     assert set(f["seen"]) == {"exposure_noise", "agreement", "mae", "sheltered_shown_snowy"}
     assert {"agreement", "mae", "open", "sheltered", "rim", "outside_rim_mae"} <= set(f)  # the old keys stay

@@ -124,7 +124,7 @@ class SnowParams:
     except four choices made by measurement of speed (docs/benchmarks.md), each one switch
     away: 9 samples (``ring_samples = 8``; the paper's fig. 4 shows 5), plain ``normalize()``
     (the paper used the cube map, §4.3), deferred shading (the paper shades forward) and
-    method 1's per-vertex snow on the GPU (the paper reads the map back, §4.1.1); and three
+    method 1's per-vertex snow on the GPU (the paper reads the map back, §4.1.1); and four
     made by measurement against rays to the sky (docs/truth.md): a rim that follows the
     blocker (``rim``), snow that slides off steep faces (``slide``), depth no more than the
     support's width (``support``), and a noise that roughens the rim without moving it

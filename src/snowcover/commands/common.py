@@ -228,6 +228,10 @@ def read_params(args):
     params = SnowParams.from_toml(args.params, base) if getattr(args, "params", None) else base
     changes = {}
     if getattr(args, "seed", None) is not None:
+        try:
+            params.replace(seed=args.seed)
+        except ParamError as e:
+            raise ParamError(f"--seed {args.seed}: {e}") from None
         changes["seed"] = args.seed
     snow_dir = getattr(args, "snow_dir", None)
     if snow_dir is not None:

@@ -205,6 +205,9 @@ def _scenes(base: Path, patterns) -> tuple:
             continue
         full = pattern if Path(pattern).is_absolute() else str(base / pattern)
         matches = sorted(p for p in glob.glob(full, recursive=True) if Path(p).suffix.lower() in SUPPORTED)
+        if not matches and pattern == DEMO_SCENE_NAME:  # a file named demo shadows the built-in scene
+            raise ParamError(f"scenes: {pattern!r} is the file {base / pattern}, read instead of the built-in "
+                             "scene, and it is no scene file: rename it")
         if not matches:
             raise ParamError(f"scenes: {pattern!r} matches no scene file ({', '.join(SUPPORTED)}) "
                              f"in {Path(full).parent}")

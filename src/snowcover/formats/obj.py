@@ -66,6 +66,11 @@ def _obj_index_past(p: Path) -> str | None:
     far), or naming index 0, as one message; or None."""
     lines = p.read_bytes().splitlines()
     so_far = {slot[0]: 0 for slot in _OBJ_SLOTS}
+    totals = {kind: 0 for kind in so_far}
+    for line in lines:
+        first = line.split(b"#", 1)[0].split()[:1]
+        if first and first[0] in totals:
+            totals[first[0]] += 1
     for number, line in enumerate(lines, start=1):
         words = line.split(b"#", 1)[0].split()
         if not words:
@@ -81,11 +86,12 @@ def _obj_index_past(p: Path) -> str | None:
                         continue  # an empty slot (1//3), or a word trimesh reports itself
                     if i == 0:
                         return f"a face uses {one} index 0 (line {number}); OBJ counts {many} from 1"
-                    if i > so_far[kind] or -i > so_far[kind]:
-                        total = sum(1 for w in lines if w.split()[:1] == [kind])
+                    # a positive index may name one defined further down (readers take the whole
+                    # file's list); a negative one counts back from the last one so far
+                    if i > totals[kind] or -i > so_far[kind]:
                         where = (f"{one} {i}, and only {so_far[kind]} {'is' if so_far[kind] == 1 else 'are'} "
-                                 "defined above it" if i < 0 or i <= total
-                                 else f"{one} {i}, and the file has {_many(total, one, many)}")
+                                 "defined above it" if i < 0
+                                 else f"{one} {i}, and the file has {_many(totals[kind], one, many)}")
                         return f"{past}: line {number} uses {where} (OBJ counts from 1)"
     return None
 

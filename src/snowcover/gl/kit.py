@@ -49,18 +49,23 @@ class Kit:
     def kit(self) -> "Kit":
         return self
 
-    def make_current(self) -> None:
-        """Make the context current (GLError once the kit is released)."""
+    def _check(self) -> None:
         if self.released:
             raise GLError("this Renderer was released (release() or close()); make a new Renderer")
+
+    def make_current(self) -> None:
+        """Make the context current (GLError once the kit is released)."""
+        self._check()
         self.ctx.__enter__()  # eglMakeCurrent; deliberately not undone on return
 
     def bound(self) -> moderngl.Framebuffer:
+        self._check()
         if self._bound is None:
             self._bound = self.ctx.framebuffer(color_attachments=[self.ctx.texture((1, 1), 4)])
         return self._bound
 
     def empty_vao(self, program) -> moderngl.VertexArray:
+        self._check()
         vao = self.empty_vaos.get(program.glo)
         if vao is None:
             vao = self.empty_vaos[program.glo] = self.ctx.vertex_array(program, [])
@@ -81,5 +86,6 @@ class Kit:
             for tex in self._bound.color_attachments:
                 tex.release()
             self._bound.release()
+            self._bound = None
         self.white.release()
         self.programs.release()

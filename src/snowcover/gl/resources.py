@@ -82,12 +82,21 @@ class ResourceCache:
 
     def get(self, name: str, make, params=None, **inputs):
         """The resource ``name``, made by ``make(old)`` (old: the value it replaces, or None;
-        the maker releases or reuses it) when its key changed since it was last made."""
+        the maker releases or reuses it) when its key changed since it was last made. If the
+        maker fails (or is interrupted), nothing is held for ``name``: the old value, maybe
+        released or half drawn over, is released and never handed out again."""
         key = self.key(name, params, **inputs)
         held = self._held.get(name)
         if held is not None and held[0] == key:
             return held[1]
-        value = make(None if held is None else held[1])
+        try:
+            value = make(None if held is None else held[1])
+        except BaseException:
+            dropped = self._held.pop(name, None)
+            if dropped is not None:
+                release_value(dropped[1])  # (releasing a released GL object does nothing)
+            self.generation[name] += 1  # what was made from it is made again too
+            raise
         self._held[name] = (key, value)
         self.made[name] += 1
         self.generation[name] += 1

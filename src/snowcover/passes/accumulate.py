@@ -16,7 +16,7 @@ from ..vertex_snow import weld_offsets
 
 def upload_instant(gpu_scene, scene, instant, vertex_snow: list, displace: bool) -> float:
     """Write R / τ (and, with ``displace``, the offsets for D) of every vertex of every
-    mesh. vertex_snow: this moment's per-vertex snow (Renderer.vertex_snow for the
+    mesh. vertex_snow: this moment's per-vertex snow (renderer.inputs.vertex_snow for the
     instant's pose and direction). Returns the largest depth D, world units (0 without
     ``displace``): offsets are uploaded as D / that, the thickness scales them back."""
     t, tau, rate = instant.elapsed_h, instant.cover_h, instant.rate_m_per_h
