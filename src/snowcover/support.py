@@ -70,6 +70,10 @@ assert (SUPPORT_LEVELS - 1) % SUPPORT_COARSE_STEP == 0, "the first search must e
 SUPPORT_RINGS = SUPPORT_LEVELS + SUPPORT_FAR_STEP
 
 
+#: Vertices measured at once on the CPU (about 3.3 KB of temporaries each): bounds the
+#: memory of a big scene's read-back path to about 200 MB.
+SUPPORT_BLOCK_VERTICES = 65536
+
 def support_texel(extent, size: int) -> float:
     """One texel of a size² occlusion map over ``extent`` (world width, height), world
     units: the larger side of a texel (radii are counted in it)."""
@@ -226,17 +230,25 @@ def support_width(sky, world: np.ndarray, normals: np.ndarray, where=None) -> np
     ``sky``: vertex_snow.SkyData. ``where``: (n,) bool, the vertices to measure (others:
     inf; the renderer measures those with snow)."""
 
-    size = sky.depth.shape[0]
-    t = _tables(sky)
     width = np.full(len(world), np.inf)
     idx = np.arange(len(world)) if where is None else np.flatnonzero(where)
-    if not len(idx):
-        return width
-    coords = sky_coordinates(sky, np.asarray(world, dtype=np.float64)[idx])
+    world, normals = np.asarray(world, dtype=np.float64), np.asarray(normals)
+    t = _tables(sky)
+    for start in range(0, len(idx), SUPPORT_BLOCK_VERTICES):  # bounded memory on big scenes
+        block = idx[start:start + SUPPORT_BLOCK_VERTICES]
+        width[block] = _widths(sky, t, world[block], normals[block])
+    return width
+
+
+def _widths(sky, t, world: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """support_width of every vertex of ``world`` (k, 3) (``t``: the map's _tables)."""
+    size = sky.depth.shape[0]
+    idx = np.arange(len(world))
+    coords = sky_coordinates(sky, world)
     at = coords[:, :2] * size - 0.5                                          # texel coordinates (centres whole)
     texel = np.clip((coords[:, :2] * size).astype(np.int64), 0, size - 1)
     depth = coords[:, 2]
-    stretch = support_stretch(sky, np.asarray(normals)[idx])
+    stretch = support_stretch(sky, normals)
     # under something (the map nearer the sky than the vertex): its own surface is not
     # seen round it, so the search goes on out until a disc is found, and follows it then
     hidden = _fetch(sky.depth, texel) < depth - t.tolerance * stretch
@@ -258,5 +270,4 @@ def support_width(sky, world: np.ndarray, normals: np.ndarray, where=None) -> np
         ok = _any_disc(sky, texel[a], at[a], depth[a], found[a] + step, t, stretch[a])
         found[a[ok]] += step
     out = np.where(found < 0, t.unit, 2.0 * t.radii[np.maximum(found, 0)])
-    width[idx] = np.where(found >= SUPPORT_LEVELS - 1, np.inf, out)
-    return width
+    return np.where(found >= SUPPORT_LEVELS - 1, np.inf, out)
