@@ -269,6 +269,14 @@ def test_the_viewer_has_a_time_slider_and_plays(tmp_path, monkeypatch, street):
         assert v.time_h > 0.0
         v.set_rate(RATE * 2)
         assert v.timeline.rate_m_per_h == RATE * 2
+        v.playing = False
+        v.mode = 5  # the occlusion map shown, and a brush that reads its projection
+        v.frame()
+        made = dict(v.renderer.stats)
+        v.frame()
+        v.brush_radius_world()
+        # the same instant again: no map nor per-vertex snow made for another pose or wind
+        assert v.renderer.stats["sky"] == made["sky"] and v.renderer.stats["vertex_snow"] == made["vertex_snow"]
     finally:
         v.close()
 

@@ -266,7 +266,7 @@ def contents(viewer) -> dict:
     auto_r = viewer.brush_radius is None
     radius = viewer.brush_radius_world()
     changed, radius = imgui.slider_float(RADIUS, radius, radius * 0.1 if auto_r else 1e-6,
-                                         max(viewer.renderer.inputs.sky_map(viewer.scene, viewer.params).view.extent) * 0.1)
+                                         max(viewer.sky_map().view.extent) * 0.1)
     if changed:
         viewer.brush_radius = radius
     _, viewer.brush_strength = imgui.slider_float(STRENGTH, viewer.brush_strength, 0.0, 1.0)

@@ -178,6 +178,14 @@ class Viewer:
             self.set_time(self.time_h + step if self.time_h < self.timeline.duration_h else 0.0)
         self._played_at = now
 
+    def sky_map(self):
+        """The occlusion map the last frame was drawn with (a snowfall's: its instant's pose
+        and wind), so footprints land where they are painted and no other map is made."""
+        drawn = getattr(self, "_drawn", None)
+        if drawn is None:
+            return self.renderer.inputs.sky_map(self.scene, self.params)
+        return self.renderer.inputs.sky_map(self.scene, self.params.replace(direction=drawn.direction), drawn.pose)
+
     @property
     def camera(self) -> Camera:
         return self.orbit.camera(self.scene)
@@ -186,12 +194,12 @@ class Viewer:
     def brush_radius_world(self) -> float:
         if self.brush_radius is not None:
             return self.brush_radius
-        return BRUSH_RADIUS_FRACTION * max(self.renderer.inputs.sky_map(self.scene, self.params).view.extent)
+        return BRUSH_RADIUS_FRACTION * max(self.sky_map().view.extent)
 
     def paint_at(self, world, upload: bool = True):
         """Press the snow away in a round stamp centred on ``world`` (3,) world coordinates
         (``upload`` False: leave the GPU copy for a later upload, as a stroke does)."""
-        view = self.renderer.inputs.sky_map(self.scene, self.params).view
+        view = self.sky_map().view
         stamp(self.control, view, world, self.brush_radius_world(), self.brush_strength)
         if upload:
             self.renderer.inputs.update_control(self.control)
@@ -293,12 +301,13 @@ class Viewer:
         aovs = self.mode != 0 or self.paint
         if self.timeline is not None:
             self._advance()
-        r.draw(self.scene, self.camera, self.params, self.control, write_aovs=aovs, instant=self.instant())
+        self._drawn = self.instant()
+        r.draw(self.scene, self.camera, self.params, self.control, write_aovs=aovs, instant=self._drawn)
         t = r.targets
         prog = self._display
         for unit, (name, tex) in enumerate((("u_color", t["color"]), ("u_snow", t["snow"]),
                                              ("u_normal", t["normal"]),
-                                             ("u_sky_depth", r.inputs.sky_map(self.scene, self.params).depth),
+                                             ("u_sky_depth", self.sky_map().depth),
                                              ("u_control", r.inputs.control(self.control)))):
             tex.use(unit)
             if name in prog:
