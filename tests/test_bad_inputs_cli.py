@@ -331,3 +331,17 @@ def test_a_bad_samples_list_is_one_line(made, tmp_path, capsys, given, says):
     out = tmp_path / "none"
     assert main(["dataset", spec.path, "--out", str(out), "--samples", given]) == 2
     assert says in capsys.readouterr().err and not out.exists()
+
+
+def test_bake_with_snow_only_is_refused_before_any_work(capsys, tmp_path, monkeypatch):
+    """--bake and --snow-only together: one line before the scene is drawn (it used to come
+    after the renderer was made and the snowfall simulated)."""
+    import snowcover.renderer
+
+    def no_renderer(*a, **k):
+        raise AssertionError("a renderer was made before the options were checked")
+
+    monkeypatch.setattr(snowcover.renderer.Renderer, "__init__", no_renderer)
+    out = tmp_path / "s.glb"
+    rc, _, err = run(capsys, "export", "demo", "-o", out, "--bake", "--snow-only")
+    assert_user_error(rc, err, out, "--bake and --snow-only")

@@ -31,13 +31,13 @@ def run(args) -> None:
     from ..progress import plural
 
     out = outputs.check_output(args.output, export.MESH_EXTENSIONS)
+    if args.bake is not None and args.snow_only:  # before any work
+        raise ParamError("--bake and --snow-only: the snow layer has no texture to bake into; give one")
     job = common.build(args)
     from ..renderer import Renderer
 
     renderer = Renderer((1, 1))  # only the occlusion map is drawn
     instant = job.instant(renderer)
-    if args.bake is not None and args.snow_only:
-        raise ParamError("--bake and --snow-only: the snow layer has no texture to bake into; give one")
     counts = export.export(job.scene, out, renderer, job.params, control=job.control, snow_only=args.snow_only,
                            up=args.up, instant=instant, write_up=args.write_up, bake=args.bake)
     done = time.perf_counter() - job.simulated_s  # the snowfall's steps are timed apart
