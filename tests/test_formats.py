@@ -177,7 +177,7 @@ def test_short_reprs():
     assert all(len(repr(m)) < 200 for m in scene.meshes)
     textured = Mesh([[0, 0, 0], [1, 0, 0], [0, 0, 1]], [[0, 2, 1]], uvs=np.zeros((3, 2)),
                     texture=np.zeros((512, 256, 4), np.uint8), name="card")
-    assert repr(textured) == "<Mesh 'card': 3 vertices, 1 triangles, texture 256x512, UVs>"
+    assert repr(textured) == "<Mesh 'card': 3 vertices, 1 triangle, texture 256x512, UVs>"
 
 
 # --- objects and their names ---------------------------------------------------------------------
@@ -294,3 +294,13 @@ def test_sixteen_bit_control_maps_keep_their_grey(tmp_path):
     path = tmp_path / "c16.png"
     Image.fromarray(np.full((8, 8), 32768, np.uint16)).save(path)
     assert abs(float(load_control(path).mean()) - 0.5) < 1e-3
+
+
+def test_an_obj_with_a_long_comment_preamble_loads(tmp_path):
+    """More than the sniffed head of comments before the first statement (exporters write
+    licence texts there): still an OBJ (it was refused as truncated or corrupt)."""
+    path = tmp_path / "preamble.obj"
+    path.write_text("# an exporter's comment, long enough to fill lines\n" * 300
+                    + "v 0 0 0\nv 1 0 0\nv 0 0 1\nf 1 2 3\n")
+    scene = load(path)
+    assert scene.triangle_count == 1 and repr(scene).count("1 triangle,") == 1

@@ -12,6 +12,7 @@ from functools import cached_property
 import numpy as np
 
 from .errors import InputError
+from .progress import plural
 
 #: Axis conventions accepted for input files; inside snowcover world y is always up.
 UP_AXES = ("y", "z")
@@ -134,7 +135,8 @@ class Mesh:
         extras = [f"texture {self.texture.shape[1]}x{self.texture.shape[0]}" if self.texture is not None else "",
                   "UVs" if self.uvs is not None else "", "double-sided" if self.double_sided else "",
                   f"cut out below alpha {self.alpha_cutoff:g}" if self.alpha_cutoff is not None else ""]
-        return (f"<Mesh {self.name!r}: {len(self.positions):,} vertices, {self.triangle_count:,} triangles"
+        return (f"<Mesh {self.name!r}: {plural(len(self.positions), 'vertex', 'vertices')}, "
+                f"{plural(self.triangle_count, 'triangle')}"
                 + "".join(f", {e}" for e in extras if e) + ">")
 
     @cached_property
@@ -203,8 +205,8 @@ class Scene:
         lo, hi = self.bounds
         size = " x ".join(f"{v:.3g}" for v in hi - lo)
         names = ", ".join(repr(m.name) for m in self.meshes[:4]) + (", ..." if len(self.meshes) > 4 else "")
-        return (f"<Scene {self.source!r}: {len(self.meshes)} mesh{'es' if len(self.meshes) != 1 else ''} "
-                f"({names}), {self.triangle_count:,} triangles, {size} world units>")
+        return (f"<Scene {self.source!r}: {plural(len(self.meshes), 'mesh', 'meshes')} "
+                f"({names}), {plural(self.triangle_count, 'triangle')}, {size} world units>")
 
     @cached_property
     def bounds(self) -> np.ndarray:

@@ -78,13 +78,15 @@ def is_gltf(head: bytes, size: int) -> bool:
 
 
 def is_obj(head: bytes, size: int) -> bool:
-    """An OBJ: its first line that is not blank or a comment opens with an OBJ statement."""
+    """An OBJ: its first line that is not blank or a comment opens with an OBJ statement;
+    or the head read holds comments and blank lines only and the file goes on past it (an
+    exporter's long preamble: OBJ is then the only text format that starts so)."""
     for line in _text(head).splitlines():
         words = line.split(None, 1)
         if not words or words[0].startswith(b"#"):
             continue
         return words[0] in OBJ_STATEMENTS
-    return False
+    return size > len(head)
 
 
 #: (format kind, accept) in the order tried; the first that accepts a file names its format.
