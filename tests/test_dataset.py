@@ -125,7 +125,7 @@ def test_a_frame_shows_itself_in_a_notebook(made):
     renderer.release()
 
 
-def test_given_poses(tmp_path):
+def test_given_poses(tmp_path, capsys):
     spec = _spec(tmp_path, count=2)
     eye = np.array([4.0, 3.0, 4.0])
     cam = Camera(tuple(eye), (0.0, 0.5, 0.0), 45.0)
@@ -137,6 +137,12 @@ def test_given_poses(tmp_path):
     assert main(["dataset", str(spec)]) == 0
     record = load_set(tmp_path / "set")[0]["record"]
     np.testing.assert_allclose(record["camera"]["camera_to_world"], cam.to_matrix(), atol=1e-9)
+    # a camera changed under the set: refused, naming the poses (it would mix old and new)
+    moved = [poses[0], {"camera_to_world": Camera((5.0, 3.0, 4.0), (0.0, 0.5, 0.0), 45.0).to_matrix().tolist(),
+                        "fov": 45.0}]
+    (tmp_path / "poses.json").write_text(json.dumps(moved))
+    assert main(["dataset", str(spec)]) == 2
+    assert "poses.sha256" in capsys.readouterr().err
 
 
 # --- failures, interruptions, processes, Ray ---------------------------------------------------

@@ -175,7 +175,16 @@ class Spec:
                 "mask_threshold": self.mask_threshold,
                 "camera": {k: _plain(v) for k, v in self.camera.items()},
                 "snow": {k: _plain(v) for k, v in self.snow.items()},
-                "poses": None if self.poses is None else len(self.poses)}
+                "poses": None if self.poses is None else self.poses_digest()}
+
+    def poses_digest(self) -> dict:
+        """The cameras of a poses file, as the set records them: how many, and a SHA-256 of
+        those its samples use (the first ``count``), so a set is never grown or resumed
+        with cameras that were changed under it."""
+        import hashlib
+
+        used = json.dumps([[list(map(list, m)), fov] for m, fov in self.poses[:self.count]]).encode()
+        return {"cameras": len(self.poses), "sha256": hashlib.sha256(used).hexdigest()}
 
 
 # --- checks --------------------------------------------------------------------------------------
