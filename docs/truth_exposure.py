@@ -26,9 +26,10 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-from snowcover import Camera, Renderer, SnowParams, demo_scene, load
+from snowcover import Camera, Renderer, SnowParams, demo_scene
 from snowcover.demo import arcade_scene, blocker_scene
 from snowcover.validate import SHELTER_EXPOSURE, SNOW_EXPOSURE, validate
+from truth import scenes as rim_scenes  # the same scenes as docs/truth.py (docs/ is on the path)
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "scenes"
 DOCS = Path(__file__).parent
@@ -93,23 +94,13 @@ def seen_table(r):
         sys.stdout.flush()
 
 
-def rim_scenes():
-    yield "demo scene", demo_scene(), {}
-    for h in (0.5, 1.5, 4.0):
-        yield f"roof {h:g} m up (ground from below)", blocker_scene(h), BELOW
-    if SHARED.is_dir():
-        for p in sorted(SHARED.iterdir()):
-            if p.suffix.lower() in (".obj", ".ply", ".glb"):
-                yield p.name, load(p), {}
-
-
 def rim_table(r):
     """Item 5: the blocker rim against the fixed ring, before and after, per region."""
     rows = [("fixed", {"rim": "fixed"}), ("blocker, before", BLOCKER_BEFORE), ("blocker, after", {}),
             ("blocker, plane only", {"blocker_height": "mean"}), ("blocker, lowest only", {"rim_receiver": "ignored"})]
     print("\n| scene | rim | agreement | f_e MAE | open: share, MAE | sheltered: share, MAE | rim: share, MAE |")
     print("|---|---|---|---|---|---|---|")
-    for name, scene, orbit in rim_scenes():
+    for name, scene, orbit in rim_scenes():  # docs/truth.py's scenes
         cam = Camera.orbit(scene, **orbit)
         lone = not name.startswith(("demo", "roof"))
         for label, change in rows if lone else rows[:3]:

@@ -107,12 +107,19 @@ def _read_png(path: Path) -> np.ndarray:
     return _plane(path, a, "the PNG")
 
 
-def _read_exr(path: Path) -> np.ndarray:
+def _optional(path: Path, module: str, package: str, what: str):
+    """The optional module ``module``, or one InputError saying to install ``package``."""
+    import importlib
+
     try:
-        import OpenEXR
+        return importlib.import_module(module)
     except ImportError as e:
-        raise InputError(path, "reading OpenEXR depth needs the openexr package: "
+        raise InputError(path, f"reading {what} depth needs the {package} package: "
                                "pip install 'snowcover[photo]'") from e
+
+
+def _read_exr(path: Path) -> np.ndarray:
+    OpenEXR = _optional(path, "OpenEXR", "openexr", "OpenEXR")
     try:
         with OpenEXR.File(str(path), separate_channels=True) as f:
             channels = {name: ch.pixels for name, ch in f.channels().items()}
@@ -130,11 +137,7 @@ def _read_exr(path: Path) -> np.ndarray:
 
 
 def _read_tiff(path: Path) -> np.ndarray:
-    try:
-        import tifffile
-    except ImportError as e:
-        raise InputError(path, "reading TIFF depth needs the tifffile package: "
-                               "pip install 'snowcover[photo]'") from e
+    tifffile = _optional(path, "tifffile", "tifffile", "TIFF")
     try:
         a = tifffile.imread(str(path))
     except Exception as e:  # tifffile raises TiffFileError, ValueError, OSError...
