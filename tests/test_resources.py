@@ -161,3 +161,25 @@ def test_a_rebuild_that_fails_leaves_nothing_released_in_the_cache(renderer, mon
     monkeypatch.setattr(inputs_module, "GpuScene", real)
     again = renderer.image(a, camera, _small())
     assert again.std() > 5 and np.array_equal(again, want)
+
+
+def test_a_sky_map_skipping_closed_meshes_faces_turned_away_has_the_same_texels(renderer):
+    """The sky pass culls the back faces of closed meshes (they lie behind their front faces
+    from any direction): the map is the one drawn with every face."""
+    from snowcover.bench import bench_scene, standin_mesh
+    from snowcover.passes.sky import render_sky_map
+
+    scene = bench_scene(standin_mesh(4000))
+    gpu = renderer.inputs.gpu_scene(scene)
+    assert [m.closed for m in gpu.meshes] == [True, True, False]
+    for direction in ((0.0, -1.0, 0.0), (0.3, -0.8, 0.5), (-0.7, -0.2, 0.1)):
+        culled = render_sky_map(renderer.kit, gpu, direction, 512).read()
+        kept = [m.closed for m in gpu.meshes]
+        try:
+            for m in gpu.meshes:
+                m.closed = False
+            every_face = render_sky_map(renderer.kit, gpu, direction, 512).read()
+        finally:
+            for m, c in zip(gpu.meshes, kept):
+                m.closed = c
+        np.testing.assert_array_equal(culled, every_face)

@@ -81,9 +81,16 @@ def render_sky_map(kit, gpu_scene, direction, size: int, fit_points=None, reuse:
                     ctx.scissor = None
         else:
             _copy_depth(kit, base.depth)
+        ctx.front_face, ctx.cull_face = "ccw", "back"
         for i, mesh in enumerate(gpu_scene.meshes):
             if only is not None and not only[i]:
                 continue
+            # a closed mesh's faces turned from the sky lie behind its faces turned to it:
+            # skipping them leaves the map as it is, at less rasterising
+            if mesh.closed:
+                ctx.enable(moderngl.CULL_FACE)
+            else:
+                ctx.disable(moderngl.CULL_FACE)
             cutout = mesh.alpha_cutoff >= 0.0
             prog = programs.get("sky.glsl", ALPHA_CUTOUT=int(cutout))
             prog["u_sky_matrix"].write(gl_bytes(view.matrix))
@@ -93,6 +100,7 @@ def render_sky_map(kit, gpu_scene, direction, size: int, fit_points=None, reuse:
                 prog["u_albedo"].value = 0
                 prog["u_alpha_cutoff"].value = mesh.alpha_cutoff
             gpu_scene.vertex_array(i, prog).render(moderngl.TRIANGLES)
+        ctx.disable(moderngl.CULL_FACE)
     fbo.release()
     return SkyMap(depth, view, size)
 
