@@ -17,6 +17,7 @@ nav:
   - Input files: input-files.md
   - Photographs and captures: photographs.md
   - Snow in time: time.md
+  - Snow that melts: melt.md
   - Data sets: datasets.md
   - "Exports: Blender, engines, USD": exports.md
   - LiDAR: lidar.md

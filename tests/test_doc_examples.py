@@ -48,6 +48,9 @@ FOCAL_PX, CX_PX, CY_PX, DOFFS_PX, BASELINE_MM = 994.978, 311.193, 254.877, 31.08
 MM = 0.001                          # metres per millimetre
 #: The timeline the pages' t.toml / T.toml hold: hours, metres per hour, hours, hours.
 TIMELINE_TOML = "duration_h = 2.0\nrate_m_per_h = 0.03\ncover_h = 0.5\nstep_h = 0.25\n"
+#: melt.toml: that snowfall, on a warm, sunny day that melts it (docs/melt.md).
+MELT_TOML = (TIMELINE_TOML + "[[weather]]\nkeys = [{t_h = 0.0, air_c = 4.0, shortwave_w_m2 = 400, "
+             "sun_azimuth_deg = 160, sun_elevation_deg = 25}]\n[melt]\nmodel = \"etim\"\n")
 #: The snow parameters of params.toml / P.toml (SnowParams fields; ring_radius in world units).
 PARAMS_TOML = "ring_samples = 8\nring_radius = 0.25\nexposure_noise = 0.3\n"
 #: A data set spec.toml of two 64x48 samples of scene.glb.
@@ -58,7 +61,8 @@ CONTROL_SIDE_PX, CONTROL_GREY = 64, 200      # control.png: side, px; its 8-bit 
 INPUTS = {"scene.glb, scene.obj": "snowcover.demo's table scene (a ground and a table top)",
           "left.png, disp.npy, depth.npy, K.json": "scikit-image's Middlebury motorcycle: the photo, its "
           "disparity (px, float32), its depth (metres, NaN where unknown) and K (fx, fy, cx, cy)",
-          "t.toml, T.toml": "a two-hour snowfall timeline", "params.toml, P.toml": "snow parameters",
+          "t.toml, T.toml": "a two-hour snowfall timeline", "melt.toml": "that snowfall on a warm, sunny day",
+          "params.toml, P.toml": "snow parameters",
           "spec.toml": "a two-sample data set of scene.glb", "control.png": "a grey control map"}
 
 
@@ -75,7 +79,8 @@ def make_inputs(folder: Path) -> Path:
     np.save(folder / "disp.npy", disparity.astype(np.float32))
     np.save(folder / "depth.npy", depth_from_disparity(disparity, FOCAL_PX, BASELINE_MM, DOFFS_PX, unit_m=MM))
     (folder / "K.json").write_text(json.dumps({"fx": FOCAL_PX, "fy": FOCAL_PX, "cx": CX_PX, "cy": CY_PX}))
-    for name, text in {"t.toml": TIMELINE_TOML, "T.toml": TIMELINE_TOML, "params.toml": PARAMS_TOML,
+    for name, text in {"t.toml": TIMELINE_TOML, "T.toml": TIMELINE_TOML, "melt.toml": MELT_TOML,
+                       "params.toml": PARAMS_TOML,
                        "P.toml": PARAMS_TOML, "spec.toml": SPEC_TOML}.items():
         (folder / name).write_text(text)
     Image.new("L", (CONTROL_SIDE_PX, CONTROL_SIDE_PX), CONTROL_GREY).save(folder / "control.png")

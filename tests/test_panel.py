@@ -132,6 +132,20 @@ def test_with_a_timeline_the_wind_sliders_show_the_instants_wind(viewer):
     assert rec.values[tilt] == pytest.approx(math.degrees(math.atan(0.6)), abs=0.01)
 
 
+def test_with_melt_the_panel_shows_the_air_and_the_sun_of_the_instant(viewer):
+    day = {**WIND, "rate_m_per_h": 0.05, "melt": {},
+           "weather": {"keys": [{"t_h": 0, "air_c": -2.0, "shortwave_w_m2": 0.0, "sun_azimuth_deg": 150,
+                                 "sun_elevation_deg": 10}, {"t_h": 2, "air_c": 4.0, "shortwave_w_m2": 500.0,
+                                                            "sun_azimuth_deg": 210, "sun_elevation_deg": 30}]}}
+    v = viewer((640, 480), scene=table_scene(), timeline=Timeline.from_dict(day), at=1.0)
+    v.frame()
+    v.imgui = rec = Recorder(v.imgui)
+    v.frame()
+    lines = [label for label, _, _ in rec.items if isinstance(label, str) and label.startswith("air ")]
+    assert lines == ["air 1.0 °C, sun at 180° from north, 20° up, 250 W/m²; etim melt"]
+    assert not [label for label, right, clip in rec.items if right > clip + 0.5]
+
+
 def test_collapsed_shows_only_the_title_bar_and_c_opens_it(viewer):
     v = viewer((640, 480), panel="collapsed")
     rows = np.flatnonzero(panel_pixels(v).any(axis=1))

@@ -90,12 +90,19 @@ class Variant:
     snow: bool = True
     sky_every_frame: bool = False
     moving: bool = False   # a snowfall in which one model moves every frame
+    melting: bool = False  # that snowfall with a warm, sunny [melt] whose sun moves every step
 
 
 #: The ``moving`` variant: the second model slides this many model widths across the
 #: ground over MOVING_FRAMES frames (a step of the snowfall each), under a snowfall of
 #: MOVING_RATE_M_PER_H, full cover after MOVING_COVER_H.
 MOVING_SLIDE_WIDTHS, MOVING_FRAMES, MOVING_RATE_M_PER_H, MOVING_COVER_H = 1.0, 1000, 0.002, 0.5
+#: The ``melt`` variant's weather: air °C and shortwave W/m² that melt, and a sun that starts
+#: at this azimuth and elevation (degrees) and turns MELT_SUN_DEG_PER_STEP of azimuth a step:
+#: the sun's 15°/h at steps of 72 s (a 2 h timeline's default step). Its map is drawn again
+#: every step all the same, for the model that slides.
+MELT_AIR_C, MELT_SHORTWAVE_W_M2, MELT_SUN_AZIMUTH_DEG, MELT_SUN_ELEVATION_DEG = 3.0, 500.0, 120.0, 30.0
+MELT_SUN_DEG_PER_STEP = 0.3
 
 
 def variants(full: SnowParams) -> list[Variant]:
@@ -117,22 +124,31 @@ def variants(full: SnowParams) -> list[Variant]:
                      full.replace(rim="fixed" if full.rim == "blocker" else "blocker")))
     v.append(Variant("truth_off", full.replace(rim="fixed", slide="paper", support="paper")))
     v.append(Variant("moving", full, moving=True))
+    v.append(Variant("melt", full, moving=True, melting=True))
     return v
 
 
-def _moving_snowfall(scene, params):
-    """A snowfall over the bench scene whose second model slides a little every step."""
+def _moving_snowfall(scene, params, melting: bool = False):
+    """A snowfall over the bench scene whose second model slides a little every step (with
+    ``melting``, in the melt variant's weather, melting)."""
     from .snowfall import Snowfall
     from .timeline import Timeline
 
     lo, hi = scene.meshes[1].bounds
     slide = MOVING_SLIDE_WIDTHS * float(hi[0] - lo[0])
-    timeline = Timeline.from_dict({
+    timeline = {
         "duration_h": float(MOVING_FRAMES), "rate_m_per_h": MOVING_RATE_M_PER_H, "cover_h": MOVING_COVER_H,
         "step_h": 1.0,
         "move": [{"mesh": scene.meshes[1].name, "keys": [{"t_h": 0.0, "translate": [0, 0, 0]},
-                                                          {"t_h": float(MOVING_FRAMES), "translate": [0, 0, slide]}]}]})
-    return Snowfall(scene, timeline, params)
+                                                          {"t_h": float(MOVING_FRAMES), "translate": [0, 0, slide]}]}]}
+    if melting:
+        turned = MELT_SUN_AZIMUTH_DEG + MELT_SUN_DEG_PER_STEP * MOVING_FRAMES
+        keys = [{"t_h": 0.0, "sun_azimuth_deg": MELT_SUN_AZIMUTH_DEG},
+                {"t_h": float(MOVING_FRAMES), "sun_azimuth_deg": turned}]
+        for k in keys:
+            k.update(air_c=MELT_AIR_C, shortwave_w_m2=MELT_SHORTWAVE_W_M2, sun_elevation_deg=MELT_SUN_ELEVATION_DEG)
+        timeline.update(weather={"keys": keys}, melt={})
+    return Snowfall(scene, Timeline.from_dict(timeline), params)
 
 
 @dataclass
@@ -169,7 +185,7 @@ def _frames(renderer, scene, variant: Variant, first: int, frames: int, passes: 
         sky = vs = 0.0
         instant = None
         if variant.moving:  # one step: the map and every vertex's snow made again, accumulated
-            fall = passes.setdefault("_snowfall", [_moving_snowfall(scene, variant.params)])[0]
+            fall = passes.setdefault("_snowfall", [_moving_snowfall(scene, variant.params, variant.melting)])[0]
             sky = _timed(lambda: fall.step(renderer, 1.0), ctx)
             instant = fall.instant()
         if variant.sky_every_frame:
@@ -284,4 +300,8 @@ def table(report: dict) -> str:
                          f"{m['vertex_snow']:>7.2f} {m['surface']:>8.2f} {geom} {m['readback']:>7.2f} {rel:>8}")
         if full and plain:
             lines.append(f"{size:>10} snow / plain frame time: {full['ms']['frame'] / plain['ms']['frame']:.2f}")
+        moving = next((r for r in rows if r["variant"] == "moving"), None)
+        melt = next((r for r in rows if r["variant"] == "melt"), None)
+        if moving and melt:
+            lines.append(f"{size:>10} melt step / snowfall step: {melt['ms']['sky'] / moving['ms']['sky']:.2f}")
     return "\n".join(lines)

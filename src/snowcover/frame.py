@@ -28,6 +28,10 @@ class Frame:
     instance:    (H, W) int32 index of the mesh seen, in scene order; -1 on background.
     exposure_time: (H, W) a snowfall's exposure-time A, hours (``snow`` is then its
                  coverage clamp(A / τ, 0, 1)); None for a single frame.
+    melt:        (H, W) a melting snowfall's snow melted so far, mm of water equivalent;
+                 0 on background; None without melt.
+    sun:         (H, W) the sun's visibility there now in [0, 1] (0: in shadow or the
+                 sun down); 0 on background; None without melt.
     """
 
     color: np.ndarray
@@ -41,6 +45,8 @@ class Frame:
     thickness: np.ndarray | None = None
     instance: np.ndarray | None = None
     exposure_time: np.ndarray | None = None
+    melt: np.ndarray | None = None
+    sun: np.ndarray | None = None
 
     @property
     def size(self) -> tuple[int, int]:

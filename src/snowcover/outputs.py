@@ -166,12 +166,16 @@ def write_aovs(folder, frame) -> Path:
     """Write every intermediate of ``frame`` (a :class:`snowcover.Frame`) into ``folder``
     (created if missing):
     float32 .npy arrays top row first (snow, exposure, inclination, position, normal,
-    depth, thickness; a snowfall's exposure_time), color.png and a PNG preview of each
+    depth, thickness; a snowfall's exposure_time; a melt's melt and sun), color.png and a PNG preview of each
     scalar. All or nothing."""
     writers = {f"{name}.npy": npy_writer(getattr(frame, name)) for name in frame.AOV_NAMES}
     if frame.exposure_time is not None:  # a snowfall's: hours of full exposure gathered
         writers["exposure_time.npy"] = npy_writer(frame.exposure_time)
         writers["exposure_time.png"] = png_writer(_preview(frame.exposure_time, frame.mask, fraction=False))
+    for name in ("melt", "sun"):  # a melting snowfall's: mm w.e. melted, the sun's share now
+        if getattr(frame, name) is not None:
+            writers[f"{name}.npy"] = npy_writer(getattr(frame, name))
+            writers[f"{name}.png"] = png_writer(_preview(getattr(frame, name), frame.mask, fraction=name == "sun"))
     writers["color.png"] = png_writer(frame.image())
     for name in ("snow", "exposure", "inclination"):
         writers[f"{name}.png"] = png_writer(_preview(getattr(frame, name), frame.mask))

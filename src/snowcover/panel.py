@@ -256,11 +256,16 @@ def contents(viewer) -> dict:
         if changed:
             viewer.set_time(t)
         _, viewer.playing = imgui.checkbox(PLAY, viewer.playing)
-        changed, rate = imgui.slider_float(RATE, tl.rate_m_per_h, 0.0, max(tl.rate_m_per_h * 4, 0.01))
-        if changed:
-            viewer.set_rate(rate)
+        if tl.snowfall is None:
+            changed, rate = imgui.slider_float(RATE, tl.rate_m_per_h, 0.0, max(tl.rate_m_per_h * 4, 0.01))
+            if changed:
+                viewer.set_rate(rate)
+        else:  # a keyed rate is the timeline's own
+            imgui.text_wrapped(f"snowfall {tl.rate_at(viewer.time_h):.3g} m/h now (keyed)")
         imgui.text_wrapped(f"cover after {tl.cover_h:g} h of full exposure; "
                            f"{plural(viewer.fall.steps_taken if viewer.fall else 0, 'step')}")
+        if tl.weather is not None or tl.melt is not None:
+            imgui.text_wrapped(weather_line(tl, viewer.time_h))
     _, viewer.mode = imgui.combo(VIEW, viewer.mode, list(VIEW_MODES))
     _, viewer.paint = imgui.checkbox(PAINT, viewer.paint)
     auto_r = viewer.brush_radius is None
@@ -284,6 +289,15 @@ def contents(viewer) -> dict:
     for d in SnowParams.describe():
         changes.update(field(viewer, d))
     return changes
+
+
+def weather_line(timeline, t: float) -> str:
+    """The weather at ``t`` hours in a line: air, sun and shortwave (and the melt's model)."""
+    w = timeline.weather_at(t)
+    sun = (f"sun at {w.azimuth_deg % 360:.0f}° from north, {w.elevation_deg:.0f}° up" if w.sun_up
+           else "sun below the horizon")
+    melt = f"; {timeline.melt.model} melt" if timeline.melt is not None else ""
+    return f"air {w.air_c:.1f} °C, {sun}, {w.shortwave_w_m2:.0f} W/m²{melt}"
 
 
 def wind_angles(direction) -> tuple[float, float]:

@@ -15,6 +15,7 @@ import weakref
 from dataclasses import replace
 
 import moderngl
+import numpy as np
 
 from .camera import Camera
 from .errors import GLError, ParamError
@@ -28,6 +29,7 @@ from .passes import readback, surface
 from .passes.accumulate import upload_instant
 from .passes.deferred import draw_deferred
 from .passes.inputs import PassInputs
+from .passes.vertex_values import draw_values
 from .resolve import check_image_size
 
 #: GL_FRAMEBUFFER_SRGB: writes to an sRGB target are encoded (and blended) by the GPU.
@@ -35,7 +37,8 @@ GL_FRAMEBUFFER_SRGB = 0x8DB9
 #: What a renderer holds on the GPU, released in this order by release().
 GL_PARTS = ("_targets", "inputs", "kit")
 #: ``stats`` names: how many times each cached thing was made (for tests and the viewer).
-STATS = {"sky": "sky", "ring": "ring", "noise": "noise", "upload": "scene", "vertex_snow": "vertex_snow"}
+STATS = {"sky": "sky", "ring": "ring", "noise": "noise", "upload": "scene", "vertex_snow": "vertex_snow",
+         "sun": "sun"}
 
 
 def describe_renderer(renderer) -> str:
@@ -78,6 +81,7 @@ class Renderer:
         self._mark_time = 0.0
         self._targets = None
         self._last = ("image", False)  # what the last draw wrote: image or aov, and a snowfall's A
+        self._drawn = None  # (GpuScene, camera, method 1 thickness) of the last draw
         self.size = None
         self.resize(size)
 
@@ -175,7 +179,7 @@ class Renderer:
             deepest = upload_instant(gpu, scene, instant, now, method == "method1")
             self.inputs.offsets_written(instant)
             inputs = replace(inputs, thickness=deepest if method == "method1" else 0.0,
-                             cover_scale=instant.elapsed_h / instant.cover_h, cover_h=instant.cover_h)
+                             cover_scale=instant.open_hours / instant.cover_h, cover_h=instant.cover_h)
             if method == "method1" and deepest <= 0.0:
                 method = "off"
         # 3. the surface pass
@@ -195,6 +199,7 @@ class Renderer:
             self.ctx.disable(moderngl.CULL_FACE)
         if not deferred:
             self._mark("surface")
+        self._drawn = (gpu, camera, inputs.thickness if method == "method1" else 0.0)
 
     def _surface_passes(self, gpu, camera, params, inputs, fbo, layer_fbo, method, deferred,
                         write_aovs, snow, timeline):
@@ -261,12 +266,20 @@ class Renderer:
         snow: False draws the scene without snow (snow, exposure, inclination and thickness 0).
         instant: a snowfall's moment (``Snowfall.instant()``): the meshes where it puts them,
         its wind, and its snow: ``snow`` is the coverage, ``thickness`` the depth r A,
-        ``exposure_time`` A.
+        ``exposure_time`` A; with melt, ``melt`` (mm w.e.) and ``sun`` (its share now).
         """
         self._check_size()
         camera = camera or Camera.orbit(scene, aspect=self.size[0] / self.size[1])
         self.draw(scene, camera, params or SnowParams(), control, snow=snow, instant=instant)
-        return self.read_frame()
+        frame = self.read_frame()
+        if snow and instant is not None and instant.melted is not None:  # a melt's state, per pixel
+            gpu, drawn, thickness = self._drawn
+            values = [np.stack([m, s], axis=1) for m, s in zip(instant.melted, instant.sun)]
+            v = draw_values(self.kit, gpu, drawn, self.size, values, thickness)
+            inside = frame.mask & np.isfinite(v[..., 0])
+            frame = replace(frame, melt=np.where(inside, v[..., 0], 0.0).astype(np.float32),
+                            sun=np.where(inside, np.clip(v[..., 1], 0.0, 1.0), 0.0).astype(np.float32))
+        return frame
 
     @current
     def read_frame(self) -> Frame:

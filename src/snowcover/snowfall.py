@@ -14,9 +14,15 @@ method 1 displaces already, and it is exact where nothing moves (below). Its lim
 the state varies between vertices, it is interpolated across faces, so the edge of the
 patch a moved car left is as sharp as the ground's tessellation (``--max-edge``).
 
+With a keyed rate r(t) (timeline.py), each hour counts r(t) / r, r the largest rate: A =
+∫ f_p r(t) / r dt, so D = r A and c = clamp(D / (r τ)) still hold. With a [melt] table each
+vertex also keeps the snow it lost (melt.py): D = r A − lost, and the renderer is handed
+the exposure-time that depth stands for, A − lost / r, so coverage follows the melt.
+
 The state is kept as epochs, so that constant exposure accumulates without rounding: per
-vertex ``closed`` (exposure-time of finished epochs), ``start`` (when the current epoch
-began) and ``fp`` (its f_p); A(t) = closed + fp (t - start). A step of dt evaluates f_p at
+vertex ``closed`` (exposure-time of finished epochs), ``start`` (W when the current epoch
+began, W(t) = ∫ r / r dt the timeline's ``snow_hours``: t itself at a constant rate) and
+``fp`` (its f_p); A(t) = closed + fp (W(t) - start). A step of dt evaluates f_p at
 its end (so the frame drawn there reuses the per-vertex snow and occlusion map just made)
 and starts a new epoch only at vertices whose f_p changed.
 
@@ -28,21 +34,22 @@ renderer is handed in to ``step`` and draws an :class:`Instant`.
 
 from __future__ import annotations
 
-import hashlib
 import json
-import warnings
 import zipfile
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError, ParamError, SnowcoverWarning
-from .timeline import Move, Timeline, Track
+from .errors import InputError, ParamError
+from .snowstate import geometry_prints, saved_params, timeline_state
+from .timeline import Timeline
 
-#: Version of the saved state's layout (``Snowfall.save``): 2 keeps the params, the meshes'
-#: geometry and the timeline it was made with; 1 (before) kept the meshes' names alone.
-STATE_VERSION = 2
+#: Version of the saved state's layout (``Snowfall.save``): 3 adds what melted (melt.py); 2
+#: keeps the params, the meshes' geometry and the timeline it was made with; 1 (before) kept
+#: the meshes' names alone. Every one of them is read.
+STATE_VERSION = 3
+READ_VERSIONS = (1, 2, 3)
 
 
 @dataclass(frozen=True)
@@ -70,11 +77,14 @@ class Pose:
 class Instant:
     """What the renderer draws at one moment of a snowfall.
 
-    elapsed_h: T, hours since the snow began; cover_h: τ; rate_m_per_h: r;
-    direction: the snow's direction now; pose: where the meshes are;
-    exposure_time: per mesh (n,) float64 A per vertex, hours; depth_limit: per mesh (n,)
-    float64 the deepest snow each vertex has carried room for while snow reached it (its
-    slope's holding depth and its support's width then), world units, or None (no limit)."""
+    elapsed_h: T, hours since the snow began; cover_h: τ; rate_m_per_h: r (a keyed
+    rate's largest); direction: the snow's direction now; pose: where the meshes are;
+    exposure_time: per mesh (n,) float64 A per vertex, hours (less what melted, A − lost / r);
+    depth_limit: per mesh (n,) float64 the deepest snow each vertex has carried room for
+    while snow reached it (its slope's holding depth and its support's width then), world
+    units, or None (no limit); open_h: W(T), the exposure-time of a point open all along
+    (None: T, a constant rate); melted: per mesh (n,) mm w.e. melted, sun: per mesh (n,)
+    the sun visibility now in [0, 1], weather: weather.WeatherNow, all None without melt."""
 
     elapsed_h: float
     cover_h: float
@@ -83,6 +93,15 @@ class Instant:
     pose: Pose
     exposure_time: tuple = field(repr=False)
     depth_limit: tuple | None = field(default=None, repr=False)
+    open_h: float | None = None
+    melted: tuple | None = field(default=None, repr=False)
+    sun: tuple | None = field(default=None, repr=False)
+    weather: object = None
+
+    @property
+    def open_hours(self) -> float:
+        """W(T): what A = T f_p + R is shaded with (T itself at a constant rate)."""
+        return self.elapsed_h if self.open_h is None else self.open_h
 
 
 class Snowfall:
@@ -113,11 +132,26 @@ class Snowfall:
         # sees the roof and no longer the mesh
         self.limit = [None] * len(n)
         self.steps_taken = 0
+        self.melt = None
+        if timeline.melt is not None:
+            from .melt import MeltState
+
+            self.melt = MeltState(timeline.melt, n)
 
     # --- the state ---------------------------------------------------------------------------
     def exposure_time(self) -> list:
-        """Per mesh: (n,) float64 A of every vertex now, hours."""
-        return [c + f * (self.t - s) for c, f, s in zip(self.closed, self.fp, self.start)]
+        """Per mesh: (n,) float64 A of every vertex now, hours (the snow that fell)."""
+        w = self.timeline.snow_hours(self.t)
+        return [c + f * (w - s) for c, f, s in zip(self.closed, self.fp, self.start)]
+
+    def lying(self) -> list:
+        """Per mesh: (n,) float64 the exposure-time the snow that lies stands for, hours:
+        A − lost / r (A without melt)."""
+        a = self.exposure_time()
+        r = self.timeline.rate_m_per_h
+        if self.melt is None or not r > 0.0:
+            return a
+        return [np.maximum(x - lost / r, 0.0) for x, lost in zip(a, self.melt.lost)]
 
     def error_bound(self, dt: float | None = None) -> list:
         """Per mesh: (n,) the first-order bound on how far A may be from the exact integral,
@@ -129,8 +163,9 @@ class Snowfall:
         return [dt * v for v in self.variation]
 
     def depth(self) -> list:
-        """Per mesh: (n,) float64 snow depth D = r A of every vertex now, world units."""
-        return [self.timeline.rate_m_per_h * a for a in self.exposure_time()]
+        """Per mesh: (n,) float64 snow depth D = r A − lost of every vertex now, world units
+        (before its room limits it)."""
+        return [self.timeline.rate_m_per_h * a for a in self.lying()]
 
     def posed(self, t: float):
         """(Pose, direction) of the scene at ``t`` hours."""
@@ -141,11 +176,16 @@ class Snowfall:
         """What to draw now (hand it to ``Renderer.render(..., instant=)``)."""
         pose, direction = self.posed(self.t)
         limits = None if all(x is None for x in self.limit) else tuple(self.limit)
+        melt = {}
+        if self.melt is not None:
+            melt = {"melted": tuple(self.melt.melted), "sun": tuple(self.melt.sun),
+                    "weather": self.timeline.weather_at(self.t)}
+        keyed = self.timeline.snowfall is not None
         return Instant(self.t, self.timeline.cover_h, self.timeline.rate_m_per_h, direction, pose,
-                       tuple(self.exposure_time()), limits)
+                       tuple(self.lying()), limits, open_h=self.timeline.snow_hours(self.t) if keyed else None, **melt)
 
     def __repr__(self) -> str:
-        a = np.concatenate(self.exposure_time()) if self.closed else np.zeros(0)
+        a = np.concatenate(self.lying()) if self.closed else np.zeros(0)
         deepest = self.timeline.rate_m_per_h * float(a.max()) if a.size else 0.0
         covered = float((a >= self.timeline.cover_h).mean()) if a.size else 0.0
         return (f"<Snowfall of {self.scene.source!r} at {self.t:g} h of {self.timeline.duration_h:g} h "
@@ -158,24 +198,40 @@ class Snowfall:
         end (the map is made again only if what it sees moved or the wind turned)."""
         if not dt > 0:
             raise ParamError(f"a step must be longer than 0 hours, not {dt}")
+        self._accumulate(renderer, dt, control)
+        self._melt(renderer, dt)
+        self.t += dt
+        self.steps_taken += 1
+
+    def _accumulate(self, renderer, dt: float, control) -> None:
+        """f_p of every vertex at the step's end, and new epochs where it changed."""
         pose, direction = self.posed(self.t + dt)
         params = self.params.replace(direction=direction)
         snow = renderer.inputs.vertex_snow(self.scene, params, control, pose=pose)
+        w = self.timeline.snow_hours(self.t)
         for k, vs in enumerate(snow):
             new = vs.snow.astype(np.float64)
             changed = new != self.fp[k]
             if changed.any():
                 self.variation[k][changed] += np.abs(new[changed] - self.fp[k][changed]) * (self.steps_taken > 0)
-                self.closed[k][changed] += self.fp[k][changed] * (self.t - self.start[k][changed])
-                self.start[k][changed] = self.t
+                self.closed[k][changed] += self.fp[k][changed] * (w - self.start[k][changed])
+                self.start[k][changed] = w
                 self.fp[k][changed] = new[changed]
             if vs.limit is not None:  # room for snow, recorded where snow reaches
                 if self.limit[k] is None:
                     self.limit[k] = np.zeros(len(new))
                 reached = new > 0.0
                 self.limit[k][reached] = np.maximum(self.limit[k][reached], vs.limit[reached])
-        self.t += dt
-        self.steps_taken += 1
+
+    def _melt(self, renderer, dt: float) -> None:
+        """The melt of the step ending at t + dt (nothing without a [melt] table)."""
+        if self.melt is None:
+            return
+        end = self.t + dt
+        pose, _ = self.posed(end)
+        w = self.timeline.snow_hours(end)
+        fallen = [self.timeline.rate_m_per_h * (c + f * (w - s)) for c, f, s in zip(self.closed, self.fp, self.start)]
+        self.melt.step(renderer, self.scene, self.params, pose, self.timeline.weather_at(end), dt, fallen, self.limit)
 
     #: Times this close to a step boundary count as on it, hours.
     GRID_EPS_H = 1e-9
@@ -199,12 +255,13 @@ class Snowfall:
             grid = (np.floor(self.t / step_h + self.GRID_EPS_H) + 1.0) * step_h
             dt = min(grid, until_h) - self.t
             shape = _shape_key(*self.posed(self.t + dt))
-            if shape == last:  # nothing that shapes the snow changed: only time goes on
-                self.t += dt
-                self.steps_taken += 1
-            else:
-                self.step(renderer, dt, control)
+            if shape != last:
+                self._accumulate(renderer, dt, control)
                 last = shape
+            # (else nothing that shapes the snow changed: only time goes on)
+            self._melt(renderer, dt)
+            self.t += dt
+            self.steps_taken += 1
             if progress is not None:
                 progress(self.t)
 
@@ -221,14 +278,16 @@ class Snowfall:
 
         path = check_output(path, {".npz"})
         arrays = {"version": np.array(STATE_VERSION), "t": np.array(self.t), "steps": np.array(self.steps_taken),
-                  "meshes": self._fingerprint(), "geometry": _geometry_prints(self.scene),
-                  "timeline": np.array(json.dumps(_timeline_state(self.timeline), sort_keys=True)),
+                  "meshes": self._fingerprint(), "geometry": geometry_prints(self.scene),
+                  "timeline": np.array(json.dumps(timeline_state(self.timeline), sort_keys=True)),
                   "params": np.array(json.dumps(self.params.to_dict(), sort_keys=True))}
         for k in range(len(self.scene.meshes)):
             arrays[f"closed_{k}"], arrays[f"start_{k}"], arrays[f"fp_{k}"] = self.closed[k], self.start[k], self.fp[k]
             arrays[f"variation_{k}"] = self.variation[k]
             if self.limit[k] is not None:
                 arrays[f"limit_{k}"] = self.limit[k]
+        if self.melt is not None:
+            arrays.update(self.melt.arrays())
         with atomic_path(path) as tmp:
             with open(tmp, "wb") as f:
                 np.savez(f, **arrays)
@@ -239,7 +298,8 @@ class Snowfall:
         """A snowfall resumed from ``save``, with the params it was saved with (``params``
         None) or with ``params``, which must equal them. The scene must have the meshes and
         geometry it was made on, and the timeline the same duration_h, rate_m_per_h,
-        cover_h, step_h, moves and wind (its camera may differ: TIMELINE_NOT_STATE). Any
+        cover_h, step_h, moves, wind, snowfall, weather and melt (its camera may differ:
+        snowstate.TIMELINE_NOT_STATE). Any
         mismatch is an InputError naming the file and what differs. A state saved before
         these were kept (version 1) loads with a SnowcoverWarning: nothing can be checked,
         and its params are ``params`` or the defaults."""
@@ -247,10 +307,10 @@ class Snowfall:
             with np.load(path, allow_pickle=False) as npz:
                 data = {name: npz[name] for name in npz.files}
             version = int(data["version"])
-            if version not in (1, STATE_VERSION):
+            if version not in READ_VERSIONS:
                 raise InputError(path, f"a snowfall state of version {version}; this snowcover reads "
-                                       f"versions 1 and {STATE_VERSION}")
-            fall = cls(scene, timeline, _saved_params(path, data, scene, timeline, params))
+                                       f"versions {', '.join(map(str, READ_VERSIONS))}")
+            fall = cls(scene, timeline, saved_params(path, data, scene, timeline, params))
             fall.t, fall.steps_taken = float(data["t"]), int(data["steps"])
             for k in range(len(scene.meshes)):
                 fall.closed[k] = data[f"closed_{k}"].astype(np.float64)
@@ -259,6 +319,8 @@ class Snowfall:
                 fall.variation[k] = data[f"variation_{k}"].astype(np.float64)
                 if f"limit_{k}" in data:
                     fall.limit[k] = data[f"limit_{k}"].astype(np.float64)
+            if fall.melt is not None:
+                fall.melt.restore(data)
         except FileNotFoundError:
             raise InputError(path, "file not found") from None
         except KeyError as e:
@@ -299,99 +361,3 @@ def _swept_points(scene, timeline: Timeline):
                 box = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
                 corners.append(box @ tr[:3, :3].T + tr[:3, 3])
     return np.concatenate(still + corners)
-
-
-# --- what a saved state was made with --------------------------------------------------------------
-#: The timeline's fields a snowfall's state does not depend on (every other one it does): the
-#: camera only films the snow, the source is where the timeline was read from.
-TIMELINE_NOT_STATE = ("camera", "source")
-#: Timeline fields named otherwise in its TOML (and so in a refusal).
-TOML_NAMES = {"moves": "move"}
-#: Most differing fields or meshes one refusal lists by name (the rest are counted).
-MAX_NAMED = 6
-
-
-def _timeline_state(timeline: Timeline) -> dict:
-    """Every field of the timeline but TIMELINE_NOT_STATE, named as in its TOML, as
-    JSON-ready values (a track as its times and values, NaN where a key leaves a field out)."""
-    def plain(v):
-        if isinstance(v, Track):
-            return {"times": list(v.times), "values": {k: [list(x) for x in xs] for k, xs in sorted(v.values.items())}}
-        if isinstance(v, Move):
-            return {"mesh": v.mesh, **plain(v.track)}
-        return [plain(x) for x in v] if isinstance(v, tuple) else v
-
-    return {TOML_NAMES.get(f.name, f.name): plain(getattr(timeline, f.name)) for f in fields(timeline)
-            if f.name not in TIMELINE_NOT_STATE}
-
-
-def _geometry_prints(scene) -> np.ndarray:
-    """(meshes,) str: per mesh a SHA-256 of what its snow depends on: name, positions, faces,
-    normals, two sides, and where it has cut-outs their cutoff, UVs and texture alpha (its
-    colours do not count)."""
-    prints = []
-    for m in scene.meshes:
-        h = hashlib.sha256(f"{m.name}|{m.double_sided}|{m.alpha_cutoff}".encode())
-        parts = [m.positions, m.faces, m.normals]
-        if m.alpha_cutoff is not None:
-            parts += [a for a in (m.uvs, None if m.texture is None else m.texture[..., 3]) if a is not None]
-        for a in parts:
-            h.update(np.ascontiguousarray(a).tobytes())
-        prints.append(h.hexdigest())
-    return np.array(prints)
-
-
-def _differing(saved: dict, now: dict) -> list:
-    """The keys of either dict whose values differ (compared as JSON, so NaN equals NaN)."""
-    return [k for k in sorted(set(saved) | set(now))
-            if json.dumps(saved.get(k), sort_keys=True) != json.dumps(now.get(k), sort_keys=True)]
-
-
-def _named(items: list) -> str:
-    shown = ", ".join(items[:MAX_NAMED])
-    return shown + (f" and {len(items) - MAX_NAMED} more" if len(items) > MAX_NAMED else "")
-
-
-def _value(v) -> str:
-    if isinstance(v, list):
-        return "[" + ", ".join(_value(x) for x in v) + "]"
-    return f"{v:g}" if isinstance(v, float) else json.dumps(v)
-
-
-def _saved_params(path, data: dict, scene, timeline: Timeline, params):
-    """The SnowParams to resume with, after checking the scene and the timeline against the
-    state ``data`` of ``path``; InputError naming what differs."""
-    from .params import SnowParams
-
-    if list(data["meshes"]) != [f"{m.name}:{len(m.positions)}" for m in scene.meshes]:
-        raise InputError(path, f"was saved for other meshes than those of {scene.source}")
-    if int(data["version"]) == 1:  # version 1: snowcover before the state kept what it was made with
-        warnings.warn(f"{path}: an older snowfall state, saved without its snow parameters, scene or "
-                      f"timeline; resumed with {'the params passed' if params else 'the default SnowParams()'}, "
-                      "unchecked (save it again to keep them)", SnowcoverWarning, stacklevel=3)
-        return params
-    moved = [m.name for m, a, b in zip(scene.meshes, data["geometry"], _geometry_prints(scene)) if a != b]
-    if moved:
-        raise InputError(path, f"was saved for other geometry than that of {scene.source} "
-                               f"(mesh{'es' if len(moved) > 1 else ''} {_named([repr(n) for n in moved])})")
-    keys = _differing(json.loads(str(data["timeline"])), _timeline_state(timeline))
-    if keys:
-        raise InputError(path, f"was saved over another timeline than {timeline.source}: its "
-                               f"{_named(keys)} differ{'s' if len(keys) == 1 else ''}")
-    saved = json.loads(str(data["params"]))
-    if params is not None:
-        now = json.loads(json.dumps(params.to_dict()))
-        fields = _differing(saved, now)
-        if fields:
-            said = [f"{k} {_value(saved.get(k))} there, {_value(now.get(k))} here" for k in fields]
-            raise InputError(path, f"was saved with other snow parameters than those passed ({_named(said)}); "
-                                   "leave params out to go on with its own")
-        return params
-    try:
-        restored = SnowParams().replace(**saved)
-    except ParamError as e:
-        raise InputError(path, f"holds snow parameters this snowcover cannot use: {e}") from None
-    for name, value in saved.items():  # vectors bit for bit: normalising a unit one again may move its last bit
-        if isinstance(value, list):
-            object.__setattr__(restored, name, tuple(float(x) for x in value))
-    return restored

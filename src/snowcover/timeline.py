@@ -17,6 +17,20 @@ time between them and held before the first and after the last. No GL here.
     keys = [{t_h = 0.0, direction = [0, -1, 0]}, {t_h = 2.0, direction = [0.3, -1, 0]}]
     [[camera]]
     keys = [{t_h = 0.0, azimuth = 20}, {t_h = 2.0, azimuth = 80, elevation = 30}]
+
+A keyed snowfall instead of the constant rate_m_per_h, and weather and melt (weather.py, melt.py):
+
+    [[snowfall]]
+    keys = [{t_h = 0.0, rate_m_per_h = 0.05}, {t_h = 1.0, rate_m_per_h = 0.05}, {t_h = 1.0001, rate_m_per_h = 0}]
+    [[weather]]
+    keys = [{t_h = 0.0, air_c = -2.0}, {t_h = 6.0, air_c = 3.0, shortwave_w_m2 = 600}]
+    [melt]
+    model = "etim"
+
+With a keyed rate r(t), exposure-time is weighted by it: A = ∫ f_p r(t) / r dt, r the
+largest rate of the keys (``rate_m_per_h`` then), so depth is still D = r A and coverage
+c = clamp(A / τ) = clamp(D / (r τ)): the depth that fully covers is r τ. A constant rate
+weighs every hour 1, which is the paper's frame at τ exactly.
 """
 
 from __future__ import annotations
@@ -30,40 +44,21 @@ import numpy as np
 from .camera import ORBIT_KEY_RANGES
 from .errors import InputError, ParamError
 from .params import read_toml, unknown_names
+from .timeline_keys import MAX_DURATION_H, Track, number, read_track, tables
 
 #: Simulation steps over the whole duration when the timeline gives no step_h.
 DEFAULT_STEPS = 100
-#: Longest duration, hours (a century of snow); most steps a timeline may ask for.
-MAX_DURATION_H = 876_000.0
+#: Most steps a timeline may ask for (its longest duration is timeline_keys.MAX_DURATION_H).
 MAX_STEPS = 1_000_000
 #: What each kind of key may hold besides t_h.
 MOVE_FIELDS = {"translate": 3, "rotate_deg": 3}
 WIND_FIELDS = {"direction": 3}
 CAMERA_FIELDS = {"azimuth": 1, "elevation": 1, "distance": 1, "fov": 1}
-TOP_KEYS = {"duration_h", "rate_m_per_h", "cover_h", "step_h", "move", "wind", "camera"}
-
-
-@dataclass(frozen=True)
-class Track:
-    """Keys of one quantity: times (k,) float64 hours, strictly increasing, and for each
-    field its values (k, d) float64 (NaN where a key leaves that field out)."""
-
-    times: tuple
-    values: dict
-
-    def at(self, t: float, name: str, default):
-        """The field ``name`` at ``t`` hours: linear between the keys that give it, held
-        outside them; ``default`` when no key gives it."""
-        if name not in self.values:
-            return default
-        v = np.asarray(self.values[name], dtype=np.float64)
-        times = np.asarray(self.times, dtype=np.float64)
-        given = ~np.isnan(v[:, 0])
-        if not given.any():
-            return default
-        times, v = times[given], v[given]
-        out = np.array([np.interp(t, times, v[:, j]) for j in range(v.shape[1])])
-        return out if len(out) > 1 else float(out[0])
+SNOWFALL_FIELDS = {"rate_m_per_h": 1}
+#: Fastest snowfall, world units (metres) an hour.
+MAX_RATE_M_PER_H = 1e6
+TOP_KEYS = {"duration_h", "rate_m_per_h", "cover_h", "step_h", "move", "wind", "camera", "snowfall", "weather",
+            "melt"}
 
 
 @dataclass(frozen=True)
@@ -88,6 +83,9 @@ class Timeline:
     wind: Track | None = None
     camera: Track | None = None
     source: str = "<timeline>"
+    snowfall: Track | None = None   # a keyed rate (rate_m_per_h is then its largest)
+    weather: object = None          # weather.Weather, or None
+    melt: object = None             # melt.MeltParams, or None: no melt
 
     #: Moved meshes a repr names before "...".
     REPR_MOVERS = 4
@@ -98,9 +96,14 @@ class Timeline:
         shown = (", ".join(repr(n) for n in names[:self.REPR_MOVERS])
                  + (", ..." if len(names) > self.REPR_MOVERS else ""))
         moves = f"moves {shown}" if names else "nothing moves"
+        keyed = (("wind", self.wind), ("camera", self.camera),
+                 ("weather", None if self.weather is None else self.weather.track))
         tracks = "".join(f", {name} {len(t.times)} key{'s' if len(t.times) != 1 else ''}"
-                         for name, t in (("wind", self.wind), ("camera", self.camera)) if t is not None)
-        return (f"<Timeline {self.source!r}: {self.duration_h:g} h of snow at {self.rate_m_per_h:g} world units/h, "
+                         for name, t in keyed if t is not None)
+        tracks += f", {self.melt.model} melt" if self.melt is not None else ""
+        rate = (f"at {self.rate_m_per_h:g} world units/h" if self.snowfall is None else
+                f"keyed at up to {self.rate_m_per_h:g} world units/h")
+        return (f"<Timeline {self.source!r}: {self.duration_h:g} h of snow {rate}, "
                 f"full cover after {self.cover_h:g} h, {steps:,} step{'s' if steps != 1 else ''} of "
                 f"{self.step_h:g} h; {moves}{tracks}>")
 
@@ -119,33 +122,44 @@ class Timeline:
         if unknown:
             raise ParamError(f"unknown key(s) {unknown_names(unknown, TOP_KEYS)}; a timeline takes "
                              f"{', '.join(sorted(TOP_KEYS))}")
-        for key in ("duration_h", "rate_m_per_h", "cover_h"):
+        falls = tables(data.get("snowfall", []), "snowfall")
+        if falls and "rate_m_per_h" in data:
+            raise ParamError("give a constant rate_m_per_h or a keyed [[snowfall]], not both")
+        for key in ("duration_h", *(() if falls else ("rate_m_per_h",)), "cover_h"):
             if key not in data:
                 raise ParamError(f"'{key}' is missing")
-        duration = _number(data["duration_h"], "duration_h", 0.0, MAX_DURATION_H)
-        rate = _number(data["rate_m_per_h"], "rate_m_per_h", 0.0, 1e6)
-        cover = _number(data["cover_h"], "cover_h", 0.0, MAX_DURATION_H, open_low=True)
+        duration = number(data["duration_h"], "duration_h", 0.0, MAX_DURATION_H)
+        if len(falls) > 1:
+            raise ParamError("give one [[snowfall]] track at most (with its keys)")
+        snowfall = (read_track(falls[0], "snowfall", SNOWFALL_FIELDS, ranges={"rate_m_per_h": (0.0, MAX_RATE_M_PER_H)})
+                    if falls else None)
+        if snowfall is not None and "rate_m_per_h" not in snowfall.values:
+            raise ParamError("snowfall: no key gives rate_m_per_h")
+        rate = (max(r[0] for r in snowfall.values["rate_m_per_h"]) if snowfall is not None
+                else number(data["rate_m_per_h"], "rate_m_per_h", 0.0, MAX_RATE_M_PER_H))
+        cover = number(data["cover_h"], "cover_h", 0.0, MAX_DURATION_H, open_low=True)
         step = data.get("step_h", duration / DEFAULT_STEPS if duration > 0 else 1.0)
-        step = _number(step, "step_h", 0.0, MAX_DURATION_H, open_low=True)
+        step = number(step, "step_h", 0.0, MAX_DURATION_H, open_low=True)
         if duration / step > MAX_STEPS:
             raise ParamError(f"step_h {step:g} makes {duration / step:,.0f} steps; at most {MAX_STEPS:,}")
-        moves = tuple(Move(_mesh(m, i), _track(m, f"move[{i}]", MOVE_FIELDS, ("mesh",)))
-                      for i, m in enumerate(_tables(data.get("move", []), "move")))
+        moves = tuple(Move(_mesh(m, i), read_track(m, f"move[{i}]", MOVE_FIELDS, ("mesh",)))
+                      for i, m in enumerate(tables(data.get("move", []), "move")))
         names = [m.mesh for m in moves]
         if len(set(names)) != len(names):
             raise ParamError(f"mesh {next(n for n in names if names.count(n) > 1)!r} is moved twice")
-        winds = _tables(data.get("wind", []), "wind")
-        cams = _tables(data.get("camera", []), "camera")
+        winds = tables(data.get("wind", []), "wind")
+        cams = tables(data.get("camera", []), "camera")
         if len(winds) > 1 or len(cams) > 1:
             raise ParamError("give one [[wind]] and one [[camera]] track at most (each with its keys)")
-        wind = _track(winds[0], "wind", WIND_FIELDS) if winds else None
+        wind = read_track(winds[0], "wind", WIND_FIELDS) if winds else None
         if wind is not None:
             for d in np.asarray(wind.values.get("direction", np.zeros((0, 3)))):
                 if not np.isnan(d).any() and not d[1] < 0:
                     raise ParamError(f"wind: direction [{', '.join(f'{x:g}' for x in d)}] must point "
                                      "downwards (negative y)")
-        camera = _track(cams[0], "camera", CAMERA_FIELDS, ranges=ORBIT_KEY_RANGES) if cams else None
-        return cls(duration, rate, cover, step, moves, wind, camera, source)
+        camera = read_track(cams[0], "camera", CAMERA_FIELDS, ranges=ORBIT_KEY_RANGES) if cams else None
+        weather, melt = _weather_and_melt(data)
+        return cls(duration, rate, cover, step, moves, wind, camera, source, snowfall, weather, melt)
 
     # --- against a scene ---------------------------------------------------------------------
     def check(self, scene) -> None:
@@ -188,6 +202,28 @@ class Timeline:
             return {}
         return {k: self.camera.at(t, k, None) for k in CAMERA_FIELDS if self.camera.at(t, k, None) is not None}
 
+    def rate_at(self, t: float) -> float:
+        """The snowfall's rate at ``t`` hours, world units an hour."""
+        return self.rate_m_per_h if self.snowfall is None else float(self.snowfall.at(t, "rate_m_per_h", 0.0))
+
+    def weather_at(self, t: float):
+        """The weather at ``t`` hours (weather.WeatherNow; weather.py's defaults without a track)."""
+        from .weather import Weather
+
+        return (self.weather or Weather.read({"keys": [{"t_h": 0.0}]})).at(t)
+
+    def snow_hours(self, t: float) -> float:
+        """W(t) = ∫ r(u) / r du from 0 to ``t``: the exposure-time a point open all along has
+        gathered by then, hours (``t`` itself for a constant rate; 0 where no snow falls)."""
+        if self.snowfall is None:
+            return float(t)
+        if not self.rate_m_per_h > 0.0 or t <= 0.0:
+            return 0.0
+        times = np.asarray(self.snowfall.times, dtype=np.float64)
+        knots = np.concatenate([[0.0], times[(times > 0.0) & (times < t)], [t]])
+        r = np.array([self.rate_at(k) for k in knots])
+        return float(np.sum((r[1:] + r[:-1]) * np.diff(knots)) / 2.0 / self.rate_m_per_h)
+
     def steps(self, until_h: float | None = None) -> np.ndarray:
         """Step boundaries (k + 1,) float64 hours from 0 to ``until_h`` (default the
         duration), step_h apart, the last step shortened to end exactly there."""
@@ -210,20 +246,18 @@ def rigid(translate, rotate_deg, pivot) -> np.ndarray:
 
 
 # --- checks --------------------------------------------------------------------------------------
-def _number(v, name, lo, hi, open_low=False) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise ParamError(f"{name} must be a finite number, not {v!r}")
-    if v < lo or (open_low and v <= lo) or v > hi:
-        raise ParamError(f"{name} = {v!r} is out of range {'(' if open_low else '['}{lo:g}, {hi:g}]")
-    return float(v)
+def _weather_and_melt(data: dict) -> tuple:
+    """The [[weather]] track (weather.Weather) and the [melt] table (melt.MeltParams), each
+    None where the timeline has none; melt without weather melts in DEFAULT_AIR_C air."""
+    from .melt import MeltParams
+    from .weather import Weather
 
-
-def _tables(v, name) -> list:
-    if isinstance(v, dict):
-        return [v]
-    if not isinstance(v, list) or not all(isinstance(x, dict) for x in v):
-        raise ParamError(f"{name} must be [[{name}]] tables")
-    return v
+    skies = tables(data.get("weather", []), "weather")
+    if len(skies) > 1:
+        raise ParamError("give one [[weather]] track at most (with its keys)")
+    weather = Weather.read(skies[0]) if skies else None
+    melt = MeltParams.read(data["melt"]) if "melt" in data else None
+    return weather, melt
 
 
 def _mesh(table: dict, i: int) -> str:
@@ -233,35 +267,3 @@ def _mesh(table: dict, i: int) -> str:
     return name
 
 
-def _track(table: dict, where: str, allowed: dict, extra=(), ranges: dict | None = None) -> Track:
-    unknown = set(table) - {"keys", *extra}
-    if unknown:
-        raise ParamError(f"{where}: unknown key(s) {unknown_names(unknown, {'keys', *extra})}")
-    keys = table.get("keys")
-    if not isinstance(keys, list) or not keys or not all(isinstance(k, dict) for k in keys):
-        raise ParamError(f"{where}: 'keys' must be a list of {{t_h = ..., ...}}")
-    times = []
-    values = {name: [] for name in allowed}
-    for j, key in enumerate(keys):
-        if "t_h" not in key:
-            raise ParamError(f"{where}: key {j} has no t_h")
-        t = _number(key["t_h"], f"{where}: key {j} t_h", 0.0, MAX_DURATION_H)
-        if times and t <= times[-1]:
-            raise ParamError(f"{where}: keys out of order: t_h {t:g} after {times[-1]:g} (times must increase)")
-        times.append(t)
-        bad = set(key) - {"t_h", *allowed}
-        if bad:
-            raise ParamError(f"{where}: key {j}: unknown field(s) {unknown_names(bad, {'t_h', *allowed})}; "
-                             f"it takes t_h, {', '.join(allowed)}")
-        for name, size in allowed.items():
-            v = key.get(name)
-            if v is None:
-                values[name].append([math.nan] * size)
-                continue
-            v = [v] if size == 1 and not isinstance(v, list) else v
-            if not isinstance(v, list) or len(v) != size:
-                raise ParamError(f"{where}: key {j}: {name} must be {size} number{'s' if size > 1 else ''}")
-            lo, hi = (ranges or {}).get(name, (-1e12, 1e12))
-            values[name].append([_number(x, f"{where}: key {j} {name}", lo, hi) for x in v])
-    return Track(tuple(times), {k: tuple(map(tuple, v)) for k, v in values.items()
-                                if any(not math.isnan(x[0]) for x in v)})

@@ -208,6 +208,17 @@ def vertex_snow(mesh, sky: SkyData, params, ring: np.ndarray, ring_radius: float
                       weld_offsets(mesh.positions, mesh.normals.astype(np.float64), fp, mesh.weld_group))
 
 
+def sun_visibility(mesh, sky: SkyData, params, model=None) -> np.ndarray:
+    """(n,) float64: 1 where the sun map ``sky`` (the sky pass drawn along the sun's light,
+    ``params.direction``) sees a vertex of ``mesh`` in its pose ``model``, else 0: the
+    map's single test with its biases, no fall cone (the sun is a point, not a cone)."""
+    world, normals = mesh.positions.astype(np.float64), mesh.normals.astype(np.float64)
+    if model is not None:
+        m = np.asarray(model, dtype=np.float64)
+        world, normals = world @ m[:3, :3].T + m[:3, 3], normals @ m[:3, :3].T
+    return exposure_share(sky, sky_coordinates(sky, world), normals, np.zeros((0, 2), np.int32), params, 0.0)
+
+
 def depth_limits(mesh, params, sky: SkyData | None, model=None, width=None, where=None) -> np.ndarray | None:
     """(n,) float64 the deepest snow each vertex of ``mesh`` (in its pose ``model``) can
     carry, world units: with slide = repose, the holding depth of its slope (world units

@@ -45,6 +45,10 @@ RESOURCES = {
     # method 1 (§4.1.1); "limits": the thickness the slope and support limits compare with,
     # None where they are off (then the thickness does not matter to it)
     "vertex_snow": Resource(after=("sky", "control"), inputs=("offsets", "limits")),
+    # a melt's sun map: the sky pass along the sun (no fall cone), and each vertex's share of sun
+    "sun": Resource(after=("scene",), inputs=("pose",), fields="sky"),
+    "sun_static": Resource(after=("scene",), inputs=("fit", "moving"), fields="sky"),
+    "sun_vertex": Resource(after=("sun",), inputs=("pose",), fields="vertex_snow"),
 }
 
 
@@ -101,6 +105,11 @@ class ResourceCache:
         self.made[name] += 1
         self.generation[name] += 1
         return value
+
+    def holds(self, name: str, params=None, **inputs) -> bool:
+        """Whether ``name`` is held for these params and inputs (``get`` would not make it)."""
+        held = self._held.get(name)
+        return held is not None and held[0] == self.key(name, params, **inputs)
 
     def peek(self, name: str):
         """The value held for ``name`` (None if none), whatever its key."""

@@ -1,7 +1,8 @@
 """The GPU side of a snowfall's instant: the per-vertex state handed to the surface pass.
 
 A snowfall (snowfall.py) keeps each vertex's exposure-time A. The surface pass shades
-A(p) = T f_p(p) + R per fragment, R = A_v - T f_p,v interpolated, so the paper's detail
+A(p) = T f_p(p) + R per fragment, R = A_v - T f_p,v interpolated (T: the instant's
+``open_hours``, W(T) under a keyed rate), so the paper's detail
 of this moment (the rim, the noise) stays per pixel while the past is remembered per
 vertex. This uploads R / τ, and for method 1 the displacement by the depth D = r A along
 the welded normals, and says how deep the deepest snow is (the pass's thickness).
@@ -19,7 +20,7 @@ def upload_instant(gpu_scene, scene, instant, vertex_snow: list, displace: bool)
     mesh. vertex_snow: this moment's per-vertex snow (renderer.inputs.vertex_snow for the
     instant's pose and direction). Returns the largest depth D, world units (0 without
     ``displace``): offsets are uploaded as D / that, the thickness scales them back."""
-    t, tau, rate = instant.elapsed_h, instant.cover_h, instant.rate_m_per_h
+    t, tau, rate = instant.open_hours, instant.cover_h, instant.rate_m_per_h
     residuals, depths = [], []
     limits = instant.depth_limit or [None] * len(vertex_snow)
     for a, vs, limit in zip(instant.exposure_time, vertex_snow, limits):

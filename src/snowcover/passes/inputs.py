@@ -1,7 +1,7 @@
 """What every pass reads besides the camera, made on demand and cached by what it reads.
 
 The scene on the GPU, the occlusion map (with a snowfall's layer of the meshes that stay),
-the §6 packed ring, the noise volume, the §4.3 cube map, the control map's texture and
+a melt's sun map (the same pass along the sun) and each vertex's sun, the §6 packed ring, the noise volume, the §4.3 cube map, the control map's texture and
 method 1's per-vertex snow: each is a resource of gl/resources.py, whose key is derived
 from the SnowParams fields that name it and from its inputs, and each is made here by one
 small maker from the passes. ``surface()`` gathers them for a draw (passes.surface's
@@ -19,9 +19,10 @@ from ..gl.kit import current
 from ..gl.meshes import GpuScene
 from ..gl.resources import ResourceCache, release_value
 from ..noise import noise_volume
-from ..vertex_snow import depth_limits, from_values, limited, vertex_snow
+from ..vertex_snow import depth_limits, from_values, limited, sun_visibility, vertex_snow
 from . import surface
 from .displace import gpu_vertex_snow
+from .sun import gpu_sun_visibility
 from .sky import footprint, pack_ring, render_sky_map, ring_offsets, union
 
 
@@ -73,7 +74,7 @@ class PassInputs:
     def __init__(self, kit):
         self.kit = kit
         self.cache = ResourceCache()
-        self._moving = None       # (static layer's generation, texels) of where the movers lie in the map
+        self._moving = {}         # per map ("sky", "sun"): (static layer's generation, texels) of the movers
         self._offsets = None      # what the GPU's method-1 offsets were last written from
         self._control_ref = None  # the control array of the texture (keeps its id unique)
         self.kit.programs.on_evict(self._forget_program)
@@ -157,34 +158,66 @@ class PassInputs:
         """The occlusion map (passes.sky.SkyMap) of ``scene`` along ``params.direction``,
         its meshes where ``pose`` puts them. With some meshes moving, it starts from a layer
         of the still ones (drawn once) and redraws only where the movers were or are."""
+        return self._map("sky", scene, params, pose)
+
+    @current
+    def sun_map(self, scene, params, pose, sun, layer: bool = False):
+        """A melt's sun map: the sky pass along the light of a sun towards ``sun`` (3,), a
+        unit world vector above the horizon, in a cache slot of its own; ``layer``: start
+        from a layer of the still meshes (worth it from the third map along one sun: the
+        caller, which knows how long the sun has held, says; see ``_map``)."""
+        return self._map("sun", scene, params.replace(direction=tuple(-float(c) for c in sun)), pose, layer)
+
+    @current
+    def sun_visibility(self, scene, params, pose, sun, layer: bool = False) -> list:
+        """Per mesh (n,) float in [0, 1]: whether the sun towards ``sun`` reaches each
+        vertex (the sun map's single test, no fall cone), on the GPU or from the read-back
+        map as ``params.vertex_snow`` says (passes.sun, vertex_snow.sun_visibility)."""
+        lit = params.replace(direction=tuple(-float(c) for c in sun))
+        sky = self.sun_map(scene, params, pose, sun, layer)
+        models = [None] * len(scene.meshes) if pose is None else pose.transforms
+
+        def make(old):
+            if params.vertex_snow == "gpu":
+                return gpu_sun_visibility(self.kit, self.gpu_scene(scene, pose), sky, lit)
+            return [sun_visibility(m, sky.data(), lit, model) for m, model in zip(scene.meshes, models)]
+
+        return self.cache.get("sun_vertex", make, lit, pose=None if pose is None else pose.key)
+
+    def _map(self, slot: str, scene, params, pose, layer: bool = True):
+        """The sky pass of ``slot`` ("sky" or "sun"): with some meshes moving and ``layer``,
+        from the layer of the still meshes, redrawn only where the movers were or are; else
+        every mesh drawn (the same map to one depth step: the layer's copy rounds)."""
         gpu = self.gpu_scene(scene, pose)
 
         def make(old):
             fit = None if pose is None else pose.sky_points
             moving = None if pose is None else [t is not None for t in pose.transforms]
             base = restore = None
-            if moving is not None and any(moving) and not all(moving):
-                base = self._static_layer(gpu, params, pose, moving)
+            layered = layer and moving is not None and any(moving) and not all(moving)
+            if layered:
+                base = self._static_layer(slot, gpu, params, pose, moving)
                 now = footprint(base.view, moving_corners(scene, pose), params.map_size)
-                layer = self.cache.generation["sky_static"]
-                if self._moving is not None and self._moving[0] == layer and old is not None \
-                        and old.size == params.map_size:
-                    restore = union(self._moving[1], now)  # only where the movers were or are
-                self._moving = (layer, now)
+                generation = self.cache.generation[f"{slot}_static"]
+                held = self._moving.get(slot)
+                if held is not None and held[0] == generation and old is not None and old.size == params.map_size:
+                    restore = union(held[1], now)  # only where the movers were or are
+                self._moving[slot] = (generation, now)
             else:
-                self._moving = None
+                self._moving.pop(slot, None)
             return render_sky_map(self.kit, gpu, params.direction, params.map_size, fit_points=fit, reuse=old,
                                   only=moving if base is not None else None, base=base, restore=restore,
                                   view=None if base is None else base.view)
 
-        return self.cache.get("sky", make, params, pose=None if pose is None else pose.key)
+        key = None if pose is None else pose.key
+        return self.cache.get(slot, make, params, pose=key if slot == "sky" else (key, layer))
 
-    def _static_layer(self, gpu, params, pose, moving):
+    def _static_layer(self, slot, gpu, params, pose, moving):
         def make(old):
             return render_sky_map(self.kit, gpu, params.direction, params.map_size, fit_points=pose.sky_points,
                                   reuse=old, only=[not m for m in moving])
 
-        return self.cache.get("sky_static", make, params, fit=pose.key[1], moving=tuple(moving))
+        return self.cache.get(f"{slot}_static", make, params, fit=pose.key[1], moving=tuple(moving))
 
     def invalidate_sky(self) -> None:
         """Draw the occlusion map again at the next use (and what is made from it)."""
@@ -268,4 +301,4 @@ class PassInputs:
     def release(self) -> None:
         """Release every resource (the kit's own are the kit's)."""
         self.cache.release()
-        self._moving = self._offsets = self._control_ref = None
+        self._moving, self._offsets, self._control_ref = {}, None, None
