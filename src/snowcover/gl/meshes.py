@@ -140,17 +140,28 @@ class GpuScene:
         vao = self._vaos.get(key)
         if vao is None:
             m = self.meshes[index]
-            used = [a if a in program else None for a in VERTEX_ATTRIBUTES]
-            fmt = " ".join(f if a else f"{int(f[0]) * 4}x" for f, a in zip(VERTEX_FORMAT.split(), used))
-            content = [(m.vbo, fmt, *[a for a in used if a])]
-            if "in_offset" in program:
-                content.append((m.offsets, "3f", "in_offset"))
-            if "in_residual" in program:
-                content.append((m.residual, "1f", "in_residual"))
-            vao = self.ctx.vertex_array(program, content, index_buffer=m.ibo if indexed else None,
+            vao = self.ctx.vertex_array(program, self._content(m, program), index_buffer=m.ibo if indexed else None,
                                         index_element_size=4)
             self._vaos[key] = vao
         return vao
+
+    def points_array(self, index: int, program: moderngl.Program, points: moderngl.Buffer) -> moderngl.VertexArray:
+        """A VAO of mesh ``index`` for ``program`` whose index buffer ``points`` (uint32)
+        names some of its vertices: transform feedback over those alone. Not cached: the
+        caller releases it."""
+        return self.ctx.vertex_array(program, self._content(self.meshes[index], program), index_buffer=points,
+                                     index_element_size=4)
+
+    @staticmethod
+    def _content(m: GpuMesh, program: moderngl.Program) -> list:
+        used = [a if a in program else None for a in VERTEX_ATTRIBUTES]
+        fmt = " ".join(f if a else f"{int(f[0]) * 4}x" for f, a in zip(VERTEX_FORMAT.split(), used))
+        content = [(m.vbo, fmt, *[a for a in used if a])]
+        if "in_offset" in program:
+            content.append((m.offsets, "3f", "in_offset"))
+        if "in_residual" in program:
+            content.append((m.residual, "1f", "in_residual"))
+        return content
 
     def vertex_arrays(self, program: moderngl.Program, indexed: bool = True) -> list[moderngl.VertexArray]:
         """One VAO per mesh for ``program`` (see ``vertex_array``)."""

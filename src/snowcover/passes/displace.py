@@ -18,8 +18,10 @@ from . import surface
 VALUES_BYTES = 16
 
 
-def gpu_vertex_snow(kit, gpu_scene, params, inputs, support: bool = False) -> list[np.ndarray]:
-    """One (n, 4) float32 array (f_e, f_inc, f_p, w) per mesh of ``gpu_scene``; with
+def gpu_vertex_snow(kit, gpu_scene, params, inputs, support: bool = False, subsets=None) -> list[np.ndarray]:
+    """One (n, 4) float32 array (f_e, f_inc, f_p, w) per mesh of ``gpu_scene`` (with
+    ``subsets``, per mesh None for every vertex or an int array of those to do: (k, 4) for
+    those k, in that order); with
     ``support``, w is the world width of the surface under each vertex with snow (the
     twin of ``support.support_width``; -1 where unlimited or f_p = 0), else -1. ``kit``:
     gl.kit.Kit (its 1x1 framebuffer is bound: a headless context has none, and a draw needs
@@ -47,10 +49,22 @@ def gpu_vertex_snow(kit, gpu_scene, params, inputs, support: bool = False) -> li
         prog["u_support_tolerance"].value = sw.support_tolerance(extent, size, depth_range)
     out = []
     with ctx.scope(kit.bound()):  # the scope restores the previous binding
-        for mesh, vao in zip(gpu_scene.meshes, gpu_scene.vertex_arrays(prog, indexed=False)):
+        for i, mesh in enumerate(gpu_scene.meshes):
+            some = None if subsets is None else subsets[i]
+            count = mesh.vertices if some is None else len(some)
+            if count == 0:
+                out.append(np.zeros((0, 4), np.float32))
+                continue
             mesh.set_uniforms(prog)
-            buf = ctx.buffer(reserve=mesh.vertices * VALUES_BYTES)
-            vao.transform(buf, mode=moderngl.POINTS, vertices=mesh.vertices)
+            buf = ctx.buffer(reserve=count * VALUES_BYTES)
+            if some is None:
+                gpu_scene.vertex_array(i, prog, indexed=False).transform(buf, mode=moderngl.POINTS, vertices=count)
+            else:
+                points = ctx.buffer(np.ascontiguousarray(some, dtype=np.uint32).tobytes())
+                vao = gpu_scene.points_array(i, prog, points)
+                vao.transform(buf, mode=moderngl.POINTS, vertices=count)
+                vao.release()
+                points.release()
             out.append(np.frombuffer(buf.read(), dtype=np.float32).reshape(-1, 4).copy())
             buf.release()
     return out

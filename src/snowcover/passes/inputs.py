@@ -22,6 +22,7 @@ from ..noise import noise_volume
 from ..vertex_snow import depth_limits, from_values, limited, sun_visibility, vertex_snow
 from . import surface
 from .displace import gpu_vertex_snow
+from .reach import change_reach, map_texels, reached
 from .sun import gpu_sun_visibility
 from .sky import footprint, pack_ring, render_sky_map, ring_offsets, union
 
@@ -75,6 +76,9 @@ class PassInputs:
         self.kit = kit
         self.cache = ResourceCache()
         self._moving = {}         # per map ("sky", "sun"): (static layer's generation, texels) of the movers
+        self._changed = {}        # per map: (generation of the map last drawn over, texels redrawn or None: all)
+        self._made_snow = None    # (key, per mesh (n, 4) values) of the GPU's last per-vertex snow
+        self._texels = None       # (scene, map, movers; per still mesh (n, 2) texels of its vertices)
         self._offsets = None      # what the GPU's method-1 offsets were last written from
         self._control_ref = None  # the control array of the texture (keeps its id unique)
         self.kit.programs.on_evict(self._forget_program)
@@ -205,6 +209,7 @@ class PassInputs:
                 self._moving[slot] = (generation, now)
             else:
                 self._moving.pop(slot, None)
+            self._changed[slot] = (self.cache.generation[slot], restore)  # the map drawn over, and where
             return render_sky_map(self.kit, gpu, params.direction, params.map_size, fit_points=fit, reuse=old,
                                   only=moving if base is not None else None, base=base, restore=restore,
                                   view=None if base is None else base.view)
@@ -258,10 +263,12 @@ class PassInputs:
         sky = self.sky_map(scene, params, pose)
         ring, _ = self.ring(params, sky)
 
-        def make(old):
-            return self._vertex_snow(scene, params, control, pose, sky, ring)
-
         limits = resolve.thickness(scene, params) if _limited(params) else None
+        key = self.cache.key("vertex_snow", params, offsets=ring.tobytes(), limits=limits)
+
+        def make(old):
+            return self._vertex_snow(scene, params, control, pose, sky, ring, key, old)
+
         snow = self.cache.get("vertex_snow", make, params, offsets=ring.tobytes(), limits=limits)
         held = self.cache.generation["vertex_snow"]
         if self._offsets != held:  # (a snowfall's instant may have put its own there)
@@ -273,19 +280,32 @@ class PassInputs:
         """Something else (a snowfall's instant) wrote the GPU's offsets: ``what`` names it."""
         self._offsets = what
 
-    def _vertex_snow(self, scene, params, control, pose, sky, ring) -> list:
+    def _vertex_snow(self, scene, params, control, pose, sky, ring, key, old) -> list:
         limits = _limited(params)
         models = [None] * len(scene.meshes) if pose is None else pose.transforms
         widths = [None] * len(scene.meshes)
         measured = False  # whether the GPU measured the support widths
+        kept = [False] * len(scene.meshes)  # meshes whose snow the map's change cannot reach
         if params.vertex_snow == "gpu":
             inputs = self.surface(scene, params, control, pose)
             measured = limits and params.support == "width"
-            values = gpu_vertex_snow(self.kit, self.gpu_scene(scene, pose), params, inputs, support=measured)
-            snow = [from_values(m, v) for m, v in zip(scene.meshes, values)]
+            subsets = self._reached(scene, params, pose, sky, ring, key, old, measured)
+            values = gpu_vertex_snow(self.kit, self.gpu_scene(scene, pose), params, inputs, support=measured,
+                                     subsets=subsets)
+            if subsets is not None:  # the rest as they were, bit for bit
+                made = self._made_snow[1]
+                for k, some in enumerate(subsets):
+                    if some is not None:
+                        kept[k] = len(some) == 0
+                        full = made[k].copy()
+                        full[some] = values[k]
+                        values[k] = full
+            self._made_snow = (key, values)
+            snow = [old[k] if kept[k] else from_values(m, v) for k, (m, v) in enumerate(zip(scene.meshes, values))]
             if measured:
                 widths = [np.where(v[:, 3] < 0, np.inf, v[:, 3]).astype(np.float64) for v in values]
         else:
+            self._made_snow = None
             volume = noise_volume(params.seed, params.noise_size)
             reach, frequency = resolve.ring_reach(params, sky.view), resolve.noise_frequency(scene, params)
             snow = [vertex_snow(m, sky.data(), params, ring, reach, volume, frequency, control, model)
@@ -294,11 +314,32 @@ class PassInputs:
             # the GPU measured the support widths; the read-back path measures them on the CPU
             data = sky.data() if params.support == "width" and not measured else None
             thickness = resolve.thickness(scene, params)
-            snow = [limited(m, v, thickness, depth_limits(m, params, data, model, w, where=v.snow > 0))
-                    for m, v, model, w in zip(scene.meshes, snow, models, widths)]
+            snow = [v if kept[k] else limited(m, v, thickness, depth_limits(m, params, data, model, w, where=v.snow > 0))
+                    for k, (m, v, model, w) in enumerate(zip(scene.meshes, snow, models, widths))]
         return snow
+
+    def _reached(self, scene, params, pose, sky, ring, key, old, support: bool):
+        """Per mesh, the vertices whose per-vertex snow the map's last change can reach (None:
+        all of them; passes/reach.py), or None where everything is to be done: no per-vertex
+        snow made before from the map that was drawn over, or something else changed too."""
+        made = self._made_snow
+        changed = self._changed.get("sky")
+        if old is None or made is None or pose is None or changed is None or changed[1] is None:
+            return None
+        (fields, (_, control), inputs), (now_fields, (_, now_control), now_inputs) = made[0], key
+        if (fields, control, inputs) != (now_fields, now_control, now_inputs) or made[0][1][0] != changed[0]:
+            return None
+        view, moving = sky.view, tuple(t is not None for t in pose.transforms)
+        where = (id(scene), view.matrix.tobytes(), sky.size, moving)
+        held = self._texels
+        if held is None or held[0] != where:
+            held = self._texels = (where, [None if mv else map_texels(view, sky.size, m.positions)
+                                           for m, mv in zip(scene.meshes, moving)])
+        reach = change_reach(ring, view, sky.size, support)
+        return [None if texels is None else reached(texels, changed[1], reach) for texels in held[1]]
 
     def release(self) -> None:
         """Release every resource (the kit's own are the kit's)."""
         self.cache.release()
         self._moving, self._offsets, self._control_ref = {}, None, None
+        self._changed, self._made_snow, self._texels = {}, None, None
