@@ -132,6 +132,13 @@ def test_back_faces_of_closed_meshes_are_skipped_without_changing_a_pixel(render
         assert blob_gpu.may_cull(cam.eye, margin) and not ground_gpu.may_cull(cam.eye, margin)
         inside = blob_gpu.bounds.mean(axis=0)
         assert not blob_gpu.may_cull(inside, margin)
+        # a moved mesh is asked in its own space: culled from afar, not from where it now is
+        shift = np.eye(4)
+        shift[:3, 3] = (50.0, 0.0, 0.0)
+        gpu.set_pose([shift, None, None])
+        assert blob_gpu.may_cull(cam.eye, margin)
+        assert not blob_gpu.may_cull(inside + shift[:3, 3], margin)
+        assert blob_gpu.may_cull(inside, margin)  # where it stood is outside it now
     finally:
         gpu.release()
 

@@ -55,16 +55,19 @@ class GpuMesh:
     model: bytes = IDENTITY_MAT4     # object -> world, column-major float32 (set_pose)
     normal_matrix: bytes = IDENTITY_MAT3
     moved: bool = False              # a pose other than where the file put it
+    to_object: np.ndarray | None = None  # (4, 4) float64 world -> object of a moved mesh (rigid)
 
     def may_cull(self, eye, margin: float) -> bool:
         """Whether skipping back faces changes nothing seen from ``eye``: the mesh is
         closed and the eye is more than ``margin`` (world units: the near plane's reach,
         plus the snow's thickness when the mesh is displaced) outside its bounds, so every
         back face lies behind a front face."""
-        if not self.closed or self.moved:  # (the bounds are where the file put the mesh)
+        if not self.closed:
             return False
-        lo, hi = self.bounds
+        lo, hi = self.bounds  # (where the file put the mesh: a moved one is asked in its own space)
         e = np.asarray(eye, dtype=np.float64)
+        if self.moved:
+            e = self.to_object[:3, :3] @ e + self.to_object[:3, 3]
         return bool(np.any(e < lo - margin) or np.any(e > hi + margin))
 
     @property
@@ -123,13 +126,13 @@ class GpuScene:
             return
         for mesh, t in zip(self.meshes, transforms):
             if t is None:
-                mesh.model, mesh.normal_matrix, mesh.moved = IDENTITY_MAT4, IDENTITY_MAT3, False
+                mesh.model, mesh.normal_matrix, mesh.moved, mesh.to_object = IDENTITY_MAT4, IDENTITY_MAT3, False, None
             else:
                 t = np.asarray(t, dtype=np.float64)
                 normal = np.linalg.inv(t[:3, :3]).T  # (the rotation itself for a rigid move)
                 mesh.model = np.ascontiguousarray(t.T, dtype=np.float32).tobytes()
                 mesh.normal_matrix = np.ascontiguousarray(normal.T, dtype=np.float32).tobytes()
-                mesh.moved = True
+                mesh.moved, mesh.to_object = True, np.linalg.inv(t)
         self.pose_key = key
 
     def vertex_array(self, index: int, program: moderngl.Program, indexed: bool = True) -> moderngl.VertexArray:
