@@ -146,8 +146,8 @@ def test_coverage_follows_the_depth_that_lies_where_melt_has_acted(r):
 # --- state ------------------------------------------------------------------------------------------
 @pytest.mark.parametrize("turning", [True, False], ids=["sun turning", "sun held"])
 def test_a_state_saved_and_loaded_mid_melt_goes_on_exactly(r, tmp_path, turning):
-    """With a slab sliding by all along, so the sun map is drawn every step: whole while the
-    sun turns, from the still meshes' layer once a held sun has had two maps."""
+    """With a slab sliding by all along, so the sun map is drawn every step, from a layer of
+    the still meshes made again each time the sun has moved its width."""
     wall = Mesh(quad([[-3, 0, 0], [3, 0, 0], [3, 2, 0], [-3, 2, 0]], "w").positions,
                 np.array([[0, 2, 1], [0, 3, 2]]), name="wall", double_sided=True)
     slab = quad([[-0.5, 0.1, -2.0], [0.5, 0.1, -2.0], [0.5, 0.1, -1.0], [-0.5, 0.1, -1.0]], "slab")
@@ -160,7 +160,7 @@ def test_a_state_saved_and_loaded_mid_melt_goes_on_exactly(r, tmp_path, turning)
     made = r.inputs.cache.made["sun_static"]
     whole.run(r, 6.0)
     layers = r.inputs.cache.made["sun_static"] - made
-    assert (layers == 0) if turning else (layers >= 1)
+    assert (layers > 10) if turning else (layers == 1)
     half = Snowfall(scene, tl)
     half.run(r, 3.25)  # on the step grid: stopped between steps, not within one
     again = Snowfall.load(half.save(tmp_path / "melt.npz"), scene, tl)
@@ -169,7 +169,6 @@ def test_a_state_saved_and_loaded_mid_melt_goes_on_exactly(r, tmp_path, turning)
         for a, b in zip(getattr(whole.melt, name), getattr(again.melt, name)):
             np.testing.assert_array_equal(a, b)
     np.testing.assert_array_equal(whole.melt.sun_drawn, again.melt.sun_drawn)
-    assert whole.melt.maps == again.melt.maps
     assert float(whole.melt.melted[0].max()) > 0.0
 
 

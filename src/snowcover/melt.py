@@ -48,11 +48,6 @@ SUN_REDRAW_DEG = 0.53
 #: per vertex, so texels finer than the vertices buy nothing, and on llvmpipe a 2048² map
 #: costs two and a half times a 1024² one (docs/melt.md).
 SUN_MAP_SIZE = 1024
-#: With some meshes moving, the sun map drawn along one sun for the third time (and on)
-#: starts from a layer of the still meshes and redraws only where the movers are: drawing the
-#: layer and copying it costs more than one whole map, so a sun that moves every step or two
-#: draws whole maps.
-LAYER_FROM_MAP = 3
 #: The most a surface square to the sun can receive: the solar constant, W/m² (bounds G_h /
 #: sin e for a sun low over the horizon).
 SOLAR_CONSTANT_W_M2 = 1361.0
@@ -149,8 +144,7 @@ class MeltState:
     """What melted at every vertex of a snowfall's scene (per mesh, (n,) float64 each):
     ``lost`` depth, world units (metres); ``melted`` mm w.e.; ``sun`` the sun visibility in
     [0, 1] at the last step; ``sun_drawn`` (3,) the sun direction the sun map was last
-    drawn for (None before), held until the sun has moved sun_redraw_deg from it; ``maps``
-    how many steps' maps have been drawn along it (so a resumed run layers as the first did)."""
+    drawn for (None before), held until the sun has moved sun_redraw_deg from it."""
 
     ARRAYS = ("lost", "melted", "sun")
 
@@ -160,7 +154,6 @@ class MeltState:
         self.melted = [np.zeros(k) for k in sizes]
         self.sun = [np.zeros(k) for k in sizes]
         self.sun_drawn = None
-        self.maps = 0
 
     def _drawn_sun(self, sun: np.ndarray) -> np.ndarray:
         """The direction to draw the sun map for: the last one while the sun stays within
@@ -168,10 +161,8 @@ class MeltState:
         if self.sun_drawn is not None:
             cos = float(np.clip(np.dot(self.sun_drawn, sun), -1.0, 1.0))
             if math.degrees(math.acos(cos)) <= self.params.sun_redraw_deg:
-                self.maps += 1
                 return self.sun_drawn
         self.sun_drawn = np.asarray(sun, dtype=np.float64).copy()
-        self.maps = 1
         return self.sun_drawn
 
     def step(self, renderer, scene, snow_params, pose, weather, dt: float, depth: list, limit: list) -> None:
@@ -182,9 +173,8 @@ class MeltState:
         if weather.sun_up:
             drawn = self._drawn_sun(weather.sun)
             lit = snow_params.replace(map_size=self.params.sun_map_size)
-            layer = self.maps >= LAYER_FROM_MAP
             self.sun = [np.asarray(v, dtype=np.float64)
-                        for v in renderer.inputs.sun_visibility(scene, lit, pose, tuple(drawn), layer)]
+                        for v in renderer.inputs.sun_visibility(scene, lit, pose, tuple(drawn))]
         else:
             self.sun = [np.zeros(len(m.positions)) for m in scene.meshes]
         if not weather.air_c > self.params.threshold_c:
@@ -207,7 +197,7 @@ class MeltState:
         """The state as named arrays for a snowfall's .npz."""
         out = {f"melt_{name}_{k}": a for name in self.ARRAYS for k, a in enumerate(getattr(self, name))}
         if self.sun_drawn is not None:
-            out["melt_sun_drawn"], out["melt_maps"] = self.sun_drawn, np.array(self.maps)
+            out["melt_sun_drawn"] = self.sun_drawn
         return out
 
     def restore(self, data: dict) -> None:
@@ -216,4 +206,3 @@ class MeltState:
             setattr(self, name, [data[f"melt_{name}_{k}"].astype(np.float64) for k in range(len(self.lost))])
         drawn = data.get("melt_sun_drawn")
         self.sun_drawn = None if drawn is None else drawn.astype(np.float64)
-        self.maps = int(data["melt_maps"]) if drawn is not None else 0

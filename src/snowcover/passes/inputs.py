@@ -165,20 +165,19 @@ class PassInputs:
         return self._map("sky", scene, params, pose)
 
     @current
-    def sun_map(self, scene, params, pose, sun, layer: bool = False):
-        """A melt's sun map: the sky pass along the light of a sun towards ``sun`` (3,), a
-        unit world vector above the horizon, in a cache slot of its own; ``layer``: start
-        from a layer of the still meshes (worth it from the third map along one sun: the
-        caller, which knows how long the sun has held, says; see ``_map``)."""
-        return self._map("sun", scene, params.replace(direction=tuple(-float(c) for c in sun)), pose, layer)
+    def sun_map(self, scene, params, pose, sun):
+        """A melt's sun map: the sky pass (``sky_map``: with meshes moving, from a layer of
+        the still ones, made again when the sun has moved) along the light of a sun towards
+        ``sun`` (3,), a unit world vector above the horizon, in a cache slot of its own."""
+        return self._map("sun", scene, params.replace(direction=tuple(-float(c) for c in sun)), pose)
 
     @current
-    def sun_visibility(self, scene, params, pose, sun, layer: bool = False) -> list:
+    def sun_visibility(self, scene, params, pose, sun) -> list:
         """Per mesh (n,) float in [0, 1]: whether the sun towards ``sun`` reaches each
         vertex (the sun map's single test, no fall cone), on the GPU or from the read-back
         map as ``params.vertex_snow`` says (passes.sun, vertex_snow.sun_visibility)."""
         lit = params.replace(direction=tuple(-float(c) for c in sun))
-        sky = self.sun_map(scene, params, pose, sun, layer)
+        sky = self.sun_map(scene, params, pose, sun)
         models = [None] * len(scene.meshes) if pose is None else pose.transforms
 
         def make(old):
@@ -188,17 +187,17 @@ class PassInputs:
 
         return self.cache.get("sun_vertex", make, lit, pose=None if pose is None else pose.key)
 
-    def _map(self, slot: str, scene, params, pose, layer: bool = True):
-        """The sky pass of ``slot`` ("sky" or "sun"): with some meshes moving and ``layer``,
-        from the layer of the still meshes, redrawn only where the movers were or are; else
-        every mesh drawn (the same map to one depth step: the layer's copy rounds)."""
+    def _map(self, slot: str, scene, params, pose):
+        """The sky pass of ``slot`` ("sky" or "sun"): with some meshes moving, from the layer
+        of the still meshes (drawn once per direction), redrawn only where the movers were or
+        are; else every mesh drawn."""
         gpu = self.gpu_scene(scene, pose)
 
         def make(old):
             fit = None if pose is None else pose.sky_points
             moving = None if pose is None else [t is not None for t in pose.transforms]
             base = restore = None
-            layered = layer and moving is not None and any(moving) and not all(moving)
+            layered = moving is not None and any(moving) and not all(moving)
             if layered:
                 base = self._static_layer(slot, gpu, params, pose, moving)
                 now = footprint(base.view, moving_corners(scene, pose), params.map_size)
@@ -215,7 +214,7 @@ class PassInputs:
                                   view=None if base is None else base.view)
 
         key = None if pose is None else pose.key
-        return self.cache.get(slot, make, params, pose=key if slot == "sky" else (key, layer))
+        return self.cache.get(slot, make, params, pose=key)
 
     def _static_layer(self, slot, gpu, params, pose, moving):
         def make(old):
