@@ -166,6 +166,11 @@ def weld_offsets(positions: np.ndarray, normals: np.ndarray, snow: np.ndarray, g
     if group is None:
         _, group = weld(positions)
     count = group.max() + 1 if len(group) else 0
+    if count == len(group):  # no two vertices share a position: each is its own group
+        weighted = normals * snow[:, None]  # (the same arithmetic as below, without the gathering)
+        length = np.linalg.norm(weighted, axis=1, keepdims=True)
+        direction = np.where(length > 1e-12, weighted / np.maximum(length, 1e-12), 0.0)
+        return (direction * np.maximum(snow, 0.0)[:, None]).astype(np.float32)
     amount = np.zeros(count)
     np.maximum.at(amount, group, snow)
     weighted = normals * snow[:, None]
