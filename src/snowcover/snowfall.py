@@ -61,11 +61,15 @@ class Pose:
 
     transforms: tuple
     sky_points: np.ndarray | None = field(default=None, compare=False, repr=False)
+    #: hash of sky_points' bytes, when the maker knows it (a snowfall's are the same all along)
+    points_hash: int | None = field(default=None, compare=False, repr=False)
 
     @property
     def key(self):
         """A hashable key of the pose (for the renderer's caches)."""
-        points = None if self.sky_points is None else hash(np.ascontiguousarray(self.sky_points).tobytes())
+        points = self.points_hash
+        if points is None and self.sky_points is not None:
+            points = hash(np.ascontiguousarray(self.sky_points).tobytes())
         return (tuple(None if t is None else np.asarray(t, np.float64).tobytes() for t in self.transforms), points)
 
     @property
@@ -122,6 +126,7 @@ class Snowfall:
         self.params = params or SnowParams()
         self.t = 0.0
         self._sky_points = _swept_points(scene, timeline)
+        self._points_hash = None if self._sky_points is None else hash(self._sky_points.tobytes())
         n = [len(m.positions) for m in scene.meshes]
         self.closed = [np.zeros(k) for k in n]
         self.start = [np.zeros(k) for k in n]
@@ -169,7 +174,7 @@ class Snowfall:
 
     def posed(self, t: float):
         """(Pose, direction) of the scene at ``t`` hours."""
-        return (Pose(tuple(self.timeline.transforms(self.scene, t)), self._sky_points),
+        return (Pose(tuple(self.timeline.transforms(self.scene, t)), self._sky_points, self._points_hash),
                 self.timeline.direction(t, self.params.direction))
 
     def instant(self) -> Instant:
