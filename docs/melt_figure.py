@@ -93,7 +93,7 @@ def main():
     Image.fromarray(np.hstack(panels)).save(IMAGES / "melt_roof.png")
     r.resize((320, 220))
     animate(s, IMAGES / "melt_day.gif", r, params, timeline, frames=22, fps=6,
-            orbit={"azimuth": 150.0, "elevation": 32.0})  # from the north-east: the wall's shadow
+            orbit={"azimuth": -35.0, "elevation": 32.0})  # from the south-west: the south roof goes bare
     depth = [float(d.mean()) for d in fall.depth()]
     print("mean depth left, m: " + ", ".join(f"{m.name} {d:.3f}" for m, d in zip(s.meshes, depth)))
     r.release()
