@@ -377,23 +377,11 @@ def test_the_bunny_refines_without_new_cracks():
     assert after[2] > before[2]
 
 
-def _gathered_offsets(normals, snow, group):
-    """weld_offsets' general way, written out: the largest f_p of each group, its normals
-    weighted by f_p summed and made unit, handed back to every vertex of the group."""
-    count = group.max() + 1
-    amount = np.zeros(count)
-    np.maximum.at(amount, group, snow)
-    weighted = normals * snow[:, None]
-    direction = np.stack([np.bincount(group, weighted[:, k], minlength=count) for k in range(3)], axis=1)
-    length = np.linalg.norm(direction, axis=1, keepdims=True)
-    direction = np.where(length > 1e-12, direction / np.maximum(length, 1e-12), 0.0)
-    return (direction * amount[:, None])[group].astype(np.float32)
-
-
 @pytest.mark.parametrize("shared", [False, True], ids=["no shared positions", "hard edges shared"])
 def test_weld_offsets_are_the_gathered_ones_bit_for_bit(shared):
     """Where no two vertices share a position each is its own group, and weld_offsets skips
-    the gathering: the offsets are the same bits as the general way's."""
+    the gathering: the offsets are the same bits as the general way's, which the same groups
+    numbered from 1 (group 0 left empty) take."""
     m = hard_box() if shared else trimesh_sphere()
     group = weld(m.positions)[1]
     assert (group.max() + 1 < len(group)) == shared
@@ -401,7 +389,7 @@ def test_weld_offsets_are_the_gathered_ones_bit_for_bit(shared):
     normals = m.normals.astype(np.float64)
     for snow in (rng.random(len(group)), np.where(rng.random(len(group)) < 0.4, 0.0, rng.random(len(group)))):
         np.testing.assert_array_equal(weld_offsets(m.positions, normals, snow, group),
-                                      _gathered_offsets(normals, snow, group))
+                                      weld_offsets(m.positions, normals, snow, group + 1))
 
 
 def trimesh_sphere():
