@@ -154,6 +154,15 @@ class MeltState:
         self.melted = [np.zeros(k) for k in sizes]
         self.sun = [np.zeros(k) for k in sizes]
         self.sun_drawn = None
+        self._still_normals = {}  # per mesh index: world_normals of a mesh where the file put it
+
+    def _normals(self, k: int, mesh, model) -> np.ndarray:
+        """world_normals of mesh ``k``, kept for a mesh that stays (the same every step)."""
+        if model is not None:
+            return world_normals(mesh, model)
+        if k not in self._still_normals:
+            self._still_normals[k] = world_normals(mesh, None)
+        return self._still_normals[k]
 
     def _drawn_sun(self, sun: np.ndarray) -> np.ndarray:
         """The direction to draw the sun map for: the last one while the sun stays within
@@ -180,7 +189,7 @@ class MeltState:
         if not weather.air_c > self.params.threshold_c:
             return
         for k, (mesh, model) in enumerate(zip(scene.meshes, transforms)):
-            g = radiation(world_normals(mesh, model), weather, self.sun[k]) if self.params.model == "etim" else 0.0
+            g = radiation(self._normals(k, mesh, model), weather, self.sun[k]) if self.params.model == "etim" else 0.0
             loss = self.params.depth_m(self.params.rate(weather.air_c, g * np.ones(len(mesh.positions)))) * dt
             fallen = np.asarray(depth[k], dtype=np.float64)
             room = np.inf if limit[k] is None else limit[k]

@@ -144,9 +144,10 @@ class Snowfall:
             self.melt = MeltState(timeline.melt, n)
 
     # --- the state ---------------------------------------------------------------------------
-    def exposure_time(self) -> list:
-        """Per mesh: (n,) float64 A of every vertex now, hours (the snow that fell)."""
-        w = self.timeline.snow_hours(self.t)
+    def exposure_time(self, t: float | None = None) -> list:
+        """Per mesh: (n,) float64 A of every vertex now (or at ``t`` hours, within the
+        current epochs), hours: the snow that fell."""
+        w = self.timeline.snow_hours(self.t if t is None else t)
         return [c + f * (w - s) for c, f, s in zip(self.closed, self.fp, self.start)]
 
     def lying(self) -> list:
@@ -234,8 +235,7 @@ class Snowfall:
             return
         end = self.t + dt
         pose, _ = self.posed(end)
-        w = self.timeline.snow_hours(end)
-        fallen = [self.timeline.rate_m_per_h * (c + f * (w - s)) for c, f, s in zip(self.closed, self.fp, self.start)]
+        fallen = [self.timeline.rate_m_per_h * a for a in self.exposure_time(end)]
         self.melt.step(renderer, self.scene, self.params, pose, self.timeline.weather_at(end), dt, fallen, self.limit)
 
     #: Times this close to a step boundary count as on it, hours.

@@ -208,9 +208,9 @@ class Timeline:
 
     def weather_at(self, t: float):
         """The weather at ``t`` hours (weather.WeatherNow; weather.py's defaults without a track)."""
-        from .weather import Weather
+        from .weather import CALM
 
-        return (self.weather or Weather.read({"keys": [{"t_h": 0.0}]})).at(t)
+        return (self.weather or CALM).at(t)
 
     def snow_hours(self, t: float) -> float:
         """W(t) = ∫ r(u) / r du from 0 to ``t``: the exposure-time a point open all along has

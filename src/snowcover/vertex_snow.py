@@ -217,11 +217,18 @@ def sun_visibility(mesh, sky: SkyData, params, model=None) -> np.ndarray:
     """(n,) float64: 1 where the sun map ``sky`` (the sky pass drawn along the sun's light,
     ``params.direction``) sees a vertex of ``mesh`` in its pose ``model``, else 0: the
     map's single test with its biases, no fall cone (the sun is a point, not a cone)."""
+    world, normals = posed(mesh, model)
+    return exposure_share(sky, sky_coordinates(sky, world), normals, np.zeros((0, 2), np.int32), params, 0.0)
+
+
+def posed(mesh, model=None) -> tuple[np.ndarray, np.ndarray]:
+    """(n, 3) float64 world positions and (n, 3) normals (not renormalised) of ``mesh`` in
+    its pose ``model`` ((4, 4) rigid, or None: where the file put it)."""
     world, normals = mesh.positions.astype(np.float64), mesh.normals.astype(np.float64)
     if model is not None:
         m = np.asarray(model, dtype=np.float64)
-        world, normals = world @ m[:3, :3].T + m[:3, 3], normals @ m[:3, :3].T
-    return exposure_share(sky, sky_coordinates(sky, world), normals, np.zeros((0, 2), np.int32), params, 0.0)
+        world, normals = world @ m[:3, :3].T + m[:3, 3], normals @ np.linalg.inv(m[:3, :3])
+    return world, normals
 
 
 def depth_limits(mesh, params, sky: SkyData | None, model=None, width=None, where=None) -> np.ndarray | None:
@@ -235,10 +242,7 @@ def depth_limits(mesh, params, sky: SkyData | None, model=None, width=None, wher
 
     if params.slide != "repose" and params.support != "width":
         return None
-    world, normals = mesh.positions.astype(np.float64), mesh.normals.astype(np.float64)
-    if model is not None:
-        m = np.asarray(model, dtype=np.float64)
-        world, normals = world @ m[:3, :3].T + m[:3, 3], normals @ np.linalg.inv(m[:3, :3])
+    world, normals = posed(mesh, model)
     up = -np.asarray(params.direction, dtype=np.float64)
     limit = np.full(len(world), np.inf)
     if params.slide == "repose":

@@ -170,3 +170,7 @@ def _time(v, j: int) -> dt.time:
         return dt.time.fromisoformat(str(v)).replace(tzinfo=None)
     except ValueError:
         raise ParamError(f"weather: key {j}: time must be a time of day such as 07:30:00, not {v!r}") from None
+
+
+#: The weather of a timeline without a [[weather]] track: every field at its default.
+CALM = Weather.read({"keys": [{"t_h": 0.0}]})

@@ -1,10 +1,11 @@
 """What every pass reads besides the camera, made on demand and cached by what it reads.
 
 The scene on the GPU, the occlusion map (with a snowfall's layer of the meshes that stay),
-a melt's sun map (the same pass along the sun) and each vertex's sun, the §6 packed ring, the noise volume, the §4.3 cube map, the control map's texture and
-method 1's per-vertex snow: each is a resource of gl/resources.py, whose key is derived
-from the SnowParams fields that name it and from its inputs, and each is made here by one
-small maker from the passes. ``surface()`` gathers them for a draw (passes.surface's
+a melt's sun map (the same pass along the sun) and each vertex's sun, the §6 packed ring,
+the noise volume, the §4.3 cube map, the control map's texture and method 1's per-vertex
+snow: each is a resource of gl/resources.py, whose key is derived from the SnowParams
+fields that name it and from its inputs, and each is made here by one small maker from the
+passes. ``surface()`` gathers them for a draw (passes.surface's
 SurfaceInputs). Handed a kit; knows no renderer.
 """
 

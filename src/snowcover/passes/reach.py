@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import support as sw
+from ..skydata import sky_coordinates
 
 #: Texels added to every reach: the vertex's own texel is found by truncation, and a
 #: rectangle is already a texel wider on every side (sky.footprint).
@@ -31,10 +32,9 @@ def change_reach(ring: np.ndarray, view, size: int, support: bool) -> int:
 
 
 def map_texels(view, size: int, positions: np.ndarray) -> np.ndarray:
-    """(n, 2) float64: where world points ``positions`` (n, 3) fall in a size² map, texels."""
-    p = np.asarray(positions, dtype=np.float64)
-    clip = view.matrix[:3, :3] @ np.ascontiguousarray(p.T) + view.matrix[:3, 3:4]
-    return ((clip[:2] * 0.5 + 0.5) * size).T
+    """(n, 2) float64: where world points ``positions`` (n, 3) fall in a size² map (its
+    projection ``view``: a SkyView), texels."""
+    return sky_coordinates(view, positions)[:, :2] * size
 
 
 def reached(texels: np.ndarray, rect: tuple, reach: int) -> np.ndarray:
