@@ -2,6 +2,7 @@
 normalisation cube map, deferred shading, the 8-bit image path, back-face culling."""
 
 import numpy as np
+import trimesh
 import pytest
 
 from helpers import paper_surface as P, render
@@ -68,9 +69,13 @@ def test_the_fast_image_path_matches_the_full_frame(renderer):
 @pytest.mark.parametrize("displacement", ["method1", "off"])
 def test_deferred_shading_matches_the_forward_pass(renderer, displacement):
     """The same equations, once per pixel instead of once per fragment: equal but for
-    rounding, and for dE on the one-pixel seams where a pixel's neighbour is another surface,
+    rounding; for dE on the one-pixel seams where a pixel's neighbour is another surface,
     and where f_e changes from pixel to pixel (forward takes d(f_e) over a triangle's quad,
-    its helper lanes extended over the triangle's plane; deferred over the screen's)."""
+    its helper lanes extended over the triangle's plane; deferred over the screen's); and
+    for the paper's receiver slope, which deferred shading takes between neighbouring pixels
+    of one surface (across a triangle's edge, a secant of the surface), so that a ring
+    sample near the receiver's plane may turn: 2.5 % of f_e values here (one sample of nine),
+    and a fifth of that of f_p (validate's agreement with rays is unchanged: docs/benchmarks.md)."""
     scene = demo_scene()
     renderer.resize((320, 240))
     cam = Camera.orbit(scene, aspect=320 / 240)
@@ -78,9 +83,11 @@ def test_deferred_shading_matches_the_forward_pass(renderer, displacement):
     dfr = renderer.render(scene, cam, P(displacement=displacement, shading="deferred"))
     assert np.array_equal(fwd.mask, dfr.mask) and fwd.mask.sum() > 15000
     m = fwd.mask
-    for a, b in ((fwd.snow, dfr.snow), (fwd.exposure, dfr.exposure), (fwd.inclination, dfr.inclination)):
+    for a, b, turned in ((fwd.snow, dfr.snow, 0.01), (fwd.exposure, dfr.exposure, 0.04),
+                         (fwd.inclination, dfr.inclination, 0.0)):
         err = np.abs(a - b)[m]
-        assert np.percentile(err, 99.9) < 2e-3 and err.mean() < 1e-4
+        assert np.mean(err > 2e-3) <= turned and err.mean() < 0.01
+        assert np.percentile(err, 97) < 2e-3
     np.testing.assert_array_equal(fwd.position, dfr.position)
     np.testing.assert_array_equal(fwd.normal, dfr.normal)
     np.testing.assert_array_equal(fwd.thickness, dfr.thickness)
@@ -90,6 +97,36 @@ def test_deferred_shading_matches_the_forward_pass(renderer, displacement):
     assert colour.mean() < 8e-3 and np.mean(colour > 0.02) < 0.04
     # deferred shading skips pixels where nothing was drawn
     np.testing.assert_array_equal(dfr.color[~m], fwd.color[~m])
+
+
+def test_the_deferred_slope_is_not_taken_across_a_silhouette(renderer):
+    """The paper's slope from screen derivatives, taken in the resolve between neighbouring
+    pixels, must not run from a box's face to the floor seen past its edge: an open, flat
+    floor, part of one mesh with a box standing well clear of it in front of the camera,
+    stays fully exposed right up to the box's silhouette."""
+    floor = trimesh.creation.box(extents=(2.0, 0.02, 2.0))
+    floor.apply_translation((0.0, -0.01, 0.0))
+    post = trimesh.creation.box(extents=(0.3, 1.5, 0.3))
+    post.apply_translation((0.0, 0.75, 2.2))    # 1.05 m in front of the floor's edge, on nothing
+    both = trimesh.util.concatenate([floor, post])
+    scene = Scene([Mesh(np.asarray(both.vertices, np.float32), np.asarray(both.faces, np.uint32), name="one")])
+    renderer.resize((240, 180))
+    cam = Camera(eye=(0.0, 1.4, 5.0), target=(0.0, 0.3, 0.0))
+    params = SnowParams(exposure_noise=0.0, displacement="off")
+    assert params.slope_bias == "derivatives" and params.shading == "deferred"
+    frame = renderer.render(scene, cam, params)
+    top = frame.mask & (np.abs(frame.position[..., 1]) < 1e-4) & (np.abs(frame.position[..., 2]) < 0.9)
+    top &= np.abs(frame.position[..., 0]) < 0.9
+    post = frame.mask & (frame.position[..., 2] > 2.0)
+    near = np.zeros_like(post)  # floor pixels with a pixel of the post beside them
+    for axis in (0, 1):
+        for shift in (-1, 1):
+            near |= np.roll(post, shift, axis=axis)
+    edge = top & near
+    assert top.sum() > 1000 and edge.sum() > 20
+    assert np.all(frame.exposure[top] == 1.0)
+    forward = renderer.render(scene, cam, params.replace(shading="forward"))
+    assert np.all(forward.exposure[top] == 1.0)
 
 
 # --- back-face culling ---------------------------------------------------------------------------

@@ -1,9 +1,10 @@
 """Deferred shading: a geometry pass into the G-buffer, then one full-screen resolve.
 
-The geometry pass (gbuffer.glsl) stores each pixel's surface point, normal, receiver
-slope and albedo (with intermediates, straight into the position and normal targets too);
-the resolve (resolve.glsl) evaluates the snow once per covered pixel, with the same
-equations as the forward pass (snow_terms.glsl). A snowfall's G-buffer also holds the
+The geometry pass (gbuffer.glsl) stores each pixel's surface point, normal and albedo
+(with intermediates, straight into the position and normal targets too); the resolve
+(resolve.glsl) evaluates the snow once per covered pixel, with the same equations as the
+forward pass (snow_terms.glsl). The paper's receiver slope from screen derivatives is taken
+there between a pixel and its quad neighbours, where they lie on one surface. A snowfall's G-buffer also holds the
 object-space point and residual.
 """
 

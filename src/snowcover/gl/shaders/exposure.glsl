@@ -74,11 +74,21 @@ vec2 normal_slope(vec3 normal) {
     return n.xy * u_sky_depth_per_view / nz * sign(n.z + 1e-9);
 }
 
+vec2 slope_from_derivatives(vec3 dx, vec3 dy, vec3 normal);
+
 // Receiver depth change per uv unit: d(depth)/d(u, v).
 vec2 receiver_slope(vec3 sky, vec3 normal) {
 #if SLOPE_FROM_DERIVATIVES
     // The paper's way: screen-space derivatives of the map coordinates.
-    vec3 dx = dFdx(sky), dy = dFdy(sky);
+    return slope_from_derivatives(dFdx(sky), dFdy(sky), normal);
+#else
+    return clamp(normal_slope(normal), -MAX_SLOPE_DEPTH_PER_UV, MAX_SLOPE_DEPTH_PER_UV);
+#endif
+}
+
+// The receiver's slope d(depth)/d(u, v) from screen derivatives dx, dy of its map
+// coordinates (clamped), the normal's where the sky sees the face edge-on.
+vec2 slope_from_derivatives(vec3 dx, vec3 dy, vec3 normal) {
     mat2 j = mat2(dx.xy, dy.xy);           // columns: d(uv)/dx, d(uv)/dy
     float det = determinant(j);
     vec2 g = abs(det) > 1e-12 ? vec2(dx.z, dy.z) * inverse(j) : vec2(0.0);
@@ -88,9 +98,6 @@ vec2 receiver_slope(vec3 sky, vec3 normal) {
     if (u_receiver_plane != 0
         && det * det <= EDGE_ON_SINE * EDGE_ON_SINE * dot(dx.xy, dx.xy) * dot(dy.xy, dy.xy))
         g = normal_slope(normal);
-#endif
-#else
-    vec2 g = normal_slope(normal);
 #endif
     return clamp(g, -MAX_SLOPE_DEPTH_PER_UV, MAX_SLOPE_DEPTH_PER_UV);
 }

@@ -9,12 +9,13 @@
 
 #if defined FRAGMENT_SHADER
 
-#include "exposure.glsl"
 
 layout(location = 0) out vec4 out_base;      // point on the surface (world xyz); coverage: mesh index + 1 (0: none)
-// x: octahedral unit normal, 16 bits a number; y, z: receiver slope (float bits);
-// w: square root of the linear albedo, 8 bits a channel; bit 24: unlit; bits 25-31: the mesh's index mod 128
-layout(location = 1) out uvec4 out_surface;
+// x: octahedral unit normal, 16 bits a number; y: square root of the linear albedo, 8 bits
+// a channel; bit 24: unlit; bits 25-31: the mesh's index mod 128. (The receiver slope is
+// the resolve's: from the normal, or from the screen derivatives of this surface point
+// between pixels of one surface. Taken here, it cost a fifth of this pass on llvmpipe.)
+layout(location = 1) out uvec2 out_surface;
 #if WRITE_AOVS
 layout(location = 2) out vec4 out_position;  // world xyz, view depth
 layout(location = 3) out vec4 out_normal;    // world unit normal, snow thickness
@@ -31,11 +32,8 @@ layout(location = 2) out vec4 out_object;
 void main() {
     vec4 albedo = material();
     vec3 n = shading_normal();
-    // the slope is taken here, where screen derivatives run along this triangle's plane
-    vec3 sky = sky_coordinates(v_base);
-    vec2 slope = receiver_slope(sky, n);
     out_base = vec4(v_base, float(u_mesh_index + 1u));  // exact in float32 below 2^24 meshes
-    out_surface = uvec4(pack_snorm16x2(oct_encode(n)), floatBitsToUint(slope),
+    out_surface = uvec2(pack_snorm16x2(oct_encode(n)),
                         pack_unorm8x4(vec4(sqrt(albedo.rgb), 0.0)) | (u_unlit ? 1u << 24u : 0u)
                         | ((u_mesh_index & 0x7Fu) << 25u));
 #if WRITE_AOVS

@@ -3,7 +3,10 @@
 // of gbuffer.glsl, drawn as one full-screen triangle at the far plane with the depth test
 // "greater", so pixels where nothing was drawn are skipped by the early depth test.
 // Why: meshes of a few pixels per triangle waste most of a CPU's (or GPU's) shading lanes
-// on the edges of triangles; here every lane is a pixel. Same equations as surface.glsl.
+// on the edges of triangles; here every lane is a pixel. Same equations as surface.glsl;
+// the paper's receiver slope (slope_bias = derivatives) comes from the screen derivatives
+// of the map coordinates between this pixel and its quad neighbours, as the forward pass
+// takes them within a triangle, and from the normal where a neighbour is another surface.
 // Defines: WRITE_AOVS 1: also write the snow target (f_p, f_e, f_inc, coverage).
 #ifndef WRITE_AOVS
 #define WRITE_AOVS 1
@@ -11,10 +14,11 @@
 #ifndef TIMELINE
 #define TIMELINE 0                   // 1: a snowfall's coverage (surface_common.glsl)
 #endif
-// A screen derivative of f_e is kept only between pixels of one surface: the same mesh,
-// the neighbour within this sine of the pixel's tangent plane, and no farther than this
-// many pixel footprints (a footprint widened as the surface turns from the eye, down to
-// a cosine of MIN_VIEW_COSINE). Elsewhere dE is 0.
+// A screen derivative (of f_e; of the map coordinates for the slope) is kept only
+// between pixels of one surface: the same mesh, the neighbour within this sine of the
+// pixel's tangent plane, and no farther than this many pixel footprints (a footprint
+// widened as the surface turns from the eye, down to a cosine of MIN_VIEW_COSINE).
+// Elsewhere dE is 0, and the slope the normal's.
 #define SAME_SURFACE_SINE 0.5
 #define SAME_SURFACE_FOOTPRINTS 4.0
 #define MIN_VIEW_COSINE 0.05
@@ -24,7 +28,7 @@ uniform vec2 u_viewport;             // image size, pixels
 uniform vec3 u_eye;                  // camera position, world
 uniform float u_pixel_angle;         // world size of a pixel per unit of distance from the eye
 uniform sampler2D u_gbuffer_base;    // surface point xyz, coverage (mesh index + 1; 0: none)
-uniform usampler2D u_gbuffer_surface; // packed normal, slope, albedo (gbuffer.glsl)
+uniform usampler2D u_gbuffer_surface; // packed normal, albedo (and slope) (gbuffer.glsl)
 #if TIMELINE
 uniform sampler2D u_gbuffer_object;  // the point in its mesh's own space, R / τ
 #endif
@@ -51,15 +55,15 @@ layout(location = 0) out vec4 out_color;     // linear RGB, coverage
 layout(location = 1) out vec4 out_snow;      // f_p, f_e, f_inc, coverage (mesh index + 1)
 #endif
 
-// The screen derivative d(f_e) along one axis, or 0 where the neighbour in the pixel
-// quad is not on this surface (background, another mesh, or a jump across a silhouette).
-// dbase, dcoverage, dmesh: the derivatives of the surface point, the coverage and the
-// mesh index; footprint: the largest in-plane step one pixel may make, world units.
-float surface_derivative(float dfe, vec3 dbase, float dcoverage, float dmesh, vec3 n, float footprint) {
+// Whether the neighbour in the pixel quad along one axis is on this surface (not the
+// background, another mesh, or a jump across a silhouette), so that screen derivatives
+// along that axis hold. dbase, dcoverage, dmesh: the derivatives of the surface point, the
+// coverage and the mesh index; footprint: the largest in-plane step one pixel may make,
+// world units.
+bool same_surface(vec3 dbase, float dcoverage, float dmesh, vec3 n, float footprint) {
     float step = length(dbase);
-    bool same = dcoverage == 0.0 && dmesh == 0.0 && abs(dot(dbase, n)) <= SAME_SURFACE_SINE * step
-                && step <= footprint;
-    return same ? dfe : 0.0;
+    return dcoverage == 0.0 && dmesh == 0.0 && abs(dot(dbase, n)) <= SAME_SURFACE_SINE * step
+           && step <= footprint;
 }
 
 void main() {
@@ -68,15 +72,29 @@ void main() {
     vec4 base = texelFetch(u_gbuffer_base, px, 0);
     uvec4 surface = texelFetch(u_gbuffer_surface, px, 0);
     vec3 n = oct_decode(unpack_snorm16x2(surface.x));
-    vec2 slope = uintBitsToFloat(surface.yz);
-    vec3 albedo = unpack_unorm8x4(surface.w).rgb;
-    float mesh = float(surface.w >> 25u);          // the mesh's index mod 128
-    bool unlit = ((surface.w >> 24u) & 1u) == 1u;
+    vec3 albedo = unpack_unorm8x4(surface.y).rgb;
+    float mesh = float(surface.y >> 25u);          // the mesh's index mod 128
+    bool unlit = ((surface.y >> 24u) & 1u) == 1u;
     vec3 sky = sky_coordinates(base.xyz);
     // towards the eye along this pixel's ray (as v_world lies on it in the forward pass)
     vec2 ndc = gl_FragCoord.xy / u_viewport * 2.0 - 1.0;
     vec4 near = u_inverse_view_proj * vec4(ndc, -1.0, 1.0);  // the ray's point on the near plane
     vec3 view_dir = NORMALIZE(u_eye - near.xyz / near.w);
+    float footprint = SAME_SURFACE_FOOTPRINTS * u_pixel_angle * distance(u_eye, base.xyz)
+                      / max(abs(dot(n, view_dir)), MIN_VIEW_COSINE);
+    vec3 dbase_x = dFdx(base.xyz), dbase_y = dFdy(base.xyz);
+    float dcov_x = dFdx(base.w), dcov_y = dFdy(base.w), dmesh_x = dFdx(mesh), dmesh_y = dFdy(mesh);
+    bool same_x = same_surface(dbase_x, dcov_x, dmesh_x, n, footprint);
+    bool same_y = same_surface(dbase_y, dcov_y, dmesh_y, n, footprint);
+#if SLOPE_FROM_DERIVATIVES
+    // the paper's slope from the map coordinates' screen derivatives, taken between this
+    // pixel and its quad neighbours where both lie on this surface; else the normal's
+    vec3 dsky_x = dFdx(sky), dsky_y = dFdy(sky);
+    vec2 slope = same_x && same_y ? slope_from_derivatives(dsky_x, dsky_y, n)
+                                  : clamp(normal_slope(n), -MAX_SLOPE_DEPTH_PER_UV, MAX_SLOPE_DEPTH_PER_UV);
+#else
+    vec2 slope = receiver_slope(sky, n);           // from the normal
+#endif
     vec3 lit = unlit ? albedo * albedo : surface_color(albedo * albedo, n);  // stored as its square root
 
     vec3 noise_a, noise_b;
@@ -87,10 +105,8 @@ void main() {
     vec3 f = snow_terms(base.xyz, sky, n, slope, noise_a, noise_b);
 #endif
     float fe = f.x, finc = f.y, fp = f.z;
-    float footprint = SAME_SURFACE_FOOTPRINTS * u_pixel_angle * distance(u_eye, base.xyz)
-                      / max(abs(dot(n, view_dir)), MIN_VIEW_COSINE);
-    vec2 dfe = vec2(surface_derivative(dFdx(fe), dFdx(base.xyz), dFdx(base.w), dFdx(mesh), n, footprint),
-                    surface_derivative(dFdy(fe), dFdy(base.xyz), dFdy(base.w), dFdy(mesh), n, footprint));
+    float dfe_x = dFdx(fe), dfe_y = dFdy(fe);
+    vec2 dfe = vec2(same_x ? dfe_x : 0.0, same_y ? dfe_y : 0.0);
     vec3 snow = snow_color(n, view_dir, dfe, vector_noise(noise_a), vector_noise(noise_b));
 #if TIMELINE
     float hours = exposure_time(fp, object.w);
