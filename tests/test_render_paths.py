@@ -69,13 +69,12 @@ def test_the_fast_image_path_matches_the_full_frame(renderer):
 @pytest.mark.parametrize("displacement", ["method1", "off"])
 def test_deferred_shading_matches_the_forward_pass(renderer, displacement):
     """The same equations, once per pixel instead of once per fragment: equal but for
-    rounding; for dE on the one-pixel seams where a pixel's neighbour is another surface,
+    rounding, and for dE on the one-pixel seams where a pixel's neighbour is another surface,
     and where f_e changes from pixel to pixel (forward takes d(f_e) over a triangle's quad,
-    its helper lanes extended over the triangle's plane; deferred over the screen's); and
-    for the paper's receiver slope, which deferred shading takes between neighbouring pixels
-    of one surface (across a triangle's edge, a secant of the surface), so that a ring
-    sample near the receiver's plane may turn: 2.5 % of f_e values here (one sample of nine),
-    and a fifth of that of f_p (validate's agreement with rays is unchanged: docs/benchmarks.md)."""
+    its helper lanes extended over the triangle's plane; deferred over the screen's). The
+    paper's receiver slope is the same plane (deferred keeps the face's normal that the
+    derivatives span); only on faces the sky sees edge-on, where no snow lies (f_inc = 0),
+    may f_e differ, each way's slope there being rounding."""
     scene = demo_scene()
     renderer.resize((320, 240))
     cam = Camera.orbit(scene, aspect=320 / 240)
@@ -83,11 +82,12 @@ def test_deferred_shading_matches_the_forward_pass(renderer, displacement):
     dfr = renderer.render(scene, cam, P(displacement=displacement, shading="deferred"))
     assert np.array_equal(fwd.mask, dfr.mask) and fwd.mask.sum() > 15000
     m = fwd.mask
-    for a, b, turned in ((fwd.snow, dfr.snow, 0.01), (fwd.exposure, dfr.exposure, 0.04),
-                         (fwd.inclination, dfr.inclination, 0.0)):
-        err = np.abs(a - b)[m]
-        assert np.mean(err > 2e-3) <= turned and err.mean() < 0.01
-        assert np.percentile(err, 97) < 2e-3
+    lies = m & (fwd.inclination > 0)
+    assert lies.sum() > 0.5 * m.sum()
+    for a, b, where in ((fwd.snow, dfr.snow, m), (fwd.exposure, dfr.exposure, lies),
+                        (fwd.inclination, dfr.inclination, m)):
+        err = np.abs(a - b)[where]
+        assert np.percentile(err, 99.9) < 2e-3 and err.mean() < 1e-4
     np.testing.assert_array_equal(fwd.position, dfr.position)
     np.testing.assert_array_equal(fwd.normal, dfr.normal)
     np.testing.assert_array_equal(fwd.thickness, dfr.thickness)
@@ -100,8 +100,9 @@ def test_deferred_shading_matches_the_forward_pass(renderer, displacement):
 
 
 def test_the_deferred_slope_is_not_taken_across_a_silhouette(renderer):
-    """The paper's slope from screen derivatives, taken in the resolve between neighbouring
-    pixels, must not run from a box's face to the floor seen past its edge: an open, flat
+    """The paper's slope from screen derivatives, which deferred shading stores as the plane
+    they span within the triangle, must not run from a box's face to the floor seen past
+    its edge (as derivatives taken in the resolve, between pixels, would): an open, flat
     floor, part of one mesh with a box standing well clear of it in front of the camera,
     stays fully exposed right up to the box's silhouette."""
     floor = trimesh.creation.box(extents=(2.0, 0.02, 2.0))

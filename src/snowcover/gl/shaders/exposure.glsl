@@ -25,6 +25,9 @@
 // Below this |det| / (|d(uv)/dx| |d(uv)/dy|) (the sine of the angle between the two
 // screen derivatives in the map) the sky sees a face edge-on: its derivatives span no plane.
 #define EDGE_ON_SINE 1e-3
+// Below this sine of a face's tilt from edge-on (seen from the sky) its screen derivatives
+// span no plane to float rounding (their determinant under 1e-12, below): taken as flat.
+#define EDGE_ON_ROUNDING 1e-6
 #define PI 3.14159265358979
 
 uniform mat4 u_sky_matrix;            // world -> sky clip space
@@ -100,6 +103,21 @@ vec2 slope_from_derivatives(vec3 dx, vec3 dy, vec3 normal) {
         g = normal_slope(normal);
 #endif
     return clamp(g, -MAX_SLOPE_DEPTH_PER_UV, MAX_SLOPE_DEPTH_PER_UV);
+}
+
+// The receiver slope of a face of unit normal ``face``: the plane the paper's screen
+// derivatives span within a triangle (receiver_slope with SLOPE_FROM_DERIVATIVES), from
+// that plane's normal (deferred shading keeps it, not the derivatives); as there, the
+// shading normal's where the sky sees the face edge-on and the blocker rim cuts its cone by
+// the receiver's plane.
+vec2 face_slope(vec3 face, vec3 normal) {
+    float tilt = abs((u_sky_rotation * face).z);  // the sine of the face's tilt from edge-on
+#if RIM_BLOCKER
+    if (u_receiver_plane != 0 && tilt <= EDGE_ON_SINE)
+        return clamp(normal_slope(normal), -MAX_SLOPE_DEPTH_PER_UV, MAX_SLOPE_DEPTH_PER_UV);
+#endif
+    return tilt <= EDGE_ON_ROUNDING ? vec2(0.0)
+                                    : clamp(normal_slope(face), -MAX_SLOPE_DEPTH_PER_UV, MAX_SLOPE_DEPTH_PER_UV);
 }
 
 #if PACKED_RING && RING_SAMPLES > 0

@@ -7,15 +7,20 @@
 
 #include "surface_common.glsl"
 
+// An octahedral coordinate no unit vector has: no face plane stored.
+#define NO_FACE 2.0
+
 #if defined FRAGMENT_SHADER
 
 
 layout(location = 0) out vec4 out_base;      // point on the surface (world xyz); coverage: mesh index + 1 (0: none)
 // x: octahedral unit normal, 16 bits a number; y: square root of the linear albedo, 8 bits
-// a channel; bit 24: unlit; bits 25-31: the mesh's index mod 128. (The receiver slope is
-// the resolve's: from the normal, or from the screen derivatives of this surface point
-// between pixels of one surface. Taken here, it cost a fifth of this pass on llvmpipe.)
-layout(location = 1) out uvec2 out_surface;
+// a channel; bit 24: unlit; bits 25-31: the mesh's index mod 128; z, w: with the paper's
+// slope from screen derivatives (SLOPE_FROM_DERIVATIVES), the plane those derivatives span
+// here, within this triangle: the face's normal, octahedral, float bits (NO_FACE where the
+// triangle is seen edge-on). The resolve turns it into the receiver slope: taken here, the
+// slope cost a fifth of this pass on llvmpipe.
+layout(location = 1) out uvec4 out_surface;
 #if WRITE_AOVS
 layout(location = 2) out vec4 out_position;  // world xyz, view depth
 layout(location = 3) out vec4 out_normal;    // world unit normal, snow thickness
@@ -33,9 +38,15 @@ void main() {
     vec4 albedo = material();
     vec3 n = shading_normal();
     out_base = vec4(v_base, float(u_mesh_index + 1u));  // exact in float32 below 2^24 meshes
-    out_surface = uvec2(pack_snorm16x2(oct_encode(n)),
+#if SLOPE_FROM_DERIVATIVES
+    vec3 face = cross(dFdx(v_base), dFdy(v_base));
+    vec2 plane = dot(face, face) > 0.0 ? oct_encode(face) : vec2(NO_FACE);
+#else
+    vec2 plane = vec2(NO_FACE);
+#endif
+    out_surface = uvec4(pack_snorm16x2(oct_encode(n)),
                         pack_unorm8x4(vec4(sqrt(albedo.rgb), 0.0)) | (u_unlit ? 1u << 24u : 0u)
-                        | ((u_mesh_index & 0x7Fu) << 25u));
+                        | ((u_mesh_index & 0x7Fu) << 25u), floatBitsToUint(plane));
 #if WRITE_AOVS
     out_position = vec4(v_world, dot(v_world - u_eye, u_eye_forward));
     out_normal = vec4(n, v_thickness);

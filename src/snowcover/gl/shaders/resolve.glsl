@@ -4,9 +4,8 @@
 // "greater", so pixels where nothing was drawn are skipped by the early depth test.
 // Why: meshes of a few pixels per triangle waste most of a CPU's (or GPU's) shading lanes
 // on the edges of triangles; here every lane is a pixel. Same equations as surface.glsl;
-// the paper's receiver slope (slope_bias = derivatives) comes from the screen derivatives
-// of the map coordinates between this pixel and its quad neighbours, as the forward pass
-// takes them within a triangle, and from the normal where a neighbour is another surface.
+// the paper's receiver slope (slope_bias = derivatives) comes from the plane that the
+// geometry pass's screen derivatives spanned within the triangle (face_slope).
 // Defines: WRITE_AOVS 1: also write the snow target (f_p, f_e, f_inc, coverage).
 #ifndef WRITE_AOVS
 #define WRITE_AOVS 1
@@ -14,21 +13,21 @@
 #ifndef TIMELINE
 #define TIMELINE 0                   // 1: a snowfall's coverage (surface_common.glsl)
 #endif
-// A screen derivative (of f_e; of the map coordinates for the slope) is kept only
-// between pixels of one surface: the same mesh, the neighbour within this sine of the
-// pixel's tangent plane, and no farther than this many pixel footprints (a footprint
-// widened as the surface turns from the eye, down to a cosine of MIN_VIEW_COSINE).
-// Elsewhere dE is 0, and the slope the normal's.
+// A screen derivative of f_e is kept only between pixels of one surface: the same mesh,
+// the neighbour within this sine of the pixel's tangent plane, and no farther than this
+// many pixel footprints (a footprint widened as the surface turns from the eye, down to
+// a cosine of MIN_VIEW_COSINE). Elsewhere dE is 0.
 #define SAME_SURFACE_SINE 0.5
 #define SAME_SURFACE_FOOTPRINTS 4.0
 #define MIN_VIEW_COSINE 0.05
+#define NO_FACE 2.0                  // gbuffer.glsl: no face plane stored
 
 uniform mat4 u_inverse_view_proj;    // camera clip space -> world
 uniform vec2 u_viewport;             // image size, pixels
 uniform vec3 u_eye;                  // camera position, world
 uniform float u_pixel_angle;         // world size of a pixel per unit of distance from the eye
 uniform sampler2D u_gbuffer_base;    // surface point xyz, coverage (mesh index + 1; 0: none)
-uniform usampler2D u_gbuffer_surface; // packed normal, albedo (and slope) (gbuffer.glsl)
+uniform usampler2D u_gbuffer_surface; // packed normal, albedo, face plane (gbuffer.glsl)
 #if TIMELINE
 uniform sampler2D u_gbuffer_object;  // the point in its mesh's own space, R / τ
 #endif
@@ -87,11 +86,9 @@ void main() {
     bool same_x = same_surface(dbase_x, dcov_x, dmesh_x, n, footprint);
     bool same_y = same_surface(dbase_y, dcov_y, dmesh_y, n, footprint);
 #if SLOPE_FROM_DERIVATIVES
-    // the paper's slope from the map coordinates' screen derivatives, taken between this
-    // pixel and its quad neighbours where both lie on this surface; else the normal's
-    vec3 dsky_x = dFdx(sky), dsky_y = dFdy(sky);
-    vec2 slope = same_x && same_y ? slope_from_derivatives(dsky_x, dsky_y, n)
-                                  : clamp(normal_slope(n), -MAX_SLOPE_DEPTH_PER_UV, MAX_SLOPE_DEPTH_PER_UV);
+    // the paper's slope from screen derivatives: of the plane they spanned in the geometry pass
+    vec2 plane = uintBitsToFloat(surface.zw);
+    vec2 slope = plane.x < NO_FACE ? face_slope(oct_decode(plane), n) : receiver_slope(sky, n);
 #else
     vec2 slope = receiver_slope(sky, n);           // from the normal
 #endif
