@@ -191,6 +191,13 @@ STOP_BOUND_S = 2.0
 CUT_COUNT, CUT_SIZE = 200, [640, 480]
 
 
+def _as_from_a_terminal():
+    """In the child: Ctrl-C's default action, as a command typed at a terminal has it. A
+    shell starts background jobs with SIGINT ignored, and Python then keeps it ignored, so
+    a test run started in the background (``make test &``) would see the command ignore it."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 @pytest.mark.parametrize("how", [signal.SIGTERM, signal.SIGINT])
 def test_a_signal_stops_worker_processes_at_once_and_indexes_what_was_made(tmp_path, how):
     """SIGTERM to the command, or Ctrl-C to its whole process group as a terminal sends
@@ -200,7 +207,8 @@ def test_a_signal_stops_worker_processes_at_once_and_indexes_what_was_made(tmp_p
     spec.write_text(spec.read_text().replace(f"size = {SIZE}", f"size = {CUT_SIZE}"))
     out = tmp_path / "set"
     proc = subprocess.Popen([sys.executable, "-m", "snowcover", "dataset", str(spec), "--workers", "2"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True,
+                            preexec_fn=_as_from_a_terminal)
     try:
         _wait_for(out / SAMPLES, 3, proc)
         assert proc.poll() is None, proc.communicate()[1].decode()
