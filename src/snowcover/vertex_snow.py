@@ -265,8 +265,11 @@ def limited(mesh, vs: VertexSnow, thickness: float, limit) -> VertexSnow:
     return VertexSnow(vs.exposure, vs.inclination, vs.snow, offset, limit)
 
 
-def from_values(mesh, values: np.ndarray) -> VertexSnow:
-    """VertexSnow from (n, 3+) float32 (f_e, f_inc, f_p, …) computed elsewhere (the GPU)."""
+def from_values(mesh, values: np.ndarray, offsets: bool = True) -> VertexSnow:
+    """VertexSnow from (n, 3+) float32 (f_e, f_inc, f_p, …) computed elsewhere (the GPU);
+    ``offsets`` False: no offsets yet (None), for a caller that limits the depth and welds
+    them itself (``limited``)."""
     fe, finc, fp = (np.ascontiguousarray(values[:, k]) for k in range(3))
-    return VertexSnow(fe, finc, fp, weld_offsets(mesh.positions, mesh.normals.astype(np.float64),
-                                                  fp.astype(np.float64), mesh.weld_group))
+    offset = (weld_offsets(mesh.positions, mesh.normals.astype(np.float64), fp.astype(np.float64), mesh.weld_group)
+              if offsets else None)
+    return VertexSnow(fe, finc, fp, offset)

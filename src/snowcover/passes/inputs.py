@@ -301,7 +301,9 @@ class PassInputs:
                         full[some] = values[k]
                         values[k] = full
             self._made_snow = (key, values)
-            snow = [old[k] if kept[k] else from_values(m, v) for k, (m, v) in enumerate(zip(scene.meshes, values))]
+            # (offsets welded once: by ``limited`` below where the depth is limited)
+            weld = not (limits and resolve.thickness(scene, params) > 0.0)
+            snow = [old[k] if kept[k] else from_values(m, v, weld) for k, (m, v) in enumerate(zip(scene.meshes, values))]
             if measured:
                 widths = [np.where(v[:, 3] < 0, np.inf, v[:, 3]).astype(np.float64) for v in values]
         else:
