@@ -3,8 +3,8 @@
 The geometry pass (gbuffer.glsl) stores each pixel's surface point, normal and albedo
 (with intermediates, straight into the position and normal targets too); the resolve
 (resolve.glsl) evaluates the snow once per covered pixel, with the same equations as the
-forward pass (snow_terms.glsl). The paper's receiver slope from screen derivatives is taken
-there between a pixel and its quad neighbours, where they lie on one surface. A snowfall's G-buffer also holds the
+forward pass (snow_terms.glsl); the paper's receiver slope comes from the plane of each
+pixel's triangle, which the geometry pass stores. A snowfall's G-buffer also holds the
 object-space point and residual.
 """
 

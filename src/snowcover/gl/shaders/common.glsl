@@ -11,6 +11,9 @@ uniform samplerCube u_normalize_cube;
 #define NORMALIZE(v) normalize(v)
 #endif
 
+// An octahedral coordinate that no unit vector has (gbuffer.glsl: no face plane stored).
+#define NO_FACE 2.0
+
 // Octahedral encoding of a unit vector in two numbers in [-1, 1] (for the G-buffer).
 vec2 oct_encode(vec3 n) {
     n /= abs(n.x) + abs(n.y) + abs(n.z);

@@ -77,21 +77,11 @@ vec2 normal_slope(vec3 normal) {
     return n.xy * u_sky_depth_per_view / nz * sign(n.z + 1e-9);
 }
 
-vec2 slope_from_derivatives(vec3 dx, vec3 dy, vec3 normal);
-
 // Receiver depth change per uv unit: d(depth)/d(u, v).
 vec2 receiver_slope(vec3 sky, vec3 normal) {
 #if SLOPE_FROM_DERIVATIVES
     // The paper's way: screen-space derivatives of the map coordinates.
-    return slope_from_derivatives(dFdx(sky), dFdy(sky), normal);
-#else
-    return clamp(normal_slope(normal), -MAX_SLOPE_DEPTH_PER_UV, MAX_SLOPE_DEPTH_PER_UV);
-#endif
-}
-
-// The receiver's slope d(depth)/d(u, v) from screen derivatives dx, dy of its map
-// coordinates (clamped), the normal's where the sky sees the face edge-on.
-vec2 slope_from_derivatives(vec3 dx, vec3 dy, vec3 normal) {
+    vec3 dx = dFdx(sky), dy = dFdy(sky);
     mat2 j = mat2(dx.xy, dy.xy);           // columns: d(uv)/dx, d(uv)/dy
     float det = determinant(j);
     vec2 g = abs(det) > 1e-12 ? vec2(dx.z, dy.z) * inverse(j) : vec2(0.0);
@@ -102,21 +92,32 @@ vec2 slope_from_derivatives(vec3 dx, vec3 dy, vec3 normal) {
         && det * det <= EDGE_ON_SINE * EDGE_ON_SINE * dot(dx.xy, dx.xy) * dot(dy.xy, dy.xy))
         g = normal_slope(normal);
 #endif
+#else
+    vec2 g = normal_slope(normal);
+#endif
     return clamp(g, -MAX_SLOPE_DEPTH_PER_UV, MAX_SLOPE_DEPTH_PER_UV);
+}
+
+// The receiver slope where the sky sees a face edge-on (its derivatives span no plane), as
+// receiver_slope takes it: the shading normal's where the blocker rim cuts its cone by the
+// receiver's plane, else flat.
+vec2 edge_on_slope(vec3 normal) {
+#if RIM_BLOCKER
+    if (u_receiver_plane != 0) return clamp(normal_slope(normal), -MAX_SLOPE_DEPTH_PER_UV, MAX_SLOPE_DEPTH_PER_UV);
+#endif
+    return vec2(0.0);
 }
 
 // The receiver slope of a face of unit normal ``face``: the plane the paper's screen
 // derivatives span within a triangle (receiver_slope with SLOPE_FROM_DERIVATIVES), from
-// that plane's normal (deferred shading keeps it, not the derivatives); as there, the
-// shading normal's where the sky sees the face edge-on and the blocker rim cuts its cone by
-// the receiver's plane.
+// that plane's normal (deferred shading keeps it, not the derivatives); edge_on_slope where
+// the sky sees the face edge-on.
 vec2 face_slope(vec3 face, vec3 normal) {
     float tilt = abs((u_sky_rotation * face).z);  // the sine of the face's tilt from edge-on
 #if RIM_BLOCKER
-    if (u_receiver_plane != 0 && tilt <= EDGE_ON_SINE)
-        return clamp(normal_slope(normal), -MAX_SLOPE_DEPTH_PER_UV, MAX_SLOPE_DEPTH_PER_UV);
+    if (u_receiver_plane != 0 && tilt <= EDGE_ON_SINE) return edge_on_slope(normal);
 #endif
-    return tilt <= EDGE_ON_ROUNDING ? vec2(0.0)
+    return tilt <= EDGE_ON_ROUNDING ? edge_on_slope(normal)
                                     : clamp(normal_slope(face), -MAX_SLOPE_DEPTH_PER_UV, MAX_SLOPE_DEPTH_PER_UV);
 }
 

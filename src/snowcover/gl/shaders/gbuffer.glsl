@@ -7,11 +7,7 @@
 
 #include "surface_common.glsl"
 
-// An octahedral coordinate no unit vector has: no face plane stored.
-#define NO_FACE 2.0
-
 #if defined FRAGMENT_SHADER
-
 
 layout(location = 0) out vec4 out_base;      // point on the surface (world xyz); coverage: mesh index + 1 (0: none)
 // x: octahedral unit normal, 16 bits a number; y: square root of the linear albedo, 8 bits

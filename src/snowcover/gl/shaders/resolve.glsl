@@ -20,7 +20,6 @@
 #define SAME_SURFACE_SINE 0.5
 #define SAME_SURFACE_FOOTPRINTS 4.0
 #define MIN_VIEW_COSINE 0.05
-#define NO_FACE 2.0                  // gbuffer.glsl: no face plane stored
 
 uniform mat4 u_inverse_view_proj;    // camera clip space -> world
 uniform vec2 u_viewport;             // image size, pixels
@@ -54,15 +53,15 @@ layout(location = 0) out vec4 out_color;     // linear RGB, coverage
 layout(location = 1) out vec4 out_snow;      // f_p, f_e, f_inc, coverage (mesh index + 1)
 #endif
 
-// Whether the neighbour in the pixel quad along one axis is on this surface (not the
-// background, another mesh, or a jump across a silhouette), so that screen derivatives
-// along that axis hold. dbase, dcoverage, dmesh: the derivatives of the surface point, the
-// coverage and the mesh index; footprint: the largest in-plane step one pixel may make,
-// world units.
-bool same_surface(vec3 dbase, float dcoverage, float dmesh, vec3 n, float footprint) {
+// The screen derivative d(f_e) along one axis, or 0 where the neighbour in the pixel
+// quad is not on this surface (background, another mesh, or a jump across a silhouette).
+// dbase, dcoverage, dmesh: the derivatives of the surface point, the coverage and the
+// mesh index; footprint: the largest in-plane step one pixel may make, world units.
+float surface_derivative(float dfe, vec3 dbase, float dcoverage, float dmesh, vec3 n, float footprint) {
     float step = length(dbase);
-    return dcoverage == 0.0 && dmesh == 0.0 && abs(dot(dbase, n)) <= SAME_SURFACE_SINE * step
-           && step <= footprint;
+    bool same = dcoverage == 0.0 && dmesh == 0.0 && abs(dot(dbase, n)) <= SAME_SURFACE_SINE * step
+                && step <= footprint;
+    return same ? dfe : 0.0;
 }
 
 void main() {
@@ -75,23 +74,17 @@ void main() {
     float mesh = float(surface.y >> 25u);          // the mesh's index mod 128
     bool unlit = ((surface.y >> 24u) & 1u) == 1u;
     vec3 sky = sky_coordinates(base.xyz);
+#if SLOPE_FROM_DERIVATIVES
+    // the paper's slope from screen derivatives: of the plane they spanned in the geometry pass
+    vec2 plane = uintBitsToFloat(surface.zw);
+    vec2 slope = plane.x < NO_FACE ? face_slope(oct_decode(plane), n) : edge_on_slope(n);
+#else
+    vec2 slope = receiver_slope(sky, n);           // from the normal
+#endif
     // towards the eye along this pixel's ray (as v_world lies on it in the forward pass)
     vec2 ndc = gl_FragCoord.xy / u_viewport * 2.0 - 1.0;
     vec4 near = u_inverse_view_proj * vec4(ndc, -1.0, 1.0);  // the ray's point on the near plane
     vec3 view_dir = NORMALIZE(u_eye - near.xyz / near.w);
-    float footprint = SAME_SURFACE_FOOTPRINTS * u_pixel_angle * distance(u_eye, base.xyz)
-                      / max(abs(dot(n, view_dir)), MIN_VIEW_COSINE);
-    vec3 dbase_x = dFdx(base.xyz), dbase_y = dFdy(base.xyz);
-    float dcov_x = dFdx(base.w), dcov_y = dFdy(base.w), dmesh_x = dFdx(mesh), dmesh_y = dFdy(mesh);
-    bool same_x = same_surface(dbase_x, dcov_x, dmesh_x, n, footprint);
-    bool same_y = same_surface(dbase_y, dcov_y, dmesh_y, n, footprint);
-#if SLOPE_FROM_DERIVATIVES
-    // the paper's slope from screen derivatives: of the plane they spanned in the geometry pass
-    vec2 plane = uintBitsToFloat(surface.zw);
-    vec2 slope = plane.x < NO_FACE ? face_slope(oct_decode(plane), n) : receiver_slope(sky, n);
-#else
-    vec2 slope = receiver_slope(sky, n);           // from the normal
-#endif
     vec3 lit = unlit ? albedo * albedo : surface_color(albedo * albedo, n);  // stored as its square root
 
     vec3 noise_a, noise_b;
@@ -102,8 +95,10 @@ void main() {
     vec3 f = snow_terms(base.xyz, sky, n, slope, noise_a, noise_b);
 #endif
     float fe = f.x, finc = f.y, fp = f.z;
-    float dfe_x = dFdx(fe), dfe_y = dFdy(fe);
-    vec2 dfe = vec2(same_x ? dfe_x : 0.0, same_y ? dfe_y : 0.0);
+    float footprint = SAME_SURFACE_FOOTPRINTS * u_pixel_angle * distance(u_eye, base.xyz)
+                      / max(abs(dot(n, view_dir)), MIN_VIEW_COSINE);
+    vec2 dfe = vec2(surface_derivative(dFdx(fe), dFdx(base.xyz), dFdx(base.w), dFdx(mesh), n, footprint),
+                    surface_derivative(dFdy(fe), dFdy(base.xyz), dFdy(base.w), dFdy(mesh), n, footprint));
     vec3 snow = snow_color(n, view_dir, dfe, vector_noise(noise_a), vector_noise(noise_b));
 #if TIMELINE
     float hours = exposure_time(fp, object.w);
