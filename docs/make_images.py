@@ -7,7 +7,7 @@ from PIL import Image
 
 from snowcover import Camera, Renderer, SnowParams, demo_scene
 from snowcover.demo import table_scene
-from snowcover.refine import subdivide
+from snowcover.geometry.refine import subdivide
 
 DOCS = Path(__file__).parent
 

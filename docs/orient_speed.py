@@ -22,8 +22,8 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from snowcover import visibility
-from snowcover.orient import orient
+from snowcover.geometry import visibility
+from snowcover.geometry.orient import orient
 
 SCENES = Path(__file__).resolve().parents[2] / "shared" / "scenes"
 SCANS = ("bunny_stanford_16k.ply", "bunny_stanford_69k.obj", "teapot_newell.obj", "armadillo_29k.obj",

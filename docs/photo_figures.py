@@ -31,7 +31,7 @@ from snowcover import Camera, Mesh, Renderer, Scene, SnowParams  # noqa: E402
 from snowcover.photo import shot as photo_shot  # noqa: E402
 from snowcover.photo.camera import PhotoCamera  # noqa: E402
 from snowcover.photo.composite import fill_seams, snow_mask, snowy_photo  # noqa: E402
-from snowcover.refine import subdivide  # noqa: E402
+from snowcover.geometry.refine import subdivide  # noqa: E402
 
 #: The motorcycle's calibration (the down-sampled images), from stereo_motorcycle's docstring:
 #: focal length, principal point and doffs in pixels, baseline in millimetres.

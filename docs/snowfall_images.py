@@ -11,7 +11,7 @@ import trimesh
 from PIL import Image, ImageDraw
 
 from snowcover import Camera, Mesh, Renderer, Scene, SnowParams, demo_scene
-from snowcover.refine import subdivide
+from snowcover.geometry.refine import subdivide
 from snowcover.snowfall import Snowfall
 from snowcover.timeline import Timeline
 from snowcover.video import animate

@@ -34,7 +34,7 @@ QUIET = dict(exposure_noise=0.0, inclination_noise=0.0)
 def _ground(size):
     import trimesh
     from snowcover import Mesh, Scene
-    from snowcover.refine import subdivide
+    from snowcover.geometry.refine import subdivide
 
     g = trimesh.creation.box(extents=(size, 0.1, size))
     g.apply_translation([0.0, -0.05, 0.0])
@@ -44,7 +44,7 @@ def _ground(size):
 def _box(kind, at=(0.0, 0.0, 0.0)):
     import trimesh
     from snowcover import Mesh
-    from snowcover.normals import AUTO_SMOOTH_DEG, FLAT_DEG, crease_normals
+    from snowcover.geometry.normals import AUTO_SMOOTH_DEG, FLAT_DEG, crease_normals
 
     b = trimesh.creation.box(extents=CAR_M)
     b.apply_translation(np.add(at, [0.0, CAR_M[1] / 2, 0.0]))

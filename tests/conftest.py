@@ -13,7 +13,7 @@ import trimesh
 from helpers import dataset_spec, make_timeline
 from snowcover import Mesh, Renderer, Scene
 from snowcover.demo import table_scene
-from snowcover.refine import subdivide
+from snowcover.geometry.refine import subdivide
 
 
 @pytest.fixture(scope="session")

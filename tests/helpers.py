@@ -17,7 +17,7 @@ import trimesh
 import snowcover
 from snowcover import Camera, Mesh, Scene, cli
 from snowcover.demo import table_scene
-from snowcover.refine import subdivide
+from snowcover.geometry.refine import subdivide
 from snowcover.timeline import Timeline
 
 

@@ -24,7 +24,7 @@ from snowcover.cli import main
 from snowcover.export import export, face_facing_normals, snow_layer, snowy_meshes
 from snowcover.formats.gltf import SNOW_COLOUR_SET
 from snowcover.scene import vertex_normals
-from snowcover.refine import subdivide
+from snowcover.geometry.refine import subdivide
 
 
 HERE = Path(__file__).parent

@@ -8,7 +8,7 @@ import trimesh
 from helpers import THICK, paper_thickness
 from snowcover import Camera, Mesh, Scene, resolve
 from snowcover.demo import TABLE_HALF_SIZE_M, slope_scene, table_scene
-from snowcover.refine import subdivide
+from snowcover.geometry.refine import subdivide
 
 #: The paper's thickness (§3.3) everywhere: its fixed ring, its f_inc, every part the same
 #: depth (test_truth.py has the snow that slides and the depth a twig can carry).

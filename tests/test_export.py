@@ -14,7 +14,7 @@ from snowcover import Mesh, Scene, demo_scene
 from snowcover.cli import main
 from snowcover.demo import slope_scene, table_scene
 from snowcover.export import export, snow_layer
-from snowcover.refine import subdivide
+from snowcover.geometry.refine import subdivide
 
 #: The paper's thickness (§3.3) everywhere: its fixed ring, its f_inc, every part the same
 #: depth (test_truth.py has the snow that slides and the depth a twig can carry).

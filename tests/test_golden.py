@@ -14,7 +14,7 @@ from PIL import Image
 
 from snowcover import Camera, SnowParams, demo_scene
 from snowcover.demo import slope_scene, table_scene
-from snowcover.refine import subdivide
+from snowcover.geometry.refine import subdivide
 
 GOLDEN = Path(__file__).parent / "golden"
 #: A pixel differs when any channel is off by more than this, 8-bit levels.

@@ -14,7 +14,7 @@ from snowcover.demo import demo_scene
 from snowcover.export import snowy_meshes
 from snowcover.lidar import (ACCUMULATED_SNOW, SENSORS, SNOW_REFLECTIVITY, SURFACE_REFLECTIVITY, Sensor, Target,
                              read_sensor, sensor_pose, sweep)
-from snowcover.refine import subdivide
+from snowcover.geometry.refine import subdivide
 
 #: Snow depth on open flat ground, world units (metres).
 D = 0.3

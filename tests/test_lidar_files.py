@@ -15,7 +15,7 @@ from snowcover import Scene
 from snowcover.demo import demo_scene
 from snowcover.lidar import SENSORS, Target, sensor_pose, sweep, write_sweep
 from snowcover.lidar import write as lidar_write
-from snowcover.refine import subdivide
+from snowcover.geometry.refine import subdivide
 from test_lidar import GENERIC, STEEP, box, quad, snowy
 
 #: A pose over the demo scene, and the same as the command line takes it.

@@ -11,7 +11,7 @@ import pytest
 from snowcover import Camera, Mesh, Scene, SnowParams
 from snowcover.errors import ParamError
 from snowcover.melt import MeltParams, radiation
-from snowcover.refine import subdivide
+from snowcover.geometry.refine import subdivide
 from snowcover.snowfall import Snowfall
 from snowcover.timeline import Timeline
 from snowcover.weather import WeatherNow, sun_vector

@@ -12,7 +12,7 @@ import trimesh
 from snowcover import Camera, SnowParams
 from snowcover.errors import SnowcoverWarning
 from snowcover.formats import load
-from snowcover.orient import orient
+from snowcover.geometry.orient import orient
 
 SIZE = (160, 120)
 
@@ -311,7 +311,7 @@ def test_grounds_come_up_and_a_room_stays_a_room():
 def test_a_mesh_wound_one_way_throughout_casts_no_rays(monkeypatch):
     """Consistent winding is the maker's word: an open scan wound inside out throughout is
     kept as it is (as trimesh's fix_normals keeps it), and no ray is cast."""
-    from snowcover import visibility
+    from snowcover.geometry import visibility
 
     def no_rays(*args, **kwargs):
         raise AssertionError("rays cast at a consistently wound mesh")
@@ -324,7 +324,7 @@ def test_a_mesh_wound_one_way_throughout_casts_no_rays(monkeypatch):
 
 
 def test_without_embree_open_pieces_keep_the_vote(monkeypatch):
-    from snowcover import visibility
+    from snowcover.geometry import visibility
 
     v, clean, bad = _damaged("teapot_newell.obj", DAMAGE[2])
     vote = orient(v, bad, open_pieces="vote")
@@ -354,7 +354,7 @@ def test_the_normals_given_follow_a_piece_turned_against_them():
 def test_the_sky_rays_come_from_above_weighted_by_their_cosine_and_repeat():
     """Rays from the hemisphere round up, as many from each part as its cosine to up says
     (mean cosine 2/3; uniform would give 1/2), the same ones every load."""
-    from snowcover import visibility
+    from snowcover.geometry import visibility
 
     d = visibility.directions(np.random.default_rng(0), 20000)
     np.testing.assert_allclose(np.linalg.norm(d, axis=1), 1.0)

@@ -36,7 +36,7 @@ from snowcover import SnowParams
 from snowcover.photo import shot as photo_shot
 from snowcover.photo.camera import PhotoCamera
 from snowcover.photo.composite import DEFAULT_MASK_THRESHOLD, fill_seams, snowy_photo
-from snowcover.refine import subdivide
+from snowcover.geometry.refine import subdivide
 from snowcover.renderer import Renderer
 from snowcover.scene import Mesh, Scene
 from snowcover.srgb import linear_to_srgb, to_uint8

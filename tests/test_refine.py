@@ -9,8 +9,8 @@ import trimesh
 
 from snowcover import Mesh, Scene
 from snowcover.errors import InputError
-from snowcover.refine import refine_mesh
-from snowcover.refine import MAX_SUBDIVIDED_TRIANGLES, subdivide
+from snowcover.geometry.refine import refine_mesh
+from snowcover.geometry.refine import MAX_SUBDIVIDED_TRIANGLES, subdivide
 from snowcover.scene import weld
 from snowcover.vertex_snow import weld_offsets
 

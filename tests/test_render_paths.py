@@ -186,7 +186,7 @@ def test_no_culling_where_back_faces_can_show(renderer, monkeypatch):
     import trimesh
 
     from snowcover.gl.meshes import GpuMesh, GpuScene
-    from snowcover.refine import subdivide
+    from snowcover.geometry.refine import subdivide
 
     box = trimesh.creation.box(extents=(2.0, 1.0, 2.0))
     v, f = np.asarray(box.vertices) + (0.0, 0.5, 0.0), np.asarray(box.faces)

@@ -13,7 +13,7 @@ from helpers import RATE, TAU, make_timeline as _timeline, quiet_toml as _quiet_
 from snowcover import Camera, Renderer, SnowParams
 from snowcover.cli import main
 from snowcover.demo import table_scene
-from snowcover.refine import subdivide
+from snowcover.geometry.refine import subdivide
 from snowcover.snowfall import Snowfall
 from snowcover.timeline import Timeline
 

@@ -11,7 +11,7 @@ import pytest
 from helpers import make_timeline
 from snowcover import Renderer, SnowParams
 from snowcover.demo import table_scene
-from snowcover.refine import subdivide
+from snowcover.geometry.refine import subdivide
 from snowcover.snowfall import Snowfall
 
 SIZE = (64, 48)

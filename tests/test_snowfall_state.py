@@ -12,7 +12,7 @@ from helpers import make_timeline
 from snowcover import Camera, Mesh, Scene, SnowParams
 from snowcover.demo import table_scene
 from snowcover.errors import InputError, SnowcoverWarning
-from snowcover.refine import subdivide
+from snowcover.geometry.refine import subdivide
 from snowcover.snowfall import Snowfall
 
 #: The issue's run: a finer occlusion map than the default (texels per side).

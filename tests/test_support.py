@@ -16,8 +16,8 @@ from scipy.spatial import cKDTree
 
 from helpers import RATE, make_timeline
 from snowcover import Mesh, Scene, SnowParams, load, resolve
-from snowcover.normals import AUTO_SMOOTH_DEG, FLAT_DEG, crease_normals
-from snowcover.refine import subdivide
+from snowcover.geometry.normals import AUTO_SMOOTH_DEG, FLAT_DEG, crease_normals
+from snowcover.geometry.refine import subdivide
 from snowcover.snowfall import Snowfall
 from snowcover.skydata import sky_coordinates
 

@@ -12,7 +12,7 @@ from snowcover import Camera, Mesh, Renderer, Scene, SnowParams
 from snowcover.cli import main
 from snowcover.demo import blocker_scene, slope_scene, table_scene
 from snowcover.params import hold_depth
-from snowcover.refine import subdivide
+from snowcover.geometry.refine import subdivide
 from snowcover.validate import cone_directions, figures, reference_exposure, validate
 
 SIZE = (160, 120)

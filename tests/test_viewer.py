@@ -20,7 +20,7 @@ from PIL import Image
 from snowcover import Camera, SnowParams, demo_scene
 from snowcover.cli import main
 from snowcover.demo import table_scene
-from snowcover.refine import subdivide
+from snowcover.geometry.refine import subdivide
 
 SIZE = (160, 120)
 NO_XVFB = "Xvfb is not installed, so the real-window tests did not run (apt-get install xvfb xdotool; .ci/run does)"

@@ -366,7 +366,7 @@ def blocker_scene(height_m: float) -> Scene:
     Ground: as in :func:`table_scene`, split into 0.1 m cells. Roof: closed box
     ROOF_SIZE_M square, ROOF_THICK_M thick, its underside ``height_m`` above the ground,
     centred on the origin."""
-    from .refine import subdivide
+    from .geometry.refine import subdivide
 
     s = ROOF_SIZE_M / 2.0
     roof = _span_box((-s, height_m, -s), (s, height_m + ROOF_THICK_M, s))

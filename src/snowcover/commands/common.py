@@ -255,7 +255,7 @@ def read_scene(args):
         scene = load_scene(path, up=getattr(args, "up", "y"))
     max_edge = getattr(args, "max_edge", None)
     if max_edge is not None:
-        from ..refine import subdivide
+        from ..geometry.refine import subdivide
 
         if not max_edge > 0:
             raise ParamError(f"--max-edge must be > 0 world units, not {max_edge}")

@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Callable
 
 from ..errors import InputError, OutputError, ParamError
-from ..normals import AUTO_SMOOTH_DEG
+from ..geometry.normals import AUTO_SMOOTH_DEG
 from ..scene import UP_AXES, Scene
 from . import sniff as _sniff
 

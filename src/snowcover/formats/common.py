@@ -15,8 +15,8 @@ from typing import Callable
 import numpy as np
 
 from ..errors import InputError, SnowcoverWarning
-from ..normals import crease_normals
-from ..orient import orient
+from ..geometry.normals import crease_normals
+from ..geometry.orient import orient
 from ..scene import DEFAULT_SURFACE_COLOR, Z_UP_TO_Y_UP, Mesh, Scene
 from ..srgb import srgb_to_linear
 

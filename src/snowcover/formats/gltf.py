@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from ..normals import FLAT_DEG
+from ..geometry.normals import FLAT_DEG
 from . import common, register_reader, register_writer
 from .sniff import GLB_MAGIC
 from .writing import SNOW_ATTRIBUTE, trimesh_mesh

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import InputError
-from .scene import Mesh, Scene, weld
+from ..errors import InputError
+from ..scene import Mesh, Scene, weld
 
 #: Most triangles one mesh may be subdivided into by ``subdivide`` (memory guard).
 MAX_SUBDIVIDED_TRIANGLES = 8_000_000

@@ -35,7 +35,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from . import visibility
-from .scene import weld
+from ..scene import weld
 
 #: How an open piece is wound: "visibility" (the side seen from outside, in meshes whose
 #: faces disagree; the vote for the rest and where Embree is missing) or "vote" (the

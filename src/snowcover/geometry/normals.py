@@ -19,7 +19,7 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from .scene import weld
+from ..scene import weld
 
 #: Crease angle for files without normals, degrees: Blender's auto smooth default. Faces
 #: that meet at a sharper edge are shaded apart.
