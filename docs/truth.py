@@ -17,9 +17,10 @@ import numpy as np
 import trimesh
 from PIL import Image
 
-from snowcover import Camera, Renderer, SnowParams, demo_scene, load, resolve
+from snowcover import Camera, Renderer, SnowParams, demo_scene, load
+from snowcover.snow import derive
 from snowcover.demo import blocker_scene
-from snowcover.validate import validate
+from snowcover.snow.truth import validate
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "scenes"
 DOCS = Path(__file__).parent
@@ -65,7 +66,7 @@ def twigs():
     for support in ("paper", "width"):
         params = SnowParams(support=support, slide="paper")
         vs = r.inputs.vertex_snow(scene, params)[0]
-        t = resolve.thickness(scene, params)
+        t = derive.thickness(scene, params)
         depth = t * np.linalg.norm(vs.offset, axis=1)
         snowy = (vs.snow > 0.5) & np.isfinite(width) & (width > 0)
         ratio = depth[snowy] / width[snowy]

@@ -28,7 +28,7 @@ from PIL import Image
 
 from snowcover import Camera, Renderer, SnowParams, demo_scene
 from snowcover.demo import arcade_scene, blocker_scene
-from snowcover.validate import SHELTER_EXPOSURE, SNOW_EXPOSURE, validate
+from snowcover.snow.truth import SHELTER_EXPOSURE, SNOW_EXPOSURE, validate
 from truth import scenes as rim_scenes  # the same scenes as docs/truth.py (docs/ is on the path)
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "scenes"

@@ -101,10 +101,11 @@ def _branch_diameters(path, positions):
 # --- the figures of one tree of sources ----------------------------------------------------------
 def figures() -> dict:
     import trimesh
-    from snowcover import Mesh, Renderer, Scene, SnowParams, load, resolve
+    from snowcover import Mesh, Renderer, Scene, SnowParams, load
+    from snowcover.snow import derive
     from snowcover.snowfall import Snowfall
     from snowcover.timeline import Timeline
-    from snowcover.skydata import sky_coordinates
+    from snowcover.snow.skydata import sky_coordinates
 
     r = Renderer((64, 48))
     out = {"boxes": {}, "bars": {}}
@@ -113,7 +114,7 @@ def figures() -> dict:
         row = {}
         for support in ("paper", "width"):
             params = SnowParams(support=support, **QUIET)
-            t = resolve.thickness(scene, params)
+            t = derive.thickness(scene, params)
             box, ground = r.inputs.vertex_snow(scene, params)
             g = scene.meshes[1]
             open_depth = float(np.median(_depth(ground, t)[(np.abs(g.positions[:, 0]) > 4) & (g.normals[:, 1] > 0.99)]))
@@ -125,7 +126,7 @@ def figures() -> dict:
         out["boxes"][kind] = row
     scene = _bars()
     params = SnowParams(**QUIET)
-    t = resolve.thickness(scene, params)
+    t = derive.thickness(scene, params)
     out["bars_thickness_m"] = t
     for d, mesh, vs, p in zip(DIAMETERS_M, scene.meshes, r.inputs.vertex_snow(scene, params),
                               r.inputs.vertex_snow(scene, params.replace(support="paper"))):
@@ -185,7 +186,7 @@ def _ash(r, scene, SnowParams, resolve, sky_coordinates, trimesh) -> dict:
     out = {}
     for support in ("paper", "width"):
         params = SnowParams(support=support, slide="paper")
-        t = resolve.thickness(scene, params)
+        t = derive.thickness(scene, params)
         vs = r.inputs.vertex_snow(scene, params)[0]
         depth = _depth(vs, t)
         snowy = (vs.snow > 0.5) & np.isfinite(width) & (width > 0)

@@ -94,7 +94,7 @@ def side(solid: bool) -> None:
 
     warnings.simplefilter("ignore")
     from snowcover import Renderer, Scene
-    from snowcover import validate as truth
+    from snowcover.snow import truth
 
     r = Renderer(SIZE)
     for name, scene, cam in cases():

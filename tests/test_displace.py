@@ -6,7 +6,8 @@ import pytest
 import trimesh
 
 from helpers import THICK, paper_thickness
-from snowcover import Camera, Mesh, Scene, resolve
+from snowcover import Camera, Mesh, Scene
+from snowcover.snow import derive
 from snowcover.demo import TABLE_HALF_SIZE_M, slope_scene, table_scene
 from snowcover.geometry.refine import subdivide
 
@@ -39,7 +40,7 @@ def test_vertices_under_the_table_stay_and_open_ground_rises_by_the_thickness(re
     snow = renderer.inputs.vertex_snow(fine_tables, params)
     ground, vs = fine_tables.meshes[0], snow[0]
     cheb = np.abs(ground.positions[:, [0, 2]]).max(axis=1)
-    radius = resolve.ring_radius(params, renderer.inputs.sky_map(fine_tables, params).view)
+    radius = derive.ring_radius(params, renderer.inputs.sky_map(fine_tables, params).view)
     under = cheb < TABLE_HALF_SIZE_M - radius - 0.05
     far = cheb > TABLE_HALF_SIZE_M + radius + 0.05
     assert under.sum() > 20 and far.sum() > 500
@@ -198,11 +199,11 @@ def test_no_snow_where_the_sky_is_hidden_under_the_bunnies(renderer, source):
     ground, vs = scene.meshes[2], snow[2]
     top = ground.positions[:, 1] > ground.positions[:, 1].max() - 1e-6
     # ground vertices whose sky view, all ring samples included, is blocked by a bunny
-    from snowcover.skydata import sky_coordinates
-    from snowcover.vertex_snow import exposure_share
+    from snowcover.snow.skydata import sky_coordinates
+    from snowcover.snow.vertex import exposure_share
 
     ring, _ = renderer.inputs.ring(params, renderer.inputs.sky_map(scene, params))
-    radius = resolve.ring_radius(params, renderer.inputs.sky_map(scene, params).view)
+    radius = derive.ring_radius(params, renderer.inputs.sky_map(scene, params).view)
     share = exposure_share(sky, sky_coordinates(sky, ground.positions), ground.normals, ring, params, radius)
     hidden = top & (share == 0.0)
     if source == "gpu":  # the GPU's float rounding may flip a comparison on the rim

@@ -24,7 +24,7 @@ API_NAMES = ("snowcover.load", "snowcover.Scene", "snowcover.Mesh", "snowcover.C
              "snowcover.photo.composite.fill_seams", "snowcover.snowfall.Snowfall", "snowcover.timeline.Timeline",
              "snowcover.dataset.load", "snowcover.dataset.DataSet", "snowcover.export.export",
              "snowcover.lidar.sweep", "snowcover.lidar.Sensor", "snowcover.lidar.Target",
-             "snowcover.lidar.write_sweep", "snowcover.validate.validate")
+             "snowcover.lidar.write_sweep", "snowcover.snow.truth.validate")
 
 
 class _Page(HTMLParser):

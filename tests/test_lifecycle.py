@@ -44,7 +44,7 @@ def test_an_image_the_gl_cannot_hold_is_one_clear_error(renderer, monkeypatch, t
     import moderngl
 
     from snowcover import Renderer, cli, demo_scene
-    from snowcover.resolve import MAX_IMAGE_SIDE
+    from snowcover.snow.derive import MAX_IMAGE_SIDE
 
     assert 1024 <= renderer.max_image_side <= MAX_IMAGE_SIDE
     monkeypatch.setattr(Renderer, "max_image_side", property(lambda self: 64))

@@ -40,7 +40,7 @@ from snowcover.geometry.refine import subdivide
 from snowcover.renderer import Renderer
 from snowcover.scene import Mesh, Scene
 from snowcover.srgb import linear_to_srgb, to_uint8
-from snowcover.validate import reference_exposure
+from snowcover.snow.truth import reference_exposure
 
 W, H = 160, 120            # image size, pixels
 F = 120.0                  # focal length, pixels (a 67° horizontal field of view)

@@ -12,7 +12,7 @@ from snowcover.errors import InputError
 from snowcover.geometry.refine import refine_mesh
 from snowcover.geometry.refine import MAX_SUBDIVIDED_TRIANGLES, subdivide
 from snowcover.scene import weld
-from snowcover.vertex_snow import weld_offsets
+from snowcover.snow.vertex import weld_offsets
 
 SCENES = Path(__file__).resolve().parents[2] / "shared" / "scenes"
 #: Ground of the target scene: a GROUND_M x GROUND_M quad of two triangles, metres.

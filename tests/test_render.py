@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 
 from helpers import paper_surface as P, render
-from snowcover import Camera, Mesh, Scene, SnowParams, demo_scene, resolve
+from snowcover import Camera, Mesh, Scene, SnowParams, demo_scene
+from snowcover.snow import derive
 from snowcover.demo import TABLE_HALF_SIZE_M, TABLE_UNDERSIDE_M, slope_scene
-from snowcover.noise import noise_volume, octave_noise, scalar_noise
+from snowcover.snow.noise import noise_volume, octave_noise, scalar_noise
 
 
 def ground_from_below(renderer, scene, params):
@@ -26,7 +27,7 @@ def test_open_flat_ground_is_fully_exposed(renderer, tables, shading):
     for params in (P(shading=shading), P(shading=shading, packed_ring=True),
                    P(shading=shading, slope_bias="normal")):
         f, ground, cheb = ground_from_below(renderer, tables, params)
-        radius = resolve.ring_radius(params, renderer.inputs.sky_map(tables, params).view)
+        radius = derive.ring_radius(params, renderer.inputs.sky_map(tables, params).view)
         far = ground & (cheb > TABLE_HALF_SIZE_M + radius + 0.1)
         assert far.sum() > 5000
         assert np.all(f.exposure[far] == 1.0), params
@@ -206,13 +207,13 @@ def test_the_automatic_ring_radius_needs_only_the_scene(tables):
     fresh = Renderer((32, 24))
     try:
         # resolved without a GPU, from the scene's bounds: the map the renderer makes agrees
-        r = resolve.ring_radius(SnowParams(), resolve.sky_view(tables, SnowParams()))
+        r = derive.ring_radius(SnowParams(), derive.sky_view(tables, SnowParams()))
         # the docs' 1.2 % of the map's extent (docs/how-it-works.md): the 10 m ground plus the map's small margin
         assert 0.012 * 10.0 <= r <= 0.012 * 10.0 * 1.06
         assert r == pytest.approx(AUTO_RING_RADIUS_FRACTION * max(fresh.inputs.sky_map(tables, SnowParams()).view.extent))
-        assert resolve.ring_radius(SnowParams(ring_radius=0.3), resolve.sky_view(tables, SnowParams())) == 0.3
+        assert derive.ring_radius(SnowParams(ring_radius=0.3), derive.sky_view(tables, SnowParams())) == 0.3
         with pytest.raises(ParamError, match="out of range"):
-            resolve.check_image_size((0, 24))
+            derive.check_image_size((0, 24))
     finally:
         fresh.release()
 

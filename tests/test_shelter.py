@@ -5,7 +5,7 @@ The noise is centred on the exposure share (``exposure_noise_shape = "centred"``
 blocker rim gives the receiver's own plane its share of the fall cone and searches only
 the directions above it (``rim_receiver = "plane"``), its ring sized by the lowest
 blocker found (``blocker_height = "lowest"``). Each is measured against rays to the sky
-(snowcover.validate); the paper's ways stay one switch away.
+(snowcover.snow.truth); the paper's ways stay one switch away.
 """
 
 from __future__ import annotations
@@ -19,8 +19,8 @@ import trimesh
 
 from snowcover import Camera, Mesh, Renderer, Scene, SnowParams, load
 from snowcover.demo import C, UP, _flat, _grid, arcade_scene, blocker_scene, slope_scene
-from snowcover.validate import SHELTER_EXPOSURE, SNOW_EXPOSURE, cone_directions, validate
-from snowcover.vertex_snow import cone_above_plane
+from snowcover.snow.truth import SHELTER_EXPOSURE, SNOW_EXPOSURE, cone_directions, validate
+from snowcover.snow.vertex import cone_above_plane
 
 SIZE = (160, 120)
 SCENES = Path(__file__).resolve().parents[2] / "shared" / "scenes"

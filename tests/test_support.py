@@ -15,11 +15,12 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from helpers import RATE, make_timeline
-from snowcover import Mesh, Scene, SnowParams, load, resolve
+from snowcover import Mesh, Scene, SnowParams, load
+from snowcover.snow import derive
 from snowcover.geometry.normals import AUTO_SMOOTH_DEG, FLAT_DEG, crease_normals
 from snowcover.geometry.refine import subdivide
 from snowcover.snowfall import Snowfall
-from snowcover.skydata import sky_coordinates
+from snowcover.snow.skydata import sky_coordinates
 
 SCENES = Path(__file__).resolve().parents[2] / "shared" / "scenes"
 ASH = SCENES / "tree_ez_ash_large_branches.ply"
@@ -64,7 +65,7 @@ def test_a_box_top_as_exporters_write_it_holds_the_open_grounds_depth_to_its_edg
         assert len(box.positions) == 24
     scene = Scene([box, _ground()])
     params = SnowParams(vertex_snow=path, **QUIET)
-    t = resolve.thickness(scene, params)
+    t = derive.thickness(scene, params)
     assert t == pytest.approx(0.17, abs=0.01)
     vs, ground = r.inputs.vertex_snow(scene, params)
     g = scene.meshes[1]
@@ -104,7 +105,7 @@ def _bars():
 def test_round_bars_hold_their_width_when_thin_and_the_full_depth_when_wide(r, path):
     scene = _bars()
     params = SnowParams(vertex_snow=path, **QUIET)
-    t = resolve.thickness(scene, params)
+    t = derive.thickness(scene, params)
     limited = r.inputs.vertex_snow(scene, params)
     paper = r.inputs.vertex_snow(scene, params.replace(support="paper"))
     for d, mesh, vs, p in zip(DIAMETERS_M, scene.meshes, limited, paper):
@@ -180,7 +181,7 @@ def test_the_ash_trees_limbs_keep_their_snow_and_its_twigs_stay_thin(r):
     scene = load(ASH)
     mesh = scene.meshes[0]
     params = SnowParams(slide="paper")  # the support alone
-    t = resolve.thickness(scene, params)
+    t = derive.thickness(scene, params)
     vs = r.inputs.vertex_snow(scene, params)[0]
     paper = r.inputs.vertex_snow(scene, params.replace(support="paper"))[0]
     # limbs as wide as the snow is deep, where the sky sees them (a vertex under another

@@ -13,7 +13,7 @@ from snowcover.cli import main
 from snowcover.demo import blocker_scene, slope_scene, table_scene
 from snowcover.params import hold_depth
 from snowcover.geometry.refine import subdivide
-from snowcover.validate import cone_directions, figures, reference_exposure, validate
+from snowcover.snow.truth import cone_directions, figures, reference_exposure, validate
 
 SIZE = (160, 120)
 BELOW = dict(elevation=-89.0, azimuth=0.0, fov=50.0)  # the ground seen from under it

@@ -12,7 +12,7 @@ from PIL import Image
 
 from snowcover import Camera, Renderer, SnowParams
 from snowcover.cli import build_parser, main
-from snowcover.validate import validate
+from snowcover.snow.truth import validate
 
 pytest.importorskip("embreex")
 

@@ -10,11 +10,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import snowcover.validate as truth
+import snowcover.snow.truth as truth
 from snowcover import Camera, Mesh, Renderer, Scene, SnowParams
 from snowcover.cli import main
 from snowcover.demo import blocker_scene
-from snowcover.validate import Sky, reference_exposure, texture_alpha, validate
+from snowcover.snow.truth import Sky, reference_exposure, texture_alpha, validate
 
 pytest.importorskip("embreex")
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from snowcover.validate import Validation, figures, report, write
+from snowcover.snow.truth import Validation, figures, report, write
 
 #: region.png's colours as docs/truth.md names them (8-bit sRGB).
 OPEN, SHELTERED, RIM, NOT_COUNTED = (235, 235, 245), (40, 40, 60), (230, 150, 40), (90, 90, 90)

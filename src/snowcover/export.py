@@ -14,12 +14,13 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from . import formats, resolve
+from . import formats
+from .snow import derive
 from .errors import OutputError, SnowcoverWarning
 from .srgb import srgb_to_linear
 from .outputs import check_output
 from .scene import Z_UP_TO_Y_UP, vertex_normals
-from .vertex_snow import weld
+from .snow.vertex import weld
 
 #: Mesh formats written, by extension -> format kind (the registered writers').
 MESH_EXTENSIONS = formats.WRITABLE
@@ -118,7 +119,7 @@ def instant_snow(scene, params, instant, limits=None) -> list:
     coverage clamp(A / τ, 0, 1) and ``offset`` the depth r A along the welded normals
     (world units, so the thickness is 1), no deeper than ``limits`` (per mesh, or None;
     by default the room each vertex had while the snow fell, ``instant.depth_limit``)."""
-    from .vertex_snow import VertexSnow, weld_offsets
+    from .snow.vertex import VertexSnow, weld_offsets
 
     if limits is None:
         limits = instant.depth_limit
@@ -147,7 +148,7 @@ def snowy_meshes(scene, renderer, params, control=None, instant=None) -> list[Sn
     """Displace every mesh of ``scene`` by its method-1 snow (renderer: any Renderer), or
     by a snowfall's ``instant``: each mesh where it is then, by the depth gathered."""
     if instant is None:
-        snow, thickness = renderer.inputs.vertex_snow(scene, params, control), resolve.thickness(scene, params)
+        snow, thickness = renderer.inputs.vertex_snow(scene, params, control), derive.thickness(scene, params)
         models = [None] * len(scene.meshes)
     else:
         now = renderer.inputs.vertex_snow(scene, params.replace(direction=instant.direction), control,
@@ -296,7 +297,7 @@ def export(scene, path, renderer, params, control=None, snow_only: bool = False,
     writer = formats.writer_for(path)
     meshes = snowy_meshes(scene, renderer, params, control, instant)
     if snow_only:
-        thickness = resolve.thickness(scene, params) if instant is None else 1.0
+        thickness = derive.thickness(scene, params) if instant is None else 1.0
         if thickness <= 0.0 or (instant is not None and params.displacement == "off"):
             why = "displacement is off" if params.displacement == "off" else "thickness is 0"
             raise OutputError(path, f"--snow-only needs snow with depth, and {why}")

@@ -15,7 +15,7 @@ import math
 from pathlib import Path
 from typing import NamedTuple
 
-from . import resolve
+from .snow import derive
 from .errors import ParamError, SnowcoverError
 from .params import SnowParams
 from .progress import plural
@@ -368,9 +368,9 @@ def field(viewer, d) -> dict:
 def auto_value(scene, params, name) -> float:
     """The value an automatic (None) field resolves to for ``scene``, world units."""
     if name == "ring_radius":
-        return resolve.ring_radius(params, resolve.sky_view(scene, params))
+        return derive.ring_radius(params, derive.sky_view(scene, params))
     if name == "thickness":
-        return resolve.thickness(scene, params.replace(displacement="method1"))
-    return 1.0 / resolve.noise_frequency(scene, params)
+        return derive.thickness(scene, params.replace(displacement="method1"))
+    return 1.0 / derive.noise_frequency(scene, params)
 
 

@@ -4,7 +4,7 @@ It orders the passes and nothing else: the sky pass (the occlusion map), method 
 per-vertex snow, then the surface pass (deferred, forward, or method 2's two layers).
 What the passes read is made and cached by ``inputs`` (passes/inputs.py), keyed by what
 each resource reads; the render targets of the image size are ``gl.targets.Targets``;
-values that follow from the scene and params alone are ``snowcover.resolve``'s. A
+values that follow from the scene and params alone are ``snowcover.snow.derive``'s. A
 renderer dropped without release() is released when it is collected.
 """
 
@@ -30,7 +30,7 @@ from .passes.accumulate import upload_instant
 from .passes.deferred import draw_deferred
 from .passes.inputs import PassInputs
 from .passes.vertex_values import draw_values
-from .resolve import check_image_size
+from .snow.derive import check_image_size
 
 #: GL_FRAMEBUFFER_SRGB: writes to an sRGB target are encoded (and blended) by the GPU.
 GL_FRAMEBUFFER_SRGB = 0x8DB9

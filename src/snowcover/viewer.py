@@ -22,7 +22,7 @@ import numpy as np
 from .camera import DEFAULT_AZIMUTH_DEG, DEFAULT_ELEVATION_DEG, DEFAULT_FOV_DEG, Camera
 from .errors import ParamError
 from .srgb import to_uint8
-from . import resolve
+from .snow import derive
 from .brush import stamp
 from .panel import Panel, check_start, draw_panel
 from .window import has_display, open_window
@@ -315,7 +315,7 @@ class Viewer:
         if "u_mode" in prog:
             prog["u_mode"].value = self.mode
         if "u_thickness_max" in prog:
-            prog["u_thickness_max"].value = max(resolve.thickness(self.scene, self.params), 1e-12)
+            prog["u_thickness_max"].value = max(derive.thickness(self.scene, self.params), 1e-12)
         self.window.use()
         self.ctx.viewport = (0, 0, *self.window.buffer_size)
         self.ctx.disable(self.ctx.DEPTH_TEST | self.ctx.BLEND)

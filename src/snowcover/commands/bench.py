@@ -31,7 +31,7 @@ def run(args) -> None:
 
     from .. import bench, outputs
     from ..params import SnowParams
-    from ..resolve import check_image_size
+    from ..snow.derive import check_image_size
 
     try:
         sizes = [common.size(t) for t in args.sizes.split(",") if t.strip()]

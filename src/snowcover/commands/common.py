@@ -202,7 +202,7 @@ def build(args: argparse.Namespace, preflight=None) -> Job:
     """The Job of ``args``: the size checked first, then ``preflight()`` (the command's own
     cheap checks, such as its outputs), then the params, the control map, the scene and
     the timeline, in that order, so the first mistake is the one reported."""
-    from ..resolve import check_image_size
+    from ..snow.derive import check_image_size
 
     checked = check_image_size(args.size, "--size") if getattr(args, "size", None) is not None else None
     if preflight is not None:

@@ -32,7 +32,8 @@ def run(args) -> None:
     import time
     from pathlib import Path
 
-    from .. import outputs, validate
+    from .. import outputs
+    from ..snow import truth
 
     def preflight():
         if args.rays < 1:
@@ -49,16 +50,16 @@ def run(args) -> None:
     t0 = time.perf_counter()
     renderer = Renderer(job.size)
     instant = job.instant(renderer)  # the snowfall's steps, timed apart from the measuring
-    v = validate.validate(job.scene, renderer, camera, job.params, rays=args.rays, control=job.control,
+    v = truth.validate(job.scene, renderer, camera, job.params, rays=args.rays, control=job.control,
                           instant=instant)
     measured = time.perf_counter() - t0 - job.simulated_s
-    for line in validate.report(v, job.scene.source):
+    for line in truth.report(v, job.scene.source):
         print(line)
     if args.json:
         with outputs.atomic_path(Path(args.json)) as tmp:
             tmp.write_text(json.dumps(v.figures, indent=1))
         print(f"wrote {args.json}")
     if args.out:
-        print(f"wrote {validate.write(v, args.out)}")
+        print(f"wrote {truth.write(v, args.out)}")
     print(f"{job.simulated()}{measured:.2f} s to draw and cast the rays on {renderer.info['renderer']}, "
           f"{common.in_all():.2f} s in all")

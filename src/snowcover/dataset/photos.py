@@ -190,7 +190,7 @@ def camera_record(shot) -> dict:
 def render(worker, draw, base: dict) -> dict:
     """Sample ``draw`` of a photo (``draw.photo``), as ``sample.Worker._render`` returns one:
     {"record", "seconds", "write"}; a photo that cannot be read: a failed record."""
-    from .. import resolve
+    from ..snow import derive
     from .._version import __version__
     from ..photo.composite import snowy_photo
     from ..photo.source import draw as draw_shot
@@ -215,8 +215,8 @@ def render(worker, draw, base: dict) -> dict:
         "meshes": [{"instance": i + 1, "name": m.name} for i, m in enumerate(shot.scene.meshes)],
         "camera": camera_record(shot),
         "snow": {k: list(v) if isinstance(v, tuple) else v for k, v in draw.params.to_dict().items()},
-        "resolved": {"thickness": resolve.thickness(shot.scene, draw.params),
-                     "ring_radius": resolve.ring_radius(draw.params, resolve.sky_view(shot.scene, draw.params))},
+        "resolved": {"thickness": derive.thickness(shot.scene, draw.params),
+                     "ring_radius": derive.ring_radius(draw.params, derive.sky_view(shot.scene, draw.params))},
         "mask_threshold": spec.mask_threshold,
         "coverage_mean": float(frame.snow[frame.mask].mean()) if frame.mask.any() else 0.0,
         "coco": coco_rle(mask),

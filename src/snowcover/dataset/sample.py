@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-from .. import resolve
+from ..snow import derive
 from .._version import __version__
 from ..builtin import DEMO_SCENE_NAME
 from ..camera import Camera
@@ -265,8 +265,8 @@ class Worker:
             "meshes": [{"instance": i + 1, "name": m.name} for i, m in enumerate(scene.meshes)],
             "camera": camera_record(camera, spec.size),
             "snow": {k: list(v) if isinstance(v, tuple) else v for k, v in draw.params.to_dict().items()},
-            "resolved": {"thickness": resolve.thickness(scene, draw.params),
-                         "ring_radius": resolve.ring_radius(draw.params, resolve.sky_view(scene, draw.params))},
+            "resolved": {"thickness": derive.thickness(scene, draw.params),
+                         "ring_radius": derive.ring_radius(draw.params, derive.sky_view(scene, draw.params))},
             "mask_threshold": spec.mask_threshold,
             "coverage_mean": float(frame.snow[frame.mask].mean()) if frame.mask.any() else 0.0,
             "coco": coco_rle(mask),

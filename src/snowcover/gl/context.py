@@ -45,7 +45,7 @@ def describe(ctx: moderngl.Context) -> dict:
 def max_image_side(ctx: moderngl.Context) -> int:
     """The largest image side ``ctx`` draws: its texture, renderbuffer and viewport limits,
     and resolve.MAX_IMAGE_SIDE."""
-    from ..resolve import MAX_IMAGE_SIDE
+    from ..snow.derive import MAX_IMAGE_SIDE
 
     info = ctx.info
     dims = info.get("GL_MAX_VIEWPORT_DIMS", (MAX_IMAGE_SIDE, MAX_IMAGE_SIDE))

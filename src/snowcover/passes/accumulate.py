@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..vertex_snow import weld_offsets
+from ..snow.vertex import weld_offsets
 
 
 def upload_instant(gpu_scene, scene, instant, vertex_snow: list, displace: bool) -> float:

@@ -11,7 +11,7 @@ from __future__ import annotations
 import moderngl
 import numpy as np
 
-from .. import support as sw
+from ..snow import support as sw
 from . import surface
 
 #: Bytes per vertex written back: f_e, f_inc, f_p and the support width, float32.

@@ -14,13 +14,13 @@ from __future__ import annotations
 import moderngl
 import numpy as np
 
-from .. import resolve
+from ..snow import derive
 from ..errors import ParamError
 from ..gl.kit import current
 from ..gl.meshes import GpuScene
 from ..gl.resources import ResourceCache, release_value
-from ..noise import noise_volume
-from ..vertex_snow import depth_limits, from_values, limited, sun_visibility, vertex_snow
+from ..snow.noise import noise_volume
+from ..snow.vertex import depth_limits, from_values, limited, sun_visibility, vertex_snow
 from . import surface
 from .displace import gpu_vertex_snow
 from .reach import change_reach, map_texels, reached
@@ -232,7 +232,7 @@ class PassInputs:
     def ring(self, params, sky) -> tuple[np.ndarray, list]:
         """(ring offsets (k, 2) int32 texels, §6 packed ring textures or [] where the ring
         is not packed: packed_ring off, no ring samples, or a blocker rim)."""
-        offsets = ring_offsets(params.ring_samples, resolve.ring_reach(params, sky.view), sky.view.extent, sky.size)
+        offsets = ring_offsets(params.ring_samples, derive.ring_reach(params, sky.view), sky.view.extent, sky.size)
 
         def make(old):
             release_value(old)
@@ -244,13 +244,13 @@ class PassInputs:
     @current
     def surface(self, scene, params, control=None, pose=None) -> surface.SurfaceInputs:
         """Everything the surface pass reads besides the scene and camera."""
-        resolve.check_limits(params)
+        derive.check_limits(params)
         sky = self.sky_map(scene, params, pose)
         ring, packed = self.ring(params, sky)
         return surface.SurfaceInputs(
-            sky=sky, ring=ring, ring_radius=resolve.ring_reach(params, sky.view), ring_packed=packed,
-            noise=self.noise(params), noise_frequency=resolve.noise_frequency(scene, params),
-            thickness=resolve.thickness(scene, params), control=self.control(control),
+            sky=sky, ring=ring, ring_radius=derive.ring_reach(params, sky.view), ring_packed=packed,
+            noise=self.noise(params), noise_frequency=derive.noise_frequency(scene, params),
+            thickness=derive.thickness(scene, params), control=self.control(control),
             has_control=control is not None, white=self.kit.white, cube=self.cube(params))
 
     # --- method 1's per-vertex snow (§4.1.1) ------------------------------------------------
@@ -263,7 +263,7 @@ class PassInputs:
         sky = self.sky_map(scene, params, pose)
         ring, _ = self.ring(params, sky)
 
-        limits = resolve.thickness(scene, params) if _limited(params) else None
+        limits = derive.thickness(scene, params) if _limited(params) else None
         key = self.cache.key("vertex_snow", params, offsets=ring.tobytes(), limits=limits)
 
         def make(old):
@@ -302,20 +302,20 @@ class PassInputs:
                         values[k] = full
             self._made_snow = (key, values)
             # (offsets welded once: by ``limited`` below where the depth is limited)
-            weld = not (limits and resolve.thickness(scene, params) > 0.0)
+            weld = not (limits and derive.thickness(scene, params) > 0.0)
             snow = [old[k] if kept[k] else from_values(m, v, weld) for k, (m, v) in enumerate(zip(scene.meshes, values))]
             if measured:
                 widths = [np.where(v[:, 3] < 0, np.inf, v[:, 3]).astype(np.float64) for v in values]
         else:
             self._made_snow = None
             volume = noise_volume(params.seed, params.noise_size)
-            reach, frequency = resolve.ring_reach(params, sky.view), resolve.noise_frequency(scene, params)
+            reach, frequency = derive.ring_reach(params, sky.view), derive.noise_frequency(scene, params)
             snow = [vertex_snow(m, sky.data(), params, ring, reach, volume, frequency, control, model)
                     for m, model in zip(scene.meshes, models)]
         if limits:
             # the GPU measured the support widths; the read-back path measures them on the CPU
             data = sky.data() if params.support == "width" and not measured else None
-            thickness = resolve.thickness(scene, params)
+            thickness = derive.thickness(scene, params)
             snow = [v if kept[k] else limited(m, v, thickness, depth_limits(m, params, data, model, w, where=v.snow > 0))
                     for k, (m, v, model, w) in enumerate(zip(scene.meshes, snow, models, widths))]
         return snow

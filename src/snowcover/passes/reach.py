@@ -13,8 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import support as sw
-from ..skydata import sky_coordinates
+from ..snow import support as sw
+from ..snow.skydata import sky_coordinates
 
 #: Texels added to every reach: the vertex's own texel is found by truncation, and a
 #: rectangle is already a texel wider on every side (sky.footprint).

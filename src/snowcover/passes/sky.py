@@ -30,7 +30,7 @@ class SkyMap:
 
     def data(self):
         """The map and its projection for the CPU (vertex_snow.SkyData), read back once."""
-        from ..skydata import SkyData
+        from ..snow.skydata import SkyData
 
         if getattr(self, "_data", None) is None:
             raw = np.frombuffer(self.depth.read(), dtype=np.float32).reshape(self.size, self.size)

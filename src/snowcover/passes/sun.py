@@ -12,7 +12,7 @@ import moderngl
 import numpy as np
 
 from ..camera import gl_bytes
-from ..vertex_snow import DEPTH_EPSILON_STEPS, DEPTH_STEP
+from ..snow.vertex import DEPTH_EPSILON_STEPS, DEPTH_STEP
 
 #: Bytes per vertex written back: its sun share, float32.
 SUN_BYTES = 4

@@ -9,9 +9,9 @@ import moderngl
 import numpy as np
 
 from ..camera import gl_bytes
-from ..noise import SECOND_LOOKUP_OFFSET
+from ..snow.noise import SECOND_LOOKUP_OFFSET
 from ..params import RING_OF_CONE, slide_cosines
-from ..vertex_snow import DEPTH_EPSILON_STEPS, DEPTH_STEP
+from ..snow.vertex import DEPTH_EPSILON_STEPS, DEPTH_STEP
 
 #: Texture units, fixed for every program (units 5..12 hold up to 8 packed ring blocks).
 UNIT_ALBEDO, UNIT_SKY, UNIT_NOISE, UNIT_CONTROL, UNIT_CUBE, UNIT_RING0 = 0, 1, 2, 3, 4, 5

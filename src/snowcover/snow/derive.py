@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import math
 
-from .errors import ParamError
-from .params import (AUTO_NOISE_TILE_FRACTION, AUTO_RING_RADIUS_FRACTION, AUTO_THICKNESS_FRACTION,
+from ..errors import ParamError
+from ..params import (AUTO_NOISE_TILE_FRACTION, AUTO_RING_RADIUS_FRACTION, AUTO_THICKNESS_FRACTION,
                      SnowParams)
 
 #: Largest image side accepted, pixels (GL_MAX_RENDERBUFFER_SIZE is at least this on
@@ -48,7 +48,7 @@ def check_limits(params: SnowParams) -> None:
 def sky_view(scene, params: SnowParams, pose=None):
     """The occlusion map's projection (camera.SkyView) along ``params.direction``, fitted to
     the scene's vertices, or to ``pose.sky_points`` (a snowfall's: everywhere its meshes go)."""
-    from .camera import SkyView
+    from ..camera import SkyView
 
     points = scene.all_positions() if pose is None or pose.sky_points is None else pose.sky_points
     return SkyView.fit(points, params.direction)

@@ -15,7 +15,7 @@ import numpy as np
 from scipy import ndimage
 
 from .noise import SECOND_LOOKUP_OFFSET, octave_noise, scalar_noise
-from .scene import weld  # weld_offsets groups by it
+from ..scene import weld  # weld_offsets groups by it
 from .skydata import SkyData, sky_coordinates
 from .support import support_width
 
@@ -85,7 +85,7 @@ def exposure_share(sky: SkyData, coords: np.ndarray, normals: np.ndarray, ring: 
     scale, counted = np.ones(len(d)), np.full(len(d), len(ring) + 1.0)
     blocker = params.rim == "blocker" and len(ring)
     if blocker:  # as exposure.glsl: search, then scale the ring
-        from .params import RING_OF_CONE
+        from ..params import RING_OF_CONE
 
         cone_tan = np.tan(np.radians(params.fall_spread_deg))
         plane, lowest = params.rim_receiver == "plane", params.blocker_height == "lowest"
@@ -141,7 +141,7 @@ def slide_fade(cos_up: np.ndarray, params) -> np.ndarray:
     to where the fade begins, 0 past the limit angle, a smoothstep between; 1 for 'paper'."""
     if params.slide != "repose":
         return np.ones_like(cos_up)
-    from .params import slide_cosines
+    from ..params import slide_cosines
 
     limit, start = slide_cosines(params)
     t = np.clip((cos_up - limit) / (start - limit), 0.0, 1.0)
@@ -238,7 +238,7 @@ def depth_limits(mesh, params, sky: SkyData | None, model=None, width=None, wher
     (``width``, (n,) world units, inf where unlimited, when the GPU measured it; else
     ``support.support_width`` of the read-back map ``sky`` at the vertices ``where``
     ((n,) bool, those with snow; None: all)). None when neither limits it."""
-    from .params import hold_depth
+    from ..params import hold_depth
 
     if params.slide != "repose" and params.support != "width":
         return None

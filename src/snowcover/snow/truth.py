@@ -39,7 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import GLError, ParamError
+from ..errors import GLError, ParamError
 
 #: Exposure at or above which a pixel counts as snowy (for the agreement figure).
 SNOW_EXPOSURE = 0.5
@@ -210,7 +210,7 @@ def control_at(control, view, points: np.ndarray) -> np.ndarray:
     ``view`` (camera.SkyView; row 0 = north, world -z), at world ``points`` (k, 3),
     bilinear as the renderer samples it."""
     from .skydata import sky_coordinates
-    from .vertex_snow import sample_control
+    from .vertex import sample_control
 
     return sample_control(control, sky_coordinates(view, points))
 
@@ -288,7 +288,7 @@ def validate(scene, renderer, camera, params, rays: int = DEFAULT_RAYS, control=
     ``instant``: a snowfall's moment (``Snowfall.instant()``): the meshes are measured
     where its pose puts them, the snow falling along its direction. Returns a
     :class:`Validation`."""
-    from .resolve import sky_view
+    from .derive import sky_view
 
     if rays < 1:
         raise ParamError(f"rays must be at least 1, not {rays}")
@@ -359,8 +359,8 @@ def write(validation: Validation, folder) -> Path:
     from PIL import Image
 
     from .legend import with_key
-    from .srgb import to_uint8
-    from .outputs import check_folder
+    from ..srgb import to_uint8
+    from ..outputs import check_folder
 
     folder, _ = check_folder(folder)
     folder.mkdir(exist_ok=True)
