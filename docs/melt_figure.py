@@ -19,8 +19,8 @@ from PIL import Image, ImageDraw
 
 from snowcover import Camera, Mesh, Renderer, Scene, SnowParams
 from snowcover.geometry.refine import subdivide
-from snowcover.snowfall import Snowfall
-from snowcover.timeline import Timeline
+from snowcover.snowfall.fall import Snowfall
+from snowcover.snowfall.timeline import Timeline
 from snowcover.video import animate
 
 IMAGES = Path(__file__).parent / "images"

@@ -103,8 +103,8 @@ def figures() -> dict:
     import trimesh
     from snowcover import Mesh, Renderer, Scene, SnowParams, load
     from snowcover.snow import derive
-    from snowcover.snowfall import Snowfall
-    from snowcover.timeline import Timeline
+    from snowcover.snowfall.fall import Snowfall
+    from snowcover.snowfall.timeline import Timeline
     from snowcover.snow.skydata import sky_coordinates
 
     r = Renderer((64, 48))

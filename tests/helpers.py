@@ -18,7 +18,7 @@ import snowcover
 from snowcover import Camera, Mesh, Scene, cli
 from snowcover.demo import table_scene
 from snowcover.geometry.refine import subdivide
-from snowcover.timeline import Timeline
+from snowcover.snowfall.timeline import Timeline
 
 
 # --- the command line --------------------------------------------------------------------------

@@ -35,7 +35,7 @@ def timeline(tmp_path):
 
 def test_a_timeline_render_times_the_snowfall_apart_from_the_drawing(capsys, tmp_path, timeline, monkeypatch,
                                                                      box_glb):
-    from snowcover.snowfall import Snowfall
+    from snowcover.snowfall.fall import Snowfall
 
     plain = Snowfall.run
 

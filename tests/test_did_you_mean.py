@@ -11,7 +11,7 @@ from helpers import dataset_spec as _spec
 from snowcover.cli import main
 from snowcover.errors import InputError, ParamError
 from snowcover.params import SnowParams, unknown_names
-from snowcover.timeline import Timeline
+from snowcover.snowfall.timeline import Timeline
 
 TINY = ("--size", "32x24")
 #: A timeline's keys that must be there.

@@ -21,7 +21,7 @@ BUILD_TIMEOUT_S = 120
 API_NAMES = ("snowcover.load", "snowcover.Scene", "snowcover.Mesh", "snowcover.Camera", "snowcover.SnowParams",
              "snowcover.Renderer", "snowcover.Frame", "snowcover.photo.shot.load",
              "snowcover.photo.camera.PhotoCamera", "snowcover.photo.composite.snowy_photo",
-             "snowcover.photo.composite.fill_seams", "snowcover.snowfall.Snowfall", "snowcover.timeline.Timeline",
+             "snowcover.photo.composite.fill_seams", "snowcover.Snowfall", "snowcover.Timeline",
              "snowcover.dataset.load", "snowcover.dataset.DataSet", "snowcover.export.export",
              "snowcover.lidar.sweep", "snowcover.lidar.Sensor", "snowcover.lidar.Target",
              "snowcover.lidar.write_sweep", "snowcover.snow.truth.validate")

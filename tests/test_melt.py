@@ -10,11 +10,11 @@ import pytest
 
 from snowcover import Camera, Mesh, Scene, SnowParams
 from snowcover.errors import ParamError
-from snowcover.melt import MeltParams, radiation
+from snowcover.snowfall.melt import MeltParams, radiation
 from snowcover.geometry.refine import subdivide
-from snowcover.snowfall import Snowfall
-from snowcover.timeline import Timeline
-from snowcover.weather import WeatherNow, sun_vector
+from snowcover.snowfall.fall import Snowfall
+from snowcover.snowfall.timeline import Timeline
+from snowcover.snowfall.weather import WeatherNow, sun_vector
 
 #: The melt of the tests: Pellicciotti et al.'s factors, fresh snow, a light new snow.
 TF, SRF, ALBEDO, RHO = 0.05, 0.0094, 0.8, 150.0

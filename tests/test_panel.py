@@ -10,7 +10,7 @@ import pytest
 from snowcover import demo_scene
 from snowcover.demo import table_scene
 from snowcover.errors import ParamError
-from snowcover.timeline import Timeline
+from snowcover.snowfall.timeline import Timeline
 
 #: The most of the window's pixels an open panel may cover on its own, as a share.
 COVER_SHARE_MAX = 0.4

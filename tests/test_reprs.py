@@ -16,7 +16,7 @@ from snowcover import Frame, Renderer, SnowParams
 from snowcover.dataset import DataSet, Spec
 from snowcover.dataset.run import INDEX, write_index
 from snowcover.demo import table_scene
-from snowcover.snowfall import Snowfall
+from snowcover.snowfall.fall import Snowfall
 
 #: The paper's terms without their noise, so the tables' exposures are exact.
 QUIET = SnowParams(inclination_noise=0.0, exposure_noise=0.0, displacement="off", map_size=512)

@@ -14,8 +14,8 @@ from snowcover import Camera, Renderer, SnowParams
 from snowcover.cli import main
 from snowcover.demo import table_scene
 from snowcover.geometry.refine import subdivide
-from snowcover.snowfall import Snowfall
-from snowcover.timeline import Timeline
+from snowcover.snowfall.fall import Snowfall
+from snowcover.snowfall.timeline import Timeline
 
 
 SIZE = (160, 120)

@@ -12,7 +12,7 @@ from helpers import make_timeline
 from snowcover import Renderer, SnowParams
 from snowcover.demo import table_scene
 from snowcover.geometry.refine import subdivide
-from snowcover.snowfall import Snowfall
+from snowcover.snowfall.fall import Snowfall
 
 SIZE = (64, 48)
 #: Hours the snow falls in every test here (make_timeline's duration), and the step, hours.

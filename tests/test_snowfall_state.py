@@ -13,7 +13,7 @@ from snowcover import Camera, Mesh, Scene, SnowParams
 from snowcover.demo import table_scene
 from snowcover.errors import InputError, SnowcoverWarning
 from snowcover.geometry.refine import subdivide
-from snowcover.snowfall import Snowfall
+from snowcover.snowfall.fall import Snowfall
 
 #: The issue's run: a finer occlusion map than the default (texels per side).
 ISSUE_MAP_SIZE = 1024

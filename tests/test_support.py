@@ -19,7 +19,7 @@ from snowcover import Mesh, Scene, SnowParams, load
 from snowcover.snow import derive
 from snowcover.geometry.normals import AUTO_SMOOTH_DEG, FLAT_DEG, crease_normals
 from snowcover.geometry.refine import subdivide
-from snowcover.snowfall import Snowfall
+from snowcover.snowfall.fall import Snowfall
 from snowcover.snow.skydata import sky_coordinates
 
 SCENES = Path(__file__).resolve().parents[2] / "shared" / "scenes"

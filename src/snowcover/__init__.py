@@ -26,12 +26,14 @@ _PUBLIC = {
     "SnowParams": ".params",
     "Renderer": ".renderer",
     "Frame": ".frame",
+    "Snowfall": ".snowfall",
+    "Timeline": ".snowfall",
     "SnowcoverError": ".errors",
     "__version__": "._version",
 }
 
 __all__ = ["load", "demo_scene", "Scene", "Mesh", "Camera", "SnowParams", "Renderer", "Frame",
-           "SnowcoverError"]
+           "Snowfall", "Timeline", "SnowcoverError"]
 
 
 #: Subpackages reached as attributes (``snowcover.photo.load``) without importing them first.
@@ -63,3 +65,4 @@ if TYPE_CHECKING:  # what static tools see
     from .params import SnowParams
     from .renderer import Renderer
     from .scene import Mesh, Scene
+    from .snowfall import Snowfall, Timeline

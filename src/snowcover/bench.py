@@ -131,8 +131,8 @@ def variants(full: SnowParams) -> list[Variant]:
 def _moving_snowfall(scene, params, melting: bool = False):
     """A snowfall over the bench scene whose second model slides a little every step (with
     ``melting``, in the melt variant's weather, melting)."""
-    from .snowfall import Snowfall
-    from .timeline import Timeline
+    from .snowfall.fall import Snowfall
+    from .snowfall.timeline import Timeline
 
     lo, hi = scene.meshes[1].bounds
     slide = MOVING_SLIDE_WIDTHS * float(hi[0] - lo[0])

@@ -1,6 +1,6 @@
 """Animations: a snowfall over its timeline, or a turntable round a snowy scene, to a video.
 
-``animate`` steps a :class:`~snowcover.snowfall.Snowfall` from frame to frame (at the
+``animate`` steps a :class:`~snowcover.snowfall.fall.Snowfall` from frame to frame (at the
 timeline's step) and draws each frame's instant, the camera orbiting as the timeline's
 camera keys say (or spinning, ``turntable``). Frames go to an MP4 (imageio's ffmpeg
 plugin, H.264), a GIF (Pillow) or a folder of PNGs; the file is written under a temporary
@@ -144,7 +144,7 @@ def animate(scene, path, renderer, params, timeline=None, frames: int = DEFAULT_
     gets each frame's intermediates (frame_NNNNN/). Returns counts and timings."""
     from .outputs import write_aovs
     from .progress import bar
-    from .snowfall import Snowfall
+    from .snowfall.fall import Snowfall
 
     kind = output_kind(path)
     if not 1 <= frames <= MAX_FRAMES or not 1 <= fps <= MAX_FPS:

@@ -164,7 +164,7 @@ class Viewer:
         """The snowfall at ``time_h`` (stepped on as needed), or None without a timeline."""
         if self.timeline is None:
             return None
-        from .snowfall import Snowfall
+        from .snowfall.fall import Snowfall
 
         if self.fall is None or self.fall.t > self.time_h + 1e-12:
             self.fall = Snowfall(self.scene, self.timeline, self.params)

@@ -175,7 +175,7 @@ class Job:
         if self.timeline is None:
             return None
         from ..progress import bar
-        from ..snowfall import Snowfall
+        from ..snowfall.fall import Snowfall
 
         t0 = time.perf_counter()
         fall = Snowfall(self.scene, self.timeline, self.params)
@@ -271,7 +271,7 @@ def read_timeline(args, scene):
         if at is not None:
             raise ParamError("--at needs --timeline T.toml")
         return None, None
-    from ..timeline import Timeline
+    from ..snowfall.timeline import Timeline
 
     timeline = Timeline.read(args.timeline)
     timeline.check(scene)

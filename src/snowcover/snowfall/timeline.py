@@ -41,10 +41,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .camera import ORBIT_KEY_RANGES
-from .errors import InputError, ParamError
-from .params import read_toml, unknown_names
-from .timeline_keys import MAX_DURATION_H, Track, number, read_track, tables
+from ..camera import ORBIT_KEY_RANGES
+from ..errors import InputError, ParamError
+from ..params import read_toml, unknown_names
+from .keys import MAX_DURATION_H, Track, number, read_track, tables
 
 #: Simulation steps over the whole duration when the timeline gives no step_h.
 DEFAULT_STEPS = 100

@@ -28,9 +28,9 @@ from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 
-from .errors import ParamError
-from .params import unknown_names
-from .timeline_keys import number
+from ..errors import ParamError
+from ..params import unknown_names
+from .keys import number
 
 MELT_MODELS = ("etim", "degree_day")
 #: Pellicciotti et al. 2005's calibration (Haut Glacier d'Arolla): temperature factor, mm

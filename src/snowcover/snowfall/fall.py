@@ -41,8 +41,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError, ParamError
-from .snowstate import geometry_prints, saved_params, timeline_state
+from ..errors import InputError, ParamError
+from .state import geometry_prints, saved_params, timeline_state
 from .timeline import Timeline
 
 #: Version of the saved state's layout (``Snowfall.save``): 3 adds what melted (melt.py); 2
@@ -118,7 +118,7 @@ class Snowfall:
     """
 
     def __init__(self, scene, timeline: Timeline, params=None):
-        from .params import SnowParams
+        from ..params import SnowParams
 
         timeline.check(scene)
         self.scene = scene
@@ -279,7 +279,7 @@ class Snowfall:
         """Write the state to an .npz (atomically): time, steps, per mesh the epochs, and
         what it was made with: the params (``SnowParams.to_dict``), a fingerprint of each
         mesh's geometry and the timeline's keys that shape the snow (``load`` checks them)."""
-        from .outputs import atomic_path, check_output
+        from ..outputs import atomic_path, check_output
 
         path = check_output(path, {".npz"})
         arrays = {"version": np.array(STATE_VERSION), "t": np.array(self.t), "steps": np.array(self.steps_taken),

@@ -28,8 +28,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import ParamError
-from .timeline_keys import Track, number, read_track
+from ..errors import ParamError
+from .keys import Track, number, read_track
 
 #: The fields a weather key may hold besides t_h (each one number).
 WEATHER_FIELDS = {"air_c": 1, "shortwave_w_m2": 1, "sun_azimuth_deg": 1, "sun_elevation_deg": 1}

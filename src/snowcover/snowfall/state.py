@@ -14,7 +14,7 @@ from dataclasses import asdict, fields, is_dataclass
 
 import numpy as np
 
-from .errors import InputError, ParamError, SnowcoverWarning
+from ..errors import InputError, ParamError, SnowcoverWarning
 from .timeline import Move, Timeline, Track
 
 
@@ -82,7 +82,7 @@ def _value(v) -> str:
 def saved_params(path, data: dict, scene, timeline: Timeline, params):
     """The SnowParams to resume with, after checking the scene and the timeline against the
     state ``data`` of ``path``; InputError naming what differs."""
-    from .params import SnowParams
+    from ..params import SnowParams
 
     if list(data["meshes"]) != [f"{m.name}:{len(m.positions)}" for m in scene.meshes]:
         raise InputError(path, f"was saved for other meshes than those of {scene.source}")

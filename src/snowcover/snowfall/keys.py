@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import ParamError
-from .params import unknown_names
+from ..errors import ParamError
+from ..params import unknown_names
 
 #: Longest duration, hours (a century of snow): no key lies later.
 MAX_DURATION_H = 876_000.0
