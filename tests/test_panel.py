@@ -182,7 +182,7 @@ def test_the_title_bars_arrow_collapses_it_and_c_then_opens_it(viewer):
 
 
 def test_the_font_and_width_follow_the_window_within_bounds(viewer):
-    from snowcover.panel import FONT_PX_MAX, FONT_PX_MIN, font_px_for
+    from snowcover.viewer.panel import FONT_PX_MAX, FONT_PX_MIN, font_px_for
 
     assert font_px_for((160, 120)) == font_px_for((320, 240)) == FONT_PX_MIN
     assert font_px_for((7680, 4320)) == FONT_PX_MAX

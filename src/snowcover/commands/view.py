@@ -40,7 +40,7 @@ def run(args) -> None:
 
     job = common.build(args, preflight)
     job.camera(timeline=False)  # refuse a bad camera before the window
-    from ..viewer import view  # the window toolkit loads only now
+    from ..viewer.app import view  # the window toolkit loads only now
 
     shown = view(job.scene, job.params, job.size, job.control, frames=args.frames, screenshot=args.screenshot,
                  ui=not args.no_ui, headless=True if args.headless else None, timeline=job.timeline, at=job.at,

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import os
 
-from .errors import GLError
+from ..errors import GLError
 
 INSTALL_HINT = ("the viewer needs its extras: pip install 'snowcover[view]' "
                 "(moderngl-window, pyglet, imgui-bundle)")
@@ -56,7 +56,7 @@ def open_window(size, headless: bool):
                             "gl_version": (3, 3), "size": tuple(size), "title": "snowcover",
                             "vsync": False, "resizable": True, "aspect_ratio": None,
                             "samples": 0, "backend": "egl" if headless else None})
-    from .gl.context import release_headless_current
+    from ..gl.context import release_headless_current
 
     if not headless:
         release_headless_current()
@@ -64,7 +64,7 @@ def open_window(size, headless: bool):
         window = mglw.create_window_from_settings()
     except Exception as e:  # pyglet raises its own NoSuchDisplayException and friends
         if headless:
-            from .gl.context import NO_GL_HINT
+            from ..gl.context import NO_GL_HINT
 
             raise GLError(f"no OpenGL 3.3 context through EGL ({str(e).strip() or type(e).__name__}): "
                           f"{NO_GL_HINT}") from e

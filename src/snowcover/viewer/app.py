@@ -19,14 +19,14 @@ from pathlib import Path
 
 import numpy as np
 
-from .camera import DEFAULT_AZIMUTH_DEG, DEFAULT_ELEVATION_DEG, DEFAULT_FOV_DEG, Camera
-from .errors import ParamError
-from .srgb import to_uint8
-from .snow import derive
+from ..camera import DEFAULT_AZIMUTH_DEG, DEFAULT_ELEVATION_DEG, DEFAULT_FOV_DEG, Camera
+from ..errors import ParamError
+from ..srgb import to_uint8
+from ..snow import derive
 from .brush import stamp
 from .panel import Panel, check_start, draw_panel
 from .window import has_display, open_window
-from .params import SnowParams
+from ..params import SnowParams
 
 #: Side of the control map the brush paints into, texels.
 CONTROL_SIZE = 1024
@@ -73,7 +73,7 @@ class Viewer:
         from imgui_bundle import imgui  # (open_window checks the toolkit first)
         from moderngl_window.integrations.imgui_bundle import ModernglWindowRenderer
 
-        from .renderer import Renderer
+        from ..renderer import Renderer
 
         check_start(panel)  # before the window opens
         self.headless = headless
@@ -164,7 +164,7 @@ class Viewer:
         """The snowfall at ``time_h`` (stepped on as needed), or None without a timeline."""
         if self.timeline is None:
             return None
-        from .snowfall.fall import Snowfall
+        from ..snowfall.fall import Snowfall
 
         if self.fall is None or self.fall.t > self.time_h + 1e-12:
             self.fall = Snowfall(self.scene, self.timeline, self.params)
@@ -216,7 +216,7 @@ class Viewer:
         self.paint_at(pts[-1])  # one upload for the whole stroke
 
     def save_control(self, path):
-        from .outputs import write_image
+        from ..outputs import write_image
 
         write_image(path, to_uint8(self.control))
 
@@ -328,7 +328,7 @@ class Viewer:
         return np.frombuffer(raw, np.uint8).reshape(h, w, 3)[::-1].copy()
 
     def save_screenshot(self, path):
-        from .outputs import write_image
+        from ..outputs import write_image
 
         write_image(path, self.screenshot())
 
@@ -359,7 +359,7 @@ class Viewer:
             last = self.frame(screenshot=screenshot is not None and frames is not None
                               and self.frames == frames - 1)
         if screenshot is not None and last is not None:
-            from .outputs import write_image
+            from ..outputs import write_image
 
             write_image(screenshot, last)
         return last

@@ -15,10 +15,10 @@ import math
 from pathlib import Path
 from typing import NamedTuple
 
-from .snow import derive
-from .errors import ParamError, SnowcoverError
-from .params import SnowParams
-from .progress import plural
+from ..snow import derive
+from ..errors import ParamError, SnowcoverError
+from ..params import SnowParams
+from ..progress import plural
 
 #: What the viewer can show, in the panel's order: the snowy image, an intermediate, a map.
 VIEW_MODES = ("final", "f_p", "f_e", "f_inc", "thickness", "occlusion map", "control map")
