@@ -22,7 +22,7 @@ from snowcover.gl.programs import MAX_PROGRAMS
 #: ones, heap noise). The code before the fix grew by 100 to 160 MB over the same frames
 #: (1 to 1.6 MB for each of the 72 programs compiled for the fresh shader defines, never
 #: released), and at 320x240 by up to 1 MB a frame with seeds alone (230 MB to 1.2 GB
-#: in 1,200 frames: glibc's heap keeping freed frames, see snowcover/heap.py).
+#: in 1,200 frames: glibc's heap keeping freed frames, see snowcover/gl/heap.py).
 RUN_GROWTH_LIMIT_MB = 30
 #: Most the resident set may grow over twelve renderers made, drawn with and dropped
 #: without release(), MB. Measured: under 1 MB. Before the fix each kept its EGL context
@@ -230,7 +230,7 @@ def test_the_mmap_threshold_is_pinned_once_unless_the_user_chose():
     import os
     import platform
 
-    from snowcover import heap
+    from snowcover.gl import heap
 
     Renderer((8, 8)).release()
     assert heap._state["done"]  # the first renderer did it; later calls change nothing

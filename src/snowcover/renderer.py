@@ -23,7 +23,7 @@ from .frame import Frame
 from .gl.context import create_context, describe, egl_current, max_image_side, release_with_context
 from .gl.kit import Kit, current
 from .gl.targets import Targets
-from .heap import fix_mmap_threshold
+from .gl.heap import fix_mmap_threshold
 from .params import SnowParams
 from .passes import readback, surface
 from .passes.accumulate import upload_instant
