@@ -77,7 +77,7 @@ def ten_km():
         xz = np.abs(f.position[..., [0, 2]]).max(axis=-1)
         under = ground & (xz > HOUSE_SIZE_M / 2 + 1.0) & (xz < HOUSE_SIZE_M - 7.0)  # under the overhang
         open_ = ground & (xz > HOUSE_SIZE_M + 8.0)
-        texel = max(r.inputs.sky_map(scene, params).view.extent) / size
+        texel = max(r.engine.sky_map(scene, params).view.extent) / size
         print(f"10 km scene, map {size}²: texel {texel:.2f} m; ground under a 40 m roof: "
               f"{np.mean(f.exposure[under] == 0):.1%} bare; open ground: "
               f"{np.mean(f.exposure[open_] == 1):.1%} fully exposed")

@@ -44,7 +44,7 @@ def table(rays=64):
     for name, scene, orbit in scenes():
         cam = Camera.orbit(scene, **orbit)
         for rim in ("fixed", "blocker"):
-            f = validate(scene, r, cam, SnowParams(rim=rim, displacement="off"), rays=rays).figures
+            f = validate(r, scene, cam, SnowParams(rim=rim, displacement="off"), rays=rays).figures
             cells = [f"{f[k]['share']:.1%}, {f[k]['mae']:.3f}" for k in ("open", "sheltered", "rim")]
             print(f"| {name} | {rim} | {f['agreement']:.1%} | {f['mae']:.4f} | " + " | ".join(cells) + " |")
         sys.stdout.flush()
@@ -65,7 +65,7 @@ def twigs():
     print("|---|---|---|---|---|---|")
     for support in ("paper", "width"):
         params = SnowParams(support=support, slide="paper")
-        vs = r.inputs.vertex_snow(scene, params)[0]
+        vs = r.engine.vertex_snow(scene, params)[0]
         t = derive.thickness(scene, params)
         depth = t * np.linalg.norm(vs.offset, axis=1)
         snowy = (vs.snow > 0.5) & np.isfinite(width) & (width > 0)

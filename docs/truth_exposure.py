@@ -67,7 +67,7 @@ def noise_table(r):
         for view, cam in VIEWS.items():
             for label, change in setups:
                 params = SnowParams(**change)
-                v = validate(scene, r, cam, params, rays=RAYS)
+                v = validate(r, scene, cam, params, rays=RAYS)
                 frame = r.render(scene, cam, params.replace(displacement="off"))
                 floor = (frame.instance == floor_id) & ~np.isnan(v.reference)
                 snowy = (frame.exposure > SNOW_EXPOSURE) | (frame.snow > SNOW_EXPOSURE)
@@ -88,7 +88,7 @@ def seen_table(r):
     for name, scene, orbit in scenes:
         cam = Camera.orbit(scene, **orbit)
         for label, change in (("paper", PAPER_NOISE), ("centred", {})):
-            f = validate(scene, r, cam, SnowParams(**change), rays=RAYS).figures
+            f = validate(r, scene, cam, SnowParams(**change), rays=RAYS).figures
             print(f"| {name} | {label} | {f['seen']['agreement']:.1%} | {f['seen']['sheltered_shown_snowy']:.1%} | "
                   f"{f['sheltered_shown_snowy']:.1%} |")
         sys.stdout.flush()
@@ -104,7 +104,7 @@ def rim_table(r):
         cam = Camera.orbit(scene, **orbit)
         lone = not name.startswith(("demo", "roof"))
         for label, change in rows if lone else rows[:3]:
-            f = validate(scene, r, cam, SnowParams(displacement="off", **change), rays=RAYS).figures
+            f = validate(r, scene, cam, SnowParams(displacement="off", **change), rays=RAYS).figures
             cells = [f"{f[k]['share']:.1%}, {f[k]['mae']:.3f}" for k in ("open", "sheltered", "rim")]
             print(f"| {name} | {label} | {f['agreement']:.1%} | {f['mae']:.4f} | " + " | ".join(cells) + " |")
         sys.stdout.flush()

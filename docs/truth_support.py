@@ -115,7 +115,7 @@ def figures() -> dict:
         for support in ("paper", "width"):
             params = SnowParams(support=support, **QUIET)
             t = derive.thickness(scene, params)
-            box, ground = r.inputs.vertex_snow(scene, params)
+            box, ground = r.engine.vertex_snow(scene, params)
             g = scene.meshes[1]
             open_depth = float(np.median(_depth(ground, t)[(np.abs(g.positions[:, 0]) > 4) & (g.normals[:, 1] > 0.99)]))
             m = scene.meshes[0]
@@ -128,8 +128,8 @@ def figures() -> dict:
     params = SnowParams(**QUIET)
     t = derive.thickness(scene, params)
     out["bars_thickness_m"] = t
-    for d, mesh, vs, p in zip(DIAMETERS_M, scene.meshes, r.inputs.vertex_snow(scene, params),
-                              r.inputs.vertex_snow(scene, params.replace(support="paper"))):
+    for d, mesh, vs, p in zip(DIAMETERS_M, scene.meshes, r.engine.vertex_snow(scene, params),
+                              r.engine.vertex_snow(scene, params.replace(support="paper"))):
         top = (mesh.normals[:, 1] > 0.9) & (vs.snow > 0.9)
         out["bars"][str(d)] = {"max_over_d": float(_depth(vs, t).max() / d),
                                "paper_max_over_d": float(_depth(p, t).max() / d),
@@ -169,9 +169,9 @@ def _probe_cost(r, SnowParams, reps=12) -> dict:
     for k in range(reps + 1):
         for support in times:
             params = SnowParams(support=support)
-            r.inputs.invalidate_sky()
+            r.engine.invalidate_sky()
             start = time.thread_time()
-            r.inputs.vertex_snow(scene, params)
+            r.engine.vertex_snow(scene, params)
             r.ctx.finish()
             if k:  # the first round compiles
                 times[support].append((time.thread_time() - start) * 1000.0)
@@ -187,11 +187,11 @@ def _ash(r, scene, SnowParams, resolve, sky_coordinates, trimesh) -> dict:
     for support in ("paper", "width"):
         params = SnowParams(support=support, slide="paper")
         t = derive.thickness(scene, params)
-        vs = r.inputs.vertex_snow(scene, params)[0]
+        vs = r.engine.vertex_snow(scene, params)[0]
         depth = _depth(vs, t)
         snowy = (vs.snow > 0.5) & np.isfinite(width) & (width > 0)
         ratio = depth[snowy] / width[snowy]
-        sky = r.inputs.sky_map(scene, params).data()
+        sky = r.engine.sky_map(scene, params).data()
         coords = sky_coordinates(sky, mesh.positions.astype(np.float64))
         size = sky.depth.shape[0]
         texel = np.clip((coords[:, :2] * size).astype(int), 0, size - 1)

@@ -100,7 +100,7 @@ def side(solid: bool) -> None:
     for name, scene, cam in cases():
         for label, params in setups():
             t = time.perf_counter()
-            v = truth.validate(scene, r, cam, params, rays=RAYS)
+            v = truth.validate(r, scene, cam, params, rays=RAYS)
             seconds = time.perf_counter() - t
             f = dict(v.figures)
             counted = ~np.isnan(v.reference)

@@ -79,7 +79,7 @@ def exports(tmp_path_factory, r):
     files = {}
     for name, kw in (("plain", {}), ("layer", {"snow_only": True}), ("baked", {"bake": 128})):
         files[name] = folder / f"{name}.glb"
-        export(with_card, files[name], r, params, **kw)
+        export(r, with_card, files[name], params, **kw)
     return files, with_card
 
 
@@ -151,14 +151,14 @@ def test_a_cut_out_stays_cut_out_in_the_export_and_its_snow_layer(exports):
 def test_a_ply_export_of_a_cut_out_says_it_is_lost(exports, r, tmp_path):
     _, scene = exports
     with pytest.warns(UserWarning, match=r"'leaf' is cut out by a texture's alpha.*export to \.glb"):
-        export(scene, tmp_path / "out.ply", r, SnowParams(thickness=0.1, map_size=512))
+        export(r, scene, tmp_path / "out.ply", SnowParams(thickness=0.1, map_size=512))
 
 
 def test_an_obj_export_keeps_each_mesh_as_a_named_object(exports, r, tmp_path):
     _, scene = exports
     out = tmp_path / "out.obj"
     with pytest.warns(UserWarning, match="'leaf' is cut out"):
-        export(scene, out, r, SnowParams(thickness=0.1, map_size=512))
+        export(r, scene, out, SnowParams(thickness=0.1, map_size=512))
     objects = [line[2:] for line in out.read_text().splitlines() if line.startswith("o ")]
     assert objects == [m.name for m in scene.meshes]
     assert [m.name for m in load(out).meshes] == objects
@@ -172,13 +172,13 @@ def test_the_snow_layers_corners_face_their_faces(r, tmp_path):
     branch.apply_translation([0.0, 0.5, 0.0])
     scene = subdivide(Scene([Mesh(branch.vertices, branch.faces, name="branch")]), 0.05)
     params = SnowParams(thickness=0.2, support="paper", slide="paper", map_size=1024)
-    raw = snow_layer(scene.meshes[0], r.inputs.vertex_snow(scene, params)[0], 0.2, params.snow_color, "branch_snow")
+    raw = snow_layer(scene.meshes[0], r.engine.vertex_snow(scene, params)[0], 0.2, params.snow_color, "branch_snow")
     p, f = raw.positions.astype(np.float64), raw.faces
     fn = np.cross(p[f[:, 1]] - p[f[:, 0]], p[f[:, 2]] - p[f[:, 0]])
     smooth = vertex_normals(raw.positions, raw.faces.astype(np.uint32))
     assert (np.einsum("fkc,fc->fk", smooth[f], fn) <= 0).sum() > 0  # the case is real
     out = tmp_path / "layer.glb"
-    assert export(scene, out, r, params, snow_only=True)["meshes"] == 1
+    assert export(r, scene, out, params, snow_only=True)["meshes"] == 1
     back = trimesh.load(out, force="scene", process=False)
     g = back.geometry["branch_snow"]
     p, f = np.asarray(g.vertices, np.float64), np.asarray(g.faces)
@@ -205,7 +205,7 @@ def test_no_exported_corner_normal_points_away_from_its_face(r):
     branch.apply_translation([0.0, 0.5, 0.0])
     scene = subdivide(Scene([Mesh(branch.vertices, branch.faces, name="branch")]), 0.05)
     params = SnowParams(thickness=0.2, support="paper", slide="paper", map_size=1024)
-    raw = snowy_meshes(scene, r, params)[0]
+    raw = snowy_meshes(r, scene, params)[0]
     p, f = raw.positions.astype(np.float64), raw.faces
     fn = np.cross(p[f[:, 1]] - p[f[:, 0]], p[f[:, 2]] - p[f[:, 0]])
     away = np.einsum("fkc,fc->fk", raw.normals[f], fn) <= 0

@@ -37,10 +37,10 @@ def test_subdivide_splits_long_edges_and_keeps_attributes():
 
 def test_vertices_under_the_table_stay_and_open_ground_rises_by_the_thickness(renderer, fine_tables):
     params = SnowParams(thickness=THICK)
-    snow = renderer.inputs.vertex_snow(fine_tables, params)
+    snow = renderer.engine.vertex_snow(fine_tables, params)
     ground, vs = fine_tables.meshes[0], snow[0]
     cheb = np.abs(ground.positions[:, [0, 2]]).max(axis=1)
-    radius = derive.ring_radius(params, renderer.inputs.sky_map(fine_tables, params).view)
+    radius = derive.ring_radius(params, renderer.engine.sky_map(fine_tables, params).view)
     under = cheb < TABLE_HALF_SIZE_M - radius - 0.05
     far = cheb > TABLE_HALF_SIZE_M + radius + 0.05
     assert under.sum() > 20 and far.sum() > 500
@@ -58,7 +58,7 @@ def test_displacement_is_along_the_normal_and_proportional_to_snow(renderer):
     ground = trimesh.creation.box((8, 0.1, 8))
     scene = Scene([Mesh(ball.vertices, ball.faces, normals=ball.vertex_normals),
                    Mesh(*_flat(ground))])
-    vs = renderer.inputs.vertex_snow(scene, SnowParams(thickness=THICK))[0]
+    vs = renderer.engine.vertex_snow(scene, SnowParams(thickness=THICK))[0]
     n = scene.meshes[0].normals
     np.testing.assert_allclose(vs.offset, vs.snow[:, None] * n, atol=1e-5)
     assert vs.snow.max() > 0.9 and np.all(vs.snow[n[:, 1] < 0] == 0.0)
@@ -72,7 +72,7 @@ def test_vertex_snow_matches_the_fragment_snow(renderer):
     params = SnowParams(thickness=0.0, slope_bias="normal")
     renderer.resize((200, 150))
     f = renderer.render(scene, Camera.orbit(scene, elevation=60, aspect=200 / 150), params)
-    vs = renderer.inputs.vertex_snow(scene, params)[1]
+    vs = renderer.engine.vertex_snow(scene, params)[1]
     board = scene.meshes[1]
     up = board.normals[:, 1] > 0.8
     assert np.median(vs.snow[up]) > 0.8
@@ -147,11 +147,11 @@ def test_thickness_aov(renderer, fine_tables):
 
 
 def test_vertex_snow_is_cached_with_the_occlusion_map(renderer, fine_tables):
-    renderer.inputs.vertex_snow(fine_tables, SnowParams())
+    renderer.engine.vertex_snow(fine_tables, SnowParams())
     n = renderer.stats["vertex_snow"]
-    renderer.inputs.vertex_snow(fine_tables, SnowParams(thickness=1.0, diffuse_distortion=1.0))
+    renderer.engine.vertex_snow(fine_tables, SnowParams(thickness=1.0, diffuse_distortion=1.0))
     assert renderer.stats["vertex_snow"] == n
-    renderer.inputs.vertex_snow(fine_tables, SnowParams(seed=9))
+    renderer.engine.vertex_snow(fine_tables, SnowParams(seed=9))
     assert renderer.stats["vertex_snow"] == n + 1
 
 
@@ -194,16 +194,16 @@ def test_bunnies_render_with_either_method_without_nan(renderer, method):
 def test_no_snow_where_the_sky_is_hidden_under_the_bunnies(renderer, source):
     scene = two_bunnies_on_a_ground()
     params = SnowParams(vertex_snow=source)
-    snow = renderer.inputs.vertex_snow(scene, params)
-    sky = renderer.inputs.sky_map(scene, params).data()
+    snow = renderer.engine.vertex_snow(scene, params)
+    sky = renderer.engine.sky_map(scene, params).data()
     ground, vs = scene.meshes[2], snow[2]
     top = ground.positions[:, 1] > ground.positions[:, 1].max() - 1e-6
     # ground vertices whose sky view, all ring samples included, is blocked by a bunny
     from snowcover.snow.skydata import sky_coordinates
     from snowcover.snow.vertex import exposure_share
 
-    ring, _ = renderer.inputs.ring(params, renderer.inputs.sky_map(scene, params))
-    radius = derive.ring_radius(params, renderer.inputs.sky_map(scene, params).view)
+    ring = renderer.engine.surface_inputs(scene, params).ring
+    radius = derive.ring_radius(params, renderer.engine.sky_map(scene, params).view)
     share = exposure_share(sky, sky_coordinates(sky, ground.positions), ground.normals, ring, params, radius)
     hidden = top & (share == 0.0)
     if source == "gpu":  # the GPU's float rounding may flip a comparison on the rim
@@ -229,8 +229,8 @@ def test_gpu_and_readback_vertex_snow_agree(renderer, lookups):
     control = np.ones((32, 32), np.float32)
     control[:16, :16] = 0.0
     for ctl in (None, control):
-        gpu = renderer.inputs.vertex_snow(scene, SnowParams(vertex_snow="gpu", noise_lookups=lookups), ctl)
-        cpu = renderer.inputs.vertex_snow(scene, SnowParams(vertex_snow="readback", noise_lookups=lookups), ctl)
+        gpu = renderer.engine.vertex_snow(scene, SnowParams(vertex_snow="gpu", noise_lookups=lookups), ctl)
+        cpu = renderer.engine.vertex_snow(scene, SnowParams(vertex_snow="readback", noise_lookups=lookups), ctl)
         for a, b in zip(gpu, cpu):
             for name in ("exposure", "inclination", "snow"):
                 diff = np.abs(getattr(a, name) - getattr(b, name))
@@ -257,8 +257,8 @@ def test_per_vertex_snow_follows_every_parameter_it_depends_on(renderer):
     for vertex_snow in ("gpu", "readback"):
         # (the paper's noise only adds; the centred one is held by test_shelter.py)
         base = SnowParams(vertex_snow=vertex_snow, map_size=512, exposure_noise_shape="paper")
-        exposure = lambda p: np.concatenate([v.exposure for v in renderer.inputs.vertex_snow(scene, p)])
-        sides = lambda p: renderer.inputs.vertex_snow(scene, p)[board].exposure[side]
+        exposure = lambda p: np.concatenate([v.exposure for v in renderer.engine.vertex_snow(scene, p)])
+        sides = lambda p: renderer.engine.vertex_snow(scene, p)[board].exposure[side]
         first, first_sides = exposure(base), sides(base)
         for change in (dict(exposure_noise=0.0), dict(depth_bias=0.0), dict(curvature_bias=0.0)):
             again = exposure(base.replace(**change))

@@ -19,7 +19,7 @@ HOOK = ROOT / "docs" / "hooks" / "cli_reference.py"
 BUILD_TIMEOUT_S = 120
 #: Names the API reference documents: each must come out as an anchor of its own.
 API_NAMES = ("snowcover.load", "snowcover.Scene", "snowcover.Mesh", "snowcover.Camera", "snowcover.SnowParams",
-             "snowcover.Renderer", "snowcover.Frame", "snowcover.photo.shot.load",
+             "snowcover.Renderer", "snowcover.Engine", "snowcover.Frame", "snowcover.photo.shot.load",
              "snowcover.photo.camera.PhotoCamera", "snowcover.photo.composite.snowy_photo",
              "snowcover.photo.composite.fill_seams", "snowcover.Snowfall", "snowcover.Timeline",
              "snowcover.dataset.load", "snowcover.dataset.DataSet", "snowcover.export.export",

@@ -25,7 +25,7 @@ SnowParams = paper_thickness
 @pytest.mark.parametrize("ext", ["glb", "ply"])
 def test_export_round_trips_with_the_snow_attribute(renderer, fine_tables, tmp_path, ext):
     path = tmp_path / f"snowy.{ext}"
-    export(fine_tables, path, renderer, SnowParams(thickness=THICK))
+    export(renderer, fine_tables, path, SnowParams(thickness=THICK))
     loaded = trimesh.load(path, process=False, force="mesh")
     assert len(loaded.vertices) == fine_tables.vertex_count
     assert np.all(np.isfinite(loaded.vertices))
@@ -54,9 +54,9 @@ def test_exported_colours_come_back_as_they_went_in(renderer, fine_tables, tmp_p
     from snowcover import load
 
     path = tmp_path / f"c.{ext}"
-    export(fine_tables, path, renderer, SnowParams(thickness=THICK))
+    export(renderer, fine_tables, path, SnowParams(thickness=THICK))
     back = load(path)
-    vs = renderer.inputs.vertex_snow(fine_tables, SnowParams(thickness=THICK))
+    vs = renderer.engine.vertex_snow(fine_tables, SnowParams(thickness=THICK))
     if ext == "glb":  # one mesh per input mesh, by name
         by_name = {m.name: m for m in back.meshes}
         colours = np.concatenate([by_name[m.name].colors for m in fine_tables.meshes])
@@ -71,14 +71,14 @@ def test_exported_colours_come_back_as_they_went_in(renderer, fine_tables, tmp_p
 
 def test_export_obj_writes_colours(renderer, fine_tables, tmp_path):
     path = tmp_path / "snowy.obj"
-    export(fine_tables, path, renderer, SnowParams(thickness=THICK))
+    export(renderer, fine_tables, path, SnowParams(thickness=THICK))
     loaded = trimesh.load(path, process=False, force="mesh")
     assert np.all(np.isfinite(loaded.vertices)) and len(loaded.faces) == fine_tables.triangle_count
     # the colours are in the file (OBJ's "v x y z r g b"), snowy white and bare ground green
     rows = [line.split() for line in path.read_text().splitlines() if line.startswith("v ")]
     assert len(rows) == len(loaded.vertices) and all(len(r) == 7 for r in rows)
     rgb = np.array([[float(c) for c in r[4:7]] for r in rows])
-    snow = np.concatenate([v.snow for v in renderer.inputs.vertex_snow(fine_tables, SnowParams(thickness=THICK))])
+    snow = np.concatenate([v.snow for v in renderer.engine.vertex_snow(fine_tables, SnowParams(thickness=THICK))])
     assert rgb[snow > 0.99].min() > 0.8
     assert rgb[snow == 0.0, 1].mean() > rgb[snow == 0.0, 2].mean() + 0.1  # green ground
 
@@ -96,7 +96,7 @@ def test_export_writes_the_displaced_surfaces_normals_and_double_sidedness(rende
                 double_sided=True, name="card")
     scene = Scene([*fine_tables.meshes, card])
     path = tmp_path / f"snowy.{ext}"
-    export(scene, path, renderer, SnowParams(thickness=THICK))
+    export(renderer, scene, path, SnowParams(thickness=THICK))
     loaded = trimesh.load(path, process=False, force="mesh")
     raw = path.read_bytes()
     if ext == "obj":  # the normals are in the file, not computed on load
@@ -131,7 +131,7 @@ def test_exported_normals_stay_smooth_across_a_uv_seam_and_hard_at_an_edge(rende
     box.unmerge_vertices()
     b = Mesh(np.asarray(box.vertices) + (3, 0.5, 0), np.asarray(box.faces), name="box")
     scene = Scene([s, b])
-    sphere_out, box_out = snowy_meshes(scene, renderer, SnowParams(thickness=0.05, map_size=512))
+    sphere_out, box_out = snowy_meshes(renderer, scene, SnowParams(thickness=0.05, map_size=512))
     from snowcover.scene import weld
 
     _, at = weld(s.positions)
@@ -191,7 +191,7 @@ def test_obj_objects_export_as_their_own_meshes(tmp_path):
 def test_snow_only_is_a_closed_solid(renderer, make):
     scene = make()
     params = SnowParams(thickness=THICK)
-    snow = renderer.inputs.vertex_snow(scene, params)
+    snow = renderer.engine.vertex_snow(scene, params)
     solids = 0
     for m, vs in zip(scene.meshes, snow):
         layer = snow_layer(m, vs, THICK, params.snow_color, m.name)

@@ -109,7 +109,7 @@ def test_bake_without_xatlas_keeps_vertex_colours_and_says_so(r, tmp_path, monke
     box = Mesh(trimesh.creation.box().vertices, trimesh.creation.box().faces, name="crate")
     out = tmp_path / "crate.glb"
     with pytest.warns(UserWarning, match="mesh 'crate' has no texture layout to bake into"):
-        export(Scene([box]), out, r, SnowParams(map_size=256), bake=64)
+        export(r, Scene([box]), out, SnowParams(map_size=256), bake=64)
     doc = _doc(out)
     mat = doc["materials"][0]
     assert "baseColorTexture" not in mat["pbrMetallicRoughness"]

@@ -90,7 +90,7 @@ def tables_usd(r, tmp_path_factory):
     folder = tmp_path_factory.mktemp("usd")
     scene = table_scene()
     for ext in ("usda", "glb"):
-        export(scene, folder / f"snowy.{ext}", r, PARAMS)
+        export(r, scene, folder / f"snowy.{ext}", PARAMS)
     return scene, folder / "snowy.usda", folder / "snowy.glb"
 
 
@@ -98,7 +98,7 @@ def test_each_mesh_is_the_glb_exports_mesh_with_its_snow_normals_and_colours(r, 
     scene, path, glb = tables_usd
     stage = _open(path)
     glb_meshes = trimesh.load(glb, force="scene", process=False).geometry
-    snow = r.inputs.vertex_snow(scene, PARAMS)
+    snow = r.engine.vertex_snow(scene, PARAMS)
     for m, vs in zip(scene.meshes, snow):
         got, want = _mesh(stage, m.name), glb_meshes[m.name]
         np.testing.assert_allclose(got["points"], want.vertices, atol=1e-6)
@@ -141,7 +141,7 @@ def test_names_become_valid_unique_prims_and_keep_their_own_as_display_names(r, 
     names = ["table top", "table top", "3 legs", "Materials", "table_top"]
     scene = Scene([Mesh(*quad, name=n) for n in names], source="<names>")
     out = tmp_path / "names.usdc"
-    export(scene, out, r, PARAMS)
+    export(r, scene, out, PARAMS)
     stage = _open(out)
     prims = [p for p in stage.Traverse() if p.IsA(UsdGeom.Mesh)]
     assert [p.GetName() for p in prims] == ["table_top", "table_top_1", "__legs", "Materials_1", "table_top_2"]
@@ -153,7 +153,7 @@ def test_names_become_valid_unique_prims_and_keep_their_own_as_display_names(r, 
 @pytest.mark.parametrize("ext", ["usda", "usdc", "usd", "usdz"])
 def test_usds_compliance_checker_finds_nothing_wrong(r, tmp_path, ext):
     out = tmp_path / f"snowy.{ext}"
-    export(table_scene(), out, r, PARAMS)
+    export(r, table_scene(), out, PARAMS)
     assert _compliance(out) == []
     if ext == "usdz":  # and ARKit's rules (a .usdc root layer, y up, core shaders)
         assert _compliance(out, arkit=True) == []
@@ -165,7 +165,7 @@ def test_usds_compliance_checker_finds_nothing_wrong(r, tmp_path, ext):
 def test_write_up_z_turns_the_stage_and_its_points(r, tables_usd, tmp_path):
     scene, y_up, _ = tables_usd
     out = tmp_path / "z.usda"
-    export(scene, out, r, PARAMS, write_up="z")
+    export(r, scene, out, PARAMS, write_up="z")
     stage = _open(out)
     assert UsdGeom.GetStageUpAxis(stage) == UsdGeom.Tokens.z
     for name in ("ground", "table_top"):
@@ -189,7 +189,7 @@ def baked(r, tmp_path_factory):
     folder = tmp_path_factory.mktemp("baked")
     scene, _ = textured_scene(side=32)
     for ext in ("usda", "usdz", "glb"):
-        export(scene, folder / f"baked.{ext}", r, PARAMS, bake=32)
+        export(r, scene, folder / f"baked.{ext}", PARAMS, bake=32)
     return scene, folder
 
 
@@ -248,7 +248,7 @@ def _leaf_cards() -> Scene:
 def test_a_cut_out_card_keeps_its_outline_and_its_vertex_colours(r, tmp_path):
     scene, leaf = _leaf_cards()
     out = tmp_path / "leaves.usda"
-    export(scene, out, r, PARAMS)
+    export(r, scene, out, PARAMS)
     card = _mesh(_open(out), "leaf")
     assert card["double_sided"] is True
     _, shader = _surface(card["prim"])
@@ -267,7 +267,7 @@ def test_a_cut_out_card_keeps_its_outline_and_its_vertex_colours(r, tmp_path):
 
 def test_snow_only_writes_the_snow_layers_in_the_snows_material(r, tmp_path):
     out = tmp_path / "layers.usdz"
-    export(table_scene(), out, r, PARAMS, snow_only=True)
+    export(r, table_scene(), out, PARAMS, snow_only=True)
     stage = _open(out)
     prims = [p.GetName() for p in stage.Traverse() if p.IsA(UsdGeom.Mesh)]
     assert prims == ["ground_snow", "table_top_snow"]
@@ -311,7 +311,7 @@ def test_a_write_that_fails_half_way_leaves_nothing(r, tmp_path, monkeypatch, ex
     scene, _ = _leaf_cards()  # a cut-out: a texture to stage
     out = tmp_path / f"leaves.{ext}"
     with pytest.raises(OutputError, match="no space left on the device") as e:
-        export(scene, out, r, PARAMS)
+        export(r, scene, out, PARAMS)
     assert str(out) in str(e.value) and len(str(e.value).splitlines()) == 1
     assert list(tmp_path.iterdir()) == []
 
@@ -320,7 +320,7 @@ def test_without_usd_core_the_export_says_what_to_install(r, tmp_path, monkeypat
     monkeypatch.setattr(usd, "available", lambda: False)
     out = tmp_path / "snowy.usdc"
     with pytest.raises(OutputError, match=r"usd-core: pip install 'snowcover\[usd\]'") as e:
-        export(table_scene(), out, r, PARAMS)
+        export(r, table_scene(), out, PARAMS)
     assert str(e.value).startswith(f"{out}: ") and list(tmp_path.iterdir()) == []
 
 

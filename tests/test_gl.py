@@ -49,26 +49,39 @@ def test_compile_error_names_the_file_and_line(renderer, fake_shaders):
     assert "helper.glsl:3" in str(e.value)
 
 
-def test_every_shipped_program_compiles(renderer):
+def test_every_program_a_draw_plan_asks_for_compiles(renderer):
+    """Every plan (snow.plan) of every displacement, shading, snow, instant, AOV and control
+    choice, for each mesh variant: its forward layers, or deferred's geometry and resolve."""
+    from types import SimpleNamespace
+
     from snowcover import SnowParams
-    from snowcover.passes.surface import defines
+    from snowcover.demo import table_scene
+    from snowcover.passes import surface
+    from snowcover.snow.derive import derive
+    from snowcover.snow.plan import Layer, plan
 
     cache = gl_programs.ProgramCache(renderer.ctx)
-    for snow in (0, 1):
-        for displace, layer in ((0, 0), (1, 0), (2, 2), (0, 1)):
-            for p in (SnowParams(), SnowParams(cube_map_normalize=True, packed_ring=True, slope_bias="normal")):
-                for aovs, control in ((True, True), (False, False)):
-                    for mesh in itertools.product((0, 1), repeat=3):
-                        per_mesh = dict(zip(("HAS_TEXTURE", "ALPHA_CUTOUT", "VERTEX_COLORS"), mesh))
-                        d = defines(p, aovs, snow, displace, layer, control)
-                        cache.get("surface.glsl", **d, **per_mesh)
-                        if snow and layer == 0 and displace < 2:  # deferred shading's two passes
-                            cache.get("gbuffer.glsl", **d, **per_mesh)
-                            cache.get("resolve.glsl", **{k: v for k, v in d.items()
-                                                         if k not in ("SNOW", "DISPLACE", "LAYER")})
+    scene = table_scene()
+    for p in (SnowParams(), SnowParams(cube_map_normalize=True, packed_ring=True, rim="fixed", slope_bias="normal")):
+        for displacement, shading in itertools.product(("method1", "method2", "off"), ("deferred", "forward")):
+            q = p.replace(displacement=displacement, shading=shading)
+            for snow, instant, aovs, control in itertools.product((False, True), repeat=4):
+                if instant and displacement == "method2":
+                    continue  # refused (tests/snow/test_plan.py)
+                drawn = plan(q, snow=snow, instant=instant, write_aovs=aovs, thickness=0.1)
+                inputs = SimpleNamespace(derived=derive(scene, q), has_control=control)
+                for mesh in itertools.product((0, 1), repeat=3):
+                    per_mesh = dict(zip(("HAS_TEXTURE", "ALPHA_CUTOUT", "VERTEX_COLORS"), mesh))
+                    if drawn.shading == "deferred":
+                        geometry = Layer("surface", drawn.displacement, aovs)
+                        cache.get("gbuffer.glsl", **surface.layer_switches(q, inputs, drawn, geometry), **per_mesh)
+                        cache.get("resolve.glsl", **surface.pixel_switches(q, inputs, drawn))
+                    for layer in drawn.layers:
+                        cache.get("surface.glsl", **surface.layer_switches(q, inputs, drawn, layer), **per_mesh)
+            cache.get("vertex_snow.glsl", varyings=("out_snow",), **surface.snow_switches(q, inputs))
+            cache.get("bake.glsl", HAS_TEXTURE=1, **surface.shading_switches(q, inputs))
     cache.get("sky.glsl", ALPHA_CUTOUT=0)
     cache.get("sky.glsl", ALPHA_CUTOUT=1)
     cache.get("ring_pack.glsl", RING_SAMPLES=5)
-    cache.get("vertex_snow.glsl", varyings=("out_snow",), RING_SAMPLES=8, NOISE_OCTAVES=3, PACKED_RING=1)
     assert len(cache) == cache.max_programs and cache.evicted > 0  # bounded while it compiled them all
     cache.release()  # the session renderer's context keeps no programs of this cache

@@ -45,7 +45,7 @@ def noiseless(name="vlp16"):
 
 
 def snowy(renderer, scene, labels=None):
-    return Target(snowy_meshes(scene, renderer, SnowParams(thickness=D, **QUIET)), labels)
+    return Target(snowy_meshes(renderer, scene, SnowParams(thickness=D, **QUIET)), labels)
 
 
 # --- snow in the returns -------------------------------------------------------------------------

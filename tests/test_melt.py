@@ -157,9 +157,9 @@ def test_a_state_saved_and_loaded_mid_melt_goes_on_exactly(r, tmp_path, turning)
     day = [{"t_h": 0.0, **sunny(az=120.0, el=20.0, air=-1.0)}, {"t_h": 6.0, **sunny(az=end, el=20.0, air=6.0)}]
     tl = timeline(day, {}, hours=6.0, step=0.125, move=move)
     whole = Snowfall(scene, tl)
-    made = r.inputs.cache.made["sun_static"]
+    made = r.engine.cache.made["sun_static"]
     whole.run(r, 6.0)
-    layers = r.inputs.cache.made["sun_static"] - made
+    layers = r.engine.cache.made["sun_static"] - made
     assert (layers > 10) if turning else (layers == 1)
     half = Snowfall(scene, tl)
     half.run(r, 3.25)  # on the step grid: stopped between steps, not within one
@@ -234,8 +234,8 @@ def test_the_gpu_and_read_back_sun_agree(r):
                 np.array([[0, 2, 1], [0, 3, 2]]), name="wall", double_sided=True)
     scene = subdivide(Scene([ground(), wall], source="wall"), 0.5)
     sun = tuple(sun_vector(200.0, 25.0))
-    gpu = r.inputs.sun_visibility(scene, SnowParams(map_size=1024), None, sun)
-    cpu = r.inputs.sun_visibility(scene, SnowParams(map_size=1024, vertex_snow="readback"), None, sun)
+    gpu = r.engine.sun_visibility(scene, SnowParams(map_size=1024), None, sun)
+    cpu = r.engine.sun_visibility(scene, SnowParams(map_size=1024, vertex_snow="readback"), None, sun)
     for a, b in zip(gpu, cpu):
         assert float(np.mean(a != b)) < 0.01
     assert 0.1 < float(np.mean(gpu[0] == 0.0)) < 0.5  # the wall's shadow

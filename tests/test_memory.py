@@ -97,7 +97,7 @@ def _check_caches_bounded(renderer):
     assert len(programs) <= MAX_PROGRAMS
     live = {p.glo for p in programs._cache.values()}
     # every cached VAO belongs to a live program: none left behind for evicted ones
-    assert {key[0] for key in renderer.inputs.cache.peek("scene")._vaos} <= live
+    assert {key[0] for key in renderer.engine.cache.peek("scene")._vaos} <= live
     assert set(renderer.kit.empty_vaos) <= live
 
 

@@ -9,8 +9,9 @@ import pytest
 
 from snowcover import Renderer, SnowParams
 from snowcover.bench import bench_scene, standin_mesh, _moving_snowfall
-from snowcover.passes import displace, inputs
-from snowcover.passes.reach import reached
+from snowcover import engine
+from snowcover.passes import displace
+from snowcover.passes.reach import PartialRedo, reached
 
 STEPS = 6
 
@@ -24,14 +25,14 @@ def run(monkeypatch, partial: bool, params):
         return real(*a, subsets=subsets, **k)
 
     with monkeypatch.context() as m:
-        m.setattr(inputs, "gpu_vertex_snow", counted)
+        m.setattr(engine, "gpu_vertex_snow", counted)
         if not partial:
-            m.setattr(inputs.PassInputs, "_reached", lambda self, *a, **k: None)
+            m.setattr(PartialRedo, "subsets", lambda self, *a, **k: None)
         with Renderer((32, 32)) as r:
             fall = _moving_snowfall(bench_scene(standin_mesh(3000)), params)
             for _ in range(STEPS):
                 fall.step(r, 1.0)
-            snow = [(v.snow.copy(), v.offset.copy()) for v in r.inputs.cache.peek("vertex_snow")]
+            snow = [(v.snow.copy(), v.offset.copy()) for v in r.engine.cache.peek("vertex_snow")]
     return fall, snow, done
 
 

@@ -27,7 +27,7 @@ def test_open_flat_ground_is_fully_exposed(renderer, tables, shading):
     for params in (P(shading=shading), P(shading=shading, packed_ring=True),
                    P(shading=shading, slope_bias="normal")):
         f, ground, cheb = ground_from_below(renderer, tables, params)
-        radius = derive.ring_radius(params, renderer.inputs.sky_map(tables, params).view)
+        radius = derive.ring_radius(params, renderer.engine.sky_map(tables, params).view)
         far = ground & (cheb > TABLE_HALF_SIZE_M + radius + 0.1)
         assert far.sum() > 5000
         assert np.all(f.exposure[far] == 1.0), params
@@ -210,7 +210,7 @@ def test_the_automatic_ring_radius_needs_only_the_scene(tables):
         r = derive.ring_radius(SnowParams(), derive.sky_view(tables, SnowParams()))
         # the docs' 1.2 % of the map's extent (docs/how-it-works.md): the 10 m ground plus the map's small margin
         assert 0.012 * 10.0 <= r <= 0.012 * 10.0 * 1.06
-        assert r == pytest.approx(AUTO_RING_RADIUS_FRACTION * max(fresh.inputs.sky_map(tables, SnowParams()).view.extent))
+        assert r == pytest.approx(AUTO_RING_RADIUS_FRACTION * max(fresh.engine.sky_map(tables, SnowParams()).view.extent))
         assert derive.ring_radius(SnowParams(ring_radius=0.3), derive.sky_view(tables, SnowParams())) == 0.3
         with pytest.raises(ParamError, match="out of range"):
             derive.check_image_size((0, 24))

@@ -34,7 +34,7 @@ def test_cube_map_normalisation_looks_like_normalize(renderer):
 def test_the_normalisation_cube_map_follows_the_gl_face_layout():
     """§4.3's cube map, checked against the GL specification's face table (sc, tc, ma per
     major axis): looking a direction up the way GL does returns that direction."""
-    from snowcover.passes.inputs import normalize_cube_faces
+    from snowcover.passes.textures import normalize_cube_faces
 
     size = 32
     faces = np.frombuffer(normalize_cube_faces(size), np.uint8).reshape(6, size, size, 3)
@@ -157,7 +157,7 @@ def test_back_faces_of_closed_meshes_are_skipped_without_changing_a_pixel(render
     passed = []
     for scene in (culled, two_sided):
         params = SnowParams(displacement="off")
-        renderer.inputs.sky_map(scene, params)
+        renderer.engine.sky_map(scene, params)
         query = renderer.ctx.query(samples=True)
         with query:
             renderer.draw(scene, cam, params, write_aovs=False)

@@ -55,35 +55,31 @@ def _other(name: str, value):
 
 def _use(renderer, scene, name, params):
     """Ask for resource ``name`` under ``params``; how many times it has been made."""
-    inputs = renderer.inputs
+    engine = renderer.engine
     if name == "sky":
-        inputs.sky_map(scene, params)
-    elif name == "ring":
-        inputs.ring(params, inputs.sky_map(scene, params))
-    elif name == "noise":
-        inputs.noise(params)
-    elif name == "cube":
-        inputs.cube(params)
+        engine.sky_map(scene, params)
+    elif name in ("ring", "noise", "cube"):
+        engine.surface_inputs(scene, params)
     else:
-        inputs.vertex_snow(scene, params)
-    return inputs.cache.made[name]
+        engine.vertex_snow(scene, params)
+    return engine.cache.made[name]
 
 
 def _content(renderer, scene, name, params) -> list:
     """What resource ``name`` holds under ``params``, as arrays (to compare a kept one with
     one made afresh)."""
-    inputs = renderer.inputs
+    engine = renderer.engine
     if name == "sky":
-        return [inputs.sky_map(scene, params).read()]
+        return [engine.sky_map(scene, params).read()]
     if name == "ring":
-        return [np.frombuffer(t.read(), np.float32) for t in inputs.ring(params, inputs.sky_map(scene, params))[1]]
+        return [np.frombuffer(t.read(), np.float32) for t in engine.surface_inputs(scene, params).ring_packed]
     if name == "noise":
-        return [np.frombuffer(inputs.noise(params).read(), np.uint8)]
+        return [np.frombuffer(engine.surface_inputs(scene, params).noise.read(), np.uint8)]
     if name == "cube":
-        cube = inputs.cube(params)
+        cube = engine.surface_inputs(scene, params).cube
         return [] if cube is None else [np.frombuffer(cube.read(face), np.uint8) for face in range(6)]
     out = []
-    for v in inputs.vertex_snow(scene, params):
+    for v in engine.vertex_snow(scene, params):
         out += [v.exposure, v.inclination, v.snow, v.offset] + ([] if v.limit is None else [v.limit])
     return out
 
@@ -121,7 +117,7 @@ def test_every_undeclared_field_keeps_it(renderer, name):
         assert _use(renderer, scene, name, changed) == before, f"{field} remade {name}"
         # and rightly so: made afresh under the changed field, it holds the same
         kept = _content(renderer, scene, name, changed)
-        renderer.inputs.cache.forget(name)
+        renderer.engine.cache.forget(name)
         fresh = _content(renderer, scene, name, changed)
         assert len(kept) == len(fresh) and all(np.array_equal(a, b) for a, b in zip(kept, fresh)), (
             f"{name} depends on {field}, which does not declare it")
@@ -145,20 +141,20 @@ def test_a_rebuild_that_fails_leaves_nothing_released_in_the_cache(renderer, mon
     A again afresh: the upload of A it had released first is not handed out again (it drew
     one flat colour)."""
     from snowcover import Camera, demo_scene
-    import snowcover.passes.inputs as inputs_module
+    import snowcover.engine as engine_module
 
     a, b = _scene(), demo_scene()
     camera = Camera.orbit(a, azimuth=30)
     want = renderer.image(a, camera, _small())
-    real = inputs_module.GpuScene
+    real = engine_module.GpuScene
 
     def interrupted(ctx, scene):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(inputs_module, "GpuScene", interrupted)
+    monkeypatch.setattr(engine_module, "GpuScene", interrupted)
     with pytest.raises(KeyboardInterrupt):
         renderer.image(b, camera, _small())
-    monkeypatch.setattr(inputs_module, "GpuScene", real)
+    monkeypatch.setattr(engine_module, "GpuScene", real)
     again = renderer.image(a, camera, _small())
     assert again.std() > 5 and np.array_equal(again, want)
 
@@ -170,7 +166,7 @@ def test_a_sky_map_skipping_closed_meshes_faces_turned_away_has_the_same_texels(
     from snowcover.passes.sky import render_sky_map
 
     scene = bench_scene(standin_mesh(4000))
-    gpu = renderer.inputs.gpu_scene(scene)
+    gpu = renderer.engine.gpu_scene(scene)
     assert [m.closed for m in gpu.meshes] == [True, True, False]
     for direction in ((0.0, -1.0, 0.0), (0.3, -0.8, 0.5), (-0.7, -0.2, 0.1)):
         culled = render_sky_map(renderer.kit, gpu, direction, 512).read()

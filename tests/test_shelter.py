@@ -81,7 +81,7 @@ def test_the_noise_keeps_snow_out_of_the_shelter_of_a_high_gallery(r, storey_m):
     floor_id = [m.name for m in scene.meshes].index("floor")
 
     def shown(params):
-        v = validate(scene, r, ALONG_THE_GALLERY, params, rays=32)
+        v = validate(r, scene, ALONG_THE_GALLERY, params, rays=32)
         frame = r.render(scene, ALONG_THE_GALLERY, params.replace(displacement="off"))
         floor = (frame.instance == floor_id) & ~np.isnan(v.reference)
         snowy = (frame.exposure > SNOW_EXPOSURE) | (frame.snow > SNOW_EXPOSURE)
@@ -144,13 +144,13 @@ def test_a_face_near_vertical_sees_the_share_of_the_cone_above_it(r, tilt):
     cam = Camera.orbit(scene, elevation=15.0, azimuth=0.0)
     n = np.array([0.0, math.cos(math.radians(tilt)), math.sin(math.radians(tilt))])
     expect = cone_above_plane(np.array([math.tan(math.radians(tilt))]), 10.0)[0]
-    v = validate(scene, r, cam, SnowParams(displacement="off"), rays=64)
+    v = validate(r, scene, cam, SnowParams(displacement="off"), rays=64)
     frame = r.render(scene, cam, SnowParams(displacement="off", exposure_noise=0.0))
     face = (frame.instance == 1) & (frame.normal @ n > 0.999) & ~np.isnan(v.reference)
     assert face.sum() > 300 and expect < 0.9
     assert abs(v.reference[face].mean() - expect) < 0.02
     assert np.mean(np.abs(v.ours[face] - expect) < 0.01) > 0.95
-    ignored = validate(scene, r, cam, SnowParams(displacement="off", rim_receiver="ignored"), rays=8)
+    ignored = validate(r, scene, cam, SnowParams(displacement="off", rim_receiver="ignored"), rays=8)
     assert np.mean(ignored.ours[face] == 1.0) > 0.95
 
 
@@ -164,7 +164,7 @@ def test_a_low_awning_on_a_tall_wall_keeps_its_shelter(r):
     p = frame.position
     under = (p[..., 2] > 0.02) & (p[..., 2] < 0.4) & (np.abs(p[..., 0]) < 1.4)
     for height, ok in (("lowest", True), ("mean", False)):
-        v = validate(scene, r, cam, SnowParams(displacement="off", blocker_height=height), rays=32)
+        v = validate(r, scene, cam, SnowParams(displacement="off", blocker_height=height), rays=32)
         counted = under & ~np.isnan(v.reference)
         sheltered = counted & (v.reference < SHELTER_EXPOSURE)
         assert sheltered.sum() > 100
@@ -187,7 +187,7 @@ def test_on_a_lone_curved_shape_the_blocker_rim_is_no_worse_than_the_fixed_ring(
     does not see: the ring sized by the top lets a few of those pixels see a little sky."""
     scene = _torus() if shape == "torus" else _sphere(shape != "sphere")
     cam = Camera.orbit(scene)
-    fixed, blocker = (_regions(validate(scene, r, cam, SnowParams(rim=rim, displacement="off"), rays=32).figures)
+    fixed, blocker = (_regions(validate(r, scene, cam, SnowParams(rim=rim, displacement="off"), rays=32).figures)
                       for rim in ("fixed", "blocker"))
     slack = {"sheltered": 0.01} if shape == "sphere on the ground" else {}
     assert all(blocker[k] <= fixed[k] + slack.get(k, 1e-3) for k in fixed), (blocker, fixed)
@@ -203,7 +203,7 @@ def test_on_lone_scanned_models_the_blocker_rim_is_no_worse_than_the_fixed_ring(
         pytest.skip(f"{name} is not in ../shared/scenes")
     scene = load(path)
     cam = Camera.orbit(scene)
-    fixed, blocker = (_regions(validate(scene, r, cam, SnowParams(rim=rim, displacement="off"), rays=32).figures)
+    fixed, blocker = (_regions(validate(r, scene, cam, SnowParams(rim=rim, displacement="off"), rays=32).figures)
                       for rim in ("fixed", "blocker"))
     assert all(blocker[k] <= fixed[k] for k in fixed), (blocker, fixed)
 
@@ -215,13 +215,13 @@ def test_the_gpu_and_cpu_per_vertex_snow_agree_where_the_receivers_plane_cuts_th
     of the cone, with either noise and either blocker height."""
     scene = _sphere(True)
     params = SnowParams(**change)
-    gpu = r.inputs.vertex_snow(scene, params.replace(vertex_snow="gpu"))
-    cpu = r.inputs.vertex_snow(scene, params.replace(vertex_snow="readback"))
+    gpu = r.engine.vertex_snow(scene, params.replace(vertex_snow="gpu"))
+    cpu = r.engine.vertex_snow(scene, params.replace(vertex_snow="readback"))
     for a, b in zip(gpu, cpu):
         assert np.mean(np.abs(a.exposure - b.exposure) < 5e-3) > 0.995
     # the plane's share acts there (tilts of 83° to 89°): without it those vertices are open
     quiet = params.replace(vertex_snow="readback", exposure_noise=0.0)
-    cut, whole = (r.inputs.vertex_snow(scene, quiet.replace(rim_receiver=k))[1].exposure for k in ("plane", "ignored"))
+    cut, whole = (r.engine.vertex_snow(scene, quiet.replace(rim_receiver=k))[1].exposure for k in ("plane", "ignored"))
     up = scene.meshes[1].normals[:, 1]
     steep = (up > math.cos(math.radians(89.0))) & (up < math.cos(math.radians(83.0)))
     assert steep.sum() > 20

@@ -40,7 +40,7 @@ def test_a_static_scene_gathers_r_t_fp(r, steps):
     fall = Snowfall(scene, tl, SnowParams())
     fall.run(r, 2.0)
     assert fall.steps_taken == steps
-    now = r.inputs.vertex_snow(scene, SnowParams())
+    now = r.engine.vertex_snow(scene, SnowParams())
     for d, vs in zip(fall.depth(), now):
         np.testing.assert_allclose(d, RATE * 2.0 * vs.snow.astype(np.float64), rtol=1e-12, atol=1e-15)
     assert max(float(d.max()) for d in fall.depth()) > 0.05
@@ -298,8 +298,8 @@ def test_the_occlusion_map_is_made_again_only_when_something_moves_and_only_wher
     assert still == 1 and sliding == 5 and r.stats["sky"] - before == 1 + 5  # parked: no new map
     for t in (1.02, 1.05, 1.08):
         pose, direction = fall.posed(t)
-        made = r.inputs.sky_map(scene, QUIET(), pose).read()
-        whole = render_sky_map(r.kit, r.inputs.gpu_scene(scene, pose), direction, QUIET().map_size,
+        made = r.engine.sky_map(scene, QUIET(), pose).read()
+        whole = render_sky_map(r.kit, r.engine.gpu_scene(scene, pose), direction, QUIET().map_size,
                                fit_points=pose.sky_points)
         assert np.abs(made - whole.read()).max() <= 2.0 ** -24 + 1e-12
         whole.release()

@@ -31,13 +31,13 @@ def r():
 
 def counted(renderer, monkeypatch) -> list:
     """Record every call of the renderer's per-vertex snow (one a step evaluated)."""
-    calls, inner = [], renderer.inputs.vertex_snow
+    calls, inner = [], renderer.engine.vertex_snow
 
     def spy(*args, **kwargs):
         calls.append(kwargs.get("pose"))
         return inner(*args, **kwargs)
 
-    monkeypatch.setattr(renderer.inputs, "vertex_snow", spy)
+    monkeypatch.setattr(renderer.engine, "vertex_snow", spy)
     return calls
 
 

@@ -67,7 +67,7 @@ def test_a_box_top_as_exporters_write_it_holds_the_open_grounds_depth_to_its_edg
     params = SnowParams(vertex_snow=path, **QUIET)
     t = derive.thickness(scene, params)
     assert t == pytest.approx(0.17, abs=0.01)
-    vs, ground = r.inputs.vertex_snow(scene, params)
+    vs, ground = r.engine.vertex_snow(scene, params)
     g = scene.meshes[1]
     far = (np.abs(g.positions[:, 0]) > 4.0) & (g.normals[:, 1] > 0.99)
     open_depth = np.median(_depth(ground, t)[far])
@@ -78,7 +78,7 @@ def test_a_box_top_as_exporters_write_it_holds_the_open_grounds_depth_to_its_edg
     assert vs.limit[top].min() >= 0.9 * open_depth
     depth = _depth(vs, t)[top]
     if kind == "averaged":  # its corner normals lean 54.7°: f_inc is the file's, the depth the paper's
-        paper = r.inputs.vertex_snow(scene, params.replace(support="paper"))[0]
+        paper = r.engine.vertex_snow(scene, params.replace(support="paper"))[0]
         np.testing.assert_allclose(depth, _depth(paper, t)[top], rtol=1e-5)
     else:
         assert depth.min() >= 0.9 * open_depth
@@ -106,8 +106,8 @@ def test_round_bars_hold_their_width_when_thin_and_the_full_depth_when_wide(r, p
     scene = _bars()
     params = SnowParams(vertex_snow=path, **QUIET)
     t = derive.thickness(scene, params)
-    limited = r.inputs.vertex_snow(scene, params)
-    paper = r.inputs.vertex_snow(scene, params.replace(support="paper"))
+    limited = r.engine.vertex_snow(scene, params)
+    paper = r.engine.vertex_snow(scene, params.replace(support="paper"))
     for d, mesh, vs, p in zip(DIAMETERS_M, scene.meshes, limited, paper):
         if d < t:  # thin: no deeper than about its width (the paper's is a roof's load)
             assert _depth(p, t).max() > 1.2 * d
@@ -122,8 +122,8 @@ def test_the_gpu_and_the_cpu_measure_the_same_widths_on_boxes_and_bars(r):
     scene = Scene([_box_as_written("averaged", at=(-3.0, 0.0, 3.0)), _box_as_written("flat", at=(3.0, 0.0, 3.0))]
                   + _bars().meshes)
     params = SnowParams(**QUIET)
-    gpu = np.concatenate([v.limit for v in r.inputs.vertex_snow(scene, params)])
-    cpu = np.concatenate([v.limit for v in r.inputs.vertex_snow(scene, params.replace(vertex_snow="readback"))])
+    gpu = np.concatenate([v.limit for v in r.engine.vertex_snow(scene, params)])
+    cpu = np.concatenate([v.limit for v in r.engine.vertex_snow(scene, params.replace(vertex_snow="readback"))])
     finite = np.isfinite(gpu) & (gpu < 10.0)  # (the slope's holding depth alone is tens of metres)
     assert finite.sum() > 100
     same = np.isclose(gpu, cpu, rtol=1e-5) | (np.isinf(gpu) & np.isinf(cpu))
@@ -132,7 +132,7 @@ def test_the_gpu_and_the_cpu_measure_the_same_widths_on_boxes_and_bars(r):
 
 def test_vertices_without_snow_are_not_measured(r):
     scene = _bars()
-    for vs in r.inputs.vertex_snow(scene, SnowParams(slide="paper", **QUIET)):
+    for vs in r.engine.vertex_snow(scene, SnowParams(slide="paper", **QUIET)):
         assert (vs.snow == 0).sum() > 10
         assert np.all(np.isinf(vs.limit[vs.snow == 0]))
         assert np.isfinite(vs.limit[vs.snow > 0]).any() or vs.snow.max() > 0
@@ -182,11 +182,11 @@ def test_the_ash_trees_limbs_keep_their_snow_and_its_twigs_stay_thin(r):
     mesh = scene.meshes[0]
     params = SnowParams(slide="paper")  # the support alone
     t = derive.thickness(scene, params)
-    vs = r.inputs.vertex_snow(scene, params)[0]
-    paper = r.inputs.vertex_snow(scene, params.replace(support="paper"))[0]
+    vs = r.engine.vertex_snow(scene, params)[0]
+    paper = r.engine.vertex_snow(scene, params.replace(support="paper"))[0]
     # limbs as wide as the snow is deep, where the sky sees them (a vertex under another
     # branch has no surface in the map to measure)
-    sky = r.inputs.sky_map(scene, params).data()
+    sky = r.engine.sky_map(scene, params).data()
     coords = sky_coordinates(sky, mesh.positions.astype(np.float64))
     size = sky.depth.shape[0]
     texel = np.clip((coords[:, :2] * size).astype(int), 0, size - 1)

@@ -70,7 +70,7 @@ def test_a_slope_is_open_and_the_snow_direction_tilts_the_cone():
 def test_validate_gives_the_known_answer_on_open_and_sheltered_ground(r):
     scene = table_scene()
     cam = Camera.orbit(scene, **BELOW)
-    v = validate(scene, r, cam, SnowParams(rim="fixed"), rays=32)
+    v = validate(r, scene, cam, SnowParams(rim="fixed"), rays=32)
     f = v.figures
     assert f["pixels"] > 5000 and f["agreement"] > 0.99
     assert f["open"]["mae"] < 0.01 and f["sheltered"]["mae"] < 0.01
@@ -84,7 +84,7 @@ def test_validate_gives_the_known_answer_on_a_slope(r):
     says so on it, while the ground straight under it is sheltered."""
     scene = slope_scene(30.0)
     cam = Camera.orbit(scene, elevation=60.0, azimuth=180.0)
-    v = validate(scene, r, cam, SnowParams(rim="fixed"), rays=32)
+    v = validate(r, scene, cam, SnowParams(rim="fixed"), rays=32)
     frame = r.render(scene, cam, SnowParams(rim="fixed", exposure_noise=0.0, displacement="off"))
     board = np.isfinite(v.reference) & (frame.instance == 1)
     assert board.sum() > 400
@@ -103,8 +103,8 @@ def test_validate_measures_the_surface_under_the_snow(r):
     draws without it, so its figures do not depend on the thickness."""
     scene = table_scene()
     cam = Camera.orbit(scene, elevation=35.0, azimuth=30.0)
-    thin = validate(scene, r, cam, SnowParams(displacement="off"), rays=16).figures
-    deep = validate(scene, r, cam, SnowParams(thickness=0.5), rays=16).figures
+    thin = validate(r, scene, cam, SnowParams(displacement="off"), rays=16).figures
+    deep = validate(r, scene, cam, SnowParams(thickness=0.5), rays=16).figures
     assert thin == deep
 
 
@@ -131,8 +131,8 @@ def test_the_command_writes_maps_and_figures(tmp_path, capsys):
 def test_the_blocker_rim_is_nearer_the_rays_than_the_fixed_ring(r, height):
     scene = blocker_scene(height)
     cam = Camera.orbit(scene, **BELOW)
-    fixed = validate(scene, r, cam, SnowParams(rim="fixed", displacement="off"), rays=48).figures
-    blocker = validate(scene, r, cam, SnowParams(rim="blocker", displacement="off"), rays=48).figures
+    fixed = validate(r, scene, cam, SnowParams(rim="fixed", displacement="off"), rays=48).figures
+    blocker = validate(r, scene, cam, SnowParams(rim="blocker", displacement="off"), rays=48).figures
     assert blocker["rim"]["mae"] < 0.8 * fixed["rim"]["mae"]
     assert blocker["open"]["mae"] <= fixed["open"]["mae"] + 1e-3
     assert blocker["sheltered"]["mae"] <= fixed["sheltered"]["mae"] + 1e-3
@@ -176,7 +176,7 @@ def test_a_wall_at_85_degrees_gets_no_snow_and_no_displacement(r):
     scene = _face(85.0)
     params = SnowParams(thickness=0.3)
     board, upper = _upper_inside(scene, 85.0)
-    vs = r.inputs.vertex_snow(scene, params)[board]
+    vs = r.engine.vertex_snow(scene, params)[board]
     assert upper.sum() > 20
     assert np.all(vs.snow[upper] == 0.0) and np.all(np.linalg.norm(vs.offset[upper], axis=1) == 0.0)
     f = r.render(scene, Camera.orbit(scene, azimuth=0, elevation=10), params)
@@ -190,18 +190,18 @@ def test_a_wall_at_85_degrees_gets_no_snow_and_no_displacement(r):
 def test_a_30_degree_roof_is_unchanged_at_the_default_thickness(r):
     scene = _face(30.0)
     board = [m.name for m in scene.meshes].index("board")
-    for a, b in zip(r.inputs.vertex_snow(scene, SnowParams()), r.inputs.vertex_snow(scene, SnowParams(slide="paper"))):
+    for a, b in zip(r.engine.vertex_snow(scene, SnowParams()), r.engine.vertex_snow(scene, SnowParams(slide="paper"))):
         np.testing.assert_array_equal(a.snow, b.snow)
         np.testing.assert_allclose(a.offset, b.offset, atol=1e-7)
-    assert r.inputs.vertex_snow(scene, SnowParams())[board].snow.max() > 0.8
+    assert r.engine.vertex_snow(scene, SnowParams())[board].snow.max() > 0.8
 
 
 def test_a_60_degree_face_is_capped_at_its_holding_depth(r):
     scene = _face(60.0)
     board, inside = _upper_inside(scene, 60.0)
     deep = SnowParams(thickness=2.0, support="paper")
-    vs = r.inputs.vertex_snow(scene, deep)[board]
-    paper = r.inputs.vertex_snow(scene, deep.replace(slide="paper"))[board]
+    vs = r.engine.vertex_snow(scene, deep)[board]
+    paper = r.engine.vertex_snow(scene, deep.replace(slide="paper"))[board]
     depth = 2.0 * np.linalg.norm(vs.offset, axis=1)
     upper = inside & (vs.snow > 0.3)
     assert upper.sum() > 20
@@ -217,7 +217,7 @@ def test_the_fade_is_smooth_across_the_limit(r):
     for angle in np.arange(70.0, 84.0, 1.0):
         scene = _face(float(angle))
         board, upper = _upper_inside(scene, float(angle))
-        vs = r.inputs.vertex_snow(scene, SnowParams(inclination_noise=0.0, exposure_noise=0.0))[board]
+        vs = r.engine.vertex_snow(scene, SnowParams(inclination_noise=0.0, exposure_noise=0.0))[board]
         values.append(vs.inclination[upper].max())
     values = np.array(values)
     assert values[0] == pytest.approx(math.cos(math.radians(70)), abs=1e-3)
@@ -241,7 +241,7 @@ def _twig_and_roof():
 def test_a_twig_carries_no_more_than_its_width_and_a_roof_its_full_depth(r):
     scene = _twig_and_roof()
     params = SnowParams(thickness=0.2, map_size=4096, slide="paper")
-    vs = r.inputs.vertex_snow(scene, params)
+    vs = r.engine.vertex_snow(scene, params)
     twig, roof = vs[0], vs[1]
     depth = lambda v: 0.2 * np.linalg.norm(v.offset, axis=1)
     top_twig = scene.meshes[0].normals[:, 1] > 0.99
@@ -251,7 +251,7 @@ def test_a_twig_carries_no_more_than_its_width_and_a_roof_its_full_depth(r):
     inner = top_roof & (np.abs(scene.meshes[1].positions[:, 0]) < 0.8) & \
         (np.abs(scene.meshes[1].positions[:, 2] - 1.5) < 0.8)
     np.testing.assert_allclose(depth(roof)[inner], 0.2 * roof.snow[inner], rtol=1e-5)
-    paper = r.inputs.vertex_snow(scene, params.replace(support="paper"))[0]
+    paper = r.engine.vertex_snow(scene, params.replace(support="paper"))[0]
     assert depth(paper)[top_twig].max() > 0.15  # the paper's twig: a roof's load
 
 
@@ -259,8 +259,8 @@ def test_the_gpu_measures_the_same_support_widths_as_the_cpu(r):
     # the GPU path probes the map in the vertex shader; the read-back path in numpy
     scene = _twig_and_roof()
     params = SnowParams(thickness=0.2, map_size=4096, slide="paper")
-    gpu = np.concatenate([v.limit for v in r.inputs.vertex_snow(scene, params)])
-    cpu = np.concatenate([v.limit for v in r.inputs.vertex_snow(scene, params.replace(vertex_snow="readback"))])
+    gpu = np.concatenate([v.limit for v in r.engine.vertex_snow(scene, params)])
+    cpu = np.concatenate([v.limit for v in r.engine.vertex_snow(scene, params.replace(vertex_snow="readback"))])
     assert np.isfinite(gpu).sum() > 100 and np.isinf(gpu).sum() > 100  # both kinds are there
     same = np.isclose(gpu, cpu, rtol=1e-5) | (np.isinf(gpu) & np.isinf(cpu))  # (float32 widths)
     assert same.mean() > 0.995

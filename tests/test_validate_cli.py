@@ -91,7 +91,7 @@ def test_the_library_multiplies_both_exposures_by_the_control_map(ground):
     r = Renderer((64, 48))
     try:
         cam = Camera.orbit(scene, aspect=64 / 48)
-        v = validate(scene, r, cam, SnowParams(), rays=8, control=np.zeros((4, 4), np.float32))
+        v = validate(r, scene, cam, SnowParams(), rays=8, control=np.zeros((4, 4), np.float32))
     finally:
         r.release()
     counted = ~np.isnan(v.reference)

@@ -114,7 +114,7 @@ def test_a_ray_goes_on_through_many_cards_up_to_the_bound(monkeypatch):
 def test_the_renderer_and_the_reference_agree_under_a_leaf_card(r, axis):
     """The sky pass cuts the card where the rays pass it: the same texels, the same way up."""
     scene = Scene([_ground(), _card(_half_clear(axis))])
-    v = validate(scene, r, Camera.orbit(scene, **BELOW), SnowParams(rim="fixed"), rays=32)
+    v = validate(r, scene, Camera.orbit(scene, **BELOW), SnowParams(rim="fixed"), rays=32)
     f = v.figures
     assert f["agreement"] > 0.97 and f["cut_short_rays"] == 0
     frame = r.render(scene, Camera.orbit(scene, **BELOW), SnowParams(rim="fixed", exposure_noise=0.0,
@@ -137,7 +137,7 @@ def test_the_leafy_tree_is_measured_through_its_leaves(r):
     from snowcover import load
 
     scene = load(SHARED / "tree_ez_ash_large.glb")
-    f = validate(scene, r, Camera.orbit(scene), SnowParams(), rays=16).figures
+    f = validate(r, scene, Camera.orbit(scene), SnowParams(), rays=16).figures
     assert f["sheltered"]["share"] < 0.3 and f["agreement"] > 0.8
 
 
@@ -147,8 +147,8 @@ def test_the_papers_noise_shows_snow_in_shelter_and_no_noise_none(r):
     and the paper's noise, added wherever the share is above 0, lifts some to snow."""
     scene = blocker_scene(0.5)
     cam = Camera.orbit(scene, **BELOW)
-    noisy = validate(scene, r, cam, SnowParams.paper(exposure_noise=1.0), rays=32).figures
-    quiet = validate(scene, r, cam, SnowParams.paper(exposure_noise=0.0), rays=32).figures
+    noisy = validate(r, scene, cam, SnowParams.paper(exposure_noise=1.0), rays=32).figures
+    quiet = validate(r, scene, cam, SnowParams.paper(exposure_noise=0.0), rays=32).figures
     assert noisy["shelter_share"] > 0.05 and noisy["shelter_share"] == quiet["shelter_share"]
     assert noisy["seen"]["sheltered_shown_snowy"] > 0.02 and noisy["seen"]["exposure_noise"] == 1.0
     assert quiet["seen"]["sheltered_shown_snowy"] == 0.0
@@ -160,7 +160,7 @@ def test_the_papers_noise_shows_snow_in_shelter_and_no_noise_none(r):
 
 def test_without_noise_the_seen_picture_is_the_method(r):
     scene = blocker_scene(1.5)
-    v = validate(scene, r, Camera.orbit(scene, **BELOW), SnowParams(exposure_noise=0.0), rays=8)
+    v = validate(r, scene, Camera.orbit(scene, **BELOW), SnowParams(exposure_noise=0.0), rays=8)
     counted = np.isfinite(v.reference)
     np.testing.assert_array_equal(v.seen[counted], v.ours[counted])
     assert np.isnan(v.seen[~counted]).all()

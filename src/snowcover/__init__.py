@@ -25,6 +25,7 @@ _PUBLIC = {
     "Camera": ".camera",
     "SnowParams": ".params",
     "Renderer": ".renderer",
+    "Engine": ".engine",
     "Frame": ".frame",
     "Snowfall": ".snowfall",
     "Timeline": ".snowfall",
@@ -32,7 +33,7 @@ _PUBLIC = {
     "__version__": "._version",
 }
 
-__all__ = ["load", "demo_scene", "Scene", "Mesh", "Camera", "SnowParams", "Renderer", "Frame",
+__all__ = ["load", "demo_scene", "Scene", "Mesh", "Camera", "SnowParams", "Renderer", "Engine", "Frame",
            "Snowfall", "Timeline", "SnowcoverError"]
 
 
@@ -59,6 +60,7 @@ if TYPE_CHECKING:  # what static tools see
     from ._version import __version__
     from .camera import Camera
     from .demo import demo_scene
+    from .engine import Engine
     from .errors import SnowcoverError
     from .formats import load
     from .frame import Frame

@@ -186,13 +186,13 @@ def _frames(renderer, scene, variant: Variant, first: int, frames: int, passes: 
         instant = None
         if variant.moving:  # one step: the map and every vertex's snow made again, accumulated
             fall = passes.setdefault("_snowfall", [_moving_snowfall(scene, variant.params, variant.melting)])[0]
-            sky = _timed(lambda: fall.step(renderer, 1.0), ctx)
+            sky = _timed(lambda: fall.step(renderer.engine, 1.0), ctx)
             instant = fall.instant()
         if variant.sky_every_frame:
-            renderer.inputs.invalidate_sky()
-            sky = _timed(lambda: renderer.inputs.sky_map(scene, variant.params), ctx)
+            renderer.engine.invalidate_sky()
+            sky = _timed(lambda: renderer.engine.sky_map(scene, variant.params), ctx)
             if variant.snow and variant.params.displacement == "method1":
-                vs = _timed(lambda: renderer.inputs.vertex_snow(scene, variant.params), ctx)
+                vs = _timed(lambda: renderer.engine.vertex_snow(scene, variant.params), ctx)
         def draw():
             renderer.draw(scene, cam, variant.params, write_aovs=False, snow=variant.snow, instant=instant)
 

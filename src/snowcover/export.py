@@ -144,15 +144,18 @@ def _pose(mesh, positions, normals, model):
             (normals.astype(np.float64) @ m[:3, :3].T).astype(np.float32))
 
 
-def snowy_meshes(scene, renderer, params, control=None, instant=None) -> list[SnowyMesh]:
-    """Displace every mesh of ``scene`` by its method-1 snow (renderer: any Renderer), or
-    by a snowfall's ``instant``: each mesh where it is then, by the depth gathered."""
+def snowy_meshes(engine, scene, params, control=None, instant=None) -> list[SnowyMesh]:
+    """Displace every mesh of ``scene`` by its method-1 snow (engine: an engine.Engine, or
+    a Renderer for its engine), or by a snowfall's ``instant``: each mesh where it is then,
+    by the depth gathered."""
+    from .engine import as_engine
+
+    engine = as_engine(engine)
     if instant is None:
-        snow, thickness = renderer.inputs.vertex_snow(scene, params, control), derive.thickness(scene, params)
+        snow, thickness = engine.vertex_snow(scene, params, control), derive.thickness(scene, params)
         models = [None] * len(scene.meshes)
     else:
-        now = renderer.inputs.vertex_snow(scene, params.replace(direction=instant.direction), control,
-                                          pose=instant.pose)
+        now = engine.vertex_snow(scene, params.replace(direction=instant.direction), control, pose=instant.pose)
         recorded = instant.depth_limit or [None] * len(now)
         snow = instant_snow(scene, params, instant, [v.limit if k is None else k for v, k in zip(now, recorded)])
         thickness, models = 1.0, instant.pose.transforms
@@ -284,24 +287,28 @@ def _writers_that(what: str) -> str:
     return " or ".join(e for e, kind in formats.WRITABLE.items() if getattr(formats.WRITERS[kind], what))
 
 
-def export(scene, path, renderer, params, control=None, snow_only: bool = False, up: str = "y",
+def export(engine, scene, path, params, control=None, snow_only: bool = False, up: str = "y",
            instant=None, write_up: str | None = None, bake: int | None = None) -> dict:
-    """Write the snowy scene (or its snow layer alone) to ``path`` (.glb, .ply, .obj).
+    """Write the snowy scene (or its snow layer alone) to ``path`` (.glb, .ply, .obj, USD),
+    its snow made with ``engine`` (an engine.Engine, or a Renderer for its engine).
 
     A GLB holds one named mesh and node per input mesh, an OBJ one named object (``o``)
     each; PLY holds one mesh, so the meshes are concatenated there. OBJ has no place for a
     per-vertex value: it gets the blended colours only. ``up`` "z" turns the result back
     into the z-up axes the scene was read with. Returns counts for a report.
     """
+    from .engine import as_engine
+
+    engine = as_engine(engine)
     path = check_output(path, MESH_EXTENSIONS)
     writer = formats.writer_for(path)
-    meshes = snowy_meshes(scene, renderer, params, control, instant)
+    meshes = snowy_meshes(engine, scene, params, control, instant)
     if snow_only:
         thickness = derive.thickness(scene, params) if instant is None else 1.0
         if thickness <= 0.0 or (instant is not None and params.displacement == "off"):
             why = "displacement is off" if params.displacement == "off" else "thickness is 0"
             raise OutputError(path, f"--snow-only needs snow with depth, and {why}")
-        snow = (renderer.inputs.vertex_snow(scene, params, control) if instant is None
+        snow = (engine.vertex_snow(scene, params, control) if instant is None
                 else instant_snow(scene, params, instant))
         models = [None] * len(scene.meshes) if instant is None else instant.pose.transforms
         layers = [(snow_layer(m, vs, thickness, params.snow_color, f"{m.name}_snow"), model)
@@ -327,8 +334,8 @@ def export(scene, path, renderer, params, control=None, snow_only: bool = False,
             raise OutputError(path, f"--bake writes textures into the file: export to {_writers_that('textures')}")
         bake_params = params if instant is None else params.replace(direction=instant.direction)
         pose = None if instant is None else instant.pose
-        inputs = renderer.inputs.surface(scene, bake_params, control, pose)
-        meshes = bake_meshes(renderer.kit, inputs, scene, meshes, bake_params, bake or None, pose)
+        inputs = engine.surface_inputs(scene, bake_params, control, pose)
+        meshes = bake_meshes(engine.kit, inputs, scene, meshes, bake_params, bake or None, pose)
     meshes = [face_facing_normals(m) for m in meshes]
     if not writer.cutouts:
         cut = [m.name for m in meshes if m.cutout is not None]

@@ -1,11 +1,13 @@
 """Renderer: scene + camera + parameters -> Frame, headless or in a window's context.
 
-It orders the passes and nothing else: the sky pass (the occlusion map), method 1's
-per-vertex snow, then the surface pass (deferred, forward, or method 2's two layers).
-What the passes read is made and cached by ``inputs`` (passes/inputs.py), keyed by what
-each resource reads; the render targets of the image size are ``gl.targets.Targets``;
-values that follow from the scene and params alone are ``snowcover.snow.derive``'s. A
-renderer dropped without release() is released when it is collected.
+It orders the passes and nothing else. A draw's plan (snow.plan: the method, the shading,
+the layers) is decided without GL from the params and what is asked; then the sky pass
+(the occlusion map) and what is made from it come from the engine (engine.py: the GPU
+state capabilities share, cached by what each resource reads), a snowfall's accumulated
+snow is uploaded over method 1's per-vertex snow, and the surface passes draw the plan:
+deferred (a geometry pass, then one resolve a pixel) or forward layers. The render
+targets of the image size are ``gl.targets.Targets``. A renderer dropped without
+release() is released when it is collected.
 """
 
 from __future__ import annotations
@@ -18,27 +20,25 @@ import moderngl
 import numpy as np
 
 from .camera import Camera
+from .engine import Engine
 from .errors import GLError, ParamError
 from .frame import Frame
-from .gl.context import create_context, describe, egl_current, max_image_side, release_with_context
-from .gl.kit import Kit, current
-from .gl.targets import Targets
+from .gl.context import max_image_side, release_with_context
 from .gl.heap import fix_mmap_threshold
+from .gl.kit import current
+from .gl.targets import Targets
 from .params import SnowParams
 from .passes import readback, surface
-from .passes.accumulate import upload_instant
+from .passes.accumulate import lying, upload_instant
 from .passes.deferred import draw_deferred
-from .passes.inputs import PassInputs
 from .passes.vertex_values import draw_values
 from .snow.derive import check_image_size
+from .snow.plan import check_instant, plan as draw_plan
 
 #: GL_FRAMEBUFFER_SRGB: writes to an sRGB target are encoded (and blended) by the GPU.
 GL_FRAMEBUFFER_SRGB = 0x8DB9
-#: What a renderer holds on the GPU, released in this order by release().
-GL_PARTS = ("_targets", "inputs", "kit")
-#: ``stats`` names: how many times each cached thing was made (for tests and the viewer).
-STATS = {"sky": "sky", "ring": "ring", "noise": "noise", "upload": "scene", "vertex_snow": "vertex_snow",
-         "sun": "sun"}
+#: What a renderer holds on the GPU besides its engine, released by release().
+GL_PARTS = ("_targets",)
 
 
 def describe_renderer(renderer) -> str:
@@ -47,33 +47,46 @@ def describe_renderer(renderer) -> str:
     size = "no image" if renderer.size is None else "x".join(map(str, renderer.size))
     if renderer.ctx is None:
         return f"<Renderer {size}, released>"
-    backend = "headless EGL" if renderer._owns_ctx else "a window's context"
+    backend = "headless EGL" if renderer.engine.owns_context else "a window's context"
     return f"<Renderer {size}, {renderer.ctx.info.get('GL_RENDERER', '?')} through {backend}>"
+
+
+def _release(state: dict, collected: bool = False) -> None:
+    """Free a renderer's targets (its attribute dict ``state``), then its engine if it made it."""
+    engine = state.get("engine")
+    owns = state.get("_owns_engine", False)
+    # a headless context of the engine's own is safe to make current at any moment (the
+    # one current before is current again afterwards); a window's is left to its window
+    release_with_context(state, GL_PARTS, collected and not engine.owns_context)
+    if owns:
+        engine.release(collected)
 
 
 class Renderer:
     """Renders scenes with snow at a fixed image size.
 
-    size: (width, height) pixels. ctx: a ModernGL context to draw with (a window's);
-    None creates a headless EGL one. ``kit``: the context, its programs and shared
-    textures, handed to every pass; ``inputs``: what the passes read, cached
-    (``inputs.vertex_snow``, ``inputs.sky_map``, ``inputs.update_control``, ...).
+    size: (width, height) pixels. engine: the Engine to draw with (shared with other
+    renderers and capabilities); None makes one, on ``ctx`` (a ModernGL context: a
+    window's) or, without it, on a headless EGL context of its own, released with the
+    renderer. ``engine``: the GPU state the passes read; ``kit``: its context, programs
+    and shared textures.
     """
 
-    def __init__(self, size=(800, 600), ctx: moderngl.Context | None = None):
-        fix_mmap_threshold()  # once per process: freed frames go back to the system (heap.py)
-        self._owns_ctx = ctx is None  # a context it made is released with it
-        self.ctx = ctx if ctx is not None else create_context()
-        self.ctx.__enter__()
-        #: This renderer's EGL context handle (None for a window's GLX one): release()
-        #: checks that it is current before deleting GL objects by name.
-        self._egl_context = (egl_current() or (None,) * 4)[3]
+    def __init__(self, size=(800, 600), ctx: moderngl.Context | None = None, engine: Engine | None = None):
+        fix_mmap_threshold()  # once per process: freed frames go back to the system (gl/heap.py)
+        if engine is not None and ctx is not None and ctx is not engine.ctx:
+            raise ParamError("Renderer: give a context or an engine (which has its own), not both")
+        self._owns_engine = engine is None  # an engine it made is released with it
+        self.engine = engine if engine is not None else Engine(ctx)
+        self.ctx = self.engine.ctx
+        self.kit = self.engine.kit
+        #: never the context's owner: the engine releases the context (release_with_context)
+        self._owns_ctx = False
+        self._egl_context = self.engine.egl_context
         # release() runs this once; a renderer dropped without release() runs it when it is
         # collected. It holds the attribute dict, never the renderer itself.
-        self._finalizer = weakref.finalize(self, release_with_context, self.__dict__, GL_PARTS, True)
+        self._finalizer = weakref.finalize(self, _release, self.__dict__, True)
         self._finalizer.atexit = False  # at exit the process's memory goes anyway
-        self.kit = Kit(self.ctx)
-        self.inputs = PassInputs(self.kit)
         #: When True, draw() finishes the GPU's work after each pass and records its
         #: milliseconds in ``pass_ms`` (the benchmark's per-pass figures; slower).
         self.profile = False
@@ -100,13 +113,12 @@ class Renderer:
 
     @property
     def stats(self) -> dict:
-        """How many times each cached thing was (re)made: sky, ring, noise, upload, vertex_snow."""
-        return {name: self.inputs.cache.made[resource] for name, resource in STATS.items()}
+        """The engine's: how many times each cached thing was (re)made (Engine.stats)."""
+        return self.engine.stats
 
     @property
-    @current
     def info(self) -> dict:
-        return describe(self.ctx)
+        return self.engine.info
 
     @current
     def gl_error(self) -> str:
@@ -161,73 +173,65 @@ class Renderer:
         snowfall's moment (snowfall.Instant): its pose, wind and accumulated snow."""
         self._check_size()
         camera = camera.for_image(scene, self.size[0] / self.size[1])
-        pose = None if instant is None else instant.pose
+        engine, pose = self.engine, None if instant is None else instant.pose
         if instant is not None:
-            if params.displacement == "method2":
-                raise ParamError("a snowfall draws its depth with method 1 (or displacement off), "
-                                 "not method 2, whose layer follows f_inc alone")
+            check_instant(params, True)
             params = params.replace(direction=instant.direction)
-        # 1. the sky pass and what is made from it (cached)
-        inputs = self.inputs.surface(scene, params, control, pose)
-        gpu = self.inputs.gpu_scene(scene, pose)
-        method = params.displacement if (snow and (inputs.thickness > 0 or instant is not None)) else "off"
-        # 2. method 1's per-vertex snow; a snowfall's accumulated snow over it
-        if method == "method1" or (instant is not None and snow):
-            now = self.inputs.vertex_snow(scene, params, control, pose)
-        timeline = instant is not None and snow
-        if timeline:
-            deepest = upload_instant(gpu, scene, instant, now, method == "method1")
-            self.inputs.offsets_written(instant)
-            inputs = replace(inputs, thickness=deepest if method == "method1" else 0.0,
-                             cover_scale=instant.open_hours / instant.cover_h, cover_h=instant.cover_h)
-            if method == "method1" and deepest <= 0.0:
-                method = "off"
-        # 3. the surface pass
-        self._last = ("aov" if write_aovs else "image", timeline and write_aovs)
-        fbo, layer_fbo = self._targets.aov() if write_aovs else (self._targets.image_fbo,) * 2
-        deferred = snow and method != "method2" and params.shading == "deferred"
+        # 1. the sky pass and what is made from it; a snowfall's snow that lies
+        inputs = engine.surface_inputs(scene, params, control, pose)
+        gpu = engine.gpu_scene(scene, pose)
+        lies = None
+        if instant is not None and snow:
+            lies = lying(instant, engine.vertex_snow(scene, params, control, pose))
+        plan = draw_plan(params, snow=snow, instant=instant is not None, write_aovs=write_aovs,
+                         thickness=inputs.derived.thickness if lies is None else lies.deepest)
+        # 2. method 1's per-vertex snow on the GPU; a snowfall's accumulated snow over it
+        if plan.method == "method1" and lies is None:
+            engine.vertex_snow(scene, params, control, pose)
+        if lies is not None:
+            deepest = upload_instant(gpu, scene, lies, plan.method == "method1")
+            engine.offsets_written(instant)
+            inputs = replace(inputs, thickness=deepest, cover_scale=instant.open_hours / instant.cover_h,
+                             cover_h=instant.cover_h)
+        # 3. the surface passes
+        self._last = ("aov" if write_aovs else "image", plan.timeline and write_aovs)
         self.pass_ms = {}
         self._mark(None)
         if not write_aovs:  # the 8-bit image is sRGB, encoded by the GPU as it is written
             self.ctx.enable_direct(GL_FRAMEBUFFER_SRGB)
         try:
-            self._surface_passes(gpu, camera, params, inputs, fbo, layer_fbo, method, deferred,
-                                 write_aovs, snow, timeline)
+            self._surface_passes(gpu, camera, params, inputs, plan)
         finally:
             if not write_aovs:
                 self.ctx.disable_direct(GL_FRAMEBUFFER_SRGB)
             self.ctx.disable(moderngl.CULL_FACE)
-        if not deferred:
+        if plan.shading != "deferred":
             self._mark("surface")
-        self._drawn = (gpu, camera, inputs.thickness if method == "method1" else 0.0)
+        self._drawn = (gpu, camera, inputs.thickness if plan.method == "method1" else 0.0)
 
-    def _surface_passes(self, gpu, camera, params, inputs, fbo, layer_fbo, method, deferred,
-                        write_aovs, snow, timeline):
+    def _surface_passes(self, gpu, camera, params, inputs, plan):
+        """The plan's passes into the targets: deferred's two, or its forward layers in order
+        (method 2's snow layer blended over the surfaces)."""
         ctx, kit, (w, h) = self.ctx, self.kit, self.size
-        aspect = w / h
-        displace = 1 if method == "method1" else 0
+        fbo, layer_fbo = self._targets.aov() if plan.write_aovs else (self._targets.image_fbo,) * 2
         with ctx.scope(fbo, enable=moderngl.DEPTH_TEST):
             ctx.viewport = (0, 0, w, h)
             # every target starts as (background, alpha 0); alpha 0 marks "no surface"
             fbo.clear(*params.background, 0.0, depth=1.0)
-            if deferred:
-                draw_deferred(kit, self._targets, gpu, camera, params, inputs, write_aovs, displace,
-                              timeline=timeline, mark=self._mark)
-            elif method == "method2":  # §4.1.2: surfaces first, then the snow layer over them
-                surface.forward(kit, gpu, camera, aspect, params, inputs, write_aovs=write_aovs, snow=True,
-                                displace=0, layer=1)
+            if plan.shading == "deferred":
+                draw_deferred(kit, self._targets, gpu, camera, params, inputs, plan, mark=self._mark)
+            for layer in plan.layers:
+                if not layer.blended:
+                    surface.forward(kit, gpu, camera, w / h, params, inputs, plan, layer)
+                    continue
                 with ctx.scope(layer_fbo, enable=moderngl.DEPTH_TEST | moderngl.BLEND):
                     ctx.viewport = (0, 0, w, h)
                     ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
                     ctx.depth_func = "<="
                     try:
-                        surface.forward(kit, gpu, camera, aspect, params, inputs, write_aovs=False, snow=True,
-                                        displace=2, layer=2)
+                        surface.forward(kit, gpu, camera, w / h, params, inputs, plan, layer)
                     finally:
                         ctx.depth_func = "<"
-            else:
-                surface.forward(kit, gpu, camera, aspect, params, inputs, write_aovs=write_aovs, snow=snow,
-                                displace=displace, layer=0, timeline=timeline)
 
     def _mark(self, name):
         """With ``profile``: finish the GPU's work and book the time since the last mark."""
@@ -302,10 +306,11 @@ class Renderer:
         return readback.read_world_point(self._targets.aov()[0], self.size, x, y)
 
     def release(self):
-        """Free every GPU object of this renderer, and its context when it made it. Using
-        the renderer afterwards is a GLError; releasing it again does nothing. A renderer
-        dropped without it is released the same way when it is collected."""
+        """Free every GPU object of this renderer, and its engine (with its context) when it
+        made it. Using the renderer afterwards is a GLError; releasing it again does
+        nothing. A renderer dropped without it is released the same way when it is
+        collected."""
         if self._finalizer.detach() is not None:  # alive: not released nor collected yet
-            release_with_context(self.__dict__, GL_PARTS)
+            _release(self.__dict__)
 
     close = release

@@ -168,7 +168,7 @@ def animate(scene, path, renderer, params, timeline=None, frames: int = DEFAULT_
         for i, t in enumerate(times):
             camera = camera_at(scene, timeline, float(t), i, frames, w / h, turntable, orbit or {})
             if fall is not None:
-                fall.run(renderer, float(t), control=control)
+                fall.run(renderer.engine, float(t), control=control)
                 instant = fall.instant()
             else:
                 instant = None

@@ -169,9 +169,9 @@ class Job:
         keys.update(self.orbit)
         return orbit(self.scene, self.aspect, keys)
 
-    def instant(self, renderer):
-        """The snowfall run from 0 to ``at`` (a progress bar on a terminal): its Instant
-        for the renderer to draw; None without a timeline."""
+    def instant(self, engine):
+        """The snowfall run from 0 to ``at`` on ``engine`` (engine.Engine; a progress bar on
+        a terminal): its Instant for a renderer to draw; None without a timeline."""
         if self.timeline is None:
             return None
         from ..progress import bar
@@ -181,7 +181,7 @@ class Job:
         fall = Snowfall(self.scene, self.timeline, self.params)
         steps = bar(len(self.timeline.steps(self.at)) - 1, "snowfall", "step")
         try:
-            fall.run(renderer, self.at, control=self.control, progress=lambda t: steps.update())
+            fall.run(engine, self.at, control=self.control, progress=lambda t: steps.update())
         finally:
             steps.close()
         instant = fall.instant()

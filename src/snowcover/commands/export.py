@@ -35,12 +35,12 @@ def run(args) -> None:
     if args.bake is not None and args.snow_only:  # before any work
         raise ParamError("--bake and --snow-only: the snow layer has no texture to bake into; give one")
     job = common.build(args)
-    from ..renderer import Renderer
+    from ..engine import Engine
 
-    renderer = Renderer((1, 1))  # only the occlusion map is drawn
-    instant = job.instant(renderer)
-    counts = export.export(job.scene, out, renderer, job.params, control=job.control, snow_only=args.snow_only,
-                           up=args.up, instant=instant, write_up=args.write_up, bake=args.bake)
+    with Engine() as engine:  # no picture: the maps and the per-vertex snow alone
+        instant = job.instant(engine)
+        counts = export.export(engine, job.scene, out, job.params, control=job.control, snow_only=args.snow_only,
+                               up=args.up, instant=instant, write_up=args.write_up, bake=args.bake)
     done = time.perf_counter() - job.simulated_s  # the snowfall's steps are timed apart
     print(f"wrote {out} ({plural(counts['meshes'], 'mesh', 'meshes')}, {plural(counts['vertices'], 'vertex', 'vertices')}, "
           f"{plural(counts['triangles'], 'triangle')}; {job.simulated()}{done - job.loaded_at:.2f} s to load and export, "

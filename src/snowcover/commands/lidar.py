@@ -54,15 +54,12 @@ def run(args) -> None:
         transforms = job.timeline.transforms(job.scene, job.at) if job.timeline is not None else None
         target = Target.bare(job.scene, transforms, labels)
     else:
+        from ..engine import Engine
         from ..export import snowy_meshes
-        from ..renderer import Renderer
 
-        renderer = Renderer((1, 1))  # only the occlusion map is drawn
-        try:
-            instant = job.instant(renderer)
-            meshes = snowy_meshes(job.scene, renderer, job.params, control=job.control, instant=instant)
-        finally:
-            renderer.release()
+        with Engine() as engine:  # no picture: the maps and the per-vertex snow alone
+            instant = job.instant(engine)
+            meshes = snowy_meshes(engine, job.scene, job.params, control=job.control, instant=instant)
         target = Target(meshes, labels)
     ready = time.perf_counter() - job.simulated_s
     s = sweep(target, sensor, pose, seed=job.params.seed)

@@ -122,9 +122,9 @@ def run(args) -> None:
 
     t0 = time.perf_counter()
     renderer = Renderer(shot.size)
-    instant = job.instant(renderer)
+    instant = job.instant(renderer.engine)
     t1 = time.perf_counter()
-    renderer.inputs.surface(shot.scene, params, control, None if instant is None else instant.pose)
+    renderer.engine.surface_inputs(shot.scene, params, control, None if instant is None else instant.pose)
     renderer.ctx.finish()
     t2 = time.perf_counter()
     frame = draw(renderer, shot, params, control=control, instant=instant)

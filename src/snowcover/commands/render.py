@@ -55,7 +55,7 @@ def run(args) -> None:
 
     t0 = time.perf_counter()
     renderer = Renderer(job.size)
-    instant = job.instant(renderer)  # the snowfall's steps, timed apart from the drawing
+    instant = job.instant(renderer.engine)  # the snowfall's steps, timed apart from the drawing
     if args.aov:  # every intermediate read back as float32 arrays
         frame = renderer.render(job.scene, camera, job.params, control=job.control, instant=instant)
         image = frame.image()

@@ -49,8 +49,8 @@ def run(args) -> None:
 
     t0 = time.perf_counter()
     renderer = Renderer(job.size)
-    instant = job.instant(renderer)  # the snowfall's steps, timed apart from the measuring
-    v = truth.validate(job.scene, renderer, camera, job.params, rays=args.rays, control=job.control,
+    instant = job.instant(renderer.engine)  # the snowfall's steps, timed apart from the measuring
+    v = truth.validate(renderer, job.scene, camera, job.params, rays=args.rays, control=job.control,
                           instant=instant)
     measured = time.perf_counter() - t0 - job.simulated_s
     for line in truth.report(v, job.scene.source):

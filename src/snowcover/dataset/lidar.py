@@ -132,7 +132,7 @@ def sweeps(worker, scene, params, camera, index: int) -> tuple[dict, dict, float
     lidar = worker.spec.lidar
     pose = sensor_to_world(lidar, camera)
     seed = sample_seed(worker.spec, index)
-    snowy = sweep(Target(snowy_meshes(scene, worker.renderer(), params)), lidar.sensor, pose, seed)
+    snowy = sweep(Target(snowy_meshes(worker.renderer().engine, scene, params)), lidar.sensor, pose, seed)
     made = {f"lidar.{lidar.format}": snowy}
     if lidar.bare:
         bare = worker.bare_targets.get(id(scene))

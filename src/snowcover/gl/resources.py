@@ -14,6 +14,7 @@ it, since its key holds the generation of what it was made from.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from ..params import RESOURCES as PARAM_RESOURCES
 
@@ -33,7 +34,25 @@ class Resource:
     fields: str | None = None
 
 
-#: Every cached resource of a renderer (passes/inputs.py makes them).
+class Key(NamedTuple):
+    """What one resource was made from: ``fields``, the values of the SnowParams fields it
+    reads; ``after``, ((name, generation), ...) of the resources it is made after;
+    ``inputs``, ((name, value), ...) of its declared inputs."""
+
+    fields: tuple
+    after: tuple
+    inputs: tuple
+
+    def generation(self, name: str) -> int:
+        """The generation of resource ``name`` this key was made after (KeyError if none)."""
+        return dict(self.after)[name]
+
+    def apart_from(self, name: str) -> "Key":
+        """This key without resource ``name``'s generation: what else it was made from."""
+        return self._replace(after=tuple(a for a in self.after if a[0] != name))
+
+
+#: Every cached resource of an engine (engine.py makes them).
 RESOURCES = {
     "scene": Resource(inputs=("scene",)),                        # GpuScene: vertex buffers, textures
     "control": Resource(inputs=("control",)),                    # the control map's texture
@@ -72,7 +91,7 @@ class ResourceCache:
         self.made = {name: 0 for name in self.declared}
         self.generation = {name: 0 for name in self.declared}
 
-    def key(self, name: str, params=None, **inputs) -> tuple:
+    def key(self, name: str, params=None, **inputs) -> Key:
         """The key of ``name`` for these params and inputs: the values of the fields read
         by it, the generations of what it is made after, and its declared inputs."""
         decl = self.declared[name]
@@ -82,7 +101,7 @@ class ResourceCache:
         if source is not None and params is None:
             raise TypeError(f"resource {name!r} reads SnowParams fields: pass params")
         fields = params.read_by(source) if source is not None else ()
-        return (fields, tuple(self.generation[a] for a in decl.after), tuple(inputs[k] for k in decl.inputs))
+        return Key(fields, tuple((a, self.generation[a]) for a in decl.after), tuple((k, inputs[k]) for k in decl.inputs))
 
     def get(self, name: str, make, params=None, **inputs):
         """The resource ``name``, made by ``make(old)`` (old: the value it replaces, or None;

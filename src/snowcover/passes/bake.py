@@ -76,10 +76,7 @@ def bake_mesh(kit, mesh, model, params, inputs, side: int):
     uv = mesh.uvs[vmap] if mesh.uvs is not None else np.zeros((len(vmap), 2), np.float32)
     data = np.hstack([mesh.positions[vmap], mesh.normals[vmap], uv, bake_uv, mesh.colors[vmap]]).astype(np.float32)
     has_texture = mesh.texture is not None and mesh.uvs is not None
-    prog = programs.get("bake.glsl", HAS_TEXTURE=int(has_texture), **{
-        k: v for k, v in surface.defines(params, write_aovs=False, control=inputs.has_control).items()
-        if k in ("RING_SAMPLES", "NOISE_OCTAVES", "NOISE_LOOKUPS", "PACKED_RING", "HAS_CONTROL",
-                 "CUBE_NORMALIZE", "RIM_BLOCKER", "SLIDE")})
+    prog = programs.get("bake.glsl", HAS_TEXTURE=int(has_texture), **surface.shading_switches(params, inputs))
     made = []
     try:
         vbo = ctx.buffer(np.ascontiguousarray(data).tobytes())
@@ -134,7 +131,7 @@ def bake_meshes(kit, inputs, scene, meshes: list, params, side, pose=None) -> li
     DEFAULT_BAKE_SIDE): the base colour replaces the vertex colours, and each gets its
     coverage texture (``coverage``). A mesh that cannot be laid out (no uvs, no xatlas)
     keeps its vertex colours, with a warning. ``inputs``: passes.surface.SurfaceInputs of
-    ``scene`` for ``params`` (PassInputs.surface)."""
+    ``scene`` for ``params`` (Engine.surface_inputs)."""
     if side is not None and not 1 <= side <= MAX_BAKE_SIDE:
         raise ParamError(f"--bake must be in [1, {MAX_BAKE_SIDE}] texels a side, not {side}")
     kit.make_current()

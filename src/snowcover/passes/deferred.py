@@ -12,18 +12,21 @@ from __future__ import annotations
 
 import moderngl
 
+from ..snow.plan import Layer
 from . import surface
 
 
-def draw_deferred(kit, targets, gpu_scene, camera, params, inputs: surface.SurfaceInputs, write_aovs: bool,
-                  displace: int, timeline: bool = False, mark=lambda name: None) -> None:
+def draw_deferred(kit, targets, gpu_scene, camera, params, inputs: surface.SurfaceInputs, plan,
+                  mark=lambda name: None) -> None:
     """Both passes into ``targets`` (gl.targets.Targets): the image target, or with
-    ``write_aovs`` the intermediates. ``displace``: 1 for method 1, else 0. ``mark(name)``
-    is called after each pass (the renderer's profile)."""
+    ``plan.write_aovs`` the intermediates (plan: snow.plan.Plan, its shading deferred;
+    its displacement moves the geometry pass's vertices). ``mark(name)`` is called after
+    each pass (the renderer's profile)."""
     ctx = kit.ctx
+    write_aovs = plan.write_aovs
     image_geometry, coverage = targets.gbuffer()
     aov_geometry, aov_resolve = targets.gbuffer_aov() if write_aovs else (None, None)
-    if timeline:
+    if plan.timeline:
         image_geometry, aov_geometry = targets.timeline()
     w, h = targets.size
     aspect = w / h
@@ -33,14 +36,13 @@ def draw_deferred(kit, targets, gpu_scene, camera, params, inputs: surface.Surfa
         ctx.viewport = (0, 0, w, h)
         coverage.clear(0.0, 0.0, 0.0, 0.0)
     geometry = aov_geometry if write_aovs else image_geometry
+    layer = Layer("surface", plan.displacement, write_aovs)
     with ctx.scope(geometry, enable=moderngl.DEPTH_TEST):
         ctx.viewport = (0, 0, w, h)
-        surface.draw(kit, gpu_scene,
-                     surface.defines(params, write_aovs, displace=displace, control=inputs.has_control,
-                                     timeline=timeline),
+        surface.draw(kit, gpu_scene, surface.layer_switches(params, inputs, plan, layer),
                      lambda prog: surface.set_uniforms(prog, camera, aspect, params, inputs),
                      camera=camera, aspect=aspect, program="gbuffer.glsl",
-                     thickness=inputs.thickness if displace == 1 else 0.0)
+                     thickness=inputs.thickness if plan.displacement == "method1" else 0.0)
     mark("geometry")
     target = aov_resolve if write_aovs else targets.image_fbo
     with ctx.scope(target, enable=moderngl.DEPTH_TEST):
@@ -49,9 +51,10 @@ def draw_deferred(kit, targets, gpu_scene, camera, params, inputs: surface.Surfa
         ctx.depth_func = ">"
         target.depth_mask = False
         try:
-            gbuffer = [*targets.gbuffer_textures, targets.timeline_texture] if timeline else targets.gbuffer_textures
-            surface.resolve(kit, camera, aspect, targets.size, params, inputs, gbuffer, write_aovs,
-                            timeline=timeline)
+            gbuffer = targets.gbuffer_textures
+            if plan.timeline:
+                gbuffer = [*gbuffer, targets.timeline_texture]
+            surface.resolve(kit, camera, aspect, targets.size, params, inputs, gbuffer, plan)
         finally:  # the next draw must find the usual state even after an error here
             target.depth_mask = True
             ctx.depth_func = "<"

@@ -27,9 +27,7 @@ def gpu_vertex_snow(kit, gpu_scene, params, inputs, support: bool = False, subse
     gl.kit.Kit (its 1x1 framebuffer is bound: a headless context has none, and a draw needs
     one even when nothing is rasterised)."""
     ctx, programs = kit.ctx, kit.programs
-    defines = surface.defines(params, write_aovs=False, control=inputs.has_control)
-    defines = {k: defines[k] for k in ("RING_SAMPLES", "NOISE_OCTAVES", "NOISE_LOOKUPS", "PACKED_RING",
-                                         "HAS_CONTROL", "RIM_BLOCKER", "SLIDE")}
+    defines = surface.snow_switches(params, inputs)
     if support:
         defines.update(SUPPORT_WIDTH=1, SUPPORT_DIRECTIONS=sw.SUPPORT_DIRECTIONS, SUPPORT_RINGS=sw.SUPPORT_RINGS,
                        SUPPORT_LEVELS=sw.SUPPORT_LEVELS, SUPPORT_COARSE_STEP=sw.SUPPORT_COARSE_STEP,

@@ -1,4 +1,9 @@
-"""The sky pass (§4.1): the occlusion map, and the §6 packed ring made from it."""
+"""The sky pass (§4.1): the occlusion map, and the §6 packed ring made from it.
+
+With some meshes moving (a snowfall), a map is drawn over a layer of the meshes that stay,
+and only where the movers were or are is that layer restored and the movers drawn again:
+``MapRedraw`` is that record, kept between draws beside the map it describes.
+"""
 
 from __future__ import annotations
 
@@ -9,6 +14,10 @@ import moderngl
 import numpy as np
 
 from ..camera import SkyView, gl_bytes
+from ..errors import ParamError
+
+#: Most GPU memory the §6 packed ring textures may take, bytes (RGBA float32 per block).
+MAX_PACKED_RING_BYTES = 2 * 1024 ** 3
 
 
 @dataclass
@@ -105,6 +114,40 @@ def render_sky_map(kit, gpu_scene, direction, size: int, fit_points=None, reuse:
     return SkyMap(depth, view, size)
 
 
+@dataclass
+class MapRedraw:
+    """One map's record between draws (the sky's, or a melt's sun map).
+
+    movers: (the still layer's generation, the texels the movers covered) at the last draw
+    over that layer, or None; drawn: (the generation of the map that was drawn over, the
+    texels redrawn, None for the whole map) at the last draw, or None.
+    """
+
+    movers: tuple | None = None
+    drawn: tuple | None = None
+
+    def restore(self, layer: int, now: tuple, old: SkyMap | None, size: int) -> tuple | None:
+        """The texels of ``old`` (the map about to be drawn over) to take from the still layer
+        of generation ``layer`` again, the movers now covering ``now``: where they were and
+        are, if ``old`` is of that layer and ``size``; else None, the whole layer. Recorded."""
+        restore = None
+        if self.movers is not None and self.movers[0] == layer and old is not None and old.size == size:
+            restore = union(self.movers[1], now)
+        self.movers = (layer, now)
+        return restore
+
+
+def moving_corners(scene, pose) -> np.ndarray:
+    """(k, 3) world corners of the boxes of the meshes ``pose`` moves, where it puts them."""
+    out = []
+    for mesh, t in zip(scene.meshes, pose.transforms):
+        if t is not None:
+            lo, hi = mesh.bounds
+            box = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+            out.append(box @ np.asarray(t)[:3, :3].T + np.asarray(t)[:3, 3])
+    return np.concatenate(out) if out else np.zeros((0, 3))
+
+
 def footprint(view: SkyView, corners: np.ndarray, size: int) -> tuple:
     """(x0, y0, x1, y1) texels of the map covered by world points ``corners`` (k, 3) (the
     boxes of moving meshes), a texel wider on every side, clamped to the map."""
@@ -147,6 +190,17 @@ def ring_offsets(ring_samples: int, radius_world: float, extent, size: int) -> n
     off = np.stack([np.cos(angle) * texels[0], np.sin(angle) * texels[1]], axis=1)
     # a sample more than a map away lands outside it either way (and int32 must not overflow)
     return np.rint(np.clip(off, -2 * size, 2 * size)).astype(np.int32)
+
+
+def check_packed_ring(params) -> None:
+    """Refuse, before any work, a §6 packed ring too big for the GPU's memory."""
+    if params.packed_ring and params.ring_samples > 0:
+        need = params.map_size ** 2 * 16 * ((params.ring_samples + 3) // 4)
+        if need > MAX_PACKED_RING_BYTES:
+            raise ParamError(f"packed_ring with map_size {params.map_size} and {params.ring_samples} "
+                             f"ring samples needs {need / 1024 ** 3:.1f} GB of textures (limit "
+                             f"{MAX_PACKED_RING_BYTES / 1024 ** 3:.0f} GB); use a smaller map or "
+                             "fewer samples")
 
 
 def pack_ring(kit, sky: SkyMap, offsets: np.ndarray) -> list:

@@ -9,6 +9,7 @@ import moderngl
 import numpy as np
 
 from ..camera import gl_bytes
+from ..snow.derive import Derived
 from ..snow.noise import SECOND_LOOKUP_OFFSET
 from ..params import RING_OF_CONE, slide_cosines
 from ..snow.vertex import DEPTH_EPSILON_STEPS, DEPTH_STEP
@@ -22,43 +23,62 @@ GBUFFER_SAMPLERS = ("u_gbuffer_base", "u_gbuffer_surface")
 
 @dataclass
 class SurfaceInputs:
-    """What the surface pass reads besides the scene: every texture already on the GPU."""
+    """What the surface pass reads besides the scene: every texture already on the GPU,
+    and the draw's derived values."""
 
     sky: object                 # passes.sky.SkyMap
     ring: np.ndarray            # (k, 2) int32 ring offsets, texels
-    ring_radius: float          # world units
     ring_packed: list           # textures of passes.sky.pack_ring, or []
     noise: moderngl.Texture     # 3D RGBA8, repeat, linear
-    noise_frequency: float      # base-octave tiles per world unit
-    thickness: float            # snow depth where f_p = 1, world units (0: no displacement)
     control: moderngl.Texture   # 2D R, [0, 1]
     has_control: bool           # False: ``control`` is the 1x1 white stand-in
     white: moderngl.Texture     # 1x1 white, for meshes without a texture
     cube: moderngl.Texture | None
+    derived: Derived            # snow.derive.Derived: ring reach, noise frequency, the switches
+    thickness: float            # the depth displaced by where f_p = 1, world units (derived's;
+                                # a snowfall's deepest snow; 0: no displacement)
     cover_scale: float = 1.0    # a snowfall's T / τ (surface_common.glsl, TIMELINE)
     cover_h: float = 1.0        # its τ, hours
 
 
-def defines(params, write_aovs: bool, snow: bool = True, displace: int = 0, layer: int = 0,
-            control: bool = True, timeline: bool = False) -> dict:
-    """The compile-time switches of surface.glsl for these parameters (the per-mesh ones
-    are ``GpuMesh.defines``)."""
+#: A layer's displacement and kind (snow.plan) as surface_common.glsl's DISPLACE and LAYER.
+DISPLACE_SWITCH = {"none": 0, "method1": 1, "layer": 2}
+LAYER_SWITCH = {"surface": 0, "under": 1, "layer": 2}
+
+
+def snow_switches(params, inputs: SurfaceInputs) -> dict:
+    """The compile-time switches of every program that computes the snow's terms (f_e,
+    f_inc, f_p and the noise): vertex_snow.glsl, and those below."""
     return {
-        "TIMELINE": int(timeline and snow),
-        "HAS_CONTROL": int(control),
-        "WRITE_AOVS": int(write_aovs),
-        "SNOW": int(snow),
-        "DISPLACE": displace,
-        "LAYER": layer,
         "RING_SAMPLES": params.ring_samples,
         "NOISE_OCTAVES": params.noise_octaves,
         "NOISE_LOOKUPS": params.noise_lookups,
-        "CUBE_NORMALIZE": int(params.cube_map_normalize),
-        "PACKED_RING": int(params.packed_ring and params.ring_samples > 0 and params.rim == "fixed"),
-        "RIM_BLOCKER": int(params.rim == "blocker" and params.ring_samples > 0),
+        "PACKED_RING": int(inputs.derived.packed_ring),
+        "HAS_CONTROL": int(inputs.has_control),
+        "RIM_BLOCKER": int(inputs.derived.rim_blocker),
         "SLIDE": int(params.slide == "repose"),
-        "SLOPE_FROM_DERIVATIVES": int(params.slope_bias == "derivatives"),
     }
+
+
+def shading_switches(params, inputs: SurfaceInputs) -> dict:
+    """The switches of a program that also shades the snow (bake.glsl, and those below):
+    the §4.3 cube map's normalisation."""
+    return {**snow_switches(params, inputs), "CUBE_NORMALIZE": int(params.cube_map_normalize)}
+
+
+def pixel_switches(params, inputs: SurfaceInputs, plan) -> dict:
+    """The switches of a program that shades the camera's pixels (resolve.glsl, and those
+    below): the receiver slope's source, the intermediates, a snowfall's state. plan:
+    snow.plan.Plan."""
+    return {**shading_switches(params, inputs), "SLOPE_FROM_DERIVATIVES": int(params.slope_bias == "derivatives"),
+            "WRITE_AOVS": int(plan.write_aovs), "TIMELINE": int(plan.timeline)}
+
+
+def layer_switches(params, inputs: SurfaceInputs, plan, layer) -> dict:
+    """The switches of a pass over the meshes (surface.glsl, gbuffer.glsl) drawing ``layer``
+    (snow.plan.Layer) of ``plan``; the per-mesh ones are ``GpuMesh.defines``."""
+    return {**pixel_switches(params, inputs, plan), "WRITE_AOVS": int(layer.aovs), "SNOW": int(plan.snow),
+            "DISPLACE": DISPLACE_SWITCH[layer.displacement], "LAYER": LAYER_SWITCH[layer.kind]}
 
 
 def _set(prog, name, value):
@@ -92,7 +112,8 @@ def set_snow_uniforms(prog, params, inputs: SurfaceInputs):
     _set(prog, "u_sky_texel", (1.0 / sky.size, 1.0 / sky.size))
     _set(prog, "u_bias_texels", params.depth_bias)
     _set(prog, "u_depth_epsilon", DEPTH_EPSILON_STEPS * DEPTH_STEP)
-    _set(prog, "u_ring_bias", params.curvature_bias * inputs.ring_radius / sky.view.depth_range)
+    reach = inputs.derived.ring_reach
+    _set(prog, "u_ring_bias", params.curvature_bias * reach / sky.view.depth_range)
     _set(prog, "u_exposure_noise", params.exposure_noise)
     _set(prog, "u_noise_centred", int(params.exposure_noise_shape == "centred"))
     if len(inputs.ring):
@@ -108,7 +129,7 @@ def set_snow_uniforms(prog, params, inputs: SurfaceInputs):
     _set(prog, "u_light_dir", params.light_direction)
     _set(prog, "u_light_color", params.light_color)
     _set(prog, "u_ambient", params.ambient)
-    _set(prog, "u_noise_frequency", inputs.noise_frequency)
+    _set(prog, "u_noise_frequency", inputs.derived.noise_frequency)
     _set(prog, "u_thickness", inputs.thickness)
     _set(prog, "u_noise_offset", tuple(SECOND_LOOKUP_OFFSET))
     limit, start = slide_cosines(params)
@@ -125,7 +146,7 @@ def set_snow_uniforms(prog, params, inputs: SurfaceInputs):
         rise = uv / np.maximum(np.linalg.norm(uv * per_view, axis=1, keepdims=True), 1e-30)
         _set(prog, "u_ring_rise", rise.astype(np.float32).tobytes())
     _set(prog, "u_depth_range_world", sky.view.depth_range)
-    _set(prog, "u_ring_world", max(inputs.ring_radius, 1e-30))
+    _set(prog, "u_ring_world", max(reach, 1e-30))
     reach_texels = float(np.abs(inputs.ring).max()) if len(inputs.ring) else 1.0
     _set(prog, "u_ring_min_scale", min(1.0, 1.0 / max(reach_texels, 1.0)))
     _set(prog, "u_cover_scale", inputs.cover_scale)
@@ -189,14 +210,12 @@ def draw(kit, gpu_scene, pass_defines: dict, setup, camera=None, aspect: float =
     ctx.disable(moderngl.CULL_FACE)
 
 
-def resolve(kit, camera, aspect: float, size, params, inputs: SurfaceInputs, gbuffer,
-            write_aovs: bool, timeline: bool = False):
+def resolve(kit, camera, aspect: float, size, params, inputs: SurfaceInputs, gbuffer, plan):
     """Deferred shading's second pass into the bound framebuffer (whose depth is the
     geometry pass's): one full-screen triangle, the snow of each covered pixel.
-    ``gbuffer``: the two textures written by gbuffer.glsl (three with ``timeline``: the
-    object-space point and residual)."""
-    d = defines(params, write_aovs, control=inputs.has_control, timeline=timeline)
-    prog = kit.programs.get("resolve.glsl", **{k: v for k, v in d.items() if k not in ("SNOW", "DISPLACE", "LAYER")})
+    ``gbuffer``: the two textures written by gbuffer.glsl (three with ``plan.timeline``:
+    the object-space point and residual); plan: snow.plan.Plan."""
+    prog = kit.programs.get("resolve.glsl", **pixel_switches(params, inputs, plan))
     view_proj = camera.projection(aspect) @ camera.view()
     _set(prog, "u_inverse_view_proj", gl_bytes(np.linalg.inv(view_proj)))
     _set(prog, "u_viewport", (float(size[0]), float(size[1])))
@@ -209,12 +228,11 @@ def resolve(kit, camera, aspect: float, size, params, inputs: SurfaceInputs, gbu
     kit.empty_vao(prog).render(moderngl.TRIANGLES, vertices=3)
 
 
-def forward(kit, gpu_scene, camera, aspect: float, params, inputs: SurfaceInputs, timeline: bool = False,
-            **switches) -> None:
-    """The paper's single forward pass (or one layer of method 2: ``switches`` are those of
-    ``defines``) into the bound framebuffer."""
+def forward(kit, gpu_scene, camera, aspect: float, params, inputs: SurfaceInputs, plan, layer) -> None:
+    """One forward pass over the meshes into the bound framebuffer: the paper's single
+    pass, or one of method 2's two (plan: snow.plan.Plan; layer: one of its layers)."""
     # method 2's layer is displaced along f_inc-weighted normals and may fold: no culling
-    cull = camera if switches.get("layer", 0) != 2 else None
-    draw(kit, gpu_scene, defines(params, control=inputs.has_control, timeline=timeline, **switches),
+    cull = camera if layer.displacement != "layer" else None
+    draw(kit, gpu_scene, layer_switches(params, inputs, plan, layer),
          lambda prog: set_uniforms(prog, camera, aspect, params, inputs),
-         camera=cull, aspect=aspect, thickness=inputs.thickness if switches.get("displace", 0) == 1 else 0.0)
+         camera=cull, aspect=aspect, thickness=inputs.thickness if layer.displacement == "method1" else 0.0)

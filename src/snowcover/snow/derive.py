@@ -2,13 +2,16 @@
 
 SnowParams leaves a few values to the scene (``None``: automatic): the snow's thickness,
 the ring's radius, the noise's tile. They follow from the scene's bounds, the params and
-the sky's view (the occlusion map's projection, camera.SkyView), and nothing else, so the
-renderer, export, the viewer, data sets and bench all ask here. No GL, no trimesh.
+the sky's view (the occlusion map's projection, camera.SkyView), and nothing else. A draw
+makes them once, as a frozen :class:`Derived` (``derive``), and hands that to every maker
+and pass; the functions below are its parts, for callers that want one value (the panel's
+ranges, a data set's record). No GL, no trimesh.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 from ..errors import ParamError
 from ..params import (AUTO_NOISE_TILE_FRACTION, AUTO_RING_RADIUS_FRACTION, AUTO_THICKNESS_FRACTION,
@@ -19,8 +22,6 @@ from ..params import (AUTO_NOISE_TILE_FRACTION, AUTO_RING_RADIUS_FRACTION, AUTO_
 MAX_IMAGE_SIDE = 16384
 #: Widest rim a blocker rim may reach, occlusion-map texels (its ring then samples this far out).
 MAX_BLOCKER_RING_TEXELS = 128
-#: Most GPU memory the §6 packed ring textures may take, bytes (RGBA float32 per block).
-MAX_PACKED_RING_BYTES = 2 * 1024 ** 3
 #: Shortest noise tile, world units (a zero tile would mean an infinite frequency).
 MIN_NOISE_TILE = 1e-30
 
@@ -34,15 +35,45 @@ def check_image_size(size, what: str = "image size") -> tuple[int, int]:
     return w, h
 
 
-def check_limits(params: SnowParams) -> None:
-    """Refuse, before any work, parameter combinations too big for the GPU's memory."""
-    if params.packed_ring and params.ring_samples > 0:
-        need = params.map_size ** 2 * 16 * ((params.ring_samples + 3) // 4)
-        if need > MAX_PACKED_RING_BYTES:
-            raise ParamError(f"packed_ring with map_size {params.map_size} and {params.ring_samples} "
-                             f"ring samples needs {need / 1024 ** 3:.1f} GB of textures (limit "
-                             f"{MAX_PACKED_RING_BYTES / 1024 ** 3:.0f} GB); use a smaller map or "
-                             "fewer samples")
+@dataclass(frozen=True)
+class Derived:
+    """What the params mean for one scene and one occlusion map, made once per draw.
+
+    thickness: snow depth where f_p = 1, world units (0 without displacement);
+    ring_radius: the ring's radius, world units; ring_reach: how far its offsets reach,
+    world units (the radius, or a blocker rim's widest); noise_frequency: base-octave noise
+    tiles per world unit; packed_ring: whether the ring's depths are packed four to a texel
+    (§6: packed_ring asked, a ring to pack, the paper's fixed rim); rim_blocker: whether the
+    ring follows the blocker's height (rim = "blocker" with a ring); limited: whether
+    method 1's depth is limited by the slope or the support's width.
+    """
+
+    thickness: float
+    ring_radius: float
+    ring_reach: float
+    noise_frequency: float
+    packed_ring: bool
+    rim_blocker: bool
+    limited: bool
+
+    @property
+    def limit_depth(self) -> float | None:
+        """The depth the slope and support limits compare with, world units, or None where
+        they are off (then the thickness does not matter to the per-vertex snow)."""
+        return self.thickness if self.limited else None
+
+
+def derive(scene, params: SnowParams, view=None, pose=None) -> Derived:
+    """The Derived values of ``scene`` under ``params``; ``view``: the occlusion map's
+    projection (camera.SkyView; None: fitted here, as ``sky_view``, to ``pose``'s sky
+    points or the scene)."""
+    view = sky_view(scene, params, pose) if view is None else view
+    ring = params.ring_samples > 0
+    return Derived(thickness=thickness(scene, params), ring_radius=ring_radius(params, view),
+                   ring_reach=ring_reach(params, view), noise_frequency=noise_frequency(scene, params),
+                   packed_ring=params.packed_ring and ring and params.rim == "fixed",
+                   rim_blocker=params.rim == "blocker" and ring,
+                   limited=params.displacement != "off" and (params.slide == "repose" or params.support == "width"))
 
 
 def sky_view(scene, params: SnowParams, pose=None):
@@ -89,11 +120,3 @@ def ring_reach(params: SnowParams, view) -> float:
     texel = max(view.extent) / params.map_size
     tall = view.depth_range * math.tan(math.radians(params.fall_spread_deg))
     return max(radius, min(tall, MAX_BLOCKER_RING_TEXELS * texel))
-
-
-def resolved(scene, params: SnowParams, pose=None) -> dict:
-    """Every derived value for ``scene``, world units: thickness, ring_radius, ring_reach,
-    noise_frequency (tiles per world unit)."""
-    view = sky_view(scene, params, pose)
-    return {"thickness": thickness(scene, params), "ring_radius": ring_radius(params, view),
-            "ring_reach": ring_reach(params, view), "noise_frequency": noise_frequency(scene, params)}

@@ -280,11 +280,13 @@ def seen_figures(reference: np.ndarray, seen: np.ndarray, exposure_noise: float)
             "sheltered_shown_snowy": f["sheltered_shown_snowy"]}
 
 
-def validate(scene, renderer, camera, params, rays: int = DEFAULT_RAYS, control=None,
+def validate(renderer, scene, camera, params, rays: int = DEFAULT_RAYS, control=None,
              instant=None) -> Validation:
-    """Measure the renderer's exposure of ``scene`` from ``camera`` against rays to the
-    sky through the cone of ``params.fall_spread_deg``. ``control``: (h, w) array in
-    [0, 1] over the occlusion map, multiplying both exposures, as in a render.
+    """Measure ``renderer``'s exposure of ``scene`` from ``camera`` (a capability that
+    draws pictures takes its renderer first, as one that draws none takes an engine)
+    against rays to the sky through the cone of ``params.fall_spread_deg``. ``control``:
+    (h, w) array in [0, 1] over the occlusion map, multiplying both exposures, as in a
+    render.
     ``instant``: a snowfall's moment (``Snowfall.instant()``): the meshes are measured
     where its pose puts them, the snow falling along its direction. Returns a
     :class:`Validation`."""

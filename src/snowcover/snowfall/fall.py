@@ -28,8 +28,9 @@ and starts a new epoch only at vertices whose f_p changed.
 
 Drawing keeps the paper's per-pixel detail: the renderer shades A(p) = T f_p(p) + R, where
 f_p(p) is the fragment's own f_p now and R = A_v - T f_p,v the per-vertex memory of how the
-past differed from now, interpolated (0 where nothing ever changed). No GL here: the
-renderer is handed in to ``step`` and draws an :class:`Instant`.
+past differed from now, interpolated (0 where nothing ever changed). No GL here: an
+engine (engine.Engine, or a Renderer for its engine) is handed in to ``step`` and ``run``
+first, and a renderer draws an :class:`Instant`.
 """
 
 from __future__ import annotations
@@ -66,7 +67,7 @@ class Pose:
 
     @property
     def key(self):
-        """A hashable key of the pose (for the renderer's caches)."""
+        """A hashable key of the pose (for the engine's caches)."""
         points = self.points_hash
         if points is None and self.sky_points is not None:
             points = hash(np.ascontiguousarray(self.sky_points).tobytes())
@@ -111,8 +112,9 @@ class Instant:
 class Snowfall:
     """The accumulated snow of ``scene`` over ``timeline`` (state per vertex, per mesh).
 
-    ``step(renderer, dt)`` moves time on by dt hours; ``run(renderer, until_h)`` steps to
-    a time at the timeline's step_h; ``instant()`` is the state to draw now;
+    ``step(engine, dt)`` moves time on by dt hours; ``run(engine, until_h)`` steps to
+    a time at the timeline's step_h (``engine``: an engine.Engine, or a Renderer for its
+    engine); ``instant()`` is the state to draw now;
     ``save``/``load`` keep it in an .npz so a long simulation can resume: with the params
     it was made with, and only over the scene and timeline it was made on.
     """
@@ -199,21 +201,24 @@ class Snowfall:
                 f"world units, full cover on {covered:.0%} of {a.size:,} vertices>")
 
     # --- time ---------------------------------------------------------------------------------
-    def step(self, renderer, dt: float, control=None) -> None:
+    def step(self, engine, dt: float, control=None) -> None:
         """Accumulate dt hours: f_p of every vertex against the occlusion map of the step's
         end (the map is made again only if what it sees moved or the wind turned)."""
+        from ..engine import as_engine
+
         if not dt > 0:
             raise ParamError(f"a step must be longer than 0 hours, not {dt}")
-        self._accumulate(renderer, dt, control)
-        self._melt(renderer, dt)
+        engine = as_engine(engine)
+        self._accumulate(engine, dt, control)
+        self._melt(engine, dt)
         self.t += dt
         self.steps_taken += 1
 
-    def _accumulate(self, renderer, dt: float, control) -> None:
+    def _accumulate(self, engine, dt: float, control) -> None:
         """f_p of every vertex at the step's end, and new epochs where it changed."""
         pose, direction = self.posed(self.t + dt)
         params = self.params.replace(direction=direction)
-        snow = renderer.inputs.vertex_snow(self.scene, params, control, pose=pose)
+        snow = engine.vertex_snow(self.scene, params, control, pose=pose)
         w = self.timeline.snow_hours(self.t)
         for k, vs in enumerate(snow):
             new = vs.snow.astype(np.float64)
@@ -229,19 +234,19 @@ class Snowfall:
                 reached = new > 0.0
                 self.limit[k][reached] = np.maximum(self.limit[k][reached], vs.limit[reached])
 
-    def _melt(self, renderer, dt: float) -> None:
+    def _melt(self, engine, dt: float) -> None:
         """The melt of the step ending at t + dt (nothing without a [melt] table)."""
         if self.melt is None:
             return
         end = self.t + dt
         pose, _ = self.posed(end)
         fallen = [self.timeline.rate_m_per_h * a for a in self.exposure_time(end)]
-        self.melt.step(renderer, self.scene, self.params, pose, self.timeline.weather_at(end), dt, fallen, self.limit)
+        self.melt.step(engine, self.scene, self.params, pose, self.timeline.weather_at(end), dt, fallen, self.limit)
 
     #: Times this close to a step boundary count as on it, hours.
     GRID_EPS_H = 1e-9
 
-    def run(self, renderer, until_h: float, step_h: float | None = None, control=None, progress=None) -> None:
+    def run(self, engine, until_h: float, step_h: float | None = None, control=None, progress=None) -> None:
         """Step from now to ``until_h`` hours on the grid of ``step_h`` (default the
         timeline's): steps end at whole multiples of it, so stopping between them (for a
         frame) and going on gives the same steps as not stopping, but for the one split.
@@ -251,7 +256,10 @@ class Snowfall:
         the epochs carry on as they are (A = closed + fp (t - start) is closed-form) and the
         step costs no map, no per-vertex pass and no per-vertex work here; what it leaves
         is bit for bit what ``step`` would (which would find no vertex changed). The first
-        step of every run is evaluated (the control or the renderer may be new)."""
+        step of every run is evaluated (the control or the engine may be new)."""
+        from ..engine import as_engine
+
+        engine = as_engine(engine)
         step_h = step_h or self.timeline.step_h
         if until_h < self.t - 1e-12:
             raise ParamError(f"the snowfall is at {self.t:g} h already; it cannot run back to {until_h:g} h")
@@ -261,10 +269,10 @@ class Snowfall:
             dt = min(grid, until_h) - self.t
             shape = _shape_key(*self.posed(self.t + dt))
             if shape != last:
-                self._accumulate(renderer, dt, control)
+                self._accumulate(engine, dt, control)
                 last = shape
             # (else nothing that shapes the snow changed: only time goes on)
-            self._melt(renderer, dt)
+            self._melt(engine, dt)
             self.t += dt
             self.steps_taken += 1
             if progress is not None:

@@ -18,7 +18,7 @@ w.e.), so its depth is D = r A − lost (snowfall.py), never below zero: a step 
 most the snow there is. Where a vertex's room (its slope's holding depth, its support's
 width) is less than r A, the snow beyond it had slid off already and is counted lost when
 melt first acts there, so coverage follows the depth that lies: c = clamp(D / (r τ)).
-No GL: the renderer is handed in for the sun map (``renderer.inputs.sun_visibility``).
+No GL: the engine is handed in first for the sun map (``Engine.sun_visibility``).
 """
 
 from __future__ import annotations
@@ -174,8 +174,9 @@ class MeltState:
         self.sun_drawn = np.asarray(sun, dtype=np.float64).copy()
         return self.sun_drawn
 
-    def step(self, renderer, scene, snow_params, pose, weather, dt: float, depth: list, limit: list) -> None:
-        """Melt dt hours in the weather at the step's end (``weather``: weather.WeatherNow),
+    def step(self, engine, scene, snow_params, pose, weather, dt: float, depth: list, limit: list) -> None:
+        """Melt dt hours in the weather at the step's end (``weather``: weather.WeatherNow;
+        ``engine``: engine.Engine),
         the meshes where ``pose`` puts them. depth: per mesh (n,) r A, the snow that fell
         (world units); limit: per mesh (n,) room for it, or None (unlimited)."""
         transforms = pose.transforms if pose is not None else [None] * len(scene.meshes)
@@ -183,7 +184,7 @@ class MeltState:
             drawn = self._drawn_sun(weather.sun)
             lit = snow_params.replace(map_size=self.params.sun_map_size)
             self.sun = [np.asarray(v, dtype=np.float64)
-                        for v in renderer.inputs.sun_visibility(scene, lit, pose, tuple(drawn))]
+                        for v in engine.sun_visibility(scene, lit, pose, tuple(drawn))]
         else:
             self.sun = [np.zeros(len(m.positions)) for m in scene.meshes]
         if not weather.air_c > self.params.threshold_c:

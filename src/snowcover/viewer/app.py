@@ -168,7 +168,7 @@ class Viewer:
 
         if self.fall is None or self.fall.t > self.time_h + 1e-12:
             self.fall = Snowfall(self.scene, self.timeline, self.params)
-        self.fall.run(self.renderer, self.time_h, control=self.control)
+        self.fall.run(self.renderer.engine, self.time_h, control=self.control)
         return self.fall.instant()
 
     def _advance(self):
@@ -183,8 +183,8 @@ class Viewer:
         and wind), so footprints land where they are painted and no other map is made."""
         drawn = getattr(self, "_drawn", None)
         if drawn is None:
-            return self.renderer.inputs.sky_map(self.scene, self.params)
-        return self.renderer.inputs.sky_map(self.scene, self.params.replace(direction=drawn.direction), drawn.pose)
+            return self.renderer.engine.sky_map(self.scene, self.params)
+        return self.renderer.engine.sky_map(self.scene, self.params.replace(direction=drawn.direction), drawn.pose)
 
     @property
     def camera(self) -> Camera:
@@ -202,7 +202,7 @@ class Viewer:
         view = self.sky_map().view
         stamp(self.control, view, world, self.brush_radius_world(), self.brush_strength)
         if upload:
-            self.renderer.inputs.update_control(self.control)
+            self.renderer.engine.update_control(self.control)
 
     def paint_stroke(self, points, spacing=None):
         """Stamps along a polyline of world points, ``spacing`` world units apart
@@ -308,7 +308,7 @@ class Viewer:
         for unit, (name, tex) in enumerate((("u_color", t["color"]), ("u_snow", t["snow"]),
                                              ("u_normal", t["normal"]),
                                              ("u_sky_depth", self.sky_map().depth),
-                                             ("u_control", r.inputs.control(self.control)))):
+                                             ("u_control", r.engine.control_texture(self.control)))):
             tex.use(unit)
             if name in prog:
                 prog[name].value = unit

@@ -280,7 +280,7 @@ def contents(viewer) -> dict:
     beside = both <= imgui.get_content_region_avail().x  # the two buttons on one line where they fit
     if imgui.button(CLEAR):
         viewer.control[:] = 1.0
-        viewer.renderer.inputs.update_control(viewer.control)
+        viewer.renderer.engine.update_control(viewer.control)
     if beside:
         imgui.same_line()
     if imgui.button(SAVE):

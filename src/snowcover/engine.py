@@ -1,0 +1,313 @@
+"""Engine: the GPU state that capabilities share, behind a small public face.
+
+One OpenGL context (made headless through EGL, or a window's handed in), its kit (the
+programs and shared textures every pass is handed, gl/kit.py), and what the passes read
+besides the camera, each a cached resource whose key follows from what it reads
+(gl/resources.py): the scene on the GPU, the occlusion map and a melt's sun map, the §6
+packed ring, the noise volume, the §4.3 cube map, the control map's texture, method 1's
+per-vertex snow and each vertex's sun.
+
+Capabilities take it first, as nvdiffrast's ops take their context:
+``Snowfall.step(engine, dt)``, ``MeltState.step(engine, ...)``, ``export(engine, scene,
+path, ...)``, ``snowy_meshes(engine, ...)`` (the LiDAR's target). A Renderer holds one
+(``renderer.engine``) and adds the targets of an image size; a command that draws no
+picture makes an Engine alone. An engine dropped without release() is released when it
+is collected.
+"""
+
+from __future__ import annotations
+
+import weakref
+
+import moderngl
+import numpy as np
+
+from .gl.context import create_context, describe, egl_current, release_with_context
+from .gl.kit import Kit, current
+from .gl.meshes import GpuScene
+from .gl.resources import ResourceCache, release_value
+from .passes import surface, textures
+from .passes.displace import gpu_vertex_snow
+from .passes.reach import PartialRedo
+from .passes.sky import MapRedraw, check_packed_ring, footprint, moving_corners, pack_ring, render_sky_map, ring_offsets
+from .passes.sun import gpu_sun_visibility
+from .snow.derive import derive
+from .snow.noise import noise_volume
+from .snow.vertex import depth_limits, from_values, limited, sun_visibility, vertex_snow
+
+#: What an engine holds on the GPU, released in this order by release().
+GL_PARTS = ("cache", "kit")
+#: ``stats`` names: how many times each cached thing was made (for tests and the viewer).
+STATS = {"sky": "sky", "ring": "ring", "noise": "noise", "upload": "scene", "vertex_snow": "vertex_snow",
+         "sun": "sun"}
+
+
+def as_engine(holder) -> "Engine":
+    """``holder`` if it is an Engine, a Renderer's engine if it is a Renderer (capabilities
+    take either), else a TypeError naming what was given."""
+    if isinstance(holder, Engine):
+        return holder
+    engine = getattr(holder, "engine", None)
+    if isinstance(engine, Engine):
+        return engine
+    raise TypeError(f"an Engine (or a Renderer, for its engine) is needed, not {type(holder).__name__}")
+
+
+class Engine:
+    """The GPU state several capabilities share (see the module's docstring).
+
+    ctx: a ModernGL context to draw with (a window's); None creates a headless EGL one,
+    released with the engine. ``kit``: the context, its programs and shared textures.
+    """
+
+    def __init__(self, ctx: moderngl.Context | None = None):
+        self._owns_ctx = ctx is None  # a context it made is released with it
+        self.ctx = ctx if ctx is not None else create_context()
+        self.ctx.__enter__()
+        # the EGL context handle (None for a window's GLX one): release() checks that it is
+        # current before deleting GL objects by name
+        self._egl_context = (egl_current() or (None,) * 4)[3]
+        self._finalizer = weakref.finalize(self, release_with_context, self.__dict__, GL_PARTS, True)
+        self._finalizer.atexit = False  # at exit the process's memory goes anyway
+        self.kit = Kit(self.ctx)
+        #: The cached resources (gl.resources.ResourceCache; ``cache.made``: how many times
+        #: each was made).
+        self.cache = ResourceCache()
+        self._redraw = {"sky": MapRedraw(), "sun": MapRedraw()}  # the maps' moving-mesh records
+        self._redo = PartialRedo()  # the GPU's last per-vertex snow, for a step's partial redo
+        self._offsets = None  # what the GPU's method-1 offsets were last written from
+        self._control_ref = None  # the control array of the texture (keeps its id unique)
+        self.kit.programs.on_evict(self._forget_program)
+
+    def __enter__(self) -> "Engine":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.release()
+
+    def __repr__(self) -> str:
+        if self.ctx is None:
+            return "<Engine, released>"
+        backend = "headless EGL" if self._owns_ctx else "a window's context"
+        return f"<Engine on {self.ctx.info.get('GL_RENDERER', '?')} through {backend}>"
+
+    @property
+    def owns_context(self) -> bool:
+        """Whether the engine made its context (headless EGL), and releases it with itself."""
+        return self._owns_ctx
+
+    @property
+    def egl_context(self):
+        """The EGL handle of its context, or None for a window's (GLX) context."""
+        return self._egl_context
+
+    @property
+    def programs(self):
+        """The context's gl.programs.ProgramCache (``max_programs`` bounds it)."""
+        return self.kit.programs
+
+    @property
+    def stats(self) -> dict:
+        """How many times each cached thing was (re)made: sky, ring, noise, upload, vertex_snow, sun."""
+        return {name: self.cache.made[resource] for name, resource in STATS.items()}
+
+    @property
+    @current
+    def info(self) -> dict:
+        return describe(self.ctx)
+
+    def _forget_program(self, program) -> None:
+        gpu = self.cache.peek("scene")
+        if gpu is not None:
+            gpu.forget_program(program)
+
+    # --- the scene and the control map ---------------------------------------------------------
+    @current
+    def gpu_scene(self, scene, pose=None) -> GpuScene:
+        """The scene on the GPU (made once per Scene object: scenes are immutable), every
+        mesh where ``pose`` (snowfall.Pose) puts it."""
+        def make(old):
+            release_value(old)
+            return GpuScene(self.kit.ctx, scene)
+
+        gpu = self.cache.get("scene", make, scene=id(scene))
+        gpu.set_pose(None if pose is None else pose.transforms)
+        return gpu
+
+    @current
+    def control_texture(self, control) -> moderngl.Texture:
+        """The control map's texture (the kit's white texel without one), checked first."""
+        if control is None:
+            self.cache.get("control", lambda old: release_value(old), control=None)
+            return self.kit.white
+
+        def make(old):
+            release_value(old)
+            self._control_ref = control
+            return textures.control_texture(self.kit, control)
+
+        return self.cache.get("control", make, control=id(control))
+
+    @current
+    def update_control(self, control) -> None:
+        """Upload new contents of ``control`` (the array the texture was made from, changed
+        in place, e.g. by a brush): no new texture; per-vertex snow is made again."""
+        textures.write_control(self.control_texture(control), control)
+        self.cache.changed("control")
+
+    # --- the occlusion map, the sun map --------------------------------------------------------
+    @current
+    def sky_map(self, scene, params, pose=None):
+        """The occlusion map (passes.sky.SkyMap) of ``scene`` along ``params.direction``,
+        its meshes where ``pose`` puts them. With some meshes moving, it starts from a layer
+        of the still ones (drawn once) and redraws only where the movers were or are."""
+        return self._map("sky", scene, params, pose)
+
+    @current
+    def sun_visibility(self, scene, params, pose, sun) -> list:
+        """Per mesh (n,) float in [0, 1]: whether the sun towards ``sun`` (3,), a unit world
+        vector above the horizon, reaches each vertex: the sky pass along its light (in a
+        cache slot of its own, with meshes moving from a layer of the still ones), tested
+        at every vertex (no fall cone), on the GPU or from the read-back map as
+        ``params.vertex_snow`` says (passes.sun, snow.vertex.sun_visibility)."""
+        lit = params.replace(direction=tuple(-float(c) for c in sun))
+        sky = self._map("sun", scene, lit, pose)
+        models = [None] * len(scene.meshes) if pose is None else pose.transforms
+
+        def make(old):
+            if params.vertex_snow == "gpu":
+                return gpu_sun_visibility(self.kit, self.gpu_scene(scene, pose), sky, lit)
+            return [sun_visibility(m, sky.data(), lit, model) for m, model in zip(scene.meshes, models)]
+
+        return self.cache.get("sun_vertex", make, lit, pose=None if pose is None else pose.key)
+
+    def _map(self, slot: str, scene, params, pose):
+        """The sky pass of ``slot`` ("sky" or "sun") along ``params.direction``: with some
+        meshes moving, over the layer of the still meshes (drawn once per direction),
+        redrawn only where the movers were or are (its MapRedraw); else every mesh drawn."""
+        gpu = self.gpu_scene(scene, pose)
+        redraw = self._redraw[slot]
+
+        def make(old):
+            moving = None if pose is None else [t is not None for t in pose.transforms]
+            base = restore = None
+            if moving is not None and any(moving) and not all(moving):
+                base = self._still_layer(slot, gpu, params, pose, moving)
+                now = footprint(base.view, moving_corners(scene, pose), params.map_size)
+                restore = redraw.restore(self.cache.generation[f"{slot}_static"], now, old, params.map_size)
+            else:
+                redraw.movers = None
+            redraw.drawn = (self.cache.generation[slot], restore)  # the map drawn over, and where
+            return render_sky_map(self.kit, gpu, params.direction, params.map_size,
+                                  fit_points=None if pose is None else pose.sky_points, reuse=old,
+                                  only=moving if base is not None else None, base=base, restore=restore,
+                                  view=None if base is None else base.view)
+
+        return self.cache.get(slot, make, params, pose=None if pose is None else pose.key)
+
+    def _still_layer(self, slot, gpu, params, pose, moving):
+        def make(old):
+            return render_sky_map(self.kit, gpu, params.direction, params.map_size, fit_points=pose.sky_points,
+                                  reuse=old, only=[not m for m in moving])
+
+        return self.cache.get(f"{slot}_static", make, params, fit=pose.key[1], moving=tuple(moving))
+
+    def invalidate_sky(self) -> None:
+        """Draw the occlusion map again at the next use (and what is made from it)."""
+        self.cache.forget("sky")
+
+    # --- what the surface pass reads ----------------------------------------------------------
+    @current
+    def surface_inputs(self, scene, params, control=None, pose=None) -> surface.SurfaceInputs:
+        """Everything the surface pass reads besides the scene and camera: the maps and
+        textures on the GPU, and the draw's derived values (snow.derive.Derived, made here
+        once from the occlusion map's projection). What the GPU cannot hold and the
+        control map are checked first."""
+        check_packed_ring(params)
+        control_tex = self.control_texture(control)
+        sky = self.sky_map(scene, params, pose)
+        derived = derive(scene, params, sky.view)
+        offsets = ring_offsets(params.ring_samples, derived.ring_reach, sky.view.extent, sky.size)
+
+        def ring(old):
+            release_value(old)
+            return pack_ring(self.kit, sky, offsets) if derived.packed_ring else []
+
+        def noise(old):
+            release_value(old)
+            return textures.noise_texture(self.kit, params)
+
+        def cube(old):
+            release_value(old)
+            return textures.cube_texture(self.kit, params)
+
+        return surface.SurfaceInputs(
+            sky=sky, ring=offsets, ring_packed=self.cache.get("ring", ring, params, offsets=offsets.tobytes()),
+            noise=self.cache.get("noise", noise, params), control=control_tex,
+            has_control=control is not None, white=self.kit.white, cube=self.cache.get("cube", cube, params),
+            derived=derived, thickness=derived.thickness)
+
+    # --- method 1's per-vertex snow (§4.1.1) ------------------------------------------------
+    @current
+    def vertex_snow(self, scene, params, control=None, pose=None) -> list:
+        """Per-vertex snow of every mesh (a list of snow.vertex.VertexSnow), on the GPU or
+        from the read-back map (``params.vertex_snow``), limited by slope and support, the
+        meshes where ``pose`` puts them; its offsets are on the GPU afterwards."""
+        inputs = self.surface_inputs(scene, params, control, pose)
+        ring = inputs.ring.tobytes()
+        key = self.cache.key("vertex_snow", params, offsets=ring, limits=inputs.derived.limit_depth)
+
+        def make(old):
+            return self._vertex_snow(scene, params, control, pose, inputs, key, old)
+
+        snow = self.cache.get("vertex_snow", make, params, offsets=ring, limits=inputs.derived.limit_depth)
+        held = self.cache.generation["vertex_snow"]
+        if self._offsets != held:  # (a snowfall's instant may have put its own there)
+            self.gpu_scene(scene, pose).write_offsets([v.offset for v in snow])
+            self._offsets = held
+        return snow
+
+    def offsets_written(self, what) -> None:
+        """Something else (a snowfall's instant) wrote the GPU's offsets: ``what`` names it."""
+        self._offsets = what
+
+    def _vertex_snow(self, scene, params, control, pose, inputs, key, old) -> list:
+        d, sky = inputs.derived, inputs.sky
+        models = [None] * len(scene.meshes) if pose is None else pose.transforms
+        widths = [None] * len(scene.meshes)
+        measured = False  # whether the GPU measured the support widths
+        kept = [False] * len(scene.meshes)  # meshes whose snow the map's change cannot reach
+        if params.vertex_snow == "gpu":
+            measured = d.limited and params.support == "width"
+            subsets = self._redo.subsets(scene, pose, sky, inputs.ring, key, old, measured,
+                                         self._redraw["sky"].drawn)
+            values = gpu_vertex_snow(self.kit, self.gpu_scene(scene, pose), params, inputs, support=measured,
+                                     subsets=subsets)
+            kept = self._redo.merge(key, subsets, values)  # the rest as they were, bit for bit
+            # (offsets welded once: by ``limited`` below where the depth is limited)
+            weld = not (d.limited and d.thickness > 0.0)
+            snow = [old[k] if kept[k] else from_values(m, v, weld) for k, (m, v) in enumerate(zip(scene.meshes, values))]
+            if measured:
+                widths = [np.where(v[:, 3] < 0, np.inf, v[:, 3]).astype(np.float64) for v in values]
+        else:
+            self._redo.forget()
+            volume = noise_volume(params.seed, params.noise_size)
+            snow = [vertex_snow(m, sky.data(), params, inputs.ring, d.ring_reach, volume, d.noise_frequency, control,
+                                model) for m, model in zip(scene.meshes, models)]
+        if d.limited:
+            # the GPU measured the support widths; the read-back path measures them on the CPU
+            data = sky.data() if params.support == "width" and not measured else None
+            snow = [v if kept[k] else limited(m, v, d.thickness, depth_limits(m, params, data, model, w, where=v.snow > 0))
+                    for k, (m, v, model, w) in enumerate(zip(scene.meshes, snow, models, widths))]
+        return snow
+
+    def release(self, collected: bool = False) -> None:
+        """Free every GPU object of this engine, and its context when it made it. Using it
+        afterwards is a GLError; releasing it again does nothing. An engine dropped without
+        it is released the same way when it is collected (``collected``: by a collector,
+        which leaves a window's context alone unless it is current)."""
+        if self._finalizer.detach() is not None:  # alive: not released nor collected yet
+            release_with_context(self.__dict__, GL_PARTS, collected)
+            self._redraw, self._redo, self._offsets, self._control_ref = {}, PartialRedo(), None, None
+
+    close = release
