@@ -4,7 +4,7 @@ Run from the repository root:  .venv/bin/python docs/coverage_split.py [SIZE]
 Uses the paper's bunny from ../shared/scenes when it is there, else the generated stand-in,
 in the benchmark's scene, seen three ways: from so far away that almost nothing is covered,
 as the benchmark's orbit sees it, and from close above so that every pixel is. Prints the
-median geometry and resolve times (``Renderer.profile``) of 9 frames after 3 of warm-up.
+median geometry and resolve times (``Renderer.clock``) of 9 frames after 3 of warm-up.
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ def main():
                               fov=40.0, near=0.003 * width, far=10.0 * width),
     }
     renderer = Renderer(size)
-    renderer.profile = True
+    renderer.clock.on = True
     params = SnowParams()
     print(f"{renderer.info['renderer']} | {size[0]}x{size[1]} | milliseconds, median of {FRAMES} frames")
     print(f"{'view':16s} {'covered':>8s} {'geometry':>9s} {'resolve':>8s}")
@@ -45,7 +45,7 @@ def main():
         for _ in range(WARM_UP + FRAMES):
             renderer.draw(scene, camera, params, write_aovs=False)
             renderer.read_image()
-            times.append(dict(renderer.pass_ms))
+            times.append(dict(renderer.clock.ms))
         covered = renderer.render(scene, camera, params).mask.mean()
         geometry = np.median([t["geometry"] for t in times[WARM_UP:]])
         resolve = np.median([t["resolve"] for t in times[WARM_UP:]])

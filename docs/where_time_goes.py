@@ -43,7 +43,7 @@ CONFIGS = {
 
 def measure(renderer, scene, size):
     renderer.resize(size)
-    renderer.profile = True
+    renderer.clock.on = True
     cams = [Camera.orbit(scene, azimuth=30.0 + 7.0 * i, elevation=25.0, aspect=size[0] / size[1])
             for i in range(ROUNDS + WARMUP)]
     times = {name: {} for name in CONFIGS}
@@ -52,7 +52,7 @@ def measure(renderer, scene, size):
             # (configurations with another map or per-vertex snow re-make it here, outside
             # the passes' marks; the frame is the sum of the passes and the read-back)
             renderer.draw(scene, cam, params, write_aovs=False, snow=snow)
-            passes = dict(renderer.pass_ms)
+            passes = dict(renderer.clock.ms)
             t = time.perf_counter()
             renderer.read_image()
             passes["readback"] = (time.perf_counter() - t) * 1000.0
@@ -60,7 +60,7 @@ def measure(renderer, scene, size):
             if i >= WARMUP:
                 for k, v in passes.items():
                     times[name].setdefault(k, []).append(v)
-    renderer.profile = False
+    renderer.clock.on = False
     return {name: {k: float(np.median(v)) for k, v in parts.items()} for name, parts in times.items()}
 
 

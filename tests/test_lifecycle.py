@@ -47,7 +47,7 @@ def test_an_image_the_gl_cannot_hold_is_one_clear_error(renderer, monkeypatch, t
     from snowcover.snow.derive import MAX_IMAGE_SIDE
 
     assert 1024 <= renderer.max_image_side <= MAX_IMAGE_SIDE
-    monkeypatch.setattr(Renderer, "max_image_side", property(lambda self: 64))
+    monkeypatch.setattr("snowcover.gl.context.max_image_side", lambda ctx: 64)
     with pytest.raises(GLError, match="at most 64 pixels a side, not 65x10"):
         renderer.resize((65, 10))
     out = tmp_path / "x.png"

@@ -175,7 +175,7 @@ def _timed(fn, ctx) -> float:
 def _frames(renderer, scene, variant: Variant, first: int, frames: int, passes: dict):
     """Time ``frames`` orbiting frames of ``variant`` (from orbit step ``first``) after a
     warm-up, appending each pass's milliseconds to ``passes``. The frames are drawn as an
-    application would; every other one is drawn once more with ``Renderer.profile`` on
+    application would; every other one is drawn once more with ``Renderer.clock`` on
     (the GPU finished between passes), only for the split of deferred shading's geometry
     and resolve passes, so that split's extra synchronisation is not in the fps."""
     ctx = renderer.ctx
@@ -203,14 +203,14 @@ def _frames(renderer, scene, variant: Variant, first: int, frames: int, passes: 
                          ("frame", sky + vs + surf + read)):
                 passes.setdefault(k, []).append(v)
             if (i - first) % 2 == 0:
-                renderer.profile = True
+                renderer.clock.on = True
                 try:
                     draw()
                 finally:
-                    renderer.profile = False
+                    renderer.clock.on = False
                 for k in ("geometry", "resolve"):  # deferred shading's two passes
-                    if k in renderer.pass_ms:
-                        passes.setdefault(k, []).append(renderer.pass_ms[k])
+                    if k in renderer.clock.ms:
+                        passes.setdefault(k, []).append(renderer.clock.ms[k])
 
 
 def _result(renderer, scene, variant: Variant, passes: dict) -> Result:

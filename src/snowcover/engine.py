@@ -18,6 +18,8 @@ is collected.
 from __future__ import annotations
 
 import weakref
+from dataclasses import replace
+from typing import NamedTuple
 
 import moderngl
 import numpy as np
@@ -27,12 +29,14 @@ from .gl.kit import Kit, current
 from .gl.meshes import GpuScene
 from .gl.resources import ResourceCache, release_value
 from .passes import surface, textures
+from .passes.accumulate import lying, upload_instant
 from .passes.displace import gpu_vertex_snow
 from .passes.reach import PartialRedo
 from .passes.sky import MapRedraw, check_packed_ring, footprint, moving_corners, pack_ring, render_sky_map, ring_offsets
 from .passes.sun import gpu_sun_visibility
 from .snow.derive import derive
 from .snow.noise import noise_volume
+from .snow.plan import Plan, check_instant, plan as draw_plan
 from .snow.vertex import depth_limits, from_values, limited, sun_visibility, vertex_snow
 
 #: What an engine holds on the GPU, released in this order by release().
@@ -40,6 +44,17 @@ GL_PARTS = ("cache", "kit")
 #: ``stats`` names: how many times each cached thing was made (for tests and the viewer).
 STATS = {"sky": "sky", "ring": "ring", "noise": "noise", "upload": "scene", "vertex_snow": "vertex_snow",
          "sun": "sun"}
+
+
+class Prepared(NamedTuple):
+    """What one draw needs from the engine: the params it is drawn with (a snowfall's
+    direction in them), its plan (snow.plan.Plan), the surface pass's inputs
+    (passes.surface.SurfaceInputs) and the scene on the GPU, posed (gl.meshes.GpuScene)."""
+
+    params: object
+    plan: Plan
+    inputs: surface.SurfaceInputs
+    gpu: GpuScene
 
 
 def as_engine(holder) -> "Engine":
@@ -247,6 +262,31 @@ class Engine:
             has_control=control is not None, white=self.kit.white, cube=self.cache.get("cube", cube, params),
             derived=derived, thickness=derived.thickness)
 
+    @current
+    def prepare(self, scene, params, control=None, *, snow: bool = True, instant=None,
+                write_aovs: bool = True) -> Prepared:
+        """Everything one draw reads, made or found in the cache, and its plan: the sky pass
+        and what follows from it; where the plan displaces by method 1, the per-vertex
+        snow's offsets on the GPU; for a snowfall's ``instant`` (snowfall.Instant), its pose
+        and direction, and the snow that lies uploaded over this moment's per-vertex snow."""
+        pose = None if instant is None else instant.pose
+        if instant is not None:
+            check_instant(params, True)
+            params = params.replace(direction=instant.direction)
+        inputs = self.surface_inputs(scene, params, control, pose)
+        gpu = self.gpu_scene(scene, pose)
+        lies = lying(instant, self.vertex_snow(scene, params, control, pose)) if instant is not None and snow else None
+        plan = draw_plan(params, snow=snow, instant=instant is not None, write_aovs=write_aovs,
+                         thickness=inputs.derived.thickness if lies is None else lies.deepest)
+        if plan.method == "method1" and lies is None:
+            self.vertex_snow(scene, params, control, pose)  # (its offsets on the GPU)
+        if lies is not None:
+            deepest = upload_instant(gpu, scene, lies, plan.method == "method1")
+            self._offsets = instant  # the GPU's offsets are the instant's now
+            inputs = replace(inputs, thickness=deepest, cover_scale=instant.open_hours / instant.cover_h,
+                             cover_h=instant.cover_h)
+        return Prepared(params, plan, inputs, gpu)
+
     # --- method 1's per-vertex snow (§4.1.1) ------------------------------------------------
     @current
     def vertex_snow(self, scene, params, control=None, pose=None) -> list:
@@ -266,10 +306,6 @@ class Engine:
             self.gpu_scene(scene, pose).write_offsets([v.offset for v in snow])
             self._offsets = held
         return snow
-
-    def offsets_written(self, what) -> None:
-        """Something else (a snowfall's instant) wrote the GPU's offsets: ``what`` names it."""
-        self._offsets = what
 
     def _vertex_snow(self, scene, params, control, pose, inputs, key, old) -> list:
         d, sky = inputs.derived, inputs.sky

@@ -1,23 +1,17 @@
 """Renderer: scene + camera + parameters -> Frame, headless or in a window's context.
 
-It orders the passes and nothing else. A draw's plan (snow.plan: the method, the shading,
-the layers) is decided without GL from the params and what is asked; then the sky pass
-(the occlusion map) and what is made from it come from the engine (engine.py: the GPU
-state capabilities share, cached by what each resource reads), a snowfall's accumulated
-snow is uploaded over method 1's per-vertex snow, and the surface passes draw the plan:
-deferred (a geometry pass, then one resolve a pixel) or forward layers. The render
-targets of the image size are ``gl.targets.Targets``. A renderer dropped without
-release() is released when it is collected.
+It orders the passes and nothing else. Its engine (engine.py) makes the draw's plan
+(snow/plan.py, without GL) and everything the passes read; the surface passes then draw
+the plan into the targets of the image's size (gl/targets.py): deferred (a geometry pass,
+one resolve a pixel) or forward layers. A renderer dropped without release() is released
+when it is collected.
 """
 
 from __future__ import annotations
 
-import time
 import weakref
-from dataclasses import replace
 
 import moderngl
-import numpy as np
 
 from .camera import Camera
 from .engine import Engine
@@ -25,15 +19,13 @@ from .errors import GLError, ParamError
 from .frame import Frame
 from .gl.context import max_image_side, release_with_context
 from .gl.heap import fix_mmap_threshold
-from .gl.kit import current
+from .gl.kit import PassClock, current
 from .gl.targets import Targets
 from .params import SnowParams
 from .passes import readback, surface
-from .passes.accumulate import lying, upload_instant
 from .passes.deferred import draw_deferred
-from .passes.vertex_values import draw_values
+from .passes.vertex_values import melt_aovs
 from .snow.derive import check_image_size
-from .snow.plan import check_instant, plan as draw_plan
 
 #: GL_FRAMEBUFFER_SRGB: writes to an sRGB target are encoded (and blended) by the GPU.
 GL_FRAMEBUFFER_SRGB = 0x8DB9
@@ -42,8 +34,7 @@ GL_PARTS = ("_targets",)
 
 
 def describe_renderer(renderer) -> str:
-    """Renderer's one-line repr: image size and GL backend (no GL call: moderngl keeps the
-    strings it read when the renderer was made), or that it was released."""
+    """Its repr: image size and GL backend (no GL call), or that it was released."""
     size = "no image" if renderer.size is None else "x".join(map(str, renderer.size))
     if renderer.ctx is None:
         return f"<Renderer {size}, released>"
@@ -78,20 +69,14 @@ class Renderer:
             raise ParamError("Renderer: give a context or an engine (which has its own), not both")
         self._owns_engine = engine is None  # an engine it made is released with it
         self.engine = engine if engine is not None else Engine(ctx)
-        self.ctx = self.engine.ctx
-        self.kit = self.engine.kit
-        #: never the context's owner: the engine releases the context (release_with_context)
-        self._owns_ctx = False
-        self._egl_context = self.engine.egl_context
-        # release() runs this once; a renderer dropped without release() runs it when it is
-        # collected. It holds the attribute dict, never the renderer itself.
+        self.ctx, self.kit = self.engine.ctx, self.engine.kit
+        # the context is the engine's to release (release_with_context reads these)
+        self._owns_ctx, self._egl_context = False, self.engine.egl_context
+        # release() runs this once, or the collector: it holds the attribute dict, not self
         self._finalizer = weakref.finalize(self, _release, self.__dict__, True)
         self._finalizer.atexit = False  # at exit the process's memory goes anyway
-        #: When True, draw() finishes the GPU's work after each pass and records its
-        #: milliseconds in ``pass_ms`` (the benchmark's per-pass figures; slower).
-        self.profile = False
-        self.pass_ms: dict = {}
-        self._mark_time = 0.0
+        #: The passes' milliseconds when ``clock.on`` (``clock.ms``: the benchmark's figures).
+        self.clock = PassClock(self.ctx)
         self._targets = None
         self._last = ("image", False)  # what the last draw wrote: image or aov, and a snowfall's A
         self._drawn = None  # (GpuScene, camera, method 1 thickness) of the last draw
@@ -137,15 +122,11 @@ class Renderer:
         w, h = check_image_size(size)
         if self.size == (w, h):
             return
-        limit = self.max_image_side
-        if w > limit or h > limit:
-            raise GLError(f"{self.info['renderer']} draws images of at most {limit} pixels a side, not {w}x{h}")
         if self._targets is not None:
             self._targets.release()
         self._targets, self.size = None, None  # until the image's targets exist
         self._targets = Targets(self.ctx, (w, h), self.info["renderer"])
-        self.size = (w, h)
-        self._last = ("image", False)
+        self.size, self._last = (w, h), ("image", False)
 
     def _check_size(self):
         if self.size is None:
@@ -173,30 +154,12 @@ class Renderer:
         snowfall's moment (snowfall.Instant): its pose, wind and accumulated snow."""
         self._check_size()
         camera = camera.for_image(scene, self.size[0] / self.size[1])
-        engine, pose = self.engine, None if instant is None else instant.pose
-        if instant is not None:
-            check_instant(params, True)
-            params = params.replace(direction=instant.direction)
-        # 1. the sky pass and what is made from it; a snowfall's snow that lies
-        inputs = engine.surface_inputs(scene, params, control, pose)
-        gpu = engine.gpu_scene(scene, pose)
-        lies = None
-        if instant is not None and snow:
-            lies = lying(instant, engine.vertex_snow(scene, params, control, pose))
-        plan = draw_plan(params, snow=snow, instant=instant is not None, write_aovs=write_aovs,
-                         thickness=inputs.derived.thickness if lies is None else lies.deepest)
-        # 2. method 1's per-vertex snow on the GPU; a snowfall's accumulated snow over it
-        if plan.method == "method1" and lies is None:
-            engine.vertex_snow(scene, params, control, pose)
-        if lies is not None:
-            deepest = upload_instant(gpu, scene, lies, plan.method == "method1")
-            engine.offsets_written(instant)
-            inputs = replace(inputs, thickness=deepest, cover_scale=instant.open_hours / instant.cover_h,
-                             cover_h=instant.cover_h)
-        # 3. the surface passes
+        # 1. the plan and what its passes read: maps, textures, per-vertex and a snowfall's snow
+        params, plan, inputs, gpu = self.engine.prepare(scene, params, control, snow=snow, instant=instant,
+                                                        write_aovs=write_aovs)
+        # 2. the surface passes
         self._last = ("aov" if write_aovs else "image", plan.timeline and write_aovs)
-        self.pass_ms = {}
-        self._mark(None)
+        self.clock.start()
         if not write_aovs:  # the 8-bit image is sRGB, encoded by the GPU as it is written
             self.ctx.enable_direct(GL_FRAMEBUFFER_SRGB)
         try:
@@ -206,42 +169,21 @@ class Renderer:
                 self.ctx.disable_direct(GL_FRAMEBUFFER_SRGB)
             self.ctx.disable(moderngl.CULL_FACE)
         if plan.shading != "deferred":
-            self._mark("surface")
+            self.clock.mark("surface")
         self._drawn = (gpu, camera, inputs.thickness if plan.method == "method1" else 0.0)
 
     def _surface_passes(self, gpu, camera, params, inputs, plan):
-        """The plan's passes into the targets: deferred's two, or its forward layers in order
-        (method 2's snow layer blended over the surfaces)."""
+        """The plan's passes into the targets: deferred's two, or its forward layers in order."""
         ctx, kit, (w, h) = self.ctx, self.kit, self.size
-        fbo, layer_fbo = self._targets.aov() if plan.write_aovs else (self._targets.image_fbo,) * 2
+        fbo, over = self._targets.aov() if plan.write_aovs else (self._targets.image_fbo,) * 2
         with ctx.scope(fbo, enable=moderngl.DEPTH_TEST):
             ctx.viewport = (0, 0, w, h)
             # every target starts as (background, alpha 0); alpha 0 marks "no surface"
             fbo.clear(*params.background, 0.0, depth=1.0)
             if plan.shading == "deferred":
-                draw_deferred(kit, self._targets, gpu, camera, params, inputs, plan, mark=self._mark)
-            for layer in plan.layers:
-                if not layer.blended:
-                    surface.forward(kit, gpu, camera, w / h, params, inputs, plan, layer)
-                    continue
-                with ctx.scope(layer_fbo, enable=moderngl.DEPTH_TEST | moderngl.BLEND):
-                    ctx.viewport = (0, 0, w, h)
-                    ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
-                    ctx.depth_func = "<="
-                    try:
-                        surface.forward(kit, gpu, camera, w / h, params, inputs, plan, layer)
-                    finally:
-                        ctx.depth_func = "<"
-
-    def _mark(self, name):
-        """With ``profile``: finish the GPU's work and book the time since the last mark."""
-        if not self.profile:
-            return
-        self.ctx.finish()
-        now = time.perf_counter()
-        if name is not None:
-            self.pass_ms[name] = (now - self._mark_time) * 1000.0
-        self._mark_time = now
+                draw_deferred(kit, self._targets, gpu, camera, params, inputs, plan, mark=self.clock.mark)
+            for layer in plan.layers:  # method 2's snow layer blended over the surfaces
+                surface.forward(kit, gpu, camera, w / h, params, inputs, plan, layer, over=over)
 
     @current
     def image(self, scene, camera: Camera | None = None, params: SnowParams | None = None,
@@ -277,33 +219,21 @@ class Renderer:
         self.draw(scene, camera, params or SnowParams(), control, snow=snow, instant=instant)
         frame = self.read_frame()
         if snow and instant is not None and instant.melted is not None:  # a melt's state, per pixel
-            gpu, drawn, thickness = self._drawn
-            values = [np.stack([m, s], axis=1) for m, s in zip(instant.melted, instant.sun)]
-            v = draw_values(self.kit, gpu, drawn, self.size, values, thickness)
-            inside = frame.mask & np.isfinite(v[..., 0])
-            frame = replace(frame, melt=np.where(inside, v[..., 0], 0.0).astype(np.float32),
-                            sun=np.where(inside, np.clip(v[..., 1], 0.0, 1.0), 0.0).astype(np.float32))
+            frame = melt_aovs(self.kit, frame, *self._drawn, instant)
         return frame
 
     @current
     def read_frame(self) -> Frame:
         """The last draw made with intermediates (``render``, or ``draw`` with write_aovs),
         read back into a Frame."""
-        if self._targets is None or not self._targets.has_aov:
-            raise GLError("read_frame() reads the last draw's intermediates: draw() with write_aovs first")
-        return readback.read_frame(self._targets.aov()[0], self.size, self._last[1])
+        return readback.read_frame(self._targets, self._last[1])
 
     @current
     def pick(self, x: int, y: int):
         """World position (3,) float64 under pixel (x, y) (top row 0) of the last draw made
         with AOVs (``render``, or ``draw`` with write_aovs), or None on background.
         Raises ParamError for a pixel outside the image, GLError before any such draw."""
-        if self.size is None or not self._targets.has_aov:
-            raise GLError("pick() reads the last draw's positions: render() (or draw() with write_aovs) first")
-        w, h = self.size
-        if not (0 <= x < w and 0 <= y < h):
-            raise ParamError(f"pixel ({x}, {y}) is outside the {w}x{h} image")
-        return readback.read_world_point(self._targets.aov()[0], self.size, x, y)
+        return readback.read_world_point(None if self.size is None else self._targets, x, y)
 
     def release(self):
         """Free every GPU object of this renderer, and its engine (with its context) when it

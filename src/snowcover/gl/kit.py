@@ -7,6 +7,7 @@ makes one kit for its context and releases it with it.
 from __future__ import annotations
 
 import functools
+import time
 
 import moderngl
 
@@ -28,6 +29,28 @@ def current(method):
         return method(self, *args, **kwargs)
 
     return wrapper
+
+
+class PassClock:
+    """Per-pass milliseconds, for a benchmark: while ``on``, each ``mark(name)`` finishes the
+    GPU's work and books the milliseconds since the last mark as ``ms[name]`` (slower:
+    the passes no longer overlap); ``start()`` begins a draw's record."""
+
+    def __init__(self, ctx: moderngl.Context):
+        self.ctx, self.on, self.ms, self._last = ctx, False, {}, 0.0
+
+    def start(self) -> None:
+        self.ms = {}
+        self.mark(None)
+
+    def mark(self, name: str | None) -> None:
+        if not self.on:
+            return
+        self.ctx.finish()
+        now = time.perf_counter()
+        if name is not None:
+            self.ms[name] = (now - self._last) * 1000.0
+        self._last = now
 
 
 class Kit:

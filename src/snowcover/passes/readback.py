@@ -6,7 +6,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from ..errors import ParamError
+from ..errors import GLError, ParamError
 from ..frame import Frame
 
 
@@ -23,11 +23,20 @@ def read_image(fbo, size) -> np.ndarray:
     return np.frombuffer(fbo.read(components=3), np.uint8).reshape(h, w, 3)[::-1]
 
 
-def read_frame(fbo, size, timeline: bool) -> Frame:
-    """A Frame from the four intermediate targets of a draw (gl.targets.Targets.aov):
-    colour (linear RGB, a snowfall's A in alpha), snow (f_p, f_e, f_inc, mesh index + 1),
-    position (xyz, view depth), normal (xyz, thickness). ``timeline``: the draw was a
-    snowfall's instant (``exposure_time`` is read)."""
+def aov_fbo(targets, what: str):
+    """The intermediates' framebuffer of ``targets`` (gl.targets.Targets, or None), or a
+    GLError naming ``what`` (the call) when no draw has written them."""
+    if targets is None or not targets.has_aov:
+        raise GLError(f"{what} reads the last draw's intermediates: render() (or draw() with write_aovs) first")
+    return targets.aov()[0]
+
+
+def read_frame(targets, timeline: bool) -> Frame:
+    """A Frame from the four intermediate targets of the last draw into ``targets``
+    (gl.targets.Targets.aov): colour (linear RGB, a snowfall's A in alpha), snow (f_p,
+    f_e, f_inc, mesh index + 1), position (xyz, view depth), normal (xyz, thickness).
+    ``timeline``: the draw was a snowfall's instant (``exposure_time`` is read)."""
+    fbo, size = aov_fbo(targets, "read_frame()"), targets.size
     color = read_rgba(fbo, 0, size)
     snow = read_rgba(fbo, 1, size)
     pos = read_rgba(fbo, 2, size)
@@ -49,10 +58,12 @@ def read_frame(fbo, size, timeline: bool) -> Frame:
         exposure_time=hours)
 
 
-def read_world_point(fbo, size, x: int, y: int):
-    """World position (3,) float64 under pixel (x, y) (top row 0) of the intermediates, or
-    None on background."""
-    h = size[1]
+def read_world_point(targets, x: int, y: int):
+    """World position (3,) float64 under pixel (x, y) (top row 0) of the intermediates of
+    ``targets``' last draw, or None on background. ParamError for a pixel outside."""
+    fbo, (w, h) = aov_fbo(targets, "pick()"), targets.size
+    if not (0 <= x < w and 0 <= y < h):
+        raise ParamError(f"pixel ({x}, {y}) is outside the {w}x{h} image")
     view = (int(x), h - 1 - int(y), 1, 1)
     raw = fbo.read(viewport=view, components=4, attachment=2, dtype="f4")
     cov = fbo.read(viewport=view, components=4, attachment=1, dtype="f4")

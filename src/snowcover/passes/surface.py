@@ -228,11 +228,24 @@ def resolve(kit, camera, aspect: float, size, params, inputs: SurfaceInputs, gbu
     kit.empty_vao(prog).render(moderngl.TRIANGLES, vertices=3)
 
 
-def forward(kit, gpu_scene, camera, aspect: float, params, inputs: SurfaceInputs, plan, layer) -> None:
+def forward(kit, gpu_scene, camera, aspect: float, params, inputs: SurfaceInputs, plan, layer, over=None) -> None:
     """One forward pass over the meshes into the bound framebuffer: the paper's single
-    pass, or one of method 2's two (plan: snow.plan.Plan; layer: one of its layers)."""
-    # method 2's layer is displaced along f_inc-weighted normals and may fold: no culling
-    cull = camera if layer.displacement != "layer" else None
+    pass, or one of method 2's two (plan: snow.plan.Plan; layer: one of its layers). A
+    blended layer (method 2's snow) is drawn into ``over`` (the framebuffer of the image
+    without intermediates), alpha-blended where its depth is not behind what is there."""
+    if layer.blended:
+        ctx = kit.ctx
+        with ctx.scope(over, enable=moderngl.DEPTH_TEST | moderngl.BLEND):
+            ctx.viewport = (0, 0, *over.size)
+            ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
+            ctx.depth_func = "<="
+            try:
+                # displaced along f_inc-weighted normals, the layer may fold: no culling
+                draw(kit, gpu_scene, layer_switches(params, inputs, plan, layer),
+                     lambda prog: set_uniforms(prog, camera, aspect, params, inputs), aspect=aspect)
+            finally:
+                ctx.depth_func = "<"
+        return
     draw(kit, gpu_scene, layer_switches(params, inputs, plan, layer),
          lambda prog: set_uniforms(prog, camera, aspect, params, inputs),
-         camera=cull, aspect=aspect, thickness=inputs.thickness if layer.displacement == "method1" else 0.0)
+         camera=camera, aspect=aspect, thickness=inputs.thickness if layer.displacement == "method1" else 0.0)

@@ -48,3 +48,17 @@ def draw_values(kit, gpu_scene, camera, size, values: list, thickness: float = 0
         for r in (*vaos, *buffers, fbo, color, depth):
             r.release()
     return np.where(raw[..., 3:4] > 0.5, raw[..., :2], np.nan).astype(np.float32)
+
+
+def melt_aovs(kit, frame, gpu_scene, camera, thickness: float, instant):
+    """``frame`` (a Frame) with a melt's AOVs drawn in: ``melt`` (mm w.e. melted) and
+    ``sun`` (the sun's share now, [0, 1]) of the surface each pixel sees, 0 off it, from
+    ``instant``'s per-vertex state (snowfall.Instant, with melt), drawn as the frame was
+    (``camera`` as drawn, method 1's ``thickness``)."""
+    from dataclasses import replace
+
+    values = [np.stack([m, s], axis=1) for m, s in zip(instant.melted, instant.sun)]
+    v = draw_values(kit, gpu_scene, camera, frame.mask.shape[::-1], values, thickness)
+    inside = frame.mask & np.isfinite(v[..., 0])
+    return replace(frame, melt=np.where(inside, v[..., 0], 0.0).astype(np.float32),
+                   sun=np.where(inside, np.clip(v[..., 1], 0.0, 1.0), 0.0).astype(np.float32))
