@@ -226,11 +226,23 @@ def test_every_command_is_a_module_and_the_cli_a_short_table():
     parser = cli.build_parser()
     sub = next(a for a in parser._actions if a.dest == "command").choices
     assert list(sub) == list(COMMANDS)
-    for name in COMMANDS:
+    for name, command in COMMANDS.items():
         module = importlib.import_module(f"snowcover.commands.{name}")
+        assert command is module  # imported by name where the table is
         assert callable(module.add_arguments) and callable(module.run) and module.HELP
     assert len(Path(cli.__file__).read_text().splitlines()) <= 150
     assert not hasattr(cli, "load_control")  # the control image is read by snowcover.formats
+
+
+def test_the_dispatch_tables_import_what_they_dispatch_to_by_name():
+    """Commands and format families are imported by name where they are registered, so an
+    import picture sees them: no import_module in a dispatch table."""
+    import snowcover.commands
+    import snowcover.formats
+
+    for module in (cli, snowcover.commands, snowcover.formats):
+        assert "import_module" not in Path(module.__file__).read_text(), module.__name__
+    assert [r.kind for r in snowcover.formats.READERS] == ["obj", "ply", "stl", "off", "glb", "gltf"]
 
 
 def test_commands_offer_the_shared_options_they_honour():

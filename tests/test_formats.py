@@ -229,18 +229,18 @@ def test_every_format_is_registered_and_listed():
     from snowcover import formats
     from snowcover.formats import sniff as sniffing
 
-    assert {k: r.extensions for k, r in formats.READERS.items()} == {
+    assert {r.kind: r.extensions for r in formats.READERS} == {
         "obj": (".obj",), "ply": (".ply",), "stl": (".stl",), "off": (".off",), "glb": (".glb",), "gltf": (".gltf",)}
     assert {k: w.extensions for k, w in formats.WRITERS.items()} == {
         "obj": (".obj",), "ply": (".ply",), "glb": (".glb",), "usd": (".usd", ".usda", ".usdc", ".usdz")}
-    assert formats.SUPPORTED == {e: k for k, r in formats.READERS.items() for e in r.extensions}
+    assert formats.SUPPORTED == {e: r.kind for r in formats.READERS for e in r.extensions}
     assert formats.WRITABLE == {e: k for k, w in formats.WRITERS.items() for e in w.extensions}
     from snowcover.export import MESH_EXTENSIONS
 
     assert MESH_EXTENSIONS is formats.WRITABLE  # export writes what the writers write
     # every reader's kind is one its content can be told by, and its name is said in messages
-    assert {kind for kind, _ in sniffing.SNIFFERS} == set(formats.READERS)
-    assert all(r.name for r in formats.READERS.values())
+    assert {kind for kind, _ in sniffing.SNIFFERS} == set(formats.READERS.formats)
+    assert all(r.name for r in formats.READERS)
 
 
 def test_a_registered_reader_loads_through_load(tmp_path, monkeypatch):
@@ -249,8 +249,9 @@ def test_a_registered_reader_loads_through_load(tmp_path, monkeypatch):
     from snowcover import formats
     from snowcover.formats import sniff as sniffing
 
-    for table in ("READERS", "SUPPORTED"):
-        monkeypatch.setattr(formats, table, dict(getattr(formats, table)))
+    readers = formats.READERS.copy()  # the toy format registered here, and gone after
+    monkeypatch.setattr(formats, "READERS", readers)
+    monkeypatch.setattr(formats, "SUPPORTED", readers.extensions)
     monkeypatch.setattr(sniffing, "SNIFFERS", list(sniffing.SNIFFERS))
 
     def read_toy(p, up, crease_deg):  # "TOY\n" then one triangle's nine coordinates

@@ -1,7 +1,8 @@
 """The command line: ``snowcover render | demo | export | view | bench | dataset | validate | animate``.
 
-The dispatch table: each command is a module of ``snowcover.commands`` (its options and
-its run); this builds the parser from them and runs the one asked for. Every failure a
+The dispatch table is ``snowcover.commands.COMMANDS``: each command a module (its options
+and its run), imported there by name; this builds the parser from them and runs the one
+asked for. Every failure a
 user can cause (a SnowcoverError) is one line on stderr and exit status 2; ``--debug``
 shows the traceback instead. Ctrl-C and SIGTERM unwind, so nothing half-written is kept.
 """
@@ -9,7 +10,6 @@ shows the traceback instead. Ctrl-C and SIGTERM unwind, so nothing half-written 
 from __future__ import annotations
 
 import argparse
-import importlib
 import sys
 import warnings
 
@@ -52,10 +52,6 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_USER_ERROR, f"snowcover: error: {where}{message} (see --help)\n")
 
 
-def _command(name: str):
-    return importlib.import_module(f".commands.{name}", __package__)
-
-
 def build_parser() -> argparse.ArgumentParser:
     from ._version import __version__
 
@@ -68,8 +64,7 @@ def build_parser() -> argparse.ArgumentParser:
     common.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
                         help="show the traceback of a failure (exit status still 2)")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    for name in COMMANDS:
-        command = _command(name)
+    for name, command in COMMANDS.items():
         command.add_arguments(sub.add_parser(name, help=command.HELP, parents=[common]))
     return parser
 
@@ -95,7 +90,7 @@ def main(argv=None) -> int:
         previous = signal.getsignal(signal.SIGTERM)  # None: set outside Python
         signal.signal(signal.SIGTERM, on_sigterm)
     try:
-        status = _command(args.command).run(args)
+        status = COMMANDS[args.command].run(args)
         if status:
             return status
     except SnowcoverError as e:

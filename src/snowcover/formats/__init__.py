@@ -7,17 +7,19 @@ Each format family is one module here that registers what it does:
 
 :func:`load` picks a reader by the file's extension, after its content (sniff.py) has been
 checked to agree; :func:`save` picks a writer the same way. A new format is a module that
-registers itself, and one line in ``_FAMILIES`` below; nothing else changes. The modules
-import trimesh where they use it, so importing this package costs little.
+registers itself, and one import line at the end of this file; nothing else changes. The
+readers of scenes, depth maps and control maps are each a registry.Registry. The
+modules import trimesh where they use it, so importing this package costs little.
 
     obj.py     OBJ (read, written)            ply.py    PLY (read, written), STL, OFF (read)
-    gltf.py    GLB (read, written), glTF      image.py  control maps in, coverage textures out
-    sniff.py   what a file is, by content     common.py, writing.py   what the readers, writers share
+    gltf.py    GLB (read, written), glTF      usd.py    USD (written)
+    depth.py   depth maps, intrinsics         image.py  control maps in, coverage textures out
+    sniff.py   what a file is, by content     registry.py  the readers' registry type
+    common.py, writing.py   what the readers, writers share
 """
 
 from __future__ import annotations
 
-import importlib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -26,22 +28,7 @@ from ..errors import InputError, OutputError, ParamError
 from ..geometry.normals import AUTO_SMOOTH_DEG
 from ..scene import UP_AXES, Scene
 from . import sniff as _sniff
-
-
-@dataclass(frozen=True)
-class Reader:
-    """A registered reader. ``read(p: Path, up: str, crease_deg: float) -> Scene``: the
-    file at ``p`` (it exists, is not empty, and its content does not say it is another
-    format) in snowcover's world, y up (``up``: the file's up axis, "y" or "z"), normals
-    smooth within ``crease_deg`` degrees where the file gives none; failures as InputError.
-    name: the format in messages ("OBJ"); expected: what a file of it starts with, said
-    when its content matches no format (None: nothing to say)."""
-
-    kind: str
-    read: Callable[[Path, str, float], Scene]
-    extensions: tuple[str, ...]
-    name: str
-    expected: str | None = None
+from .registry import Format, Registry
 
 
 @dataclass(frozen=True)
@@ -59,11 +46,15 @@ class Writer:
     cutouts: bool = False
 
 
-#: Readers and writers by format kind ("obj", "glb", ...).
-READERS: dict[str, Reader] = {}
+#: Scene readers (registry.Format; each one's ``read(p: Path, up: str, crease_deg: float) ->
+#: Scene``: the file at ``p`` (it exists, is not empty, and its content does not say it is
+#: another format) in snowcover's world, y up (``up``: the file's up axis, "y" or "z"),
+#: normals smooth within ``crease_deg`` degrees where the file gives none; failures as
+#: InputError). SUPPORTED: their extensions (lower case) -> format kind.
+READERS = Registry("scene")
+SUPPORTED: dict[str, str] = READERS.extensions
+#: Writers by format kind ("obj", "glb", ...); WRITABLE: extension (lower case) -> kind.
 WRITERS: dict[str, Writer] = {}
-#: File extension (lower case) -> format kind, of the files read and of the files written.
-SUPPORTED: dict[str, str] = {}
 WRITABLE: dict[str, str] = {}
 
 
@@ -77,12 +68,12 @@ def _claim(table: dict, kind: str, extensions, what: str) -> tuple[str, ...]:
 
 
 def register_reader(kind: str, read: Callable[[Path, str, float], Scene], *, extensions, name: str,
-                    expected: str | None = None, sniff: Callable[[bytes, int], bool] | None = None) -> Reader:
-    """Read files with these ``extensions`` as format ``kind`` with ``read`` (see Reader).
+                    expected: str | None = None, sniff: Callable[[bytes, int], bool] | None = None) -> Format:
+    """Read files with these ``extensions`` as format ``kind`` with ``read`` (see READERS).
     ``sniff(head, size) -> bool``: tells the format's files by their content (see sniff.py),
-    for a format the built-in sniffers do not know."""
-    reader = Reader(kind, read, _claim(SUPPORTED, kind, extensions, "reader"), name, expected)
-    READERS[kind] = reader
+    for a format the built-in sniffers do not know. name: the format in messages ("OBJ");
+    expected: what a file of it starts with, said when its content matches no format."""
+    reader = READERS.register(kind, read, extensions=extensions, name=name, expected=expected)
     if sniff is not None:
         _sniff.register_sniffer(kind, sniff)
     return reader
@@ -119,13 +110,14 @@ def load(path, up: str = "y", crease_deg: float = AUTO_SMOOTH_DEG) -> Scene:
         raise InputError(p, "file not found")
     if p.is_dir():
         raise InputError(p, "is a directory, not a scene file")
-    kind = SUPPORTED.get(p.suffix.lower())
-    if kind is None:
-        raise InputError(p, f"unsupported file type {p.suffix or '(no extension)'!r}; supported: {', '.join(SUPPORTED)}")
+    reader = READERS.for_extension(p.suffix)
+    if reader is None:
+        raise InputError(p, f"unsupported file type {p.suffix or '(no extension)'!r}; "
+                            f"supported: {', '.join(READERS.extensions)}")
     if p.stat().st_size == 0:
         raise InputError(p, "file is empty (0 bytes)")
-    _sniff.check_kind(p, kind, READERS)
-    scene = READERS[kind].read(p, up, crease_deg)
+    _sniff.check_kind(p, reader.kind, READERS)
+    scene = reader.read(p, up, crease_deg)
     scene.source = str(path)
     return scene
 
@@ -152,13 +144,14 @@ def writer_for(path) -> Writer:
     return WRITERS[WRITABLE[Path(path).suffix.lower()]]
 
 
-#: The format families, imported in this order: each registers its formats (and so the
-#: order SUPPORTED lists them in).
-_FAMILIES = ("obj", "ply", "gltf", "usd")
-for _family in _FAMILIES:
-    importlib.import_module(f"{__name__}.{_family}")
-
+# The format families, imported by name in this order: each registers its formats (and so
+# the order SUPPORTED lists them in).
+from . import obj  # noqa: E402,F401
+from . import ply  # noqa: E402,F401
+from . import gltf  # noqa: E402,F401
+from . import usd  # noqa: E402,F401
 from .image import coverage_folder, load_control, write_coverage  # noqa: E402
 
 __all__ = ["load", "save", "load_control", "register_reader", "register_writer", "writer_for",
-           "Reader", "Writer", "READERS", "WRITERS", "SUPPORTED", "WRITABLE", "coverage_folder", "write_coverage"]
+           "Format", "Registry", "Writer", "READERS", "WRITERS", "SUPPORTED", "WRITABLE", "coverage_folder",
+           "write_coverage"]

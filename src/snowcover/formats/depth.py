@@ -1,7 +1,8 @@
 """Depth maps and camera intrinsics of RGB-D photographs (issue 22, `snowcover photo`).
 
 Depth files are told apart by their content (magic bytes), not their extension, through a
-small registry (:data:`DEPTH_READERS`); a new format is one ``register_depth_reader`` call:
+registry (:data:`DEPTH_READERS`, a registry.Registry); a new format is one
+``register_depth_reader`` call:
 
     npy   NumPy array, float in metres (integers: millimetres, as PNG16)
     png   16-bit grey PNG, millimetres (``depth_scale`` for other units)
@@ -24,13 +25,12 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
 from ..errors import InputError, ParamError
+from .registry import Format, Registry
 
 #: Metres per unit of integer depth files (PNG16, integer TIFF/npy): millimetres.
 DEFAULT_DEPTH_SCALE_M = 0.001
@@ -44,31 +44,16 @@ SNIFF_BYTES = 16
 EXR_DEPTH_CHANNELS = ("Z", "depth", "Depth", "distance", "Y", "R")
 
 
-@dataclass(frozen=True)
-class DepthReader:
-    """A registered depth reader. ``read(p: Path) -> (h, w) array`` of the file's raw
-    values (any real dtype, no unit applied, no-data values kept); failures as InputError
-    naming ``p``. ``sniff(head: bytes) -> bool`` says whether the first SNIFF_BYTES bytes
-    are this format's."""
-
-    kind: str
-    read: Callable[[Path], np.ndarray]
-    extensions: tuple[str, ...]
-    name: str
-    sniff: Callable[[bytes], bool]
+#: Depth readers by kind ("npy", "png", "exr", "tiff", "pfm"), in sniffing order. Each
+#: one's ``read(p: Path) -> (h, w) array`` gives the file's raw values (any real dtype, no
+#: unit applied, no-data values kept), failures as InputError naming ``p``; its
+#: ``sniff(head: bytes) -> bool`` says whether the first SNIFF_BYTES bytes are its format's.
+DEPTH_READERS = Registry("depth map")
 
 
-#: Depth readers by kind ("npy", "png", "exr", "tiff", "pfm"), in sniffing order.
-DEPTH_READERS: dict[str, DepthReader] = {}
-
-
-def register_depth_reader(kind: str, read, *, extensions, name: str, sniff) -> DepthReader:
-    """Add a depth format: ``read`` and ``sniff`` as in :class:`DepthReader`."""
-    if kind in DEPTH_READERS:
-        raise ValueError(f"depth format {kind!r} is registered already")
-    reader = DepthReader(kind, read, tuple(e.lower() for e in extensions), name, sniff)
-    DEPTH_READERS[kind] = reader
-    return reader
+def register_depth_reader(kind: str, read, *, extensions, name: str, sniff) -> Format:
+    """Add a depth format: ``read`` and ``sniff`` as in DEPTH_READERS."""
+    return DEPTH_READERS.register(kind, read, extensions=extensions, name=name, sniff=sniff)
 
 
 def _plane(path: Path, a, what: str) -> np.ndarray:
@@ -189,10 +174,10 @@ def read_raw(path) -> tuple[np.ndarray, str]:
         raise InputError(path, f"cannot read: {e.strerror or e}") from e
     if not head:
         raise InputError(path, "the file is empty")
-    for reader in DEPTH_READERS.values():
-        if reader.sniff(head):
-            return reader.read(path), reader.kind
-    names = ", ".join(f"{r.name} ({'/'.join(r.extensions)})" for r in DEPTH_READERS.values())
+    reader = DEPTH_READERS.by_content(head)
+    if reader is not None:
+        return reader.read(path), reader.kind
+    names = ", ".join(f"{r.name} ({'/'.join(r.extensions)})" for r in DEPTH_READERS)
     raise InputError(path, f"not a depth format snowcover reads; expected one of {names}")
 
 

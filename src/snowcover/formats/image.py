@@ -1,6 +1,7 @@
 """Images beside the scene: the control map read in, a bake's coverage textures written out.
 
-Both are Pillow's formats (PNG, TIFF, ...), one grey channel each.
+Both are Pillow's formats (PNG, TIFF, ...), one grey channel each. The control map's
+readers are a registry (:data:`CONTROL_READERS`, told by content): Pillow's images.
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ import numpy as np
 
 from ..errors import InputError, OutputError
 from ..outputs import os_cause
+from .registry import Registry
 
 #: Pillow's modes of 16-bit (and 32-bit integer) greys, read at full precision.
 WIDE_GREY_MODES = ("I;16", "I;16B", "I;16L", "I")
@@ -36,12 +38,24 @@ def read_with_pillow(path, read, what: str = "an image"):
 
 
 def load_control(path) -> np.ndarray:
-    """A control map image -> (h, w) float32 in [0, 1] (grey level / 255), top row first."""
-    from PIL import Image, UnidentifiedImageError
-
+    """A control map file -> (h, w) float32 in [0, 1], top row first, read by the
+    CONTROL_READERS format its content is (an image: grey level / full scale)."""
     path = Path(path)
     if not path.is_file():
         raise InputError(path, "file not found" if not path.exists() else "is not a file")
+    try:
+        with open(path, "rb") as f:
+            head = f.read(CONTROL_SNIFF_BYTES)
+    except OSError as e:
+        raise InputError(path, f"cannot read the control image: {e}") from e
+    return CONTROL_READERS.by_content(head).read(path)
+
+
+def _read_control_image(path: Path) -> np.ndarray:
+    """A control image (any Pillow reads) -> (h, w) float32 in [0, 1]: 8-bit greys / 255,
+    16-bit ones / 65535, float ones clamped; colour taken as its luma."""
+    from PIL import Image, UnidentifiedImageError
+
     try:
         with Image.open(path) as im:
             if im.mode in WIDE_GREY_MODES:  # 16-bit greys keep their precision
@@ -53,6 +67,13 @@ def load_control(path) -> np.ndarray:
     except (UnidentifiedImageError, OSError, ValueError) as e:
         raise InputError(path, f"cannot read the control image: {e}") from e
     return grey
+
+
+#: Bytes read from a control map's head to tell its format.
+CONTROL_SNIFF_BYTES = 16
+#: Control map readers, told by content; Pillow's images take what no other format does.
+CONTROL_READERS = Registry("control map")
+CONTROL_READERS.register("image", _read_control_image, name="an image Pillow reads")
 
 
 def coverage_folder(path) -> Path:

@@ -123,8 +123,8 @@ def _article(name: str) -> str:
 def check_kind(p: Path, kind: str, readers: dict) -> None:
     """A file whose content says it is another format than its extension (``kind``): say so.
 
-    readers: the registered formats by kind (formats.READERS), for their names and what a
-    file of each was expected to start with."""
+    readers: the registered formats (formats.READERS, a registry.Registry), for their
+    names and what a file of each was expected to start with."""
     with open(p, "rb") as f:
         head = f.read(SNIFF_BYTES)
     found = sniff(head, p.stat().st_size)
