@@ -6,6 +6,7 @@ own ComplianceChecker says (ARKit's rules too for .usdz); and failures that leav
 
 from __future__ import annotations
 
+import sys
 import warnings
 import zipfile
 from pathlib import Path
@@ -317,9 +318,11 @@ def test_a_write_that_fails_half_way_leaves_nothing(r, tmp_path, monkeypatch, ex
 
 
 def test_without_usd_core_the_export_says_what_to_install(r, tmp_path, monkeypatch):
-    monkeypatch.setattr(usd, "available", lambda: False)
+    from snowcover.errors import MissingExtra
+
+    monkeypatch.setitem(sys.modules, "pxr", None)  # as if usd-core were not installed
     out = tmp_path / "snowy.usdc"
-    with pytest.raises(OutputError, match=r"usd-core: pip install 'snowcover\[usd\]'") as e:
+    with pytest.raises(MissingExtra, match=r"writing USD needs usd-core: pip install 'snowcover\[usd\]'") as e:
         export(r, table_scene(), out, PARAMS)
     assert str(e.value).startswith(f"{out}: ") and list(tmp_path.iterdir()) == []
 

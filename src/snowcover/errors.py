@@ -37,6 +37,26 @@ class GLError(SnowcoverError):
     """No usable OpenGL: no EGL, too old a context, or a shader that does not compile."""
 
 
+class MissingExtra(SnowcoverError):
+    """An optional package that is not installed, or does not load: what needs it, and the
+    extra that installs it (raised by extras.require, the one place that says so).
+
+    what: what needs it ("writing USD"); package: the distribution ("usd-core"); extra:
+    the extra ("usd"); path: the file being read or written, if any; cause: why an
+    installed package did not load; instead: what to do without it."""
+
+    def __init__(self, what: str, package: str, extra: str, path=None, cause: str | None = None,
+                 instead: str | None = None):
+        self.what, self.package, self.extra = what, package, extra
+        self.path = None if path is None else str(path)
+        text = f"{what} needs {package}: pip install 'snowcover[{extra}]'"
+        if cause:
+            text += f" ({package} is installed but does not load: {cause})"
+        if instead:
+            text += f" ({instead})"
+        super().__init__(text if self.path is None else f"{self.path}: {text}")
+
+
 class ClusterError(SnowcoverError):
     """A Ray cluster that cannot be reached or joined (dataset --ray)."""
 

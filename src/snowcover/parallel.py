@@ -64,10 +64,9 @@ def join_ray(address) -> bool:
     """Start a local Ray (``address`` None) or join a cluster ('auto', 'ray://host:port');
     True if this call did (and so must shut it down), False if Ray was running already.
     Raises ParamError without Ray, ClusterError when the cluster cannot be reached."""
-    try:
-        import ray
-    except ImportError:
-        raise ParamError("--ray needs Ray: pip install 'snowcover[cluster]'") from None
+    from .extras import require
+
+    ray = require("ray")
     if ray.is_initialized():
         return False
     import logging

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from .camera import DEFAULT_AZIMUTH_DEG, DEFAULT_ELEVATION_DEG, DEFAULT_FOV_DEG, Camera
-from .errors import OutputError, ParamError
+from .errors import MissingExtra, OutputError, ParamError
 from .outputs import os_cause
 
 #: What an animation can be written as, by the output's extension ("" is a folder of PNGs).
@@ -77,12 +77,13 @@ class _Writer:
         if kind == "mp4":
             import imageio.v2 as imageio
 
+            from .extras import require
+
             try:
-                import imageio_ffmpeg  # noqa: F401
-            except ImportError:
+                require("mp4")
+            except MissingExtra:
                 self.tmp.unlink(missing_ok=True)
-                raise ParamError("an MP4 needs imageio's ffmpeg plugin: pip install 'snowcover[video]' "
-                                 "(or write a .gif, or a folder of PNGs)") from None
+                raise
 
             w, h = size
             if w % 2 or h % 2:

@@ -92,19 +92,10 @@ def _read_png(path: Path) -> np.ndarray:
     return _plane(path, a, "the PNG")
 
 
-def _optional(path: Path, module: str, package: str, what: str):
-    """The optional module ``module``, or one InputError saying to install ``package``."""
-    import importlib
-
-    try:
-        return importlib.import_module(module)
-    except ImportError as e:
-        raise InputError(path, f"reading {what} depth needs the {package} package: "
-                               "pip install 'snowcover[photo]'") from e
-
-
 def _read_exr(path: Path) -> np.ndarray:
-    OpenEXR = _optional(path, "OpenEXR", "openexr", "OpenEXR")
+    from ..extras import require
+
+    OpenEXR = require("exr", path)
     try:
         with OpenEXR.File(str(path), separate_channels=True) as f:
             channels = {name: ch.pixels for name, ch in f.channels().items()}
@@ -122,7 +113,9 @@ def _read_exr(path: Path) -> np.ndarray:
 
 
 def _read_tiff(path: Path) -> np.ndarray:
-    tifffile = _optional(path, "tifffile", "tifffile", "TIFF")
+    from ..extras import require
+
+    tifffile = require("tiff", path)
     try:
         a = tifffile.imread(str(path))
     except Exception as e:  # tifffile raises TiffFileError, ValueError, OSError...

@@ -28,7 +28,6 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import OutputError
 from . import register_writer
 from .image import FOLDER_MODE  # the textures' folder's mode, as the coverage folder's
 from .writing import SNOW_ATTRIBUTE, SNOW_ROUGHNESS, SURFACE_ROUGHNESS
@@ -51,13 +50,6 @@ _TEMPORARY = re.compile(r"^\.(?P<stem>.+)\.[a-z0-9_]{8}(?P<suffix>\.[^.]+)$")
 _UP_TOKENS = {"Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
 #: How close (per component) the rotated up must come to an axis to be that axis.
 _AXIS_TOLERANCE = 1e-6
-
-
-def available() -> bool:
-    """Whether usd-core (``pxr``) is installed; this module imports it only to write."""
-    import importlib.util
-
-    return importlib.util.find_spec("pxr") is not None
 
 
 def prim_names(names) -> list[str]:
@@ -296,9 +288,10 @@ def write_usd(meshes, path: Path, to_file=None) -> None:
     """Snowy meshes (export.SnowyMesh) as a USD file at ``path`` (.usd, .usda, .usdc or .usdz;
     see the module's docstring). ``to_file``: (3, 3) rotation from snowcover's y-up world to
     the file's axes (its image of up, Y or Z, is the stage's upAxis) or None. Raises
-    OutputError where usd-core is not installed, OSError where the file cannot be written."""
-    if not available():
-        raise OutputError(final_path(path), "writing USD needs usd-core: pip install 'snowcover[usd]'")
+    MissingExtra where usd-core is not installed, OSError where the file cannot be written."""
+    from ..extras import require
+
+    require("usd", final_path(path))
     path = Path(path)
     if path.suffix.lower() == ".usdz":
         _write_package(meshes, path, to_file)

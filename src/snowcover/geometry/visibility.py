@@ -54,7 +54,8 @@ SEED = 0x5EE
 
 @functools.cache
 def available() -> bool:
-    """Whether Embree can be used (``pip install 'snowcover[truth]'`` installs embreex)."""
+    """Whether Embree can be used (the truth extra installs embreex: extras.OPTIONAL); without
+    it, orient winds open pieces by their vote alone."""
     try:
         importlib.import_module("embreex")
         importlib.import_module("trimesh.ray.ray_pyembree")

@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import GLError, ParamError
+from ..errors import ParamError
 from ..scene import Z_UP_TO_Y_UP
 from .labels import ACCUMULATED_SNOW, SNOW_LABEL_THRESHOLD, UNLABELED
 from .sensors import Sensor
@@ -87,10 +87,10 @@ class Target:
     def __init__(self, meshes, labels=None):
         import trimesh
 
-        try:
-            from trimesh.ray.ray_pyembree import RayMeshIntersector
-        except ImportError:
-            raise GLError("lidar casts its rays with Embree: pip install 'snowcover[lidar]' (embreex)") from None
+        from ..extras import require
+
+        require("lidar")
+        from trimesh.ray.ray_pyembree import RayMeshIntersector
         meshes = list(meshes)
         if not sum(len(m.faces) for m in meshes):
             raise ParamError("the scene has no triangles for the LiDAR to see")

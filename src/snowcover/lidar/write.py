@@ -60,11 +60,9 @@ def check_sweep_output(path) -> Path:
 
 
 def _laspy(path):
-    try:
-        import laspy
-    except ImportError:
-        raise OutputError(path, "LAS files are written with laspy: pip install 'snowcover[lidar]'") from None
-    return laspy
+    from ..extras import require
+
+    return require("las", path)
 
 
 def write_sweep(sweep, path) -> list[Path]:

@@ -17,6 +17,7 @@ import moderngl
 import numpy as np
 
 from ..errors import ParamError, SnowcoverWarning
+from ..extras import available, missing
 from ..srgb import to_uint8
 from ..gl.meshes import GL_SRGB8_ALPHA8, srgb_texture
 from . import surface
@@ -46,10 +47,10 @@ def _layout(mesh):
     own = mesh.uvs is not None and np.all((mesh.uvs >= 0.0) & (mesh.uvs <= 1.0))
     if own and uv_area(mesh.uvs, mesh.faces) <= MAX_LAYOUT_AREA:
         return mesh.uvs.astype(np.float32), np.arange(len(mesh.positions)), mesh.faces.astype(np.int64)
-    try:
-        import xatlas
-    except ImportError:
+    if not available("atlas"):
         return None
+    import xatlas
+
     vmap, faces, uvs = xatlas.parametrize(mesh.positions, mesh.faces.astype(np.uint32))
     return uvs.astype(np.float32), vmap.astype(np.int64), faces.astype(np.int64)
 
@@ -141,9 +142,8 @@ def bake_meshes(kit, inputs, scene, meshes: list, params, side, pose=None) -> li
         size = side or (max(mesh.texture.shape[:2]) if mesh.texture is not None else DEFAULT_BAKE_SIDE)
         layout, colour, cover = bake_mesh(kit, mesh, model, params, inputs, int(size))
         if layout is None:
-            warnings.warn(f"mesh {mesh.name!r} has no texture layout to bake into (install xatlas: pip "
-                          "install 'snowcover[bake]'); it keeps the snow in its vertex colours",
-                          SnowcoverWarning, stacklevel=3)
+            warnings.warn(f"mesh {mesh.name!r} has no texture layout to bake into ({missing('atlas')}); "
+                          "it keeps the snow in its vertex colours", SnowcoverWarning, stacklevel=3)
             out.append(snowy)
             continue
         bake_uv, vmap, faces = layout

@@ -155,11 +155,10 @@ def fuse_tsdf(capture: Capture, voxel_size: float | None = None, depth_scale=Non
         raise InputError(capture.root, f"none of the capture's {len(capture.views)} views has a depth map; "
                                        "TSDF fusion needs them")
     scale = scale if scale is not None else capture.depth_scale
-    try:
-        import open3d as o3d
-        import open3d.core as o3c
-    except ImportError as e:
-        raise InputError(capture.root, "TSDF fusion needs open3d: pip install 'snowcover[capture]'") from e
+    from ..extras import require
+
+    o3d = require("tsdf", capture.root)
+    import open3d.core as o3c
     if voxel is None:
         voxel = default_voxel_size(views, scale)
     f32 = o3c.float32

@@ -89,7 +89,10 @@ def estimate_up(points, residual_threshold: float | None = None, seed: int = 0,
     camera over a floor); inlier_share in [0, 1] is the share of the points used that lie
     on the plane; angle_deg in [0, 180] is the angle between up and (0, -1, 0).
     """
-    from skimage.measure import ransac  # the photo extra; not needed to import this module
+    from ..extras import require
+
+    require("up")  # the photo extra; not needed to import this module
+    from skimage.measure import ransac
 
     p = np.asarray(points, dtype=np.float64)
     if p.ndim < 1 or p.shape[-1] != 3:

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import InputError, ParamError
+from ..errors import ParamError
 
 #: Camera models snowcover reads (COLMAP's names); the first two have no distortion.
 SUPPORTED_MODELS = ("SIMPLE_PINHOLE", "PINHOLE", "SIMPLE_RADIAL", "OPENCV")
@@ -40,12 +40,10 @@ INTERPOLATION_ORDER = {"bilinear": 1, "nearest": 0}
 
 
 def pycolmap_module(source):
-    """The pycolmap module, or one InputError naming ``source`` saying how to install it."""
-    try:
-        import pycolmap
-    except ImportError as e:
-        raise InputError(source, "reading a camera capture needs pycolmap: pip install 'snowcover[capture]'") from e
-    return pycolmap
+    """The pycolmap module, or one MissingExtra naming ``source`` (extras.require)."""
+    from ..extras import require
+
+    return require("colmap", source)
 
 
 def opencv_K(camera) -> np.ndarray:

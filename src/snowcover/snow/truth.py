@@ -39,7 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import GLError, ParamError
+from ..errors import ParamError
 
 #: Exposure at or above which a pixel counts as snowy (for the agreement figure).
 SNOW_EXPOSURE = 0.5
@@ -93,10 +93,10 @@ def _embree(parts):
     """A trimesh ray intersector (Embree) over the (positions, faces) pairs ``parts``."""
     import trimesh
 
-    try:
-        from trimesh.ray.ray_pyembree import RayMeshIntersector
-    except ImportError:
-        raise GLError("validate casts its rays with Embree: pip install 'snowcover[truth]' (embreex)") from None
+    from ..extras import require
+
+    require("validate")
+    from trimesh.ray.ray_pyembree import RayMeshIntersector
     return RayMeshIntersector(trimesh.util.concatenate([trimesh.Trimesh(p, f, process=False) for p, f in parts]))
 
 

@@ -10,8 +10,6 @@ import os
 
 from ..errors import GLError
 
-INSTALL_HINT = ("the viewer needs its extras: pip install 'snowcover[view]' "
-                "(moderngl-window, pyglet, imgui-bundle)")
 DISPLAY_HINT = ("no display to open a window on: give --frames N --screenshot FILE to draw "
                 "without one (through EGL), run it under a virtual display (xvfb-run -a "
                 "snowcover view ...), or use 'snowcover render' for headless images")
@@ -36,12 +34,11 @@ def has_display() -> bool:
 
 
 def check_toolkit() -> None:
-    """GLError with INSTALL_HINT when moderngl-window or imgui-bundle is missing."""
-    try:
-        import moderngl_window  # noqa: F401
-        from imgui_bundle import imgui  # noqa: F401
-    except ImportError as e:
-        raise GLError(f"{INSTALL_HINT} ({e.name} is missing)") from e
+    """MissingExtra (extras.require) when moderngl-window or imgui-bundle is missing."""
+    from ..extras import require
+
+    require("viewer")
+    require("panel")
 
 
 def open_window(size, headless: bool):
