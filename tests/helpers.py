@@ -20,6 +20,15 @@ from snowcover.demo import table_scene
 from snowcover.geometry.refine import subdivide
 from snowcover.snowfall.timeline import Timeline
 
+# --- where things are ----------------------------------------------------------------------------
+#: The repository, the tests' folder, the bad-input corpus, the golden images, and the shared
+#: real meshes beside the checkout (tests that use them skip, by name, where they are absent).
+TESTS = Path(__file__).resolve().parent
+ROOT = TESTS.parent
+DATA = TESTS / "data"
+GOLDEN = TESTS / "golden"
+SHARED_SCENES = ROOT.parent / "shared" / "scenes"
+
 
 # --- the command line --------------------------------------------------------------------------
 CLI_SIZE = ("--size", "64x48")

@@ -7,8 +7,8 @@ import tomllib
 from pathlib import Path
 
 import snowcover
+from helpers import ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_the_newest_changelog_entry_is_the_packages_version():

@@ -18,9 +18,10 @@ from snowcover import Mesh, Scene
 from snowcover.errors import InputError, SnowcoverWarning
 from snowcover.formats import load
 from snowcover.srgb import srgb_to_linear
+from helpers import SHARED_SCENES
 
 
-SHARED_SCENES = Path(__file__).resolve().parents[2] / "shared" / "scenes"
+SHARED_SCENES = SHARED_SCENES
 
 
 @pytest.mark.parametrize("ext", ["obj", "ply", "stl", "off", "glb"])

@@ -12,8 +12,8 @@ from pathlib import Path
 
 from snowcover.cli import build_parser
 from snowcover.commands import COMMANDS
+from helpers import ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
 HOOK = ROOT / "docs" / "hooks" / "cli_reference.py"
 #: Wall-clock limit of one site build, seconds (it takes a few; this only stops a hang).
 BUILD_TIMEOUT_S = 120

@@ -13,8 +13,9 @@ import pytest
 import snowcover
 from helpers import assert_user_error, run
 from snowcover.errors import InputError
+from helpers import DATA
 
-BAD = Path(__file__).parent / "data" / "bad"
+BAD = DATA / "bad"
 
 #: file in tests/data/bad: the whole cause its one line gives.
 CAUSES = {

@@ -37,8 +37,8 @@ from skimage import data as skimage_data
 from doc_runner import COMMAND, DocError, command_env, missing_lines, parse, run_page, shell_commands
 from snowcover.demo import table_scene
 from snowcover.formats.depth import depth_from_disparity
+from helpers import ROOT
 
-ROOT = Path(__file__).resolve().parent.parent
 #: Every page whose examples are tested: the README and each .md under docs/, recursively.
 PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
 

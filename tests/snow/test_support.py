@@ -21,8 +21,9 @@ from snowcover.geometry.normals import AUTO_SMOOTH_DEG, FLAT_DEG, crease_normals
 from snowcover.geometry.refine import subdivide
 from snowcover.snowfall.fall import Snowfall
 from snowcover.snow.skydata import sky_coordinates
+from helpers import SHARED_SCENES
 
-SCENES = Path(__file__).resolve().parents[2] / "shared" / "scenes"
+SCENES = SHARED_SCENES
 ASH = SCENES / "tree_ez_ash_large_branches.ply"
 #: No noise: open flat ground has f_p = 1 exactly, so depths compare sharply.
 QUIET = dict(exposure_noise=0.0, inclination_noise=0.0)

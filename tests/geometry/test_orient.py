@@ -13,6 +13,7 @@ from snowcover import Camera, SnowParams
 from snowcover.errors import SnowcoverWarning
 from snowcover.formats import load
 from snowcover.geometry.orient import orient
+from helpers import SHARED_SCENES
 
 SIZE = (160, 120)
 
@@ -162,7 +163,7 @@ def test_big_meshes_orient_in_bulk():
 
 
 # --- open pieces wound as the sky sees them (visibility.py) -------------------------------------
-SCENES = Path(__file__).resolve().parents[2] / "shared" / "scenes"
+SCENES = SHARED_SCENES
 #: Scans for the visibility tests: (file, the least share of area that must face as it did).
 SCANS = {"bunny_stanford_16k.ply": 0.99, "teapot_newell.obj": 0.99, "armadillo_29k.obj": 0.99}
 DAMAGE = ("cut open, 60 % flipped", "split, patches flipped", "split, each piece's majority flipped",

@@ -20,6 +20,7 @@ from snowcover import Camera, Renderer, load
 from snowcover.cli import main
 from snowcover.dataset import Spec, load as load_set
 from snowcover.dataset.sample import LAYOUT, SAMPLES
+from helpers import ROOT
 
 
 def _files(folder: Path) -> dict:
@@ -47,7 +48,7 @@ def test_the_layout_and_the_index_match_the_docs(made):
     for i in range(spec.count):
         files = sorted(p.name for p in (out / SAMPLES / f"{i:06d}").iterdir())
         assert files == sorted(LAYOUT)
-    page = (Path(__file__).parents[1] / "docs" / "datasets.md").read_text()
+    page = (ROOT / "docs" / "datasets.md").read_text()
     for name in [*LAYOUT, "index.jsonl", "annotations.json", "spec.json", "run.json"]:
         assert f"{name}`" in page, name  # (sample files as `samples/NNNNNN/name`)
     index = [json.loads(line) for line in (out / "index.jsonl").read_text().splitlines()]

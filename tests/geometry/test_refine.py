@@ -13,8 +13,9 @@ from snowcover.geometry.refine import refine_mesh
 from snowcover.geometry.refine import MAX_SUBDIVIDED_TRIANGLES, subdivide
 from snowcover.scene import weld
 from snowcover.snow.vertex import weld_offsets
+from helpers import SHARED_SCENES
 
-SCENES = Path(__file__).resolve().parents[2] / "shared" / "scenes"
+SCENES = SHARED_SCENES
 #: Ground of the target scene: a GROUND_M x GROUND_M quad of two triangles, metres.
 GROUND_M = 6.0
 #: Largest edge asked for in the target scene, metres.

@@ -16,6 +16,7 @@ from PIL import Image
 
 from helpers import CLI_SIZE as SIZE, assert_user_error, run, run_subprocess
 from snowcover import cli
+from helpers import ROOT
 
 
 # --- as a program: exit status, no traceback, --debug, no GL -------------------------------------
@@ -214,7 +215,7 @@ def test_the_version_is_the_projects():
     from snowcover import __version__
     from snowcover._version import __version__ as own
 
-    project = tomllib.loads((Path(__file__).resolve().parents[1] / "pyproject.toml").read_text())["project"]
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
     assert __version__ == own == project.get("version", own)
 
 

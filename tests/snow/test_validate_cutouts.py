@@ -15,6 +15,7 @@ from snowcover import Camera, Mesh, Renderer, Scene, SnowParams
 from snowcover.cli import main
 from snowcover.demo import blocker_scene
 from snowcover.snow.truth import Sky, reference_exposure, texture_alpha, validate
+from helpers import SHARED_SCENES
 
 pytest.importorskip("embreex")
 
@@ -23,7 +24,7 @@ BELOW = dict(elevation=-89.0, azimuth=0.0, fov=50.0)  # the ground seen from und
 UP = (0.0, 1.0, 0.0)
 CARD_HEIGHT = 2.0  # m, the card over the ground
 CARD_HALF = 2.0  # m, the card spans x and z in [-2, 2]
-SHARED = Path(__file__).resolve().parents[2] / "shared" / "scenes"
+SHARED = SHARED_SCENES
 
 
 @pytest.fixture(scope="module")

@@ -21,9 +21,10 @@ from snowcover import Camera, Mesh, Renderer, Scene, SnowParams, load
 from snowcover.demo import C, UP, _flat, _grid, arcade_scene, blocker_scene, slope_scene
 from snowcover.snow.truth import SHELTER_EXPOSURE, SNOW_EXPOSURE, cone_directions, validate
 from snowcover.snow.vertex import cone_above_plane
+from helpers import SHARED_SCENES
 
 SIZE = (160, 120)
-SCENES = Path(__file__).resolve().parents[2] / "shared" / "scenes"
+SCENES = SHARED_SCENES
 BELOW = dict(elevation=-89.0, azimuth=0.0, fov=50.0)  # the ground seen from under it
 #: The view along the floor under the arcade's gallery, from inside the courtyard.
 ALONG_THE_GALLERY = Camera((-7.5, 1.7, -1.0), (6.0, 0.0, -5.0), 60.0)

@@ -10,6 +10,7 @@ from snowcover import Camera, Mesh, Scene
 from snowcover.snow import derive
 from snowcover.demo import TABLE_HALF_SIZE_M, slope_scene, table_scene
 from snowcover.geometry.refine import subdivide
+from helpers import SHARED_SCENES
 
 #: The paper's thickness (§3.3) everywhere: its fixed ring, its f_inc, every part the same
 #: depth (test_truth.py has the snow that slides and the depth a twig can carry).
@@ -161,7 +162,7 @@ def _flat(tm):
     return tm.vertices, tm.faces
 
 
-SCENES = __import__("pathlib").Path(__file__).resolve().parents[2] / "shared" / "scenes"
+SCENES = SHARED_SCENES
 
 
 def two_bunnies_on_a_ground():
