@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test docs docs-images setup clean
+.PHONY: demo test test-without-gl docs docs-images setup clean
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -19,6 +19,11 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
+
+# the tests that need no GL, run as on a machine without EGL: libglvnd is pointed at no
+# vendor library, so a test that draws and is not marked gl fails here
+test-without-gl: $(STAMP)
+	__EGL_VENDOR_LIBRARY_FILENAMES=/dev/null/no-egl-vendor.json $(BIN)/python -m pytest -q -m "not gl"
 
 # the docs site into site/; --strict: a broken link, a page left out of the nav or an API
 # name that does not resolve fails it (NO_MKDOCS_2_WARNING: silences mkdocs-material's banner)

@@ -50,7 +50,7 @@ def _pieces(v, f):
 
 
 def damaged(name, kind, seed=3):
-    """(vertices, clean faces, damaged faces): as tests/test_orient.py damages its scans."""
+    """(vertices, clean faces, damaged faces): as tests/geometry/test_orient.py damages its scans."""
     rng = np.random.default_rng(seed)
     v, f = _scan(name)
     centre = v[f].mean(axis=1)

@@ -5,12 +5,12 @@
   photo | the snowy photo | the snow mask (coverage >= 0.5), each at half size.
 - docs/images/photo_single_view.png: the single view's limit, on a scene made in code (a
   ground, and a roof above the camera's frame): the scene seen from aside | the photo
-  (ray cast, as tests/test_photo_truth.py makes it) | the photo path's snow | the mesh
+  (ray cast, as tests/photo/test_photo_truth.py makes it) | the photo path's snow | the mesh
   path's snow (the scene itself drawn from the photo's pose). The photo never saw the
   roof, so its ground is snowy under it; the scene's is not.
 
 Run from the repository root:  .venv/bin/python docs/photo_figures.py
-(The made photograph comes from tests/test_photo_truth.py's ray caster, so the picture
+(The made photograph comes from tests/photo/test_photo_truth.py's ray caster, so the picture
 shows the scene the test measures.)
 """
 

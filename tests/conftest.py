@@ -1,6 +1,15 @@
 """Shared fixtures: one headless renderer for the whole session, checked for GL errors; the
-scenes and files several test files use. (Shared helper functions are in helpers.py.)"""
+scenes and files several test files use; the ``gl`` marker. (Shared helper functions are in
+helpers.py.)
 
+A test that draws is marked ``gl`` (a module's ``pytestmark``, the test's own mark, or by
+asking for a fixture of GL_FIXTURES). Where no OpenGL context can be made through EGL, the
+marked tests are skipped, and the summary says so, while the GL-free ones run. A test not
+marked that makes a context fails, in this process (create_context refuses) or in a
+command it starts (EGL is hidden from its children), so the mark cannot go stale.
+"""
+
+import functools
 import json
 import os
 import shutil
@@ -16,6 +25,67 @@ from snowcover.demo import table_scene
 from snowcover.geometry.refine import subdivide
 
 
+# --- the gl marker -------------------------------------------------------------------------------
+#: Fixtures that hand a test a GL context, something made with one, or a real window's X
+#: server: asking for one marks the test gl.
+GL_FIXTURES = {"session_renderer", "renderer", "r", "made", "display"}
+#: libglvnd's list of EGL vendor libraries, pointed at nothing: a child process finds no EGL.
+NO_EGL_ENV = ("__EGL_VENDOR_LIBRARY_FILENAMES", str(Path(os.devnull) / "no-egl-vendor.json"))
+
+
+def pytest_configure(config):
+    config.addinivalue_line("markers", "gl: draws, so needs an OpenGL context through EGL (skipped, and said "
+                                       "so, where there is none)")
+
+
+@functools.cache
+def gl_missing() -> str | None:
+    """Why no OpenGL context can be made here, or None when one can (tried once)."""
+    from snowcover.errors import GLError
+    from snowcover.gl.context import create_context
+
+    try:
+        create_context().release()
+    except GLError as e:
+        return str(e)
+    return None
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if GL_FIXTURES & set(item.fixturenames):
+            item.add_marker(pytest.mark.gl)
+    drawing = [item for item in items if item.get_closest_marker("gl")]
+    why = gl_missing() if drawing else None
+    if why:
+        skip = pytest.mark.skip(reason=f"no OpenGL here, so the tests that draw did not run (the GL-free ones "
+                                       f"did): {why}")
+        for item in drawing:
+            item.add_marker(skip)
+    config._gl_skipped = len(drawing) if why else 0
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus, config):
+    skipped = getattr(config, "_gl_skipped", 0)
+    if skipped:
+        terminalreporter.write_line(f"{skipped} tests that draw were skipped: no OpenGL context through EGL "
+                                    f"on this machine ({gl_missing()})")
+
+
+@pytest.fixture(autouse=True)
+def _gl_only_where_marked(request, monkeypatch):
+    """A test not marked gl may not make a GL context, nor may a command it starts."""
+    if request.node.get_closest_marker("gl"):
+        return
+
+    def refuse(*args, **kwargs):
+        raise AssertionError(f"{request.node.nodeid} made a GL context but is not marked gl (pytest.mark.gl)")
+
+    monkeypatch.setattr("moderngl.create_context", refuse)  # snowcover's contexts and the viewer's windows'
+    monkeypatch.setenv(*NO_EGL_ENV)
+
+
+# --- renderers -----------------------------------------------------------------------------------
 @pytest.fixture(scope="session")
 def session_renderer():
     r = Renderer((96, 64))

@@ -1,4 +1,4 @@
-"""Run the code examples of a Markdown page, as tests/test_doc_examples.py does for README.md
+"""Run the code examples of a Markdown page, as tests/docs/test_doc_examples.py does for README.md
 and every page under docs/ (the conventions are in docs/contributing-docs.md).
 
 Fences are found by markdown-it-py (CommonMark), not by a regular expression, so a fence in

@@ -77,6 +77,7 @@ def test_bad_file_through_the_library(name):
     assert name in str(e.value) and "\n" not in str(e.value)
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("name", sorted(WARNING))
 def test_partly_bad_renders_with_a_warning(tmp_path, capsys, name):
     rc = main(["render", str(BAD / name), "-o", str(tmp_path / "out.png"), "--size", "32x24"])
@@ -88,6 +89,7 @@ def test_partly_bad_renders_with_a_warning(tmp_path, capsys, name):
         snowcover.load(BAD / name)
 
 
+@pytest.mark.gl
 def test_valid_file_with_spaces_and_non_ascii_name_works(tmp_path, capsys):
     out = tmp_path / "sortie é.png"
     assert main(["render", str(BAD / FINE), "-o", str(out), "--size", "32x24"]) == 0
@@ -95,6 +97,7 @@ def test_valid_file_with_spaces_and_non_ascii_name_works(tmp_path, capsys):
     assert main(["export", str(BAD / FINE), "-o", str(tmp_path / "neige ❄.ply")]) == 0
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("command", ["demo", "render", "export"])
 @pytest.mark.parametrize("where", ["missing folder", "unwritable", "is a directory"])
 def test_bad_output_path(tmp_path, capsys, command, where):

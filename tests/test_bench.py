@@ -2,6 +2,8 @@
 
 import json
 
+import pytest
+
 from snowcover.bench import bench_scene, standin_mesh
 from snowcover.cli import main
 
@@ -17,6 +19,7 @@ def test_standin_is_closed_and_about_16k_triangles():
     assert len(scene.meshes) == 3 and scene.bounds[0][1] == 0.0
 
 
+@pytest.mark.gl
 def test_bench_runs_and_writes_valid_json(tmp_path, capsys):
     out = tmp_path / "bench.json"
     assert main(["bench", "--frames", "3", "--sizes", "64x64,96x64", "--json", str(out)]) == 0

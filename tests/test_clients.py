@@ -217,6 +217,7 @@ def test_no_exported_corner_normal_points_away_from_its_face(r):
     assert len(fixed.faces) == len(raw.faces)
 
 
+@pytest.mark.gl
 def test_a_ply_written_z_up_is_upright_in_z(tmp_path):
     src = tmp_path / "tall.ply"
     trimesh.creation.box(extents=(1.0, 3.0, 1.0)).export(src)  # tall along y

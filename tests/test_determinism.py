@@ -5,6 +5,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
+pytestmark = pytest.mark.gl  # every test here draws
+
 
 def _run(out: Path):
     cmd = [sys.executable, "-m", "snowcover.cli", "demo", "-o", str(out / "demo.png"), "--size", "96x64",

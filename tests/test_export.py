@@ -152,6 +152,7 @@ def test_exported_normals_stay_smooth_across_a_uv_seam_and_hard_at_an_edge(rende
         assert np.min(np.abs(box_out.normals[same] @ box_out.normals[same].T)[~np.eye(len(same), dtype=bool)]) < 0.5
 
 
+@pytest.mark.gl
 def test_export_keeps_a_z_up_file_z_up(tmp_path, capsys):
     src = tmp_path / "zup.ply"
     box = trimesh.creation.box((1.0, 2.0, 3.0))  # tallest along z
@@ -174,6 +175,7 @@ def test_export_keeps_a_z_up_file_z_up(tmp_path, capsys):
     np.testing.assert_allclose(moved[~top], 0.0, atol=1e-6)
 
 
+@pytest.mark.gl
 def test_obj_objects_export_as_their_own_meshes(tmp_path):
     from snowcover.cli import main
 
@@ -206,6 +208,7 @@ def test_snow_only_is_a_closed_solid(renderer, make):
     assert solids >= 2
 
 
+@pytest.mark.gl
 def test_export_cli_snow_only_and_errors(tmp_path, capsys):
     src = tmp_path / "tables.ply"
     s = subdivide(table_scene(), 0.25)
@@ -228,6 +231,7 @@ def test_export_cli_snow_only_and_errors(tmp_path, capsys):
         assert not (tmp_path / "z.glb").exists()
 
 
+@pytest.mark.gl
 def test_snow_only_says_when_the_solid_is_not_closed(capsys, tmp_path):
     """A scan-like flaw: a triangle stored twice, so its edges have three or four faces; the
     layer cannot be closed there, and the export says so (and still writes it)."""
@@ -250,6 +254,7 @@ def test_snow_only_says_when_the_solid_is_not_closed(capsys, tmp_path):
 
 
 # --- at an instant of a snowfall -----------------------------------------------------------------
+@pytest.mark.gl
 def test_export_at_an_instant_puts_the_box_under_the_roof_with_its_snow(street, tmp_path):
     scene, tl = street
     src, timeline = _street_files(scene, tl, tmp_path)

@@ -43,6 +43,7 @@ def test_a_baked_texture_holds_the_frames_snow_at_each_point(r, tmp_path):
     np.testing.assert_allclose(baked[under][:, :3].astype(int), img[under][:, :3].astype(int), atol=3)
 
 
+@pytest.mark.gl
 def test_the_trucks_logo_survives_a_bake_at_its_triangle_count(tmp_path):
     src = SHARED / "CesiumMilkTruck.glb"
     if not src.is_file():

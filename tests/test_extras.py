@@ -75,6 +75,7 @@ def test_an_installed_package_that_does_not_load_says_why(monkeypatch):
         extras.require("tsdf")
 
 
+@pytest.mark.gl
 def test_the_command_line_says_it_in_one_line_and_writes_nothing(tmp_path, monkeypatch, capsys):
     from snowcover import cli
 

@@ -17,6 +17,7 @@ def test_a_context_too_old_for_the_request_says_so():
     assert "OpenGL 9.9" in msg and "install" in msg
 
 
+@pytest.mark.gl
 def test_targets_are_made_in_their_renderers_own_context():
     """Two renderers in one process: asking one for its targets must not make them in the
     other's context (the one last current)."""
@@ -108,6 +109,7 @@ def test_pick_outside_the_image_is_an_error(session_renderer):
             r.pick(x, y)
 
 
+@pytest.mark.gl
 def test_a_released_renderer_says_so():
     r = Renderer((32, 32))
     r.render(table_scene())

@@ -17,6 +17,8 @@ from snowcover import Renderer, SnowParams, demo_scene
 from snowcover.gl.context import egl_current
 from snowcover.gl.programs import MAX_PROGRAMS
 
+pytestmark = pytest.mark.gl  # every test here draws
+
 #: Most the resident set may grow over the measured frames of the long run, MB. Measured
 #: on llvmpipe: +2 to +9 MB once warm (programs of other sizes replacing the evicted
 #: ones, heap noise). The code before the fix grew by 100 to 160 MB over the same frames

@@ -199,6 +199,7 @@ def test_one_noise_lookup_drives_exposure_and_inclination_alike(renderer, tables
     assert whole_one > 0.95 and whole_two < 0.5, (whole_one, whole_two)
 
 
+@pytest.mark.gl
 def test_the_automatic_ring_radius_needs_only_the_scene(tables):
     from snowcover import Renderer
     from snowcover.errors import ParamError

@@ -10,6 +10,7 @@ from dataclasses import fields
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from helpers import RATE, TAU, make_timeline
 from snowcover import Frame, Renderer, SnowParams
@@ -27,6 +28,7 @@ def _one_line(text: str) -> str:
     return text
 
 
+@pytest.mark.gl
 def test_a_renderer_shows_its_size_and_backend_and_when_it_was_released():
     renderer = Renderer((40, 30))
     shown = _one_line(repr(renderer))

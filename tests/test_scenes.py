@@ -145,12 +145,14 @@ def _leaf_coverage(scenes, size):
     return float(f.mask.mean())
 
 
+@pytest.mark.gl
 def test_leaf_coverage_does_not_depend_on_image_size(scenes):
     small, large = _leaf_coverage(scenes, SIZE), _leaf_coverage(scenes, (512, 384))
     assert large > 0.02
     assert small > 0.5 * large, f"leaves cover {small:.4f} of a {SIZE} image but {large:.4f} of a 512x384 one"
 
 
+@pytest.mark.gl
 def test_snow_only_layer_of_the_armadillo_is_watertight(tmp_path, capsys):
     """A closed, edge-manifold real mesh: its snow layer must be a closed solid too
     (snowy patches touching at one vertex are trimmed so the rim does not pinch)."""

@@ -119,6 +119,7 @@ def test_failed_render_keeps_existing_output(capsys, tmp_path, out_dir):
     assert sorted(p.name for p in out_dir.iterdir()) == ["out.png"]
 
 
+@pytest.mark.gl
 def test_partly_bad_mesh_warns_and_renders(capsys, tmp_path, out_dir):
     v, f = _box_arrays()
     n = len(v)
@@ -228,6 +229,7 @@ def test_camera_and_seed_out_of_range(capsys, box_glb, out_dir, option, value, c
     assert_user_error(rc, err, out, cause)
 
 
+@pytest.mark.gl
 def test_negative_vector_values_and_bad_bench_options(capsys, box_glb, out_dir):
     # a wind towards -x, written as a user would
     rc, _, err = run(capsys, "render", box_glb, "-o", out_dir / "w.png", "--snow-dir", "-1,-1,0", *SIZE)

@@ -63,6 +63,7 @@ def project(record, world) -> tuple[int, int]:
     return int(round(v)), int(round(u))
 
 
+@pytest.mark.gl
 def test_every_view_gets_its_twin_and_the_snow_is_one(capture, capsys):
     out = capture / "out"
     flat = capture / "flat.toml"   # no displacement: a box-top point is where the photo sees it
@@ -97,6 +98,7 @@ def test_every_view_gets_its_twin_and_the_snow_is_one(capture, capsys):
     assert max(same) < 0.05
 
 
+@pytest.mark.gl
 def test_workers_draw_the_same_files(capture, capsys):
     one, two = capture / "one", capture / "two"
     for out, workers in ((one, "1"), (two, "2")):
@@ -135,6 +137,7 @@ def test_no_mesh_and_no_depth_maps_is_one_line(capture, capsys):
     assert_user_error(rc, err, out, "no --mesh", "depth maps")
 
 
+@pytest.mark.gl
 def test_without_a_mesh_the_depth_maps_are_fused(tmp_path_factory, capsys):
     """A transforms.json capture with depth maps and no --mesh: the TSDF of its depths is the
     scene (test_capture_fuse.py has the fusion's own accuracy); the box top is snowy in the

@@ -45,6 +45,7 @@ def test_subprocess_no_gl_demo(out_dir):
     assert_user_error(res.returncode, res.stderr, out, "EGL", "install")
 
 
+@pytest.mark.gl
 def test_subprocess_render_ok(box_glb, out_dir):
     out = out_dir / "o.png"
     res = run_subprocess("render", box_glb, "-o", out, *SIZE)
@@ -71,6 +72,7 @@ def test_debug_after_the_command_shows_the_cause(capsys, tmp_path):
     assert quiet.returncode == 2 and "Traceback" not in quiet.stderr
 
 
+@pytest.mark.gl
 def test_version_and_python_dash_m(tmp_path):
     from snowcover import __version__
 
@@ -83,6 +85,7 @@ def test_version_and_python_dash_m(tmp_path):
 
 
 # --- stopped or failing mid-way: one line, nothing half-written ----------------------------------
+@pytest.mark.gl
 def test_sigterm_while_writing_leaves_nothing_half_written(tmp_path):
     """SIGTERM (a timeout, a cancelled job) unwinds like Ctrl-C: one line, status 143, and
     the staging folder of the AOVs is removed."""
@@ -107,6 +110,7 @@ def test_sigterm_while_writing_leaves_nothing_half_written(tmp_path):
     assert not list(tmp_path.glob(".*")) and not aov.exists() and not out.exists()
 
 
+@pytest.mark.gl
 def test_ctrl_c_is_one_line_and_status_130(capsys, box_glb, tmp_path, monkeypatch):
     from snowcover import renderer as renderer_module
 
@@ -120,6 +124,7 @@ def test_ctrl_c_is_one_line_and_status_130(capsys, box_glb, tmp_path, monkeypatc
     assert not (tmp_path / "x.png").exists()
 
 
+@pytest.mark.gl
 def test_a_write_that_fails_midway_leaves_the_old_file_and_no_part(capsys, box_glb, tmp_path, monkeypatch):
     """Outputs are written to a temporary file beside the target and renamed only when
     complete: a failure mid-write keeps what was there and leaves no partial file."""
@@ -141,6 +146,7 @@ def test_a_write_that_fails_midway_leaves_the_old_file_and_no_part(capsys, box_g
 
 
 # --- what it prints ------------------------------------------------------------------------------
+@pytest.mark.gl
 def test_one_mesh_is_one_mesh_and_times_are_labelled(capsys, tmp_path):
     scene = tmp_path / "box.ply"
     trimesh.creation.box().export(scene)
@@ -151,6 +157,7 @@ def test_one_mesh_is_one_mesh_and_times_are_labelled(capsys, tmp_path):
     assert rc == 0 and "s to draw on" in out and "s in all" in out
 
 
+@pytest.mark.gl
 def test_the_time_in_all_is_the_commands_own(tmp_path):
     """The "in all" figure covers start-up, loading and writing: about the process's wall time."""
     import time
@@ -164,6 +171,7 @@ def test_the_time_in_all_is_the_commands_own(tmp_path):
     assert drawn < in_all <= wall and in_all > 0.6 * wall
 
 
+@pytest.mark.gl
 def test_progress_bars_are_quiet_off_a_terminal(tmp_path):
     res = run_subprocess("bench", "--sizes", "32x32", "--frames", "1", "--rounds", "1", "--variants", "full")
     assert res.returncode == 0, res.stderr

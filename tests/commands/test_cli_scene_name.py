@@ -29,6 +29,7 @@ def _pixels(path) -> np.ndarray:
         return np.asarray(im.convert("RGB")).astype(int)
 
 
+@pytest.mark.gl
 def test_render_demo_is_the_demo_command(capsys, here):
     rc, out, err = run(capsys, "render", "demo", "-o", "named.png", *SIZE)
     assert rc == 0, err
@@ -40,6 +41,7 @@ def test_render_demo_is_the_demo_command(capsys, here):
     assert rc == 0 and (here / "demo-snow.png").is_file(), err
 
 
+@pytest.mark.gl
 def test_export_animate_validate_take_demo(capsys, here):
     rc, out, err = run(capsys, "export", "demo", "-o", "snowy.ply")
     assert rc == 0, err
@@ -53,6 +55,7 @@ def test_export_animate_validate_take_demo(capsys, here):
     assert out.startswith("<demo>: ")
 
 
+@pytest.mark.gl
 def test_bench_mesh_demo(capsys, here):
     rc, out, err = run(capsys, "bench", "--mesh", "demo", "--sizes", "32x32", "--frames", "1", "--rounds", "1",
                        "--variants", "full")
@@ -60,6 +63,7 @@ def test_bench_mesh_demo(capsys, here):
     assert "32x32 full" in out
 
 
+@pytest.mark.gl
 def test_view_demo(capsys, here, monkeypatch):
     pytest.importorskip("moderngl_window")
     monkeypatch.delenv("DISPLAY", raising=False)
@@ -72,6 +76,7 @@ def test_view_demo(capsys, here, monkeypatch):
     np.testing.assert_array_equal(_pixels(here / "v.png"), _pixels(here / "d.png"))
 
 
+@pytest.mark.gl
 def test_a_file_named_demo_wins(capsys, here):
     """A file called demo is read (and, having no extension a reader knows, refused with a
     line that says why it was read); a folder called demo is not a scene file."""
@@ -96,6 +101,7 @@ def test_is_demo_name_looks_in_the_folder_given(tmp_path):
     assert not is_demo_name("demo", tmp_path)
 
 
+@pytest.mark.gl
 def test_a_data_set_spec_takes_demo(capsys, tmp_path):
     """scenes = ["demo"] is the built-in scene (it used to match no scene file); a file
     named demo in the spec's folder would be read instead."""

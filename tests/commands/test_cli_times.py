@@ -33,6 +33,7 @@ def timeline(tmp_path):
     return path
 
 
+@pytest.mark.gl
 def test_a_timeline_render_times_the_snowfall_apart_from_the_drawing(capsys, tmp_path, timeline, monkeypatch,
                                                                      box_glb):
     from snowcover.snowfall.fall import Snowfall
@@ -55,11 +56,13 @@ def test_a_timeline_render_times_the_snowfall_apart_from_the_drawing(capsys, tmp
         assert simulated + work <= _seconds(out, "in all")
 
 
+@pytest.mark.gl
 def test_without_a_timeline_no_simulation_is_mentioned(capsys, tmp_path):
     rc, out, err = run(capsys, "demo", "-o", tmp_path / "r.png", *SIZE)
     assert rc == 0 and "simulate" not in out and _seconds(out, "to draw on") <= _seconds(out, "in all")
 
 
+@pytest.mark.gl
 def test_validate_prints_its_two_times(capsys, tmp_path, timeline):
     pytest.importorskip("embreex")
     rc, out, err = run(capsys, "validate", *SIZE, "--rays", "4")
@@ -70,6 +73,7 @@ def test_validate_prints_its_two_times(capsys, tmp_path, timeline):
     assert rc == 0 and f"to simulate the snowfall ({STEPS} steps)" in out.splitlines()[-1], err
 
 
+@pytest.mark.gl
 def test_bench_and_animate_print_their_two_times(capsys, tmp_path):
     rc, out, err = run(capsys, "bench", "--sizes", "32x32", "--frames", "1", "--rounds", "1", "--variants", "full")
     assert rc == 0, err
@@ -79,6 +83,7 @@ def test_bench_and_animate_print_their_two_times(capsys, tmp_path):
     assert _seconds(out, "to make them") <= _seconds(out, "in all")
 
 
+@pytest.mark.gl
 def test_view_without_a_screenshot_says_what_it_drew(capsys, monkeypatch):
     pytest.importorskip("moderngl_window")
     monkeypatch.delenv("DISPLAY", raising=False)
@@ -87,6 +92,7 @@ def test_view_without_a_screenshot_says_what_it_drew(capsys, monkeypatch):
     assert out.startswith("drew 2 frames offscreen on ") and "ms the last frame" in out and " s in all" in out
 
 
+@pytest.mark.gl
 def test_the_wrote_line_names_the_aov_folder(capsys, tmp_path):
     aov = tmp_path / "layers"
     rc, out, err = run(capsys, "demo", "-o", tmp_path / "r.png", "--aov", aov, *SIZE)
@@ -100,6 +106,7 @@ def test_the_wrote_line_names_the_aov_folder(capsys, tmp_path):
 
 
 # --- the defaults, said ----------------------------------------------------------------------------
+@pytest.mark.gl
 def test_animate_says_it_makes_a_turntable(capsys, tmp_path, timeline):
     rc, out, err = run(capsys, "animate", "-o", tmp_path / "a", "--frames", "2", *SIZE)
     assert rc == 0

@@ -13,6 +13,8 @@ from PIL import Image
 
 from helpers import CLI_SIZE as SIZE, run, run_subprocess
 
+pytestmark = pytest.mark.gl  # every test here draws
+
 
 AOV_ARRAYS = {"snow": (48, 64), "exposure": (48, 64), "inclination": (48, 64),
               "position": (48, 64, 3), "normal": (48, 64, 3), "depth": (48, 64),

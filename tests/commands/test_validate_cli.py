@@ -14,6 +14,8 @@ from snowcover import Camera, Renderer, SnowParams
 from snowcover.cli import build_parser, main
 from snowcover.snow.truth import validate
 
+pytestmark = pytest.mark.gl  # every test here draws
+
 pytest.importorskip("embreex")
 
 FAST = ("--size", "64x48", "--rays", "8")

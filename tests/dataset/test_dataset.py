@@ -126,6 +126,7 @@ def test_a_frame_shows_itself_in_a_notebook(made):
     renderer.release()
 
 
+@pytest.mark.gl
 def test_given_poses(tmp_path, capsys):
     spec = _spec(tmp_path, count=2)
     eye = np.array([4.0, 3.0, 4.0])
@@ -147,6 +148,7 @@ def test_given_poses(tmp_path, capsys):
 
 
 # --- failures, interruptions, processes, Ray ---------------------------------------------------
+@pytest.mark.gl
 def test_a_corrupt_scene_fails_its_samples_and_the_rest_is_made(tmp_path, capsys):
     spec = _spec(tmp_path, count=4, scenes='["yard.ply", "broken.obj"]')
     (tmp_path / "broken.obj").write_bytes(b"v 0 0 0\nv 1 0 0\nf 1 2 7\n")
@@ -166,6 +168,7 @@ def _wait_for(folder: Path, n: int, proc, timeout=120):
         time.sleep(0.05)
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("how", [signal.SIGKILL, signal.SIGTERM])
 def test_an_interrupted_run_finished_by_a_second_equals_an_uninterrupted_one(tmp_path, how):
     spec = _spec(tmp_path, count=12)
@@ -199,6 +202,7 @@ def _as_from_a_terminal():
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("how", [signal.SIGTERM, signal.SIGINT])
 def test_a_signal_stops_worker_processes_at_once_and_indexes_what_was_made(tmp_path, how):
     """SIGTERM to the command, or Ctrl-C to its whole process group as a terminal sends
@@ -251,6 +255,7 @@ def _spawned_workers(pid: int) -> list:
     return out
 
 
+@pytest.mark.gl
 def test_a_killed_worker_stops_the_run_in_one_line_and_a_second_run_finishes_it(tmp_path):
     if not Path("/proc/self/task").is_dir():
         pytest.skip("needs /proc to find the worker processes (Linux)")

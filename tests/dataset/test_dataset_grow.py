@@ -34,6 +34,7 @@ def _with_count(spec: Path, count: int, out: str, extra: str = "") -> Path:
 
 
 # --- growing a set ------------------------------------------------------------------------------
+@pytest.mark.gl
 def test_a_spec_that_changes_only_count_grows_the_set(tmp_path, capsys):
     small = _spec(tmp_path, count=SMALL)
     big = _with_count(small, LARGE, "big")
@@ -57,6 +58,7 @@ def test_a_spec_that_changes_only_count_grows_the_set(tmp_path, capsys):
     ('exposure_noise = 0.1\n', "snow.exposure_noise (the set's: null, this spec's: 0.1)"),
     ("SEED", "seed (the set's: 7, this spec's: 8)"),
 ])
+@pytest.mark.gl
 def test_a_spec_that_changes_another_key_is_refused_naming_it(tmp_path, capsys, change, names):
     small = _spec(tmp_path, count=SMALL)
     assert main(["dataset", str(small), "--samples", "0-1"]) == 0
@@ -72,6 +74,7 @@ def test_a_spec_that_changes_another_key_is_refused_naming_it(tmp_path, capsys, 
     assert _files(tmp_path / "set") == before
 
 
+@pytest.mark.gl
 def test_a_smaller_count_is_refused_naming_count(tmp_path, capsys):
     small = _spec(tmp_path, count=SMALL)
     assert main(["dataset", str(small), "--samples", "0"]) == 0
@@ -107,6 +110,7 @@ def test_indexing_a_partial_set_gives_sample_i(made, tmp_path):
     assert len(ds) == 2 and ds.indices == [1, 5] and ds.count == whole_spec.count  # len: how many are there
 
 
+@pytest.mark.gl
 def test_a_failed_sample_raises_naming_it_and_its_error(tmp_path):
     spec = _spec(tmp_path, count=2, scenes='["yard.ply", "broken.obj"]')
     (tmp_path / "broken.obj").write_bytes(b"v 0 0 0\nv 1 0 0\nf 1 2 7\n")

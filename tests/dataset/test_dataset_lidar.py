@@ -56,6 +56,7 @@ def test_every_sample_has_its_sweep_and_bare_twin(made):
         assert on_snow.sum() > 100 and np.median(lift) > 0.0
 
 
+@pytest.mark.gl
 def test_the_sensor_rides_with_the_camera_level_above_it(on_the_camera):
     spec = on_the_camera
     for i in range(2):

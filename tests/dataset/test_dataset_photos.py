@@ -122,6 +122,7 @@ def photo_set(tmp_path_factory):
 
 
 # --- the samples ---------------------------------------------------------------------------------
+@pytest.mark.gl
 def test_photos_are_taken_in_turn_with_their_own_camera_and_size(photo_set):
     folder, spec = photo_set
     assert [Path(spec.draw(i).scene).name for i in range(COUNT)] == ["photo.png", "a.png", "b.png", "photo.png"]
@@ -148,6 +149,7 @@ def test_photos_are_taken_in_turn_with_their_own_camera_and_size(photo_set):
     assert all(0.02 <= ds[i]["record"]["snow"]["thickness"] <= 0.08 for i in range(COUNT))
 
 
+@pytest.mark.gl
 def test_the_clean_image_is_the_photo_and_the_snow_changes_only_what_it_covers(photo_set):
     folder, _ = photo_set
     ds = load_set(folder / "set")
@@ -164,6 +166,7 @@ def test_the_clean_image_is_the_photo_and_the_snow_changes_only_what_it_covers(p
         assert sky.any() and not s["mask"][sky].any() and (s["instance"][sky] == 0).all()
 
 
+@pytest.mark.gl
 @pytest.mark.filterwarnings("ignore::DeprecationWarning")  # pycocotools 2.0.11 under NumPy 2
 def test_coco_annotations_decode_to_the_masks(photo_set):
     from pycocotools.coco import COCO
@@ -180,6 +183,7 @@ def test_coco_annotations_decode_to_the_masks(photo_set):
 
 
 # --- resuming, growing, processes ------------------------------------------------------------------
+@pytest.mark.gl
 def test_a_second_run_makes_nothing_and_a_larger_count_only_the_new_samples(photo_set, tmp_path, capsys):
     folder, spec = photo_set
     before = _files(folder / "set")
@@ -200,18 +204,21 @@ def test_a_second_run_makes_nothing_and_a_larger_count_only_the_new_samples(phot
     assert files == _files(at_once)                             # as if made at that count at once
 
 
+@pytest.mark.gl
 def test_worker_processes_make_the_same_set(photo_set, tmp_path):
     folder, spec = photo_set
     assert main(["dataset", spec.path, "--out", str(tmp_path / "two"), "--workers", "2"]) == 0
     assert _files(tmp_path / "two") == _files(folder / "set")
 
 
+@pytest.mark.gl
 def test_ray_makes_the_same_set(photo_set, tmp_path):
     folder, spec = photo_set
     assert main(["dataset", spec.path, "--out", str(tmp_path / "ray"), "--ray", "--workers", "2"]) == 0
     assert _files(tmp_path / "ray") == _files(folder / "set")
 
 
+@pytest.mark.gl
 def test_photos_changed_under_a_set_are_refused(photo_set, tmp_path, capsys):
     folder, spec = photo_set
     other = Path(spec.path).with_name("other.toml")
@@ -220,6 +227,7 @@ def test_photos_changed_under_a_set_are_refused(photo_set, tmp_path, capsys):
     assert rc == 2 and "photos.sha256" in err
 
 
+@pytest.mark.gl
 def test_scenes_and_photos_mix_and_a_photo_that_fails_fails_its_samples(tmp_path, capsys):
     spec = _photos(tmp_path, 'out = "set"\ncount = 3\nsize = [64, 48]\nscenes = ["yard.ply"]\n'
                               "[camera]\nelevation = [20, 40]\n"
@@ -235,6 +243,7 @@ def test_scenes_and_photos_mix_and_a_photo_that_fails_fails_its_samples(tmp_path
     assert [e["status"] for e in ds.index] == ["done", "done", "failed"]
 
 
+@pytest.mark.gl
 def test_disparity_exclusion_labels_max_depth_and_stride(tmp_path):
     spec = _photos(tmp_path, 'out = "set"\nseed = 1\n[[photos]]\nimage = "photo.png"\ndepth = "disparity.npy"\n'
                               f"disparity = {{focal = {F}, baseline = {BASELINE_M}}}\nfx = {F}\nfy = {F}\n"

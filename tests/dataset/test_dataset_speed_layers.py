@@ -44,6 +44,7 @@ def full(tmp_path_factory) -> Path:
     return _make(tmp_path_factory.mktemp("lay") / "full")
 
 
+@pytest.mark.gl
 def test_a_spec_with_layers_gives_only_those_files_with_a_full_sets_bytes(full, tmp_path):
     part = _make(tmp_path / "part", f"layers = {json.dumps(SOME)}\n")
     for i in range(COUNT):
@@ -56,12 +57,14 @@ def test_a_spec_with_layers_gives_only_those_files_with_a_full_sets_bytes(full, 
     assert "layers" not in json.loads((full / "spec.json").read_text())  # a full set's spec.json as before
 
 
+@pytest.mark.gl
 def test_no_layers_but_the_record(tmp_path):
     part = _make(tmp_path / "none", "layers = []\n")
     assert [p.name for p in (part / SAMPLES / "000000").iterdir()] == ["record.json"]
     assert "coco" in json.loads((part / SAMPLES / "000000" / "record.json").read_text())
 
 
+@pytest.mark.gl
 def test_png_level_changes_the_bytes_not_the_pixels(full, tmp_path):
     zero = _make(tmp_path / "zero", 'layers = ["snowy.png", "instance.png"]\npng_compress_level = 0\n')
     for name in ("snowy.png", "instance.png"):
@@ -86,6 +89,7 @@ def test_a_bad_layers_or_level_is_one_line_naming_the_file(tmp_path, top, words)
         assert w in message
 
 
+@pytest.mark.gl
 def test_read_layers_equals_the_frames_fields_and_reads_only_what_is_asked(tmp_path):
     dataset_spec(tmp_path)
     scene = load(tmp_path / "yard.ply")

@@ -102,6 +102,7 @@ def failures(outcomes) -> str:
     return "\n\n".join(o.message for o in outcomes if o.failed)
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("page", PAGES, ids=lambda p: str(p.relative_to(ROOT)))
 def test_the_page_examples_run_and_print_what_it_says(page, workdir):
     try:
@@ -174,6 +175,7 @@ def test_fences_in_lists_and_admonitions_are_found_at_their_lines(tmp_path):
         (14, "markdown", "```python\nnot run\n```\n", None)]
 
 
+@pytest.mark.gl
 def test_shell_blocks_run_only_when_marked_and_their_commands_must_work(tmp_path, workdir, monkeypatch):
     monkeypatch.setenv("DISPLAY", ":99")
     assert "DISPLAY" not in command_env()

@@ -282,6 +282,7 @@ def test_snow_only_writes_the_snow_layers_in_the_snows_material(r, tmp_path):
     assert _compliance(out, arkit=True) == []
 
 
+@pytest.mark.gl
 def test_the_command_writes_a_usdz(capsys, tmp_path):
     out = tmp_path / "demo.usdz"
     rc, stdout, err = run(capsys, "export", "demo", "-o", out)

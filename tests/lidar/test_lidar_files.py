@@ -104,6 +104,7 @@ def test_no_snow_is_the_sweep_of_the_bare_scene(capsys, tmp_path):
     assert "labels: 111 accumulated-snow (WADS) 0 points; 0 unlabeled (SemanticKITTI)" in printed
 
 
+@pytest.mark.gl
 def test_the_command_writes_a_labelled_las_and_prints_the_label_map(capsys, tmp_path):
     labels = tmp_path / "labels.toml"
     labels.write_text('default = "building"\n[mesh]\nterrain = "terrain"\nfence = 51\n')
@@ -119,6 +120,7 @@ def test_the_command_writes_a_labelled_las_and_prints_the_label_map(capsys, tmp_
     assert "LAS classes: 111 -> 111" in printed and "72 -> 2 Ground" in printed and "OS1-64" in printed
 
 
+@pytest.mark.gl
 def test_a_snowfalls_instant_lies_as_deep_as_it_fell(street, capsys, tmp_path):
     scene, tl = street
     src, timeline = street_files(scene, tl, tmp_path)

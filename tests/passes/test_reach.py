@@ -38,6 +38,7 @@ def run(monkeypatch, partial: bool, params):
 
 @pytest.mark.parametrize("params", [SnowParams(), SnowParams(map_size=512, support="paper", rim="fixed")],
                          ids=["truth defaults", "no support probe"])
+@pytest.mark.gl
 def test_the_partial_pass_leaves_what_the_whole_pass_leaves(monkeypatch, params):
     part, part_snow, done = run(monkeypatch, True, params)
     whole, whole_snow, _ = run(monkeypatch, False, params)

@@ -165,6 +165,7 @@ def photo_files(tmp_path, wall_and_floor):
     return tmp_path
 
 
+@pytest.mark.gl
 def test_the_command_writes_the_snowy_photo_and_its_aovs(photo_files, capsys):
     d = photo_files
     rc, out, err = run(capsys, "photo", str(d / "p.png"), "--depth", str(d / "d.npy"), "--intrinsics",

@@ -90,6 +90,7 @@ def test_depth_from_the_disparity_is_a_garage(motorcycle):
     assert 2.0 < np.nanmedian(box(depth, SNOWY_BOXES["seat"])) < 3.0
 
 
+@pytest.mark.gl
 def test_up_is_found_from_the_floor(drawn):
     shot, _ = drawn
     share, tilt = shot.up_found
@@ -100,12 +101,14 @@ def test_up_is_found_from_the_floor(drawn):
     assert np.median(floor[..., 1]) > math.cos(math.radians(3.0))
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("name", list(SNOWY_BOXES))
 def test_snow_lies_on_the_seat_the_tank_and_the_floor(drawn, name):
     snow = box(drawn[1].snow, SNOWY_BOXES[name])
     assert np.mean(snow >= SNOWY) >= MIN_SNOWY_SHARE, (name, float(np.mean(snow >= SNOWY)))
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("name", list(BARE_BOXES))
 def test_no_snow_on_the_vertical_side_cover_and_tyre(drawn, name):
     shot, frame = drawn
@@ -116,6 +119,7 @@ def test_no_snow_on_the_vertical_side_cover_and_tyre(drawn, name):
     assert snow.mean() <= MAX_BARE_MEAN, (name, float(snow.mean()))
 
 
+@pytest.mark.gl
 def test_vertical_faces_hold_no_snow(drawn):
     shot, frame = drawn
     level = np.abs(frame.normal @ np.array([0.0, 1.0, 0.0]))   # |n · up|, world y up
@@ -132,6 +136,7 @@ def test_vertical_faces_hold_no_snow(drawn):
     assert np.mean(frame.snow[up_facing] >= SNOWY) > 0.7
 
 
+@pytest.mark.gl
 def test_the_snowy_photo_keeps_the_photo_where_no_snow_lies(motorcycle, drawn):
     image = motorcycle[0]
     frame = drawn[1]
@@ -142,6 +147,7 @@ def test_the_snowy_photo_keeps_the_photo_where_no_snow_lies(motorcycle, drawn):
     assert np.mean(np.any(out[~bare] != image[~bare], axis=-1)) > 0.5
 
 
+@pytest.mark.gl
 def test_the_photo_command_writes_the_snowy_photo_and_its_aovs(tmp_path, capsys, motorcycle, drawn):
     image, disparity, _ = motorcycle
     Image.fromarray(image).save(tmp_path / "left.png")

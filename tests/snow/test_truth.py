@@ -116,6 +116,7 @@ def test_figures_are_computed_as_documented():
     assert f["sheltered"]["bias"] == pytest.approx(0.2) and f["rim"]["mae"] == pytest.approx(0.25)
 
 
+@pytest.mark.gl
 def test_the_command_writes_maps_and_figures(tmp_path, capsys):
     out = tmp_path / "val"
     assert main(["validate", "--size", "96x64", "--rays", "16", "--out", str(out), "--json",

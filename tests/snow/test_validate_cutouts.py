@@ -167,6 +167,7 @@ def test_without_noise_the_seen_picture_is_the_method(r):
     assert np.isnan(v.seen[~counted]).all()
 
 
+@pytest.mark.gl
 def test_the_command_reports_and_writes_the_seen_picture(tmp_path, capsys):
     out, figs = tmp_path / "val", tmp_path / "f.json"
     assert main(["validate", "--size", "96x64", "--rays", "8", "--out", str(out), "--json", str(figs)]) == 0

@@ -299,6 +299,7 @@ def test_a_z_up_files_north_is_its_plus_y(tmp_path):
     np.testing.assert_allclose(Z_UP_TO_Y_UP @ north_in_file, sun_vector(0.0, 0.0), atol=1e-15)
 
 
+@pytest.mark.gl
 def test_render_writes_melt_and_sun_and_a_bad_melt_is_one_line(capsys, tmp_path):
     from helpers import assert_user_error, run
 

@@ -141,6 +141,7 @@ def test_halving_the_step_moves_a_by_less_than_the_stated_bound(r, street):
     assert moved > 10  # the box's passage really changed something
 
 
+@pytest.mark.gl
 def test_the_same_timeline_and_seed_give_the_same_bytes(street):
     scene, tl = street
     images = []
@@ -184,6 +185,7 @@ def test_keys_are_linear_and_held(street):
 
 
 # --- out: a still, an animation, the viewer (the export: test_export.py) -------------------------
+@pytest.mark.gl
 def test_render_at_an_instant_writes_coverage_depth_and_exposure_time(street, tmp_path, capsys):
     scene, tl = street
     src, timeline = _street_files(scene, tl, tmp_path)
@@ -205,6 +207,7 @@ def test_render_at_an_instant_writes_coverage_depth_and_exposure_time(street, tm
     assert "--at 3 is outside" in capsys.readouterr().err
 
 
+@pytest.mark.gl
 def test_animate_writes_aovs_into_a_new_folder_at_the_rate_asked(tmp_path, capsys):
     t = tmp_path / "t.toml"
     t.write_text("duration_h = 1.0\nrate_m_per_h = 0.05\ncover_h = 0.5\nstep_h = 0.1\n")
@@ -222,6 +225,7 @@ def test_animate_writes_aovs_into_a_new_folder_at_the_rate_asked(tmp_path, capsy
     assert not (tmp_path / "aovs2").exists() and not bad.exists()
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("name", ["a.mp4", "a.gif", "frames"])
 def test_animate_writes_every_frame(tmp_path, name, capsys):
     import imageio.v3 as iio
@@ -242,6 +246,7 @@ def test_animate_writes_every_frame(tmp_path, name, capsys):
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
 
 
+@pytest.mark.gl
 def test_a_turntable_spins_round_a_static_scene(tmp_path):
     out = tmp_path / "frames"
     assert main(["animate", "-o", str(out), "--turntable", "--frames", "4", "--size", "64x48"]) == 0
@@ -249,6 +254,7 @@ def test_a_turntable_spins_round_a_static_scene(tmp_path):
     assert len({f.tobytes() for f in frames}) == 4
 
 
+@pytest.mark.gl
 def test_the_viewer_has_a_time_slider_and_plays(tmp_path, monkeypatch, street):
     monkeypatch.delenv("DISPLAY", raising=False)
     from snowcover.viewer import Viewer

@@ -108,6 +108,7 @@ def test_a_change_in_the_second_hour_gives_the_state_of_stepping_one_by_one(r, s
     assert max(float(s.max()) for s in fast.start) > 1.0
 
 
+@pytest.mark.gl
 def test_the_per_vertex_pass_runs_as_often_as_the_pose_changes(street, monkeypatch):
     scene, tl = street
     renderer = Renderer(SIZE)

@@ -85,6 +85,7 @@ def panel_pixels(v, frames=2) -> np.ndarray:
     return np.abs(shot - bare).max(axis=-1) > SHOWN_LEVELS
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("size", [(320, 240), (640, 480)])
 def test_the_panel_covers_at_most_its_share_of_a_small_window(viewer, size):
     shown = panel_pixels(viewer(size))
@@ -92,6 +93,7 @@ def test_the_panel_covers_at_most_its_share_of_a_small_window(viewer, size):
     assert shown.mean() <= COVER_SHARE_MAX
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("size, panel", [((640, 480), {}), ((1280, 800), {}), ((320, 240), {"panel": "open"})])
 def test_every_label_shows_whole(viewer, size, panel):
     v = viewer(size, **panel)
@@ -113,12 +115,14 @@ def timeline_viewer(viewer) -> tuple:
     return v, rec
 
 
+@pytest.mark.gl
 def test_with_a_timeline_every_label_shows_whole(viewer):
     v, rec = timeline_viewer(viewer)
     cut = [label for label, right, clip in rec.items if right > clip + 0.5]
     assert "time (h)" in rec.values and not cut
 
 
+@pytest.mark.gl
 def test_with_a_timeline_the_wind_sliders_show_the_instants_wind(viewer):
     v, rec = timeline_viewer(viewer)
     (tilt, value), = [(k, x) for k, x in rec.values.items() if k.startswith("wind tilt")]
@@ -132,6 +136,7 @@ def test_with_a_timeline_the_wind_sliders_show_the_instants_wind(viewer):
     assert rec.values[tilt] == pytest.approx(math.degrees(math.atan(0.6)), abs=0.01)
 
 
+@pytest.mark.gl
 def test_with_melt_the_panel_shows_the_air_and_the_sun_of_the_instant(viewer):
     day = {**WIND, "rate_m_per_h": 0.05, "melt": {},
            "weather": {"keys": [{"t_h": 0, "air_c": -2.0, "shortwave_w_m2": 0.0, "sun_azimuth_deg": 150,
@@ -146,6 +151,7 @@ def test_with_melt_the_panel_shows_the_air_and_the_sun_of_the_instant(viewer):
     assert not [label for label, right, clip in rec.items if right > clip + 0.5]
 
 
+@pytest.mark.gl
 def test_collapsed_shows_only_the_title_bar_and_c_opens_it(viewer):
     v = viewer((640, 480), panel="collapsed")
     rows = np.flatnonzero(panel_pixels(v).any(axis=1))
@@ -158,6 +164,7 @@ def test_collapsed_shows_only_the_title_bar_and_c_opens_it(viewer):
     assert rows.size and rows.max() < TITLE_BAR_SHARE_MAX * 480
 
 
+@pytest.mark.gl
 def test_the_title_bars_arrow_collapses_it_and_c_then_opens_it(viewer):
     v = viewer((640, 480))
     v.frame()
@@ -181,6 +188,7 @@ def test_the_title_bars_arrow_collapses_it_and_c_then_opens_it(viewer):
     assert not v.panel.collapsed
 
 
+@pytest.mark.gl
 def test_the_font_and_width_follow_the_window_within_bounds(viewer):
     from snowcover.viewer.panel import FONT_PX_MAX, FONT_PX_MIN, font_px_for
 
@@ -199,6 +207,7 @@ def test_an_unknown_panel_state_is_one_line_before_a_window_opens(viewer):
         viewer((160, 120), panel="shut")
 
 
+@pytest.mark.gl
 def test_the_command_line_starts_the_panel_collapsed_or_open(tmp_path, capsys):
     """view --panel collapsed draws the title bar alone; --panel open the whole panel, even
     where auto would collapse it (a small window)."""

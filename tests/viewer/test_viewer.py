@@ -77,6 +77,7 @@ def viewer(no_display):
         v.close()
 
 
+@pytest.mark.gl
 def test_screenshot_after_30_frames_matches_render(no_display, tmp_path, capsys):
     shot, ref = tmp_path / "view.png", tmp_path / "render.png"
     assert main(["view", "--frames", "30", "--screenshot", str(shot), "--size", "160x120", "--no-ui"]) == 0
@@ -88,6 +89,7 @@ def test_screenshot_after_30_frames_matches_render(no_display, tmp_path, capsys)
     assert diff.mean() < 0.5 and np.mean(diff > 2) < 0.01
 
 
+@pytest.mark.gl
 def test_a_brush_stroke_lowers_the_snow_along_its_path_and_nowhere_else(viewer):
     scene = subdivide(table_scene(), 0.25)
     v = viewer(scene)
@@ -106,6 +108,7 @@ def test_a_brush_stroke_lowers_the_snow_along_its_path_and_nowhere_else(viewer):
     np.testing.assert_array_equal(after.snow[off], before.snow[off])
 
 
+@pytest.mark.gl
 def test_parameter_changes_reach_the_shader_without_a_new_occlusion_map(viewer):
     v = viewer(demo_scene())
     a = v.frame(screenshot=True)
@@ -119,6 +122,7 @@ def test_parameter_changes_reach_the_shader_without_a_new_occlusion_map(viewer):
     assert v.renderer.stats["sky"] == sky + 1
 
 
+@pytest.mark.gl
 def test_view_modes_show_the_intermediates(viewer):
     v = viewer(table_scene())
     shots = []
@@ -134,6 +138,7 @@ def test_view_modes_show_the_intermediates(viewer):
     assert "fps" in v.window.title
 
 
+@pytest.mark.gl
 def test_mouse_and_keys_move_the_camera(viewer):
     v = viewer(table_scene(), ui=True)
     home = v.camera
@@ -157,6 +162,7 @@ def test_mouse_and_keys_move_the_camera(viewer):
     assert v.paint
 
 
+@pytest.mark.gl
 def test_control_map_round_trips_through_a_png(viewer, tmp_path, capsys):
     scene = subdivide(table_scene(), 0.5)
     v = viewer(scene)
@@ -172,6 +178,7 @@ def test_control_map_round_trips_through_a_png(viewer, tmp_path, capsys):
     assert on.sum() > 3 and exp[on].mean() < 0.6
 
 
+@pytest.mark.gl
 def test_frames_and_a_screenshot_need_no_display(no_display, tmp_path, capsys):
     """The scripted viewer on a machine without X: it draws through EGL and says what it wrote."""
     shot = tmp_path / "shot.png"
