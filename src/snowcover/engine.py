@@ -275,11 +275,13 @@ class Engine:
             params = params.replace(direction=instant.direction)
         inputs = self.surface_inputs(scene, params, control, pose)
         gpu = self.gpu_scene(scene, pose)
-        lies = lying(instant, self.vertex_snow(scene, params, control, pose)) if instant is not None and snow else None
+        lies = None  # a snowfall's snow that lies, over this moment's per-vertex snow
+        if instant is not None and snow:
+            lies = lying(instant, self._snow(scene, params, control, pose, inputs))
         plan = draw_plan(params, snow=snow, instant=instant is not None, write_aovs=write_aovs,
                          thickness=inputs.derived.thickness if lies is None else lies.deepest)
         if plan.method == "method1" and lies is None:
-            self.vertex_snow(scene, params, control, pose)  # (its offsets on the GPU)
+            self._snow(scene, params, control, pose, inputs)  # (its offsets on the GPU)
         if lies is not None:
             deepest = upload_instant(gpu, scene, lies, plan.method == "method1")
             self._offsets = instant  # the GPU's offsets are the instant's now
@@ -293,7 +295,10 @@ class Engine:
         """Per-vertex snow of every mesh (a list of snow.vertex.VertexSnow), on the GPU or
         from the read-back map (``params.vertex_snow``), limited by slope and support, the
         meshes where ``pose`` puts them; its offsets are on the GPU afterwards."""
-        inputs = self.surface_inputs(scene, params, control, pose)
+        return self._snow(scene, params, control, pose, self.surface_inputs(scene, params, control, pose))
+
+    def _snow(self, scene, params, control, pose, inputs) -> list:
+        """``vertex_snow`` from a draw's surface inputs (its Derived made once)."""
         ring = inputs.ring.tobytes()
         key = self.cache.key("vertex_snow", params, offsets=ring, limits=inputs.derived.limit_depth)
 
@@ -322,7 +327,8 @@ class Engine:
             kept = self._redo.merge(key, subsets, values)  # the rest as they were, bit for bit
             # (offsets welded once: by ``limited`` below where the depth is limited)
             weld = not (d.limited and d.thickness > 0.0)
-            snow = [old[k] if kept[k] else from_values(m, v, weld) for k, (m, v) in enumerate(zip(scene.meshes, values))]
+            snow = [old[k] if kept[k] else from_values(m, v, weld)
+                    for k, (m, v) in enumerate(zip(scene.meshes, values))]
             if measured:
                 widths = [np.where(v[:, 3] < 0, np.inf, v[:, 3]).astype(np.float64) for v in values]
         else:
@@ -333,7 +339,8 @@ class Engine:
         if d.limited:
             # the GPU measured the support widths; the read-back path measures them on the CPU
             data = sky.data() if params.support == "width" and not measured else None
-            snow = [v if kept[k] else limited(m, v, d.thickness, depth_limits(m, params, data, model, w, where=v.snow > 0))
+            snow = [v if kept[k] else limited(m, v, d.thickness,
+                                              depth_limits(m, params, data, model, w, where=v.snow > 0))
                     for k, (m, v, model, w) in enumerate(zip(scene.meshes, snow, models, widths))]
         return snow
 
