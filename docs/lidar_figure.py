@@ -80,7 +80,7 @@ def main() -> None:
     number = {name: k for k, name in CLASSES.items()}
     labels = [number[LABELS[m.name]] for m in scene.meshes]
     renderer = Renderer((1, 1))
-    snowy = Target(snowy_meshes(renderer, scene, SnowParams()), labels)
+    snowy = Target(snowy_meshes(renderer.engine, scene, SnowParams()), labels)
     renderer.release()
     sensor, pose = SENSORS["hdl64"], sensor_pose(ORIGIN, YAW_DEG)
     with_snow, bare = sweep(snowy, sensor, pose), sweep(Target.bare(scene, labels=labels), sensor, pose)

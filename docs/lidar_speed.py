@@ -29,7 +29,7 @@ ORIGIN = (0.0, 1.8, 0.0)
 def main() -> None:
     renderer = Renderer((1, 1))
     t0 = time.perf_counter()
-    target = Target(snowy_meshes(renderer, demo_scene(), SnowParams()))
+    target = Target(snowy_meshes(renderer.engine, demo_scene(), SnowParams()))
     made = time.perf_counter() - t0
     renderer.release()
     print(f"demo scene, snowy: {len(target.mesh.faces):,} triangles, surface made in {made:.2f} s; "

@@ -82,7 +82,7 @@ def main():
     params = SnowParams()
     r = Renderer((480, 320))
     fall = Snowfall(s, timeline, params)
-    fall.run(r, timeline.duration_h)
+    fall.run(r.engine, timeline.duration_h)
     panels = []
     # (Camera.orbit's azimuth is the eye's, from +z, the south, towards +x, the east)
     for azimuth, label in ((-35.0, "from the south-west"), (150.0, "from the north-east")):

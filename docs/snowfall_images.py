@@ -44,7 +44,7 @@ def main():
     fall = Snowfall(s, timeline, params)
     images = []
     for t in TIMES_H:
-        fall.run(r, t)
+        fall.run(r.engine, t)
         im = Image.fromarray(r.image(s, cam, params, instant=fall.instant()))
         ImageDraw.Draw(im).text((10, 8), f"{t:g} h", fill=(20, 20, 30))
         images.append(np.asarray(im))

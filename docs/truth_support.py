@@ -143,14 +143,14 @@ def figures() -> dict:
     tl = Timeline.from_dict({"duration_h": 2.0, "rate_m_per_h": RATE_M_PER_H, "cover_h": 0.5, "step_h": 0.02,
                              "move": [{"mesh": "box", "keys": keys}]})
     fall = Snowfall(scene, tl, SnowParams(**QUIET))
-    fall.run(r, 2.0)
+    fall.run(r.engine, 2.0)
     car = scene.meshes[1]
     top = (car.positions[:, 1] > CAR_M[1] - 1e-4) & (car.normals[:, 1] > 0.5)
     inst = fall.instant()
     depth = np.minimum(RATE_M_PER_H * inst.exposure_time[1], inst.depth_limit[1])[top]
     out["snowfall"] = {"min_m": float(depth.min()), "median_m": float(np.median(depth)), "open_m": RATE_M_PER_H}
     if ASH.is_file():
-        out["ash"] = _ash(r, load(ASH), SnowParams, resolve, sky_coordinates, trimesh)
+        out["ash"] = _ash(r, load(ASH), SnowParams, derive, sky_coordinates, trimesh)
     out["probe_ms"] = _probe_cost(r, SnowParams)
     r.release()
     return out
@@ -178,7 +178,7 @@ def _probe_cost(r, SnowParams, reps=12) -> dict:
     return {k: float(np.median(v)) for k, v in times.items()}
 
 
-def _ash(r, scene, SnowParams, resolve, sky_coordinates, trimesh) -> dict:
+def _ash(r, scene, SnowParams, derive, sky_coordinates, trimesh) -> dict:
     mesh = scene.meshes[0]
     tm = trimesh.Trimesh(mesh.positions, mesh.faces, process=False)
     width = trimesh.proximity.thickness(tm, mesh.positions.astype(np.float64), normals=mesh.normals, method="ray")
