@@ -6,7 +6,7 @@ taking turns. Run from the repository root:
     .venv/bin/python docs/house_bench.py [--before /tmp/base/src] [--after src] [--pairs 3] > docs/house_bench.txt
 
 Each process runs ``snowcover bench --variants full,plain,moving --sizes 600x600,900x900``
-(the generated 16k-triangle stand-in, 20 frames, 2 rounds) and prints one line per size:
+(the generated 16k-triangle stand-in, 30 frames, 2 rounds) and prints one line per size:
 the three variants' frame medians in ms; the last lines give each variant's after/before
 ratio pair by pair.
 """
@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -24,6 +25,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 VARIANTS = ("full", "plain", "moving")
 SIZES = "600x600,900x900"
+FRAMES = 30
 
 
 def side(src: str) -> dict:
@@ -32,7 +34,7 @@ def side(src: str) -> dict:
         out = Path(tmp) / "bench.json"
         env = dict(os.environ, PYTHONPATH=src)
         subprocess.run([sys.executable, "-m", "snowcover", "bench", "--variants", ",".join(VARIANTS),
-                        "--sizes", SIZES, "--frames", "20", "--rounds", "2", "--json", str(out)],
+                        "--sizes", SIZES, "--frames", str(FRAMES), "--rounds", "2", "--json", str(out)],
                        env=env, capture_output=True, text=True, check=True)
         report = json.loads(out.read_text())
     return {(r["size"], r["variant"]): r["ms"]["frame"] for r in report["results"]}
@@ -44,7 +46,7 @@ def main() -> None:
     ap.add_argument("--after", default=str(ROOT / "src"))
     ap.add_argument("--pairs", type=int, default=3)
     args = ap.parse_args()
-    print(f"snowcover bench --variants {','.join(VARIANTS)} --sizes {SIZES} --frames 20 --rounds 2, "
+    print(f"snowcover bench --variants {','.join(VARIANTS)} --sizes {SIZES} --frames {FRAMES} --rounds 2, "
           "frame medians in ms, before and after taking turns")
     print(f"{'code':7} {'size':8} " + " ".join(f"{v:>8}" for v in VARIANTS))
     pairs = []
@@ -60,7 +62,7 @@ def main() -> None:
         for v in VARIANTS:
             ratios = [p["after"][(size, v)] / p["before"][(size, v)] for p in pairs]
             print(f"  {size:8} {v:7} " + " ".join(f"{r:.3f}" for r in ratios)
-                  + f"   median {sorted(ratios)[len(ratios) // 2]:.3f}")
+                  + f"   median {statistics.median(ratios):.3f}, geometric mean {statistics.geometric_mean(ratios):.3f}")
 
 
 if __name__ == "__main__":

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw
 
-from snowcover import Renderer, SnowParams
+from snowcover import Engine, SnowParams
 from snowcover.demo import demo_scene
 from snowcover.export import snowy_meshes
 from snowcover.lidar import SENSORS, Target, sensor_pose, sweep
@@ -79,9 +79,8 @@ def main() -> None:
     scene = demo_scene()
     number = {name: k for k, name in CLASSES.items()}
     labels = [number[LABELS[m.name]] for m in scene.meshes]
-    renderer = Renderer((1, 1))
-    snowy = Target(snowy_meshes(renderer.engine, scene, SnowParams()), labels)
-    renderer.release()
+    with Engine() as engine:  # no picture: no image size
+        snowy = Target(snowy_meshes(engine, scene, SnowParams()), labels)
     sensor, pose = SENSORS["hdl64"], sensor_pose(ORIGIN, YAW_DEG)
     with_snow, bare = sweep(snowy, sensor, pose), sweep(Target.bare(scene, labels=labels), sensor, pose)
     shares = f"{np.mean(with_snow.label == 111):.0%} of the returns accumulated snow"

@@ -15,7 +15,7 @@ import os
 import statistics
 import time
 
-from snowcover import Renderer, SnowParams
+from snowcover import Engine, SnowParams
 from snowcover.demo import demo_scene
 from snowcover.export import snowy_meshes
 from snowcover.lidar import SENSORS, Target, sensor_pose, sweep
@@ -27,11 +27,11 @@ ORIGIN = (0.0, 1.8, 0.0)
 
 
 def main() -> None:
-    renderer = Renderer((1, 1))
+    engine = Engine()  # no picture: no image size
     t0 = time.perf_counter()
-    target = Target(snowy_meshes(renderer.engine, demo_scene(), SnowParams()))
+    target = Target(snowy_meshes(engine, demo_scene(), SnowParams()))
     made = time.perf_counter() - t0
-    renderer.release()
+    engine.release()
     print(f"demo scene, snowy: {len(target.mesh.faces):,} triangles, surface made in {made:.2f} s; "
           f"{os.cpu_count()} cores; median of {RUNS} sweeps")
     pose = sensor_pose(ORIGIN)

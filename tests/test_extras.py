@@ -35,12 +35,12 @@ def test_every_need_names_a_package_its_extra_installs():
 
 
 def test_every_site_asks_the_table_and_no_other_says_pip_install():
-    """Each require/missing/available call names a row of the table; no module but the
+    """Each require/missing call names a row of the table; no module but the
     table's says what to install (the dataset command's --ray help excepted: a help text)."""
     called = set()
     for path in SRC.rglob("*.py"):
         text = path.read_text()
-        called |= set(re.findall(r"\b(?:require|missing|available)\(\"(\w+)\"", text))
+        called |= set(re.findall(r"\b(?:require|missing)\(\"(\w+)\"", text))
         if path.name not in ("extras.py", "errors.py") and path.relative_to(SRC).as_posix() != "commands/dataset.py":
             assert "pip install" not in text, path
     assert called <= set(extras.OPTIONAL), called - set(extras.OPTIONAL)
@@ -54,7 +54,6 @@ def test_a_missing_package_is_one_line_naming_the_extra_and_the_file(monkeypatch
     assert str(e.value) == "/tmp/sweep.las: writing LAS files needs laspy: pip install 'snowcover[lidar]'"
     assert (e.value.extra, e.value.package, e.value.path) == ("lidar", "laspy", "/tmp/sweep.las")
     assert isinstance(e.value, SnowcoverError) and not isinstance(e.value, GLError)
-    assert not extras.available("las")
 
 
 def test_an_installed_package_that_does_not_load_says_why(monkeypatch):

@@ -48,7 +48,7 @@ def test_an_image_the_gl_cannot_hold_is_one_clear_error(renderer, monkeypatch, t
     from snowcover.snow.derive import MAX_IMAGE_SIDE
 
     assert 1024 <= renderer.max_image_side <= MAX_IMAGE_SIDE
-    monkeypatch.setattr("snowcover.gl.context.max_image_side", lambda ctx: 64)
+    monkeypatch.setattr(Renderer, "max_image_side", property(lambda self: 64))
     with pytest.raises(GLError, match="at most 64 pixels a side, not 65x10"):
         renderer.resize((65, 10))
     out = tmp_path / "x.png"
@@ -121,3 +121,49 @@ def test_a_released_renderer_says_so():
         r2.image(table_scene())
     with pytest.raises(GLError, match="released"):
         r2.image(table_scene())
+
+
+@pytest.mark.gl
+def test_an_engine_dropped_without_release_is_collected_with_its_context():
+    """An Engine made alone (as export and lidar make one) goes when its last reference does:
+    its finalizer runs and its context is released (nothing in it points back to it)."""
+    import gc
+    import weakref
+
+    from snowcover import Engine, SnowParams, demo_scene
+
+    engine = Engine()
+    engine.vertex_snow(demo_scene(), SnowParams(map_size=256))  # programs, a scene, maps
+    gone, finalizer = weakref.ref(engine), engine._finalizer
+    del engine
+    gc.collect()
+    assert gone() is None and not finalizer.alive
+
+
+@pytest.mark.gl
+def test_a_renderer_on_a_shared_engine_is_released_alone_and_says_so():
+    from snowcover import Engine, Renderer, demo_scene
+
+    with Engine() as engine:
+        a = Renderer((32, 24), engine=engine)
+        b = Renderer((32, 24), engine=engine)
+        a.release()
+        with pytest.raises(GLError, match="released"):
+            a.image(demo_scene())
+        with pytest.raises(GLError, match="released"):
+            a.gl_error()
+        assert b.image(demo_scene()).shape == (24, 32, 3)  # the engine and the other renderer live on
+        b.release()
+    with pytest.raises(GLError, match="released"):
+        engine.stats
+
+
+@pytest.mark.gl
+def test_a_resize_the_gl_cannot_hold_keeps_the_renderer_as_it_was(renderer, monkeypatch):
+    from snowcover import Renderer
+
+    size = renderer.size
+    monkeypatch.setattr(Renderer, "max_image_side", property(lambda self: 16))
+    with pytest.raises(GLError, match="at most 16 pixels a side"):
+        renderer.resize((32, 32))
+    assert renderer.size == size

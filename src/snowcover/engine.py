@@ -17,6 +17,7 @@ is collected.
 
 from __future__ import annotations
 
+import functools
 import weakref
 from dataclasses import replace
 from typing import NamedTuple
@@ -25,6 +26,7 @@ import moderngl
 import numpy as np
 
 from .gl.context import create_context, describe, egl_current, release_with_context
+from .gl.heap import fix_mmap_threshold
 from .gl.kit import Kit, current
 from .gl.meshes import GpuScene
 from .gl.resources import ResourceCache, release_value
@@ -57,6 +59,13 @@ class Prepared(NamedTuple):
     gpu: GpuScene
 
 
+def _forget_program(cache, program) -> None:
+    """An evicted program's vertex arrays go with it (the scene's on the GPU, in ``cache``)."""
+    gpu = cache.peek("scene")
+    if gpu is not None:
+        gpu.forget_program(program)
+
+
 def as_engine(holder) -> "Engine":
     """``holder`` if it is an Engine, a Renderer's engine if it is a Renderer (capabilities
     take either), else a TypeError naming what was given."""
@@ -76,6 +85,7 @@ class Engine:
     """
 
     def __init__(self, ctx: moderngl.Context | None = None):
+        fix_mmap_threshold()  # once per process: freed frames go back to the system (gl/heap.py)
         self._owns_ctx = ctx is None  # a context it made is released with it
         self.ctx = ctx if ctx is not None else create_context()
         self.ctx.__enter__()
@@ -92,7 +102,9 @@ class Engine:
         self._redo = PartialRedo()  # the GPU's last per-vertex snow, for a step's partial redo
         self._offsets = None  # what the GPU's method-1 offsets were last written from
         self._control_ref = None  # the control array of the texture (keeps its id unique)
-        self.kit.programs.on_evict(self._forget_program)
+        # (the listener holds the cache, not the engine: the finalizer holds this dict, and a
+        # path back to the engine from it would keep a dropped engine from being collected)
+        self.kit.programs.on_evict(functools.partial(_forget_program, self.cache))
 
     def __enter__(self) -> "Engine":
         return self
@@ -130,11 +142,6 @@ class Engine:
     @current
     def info(self) -> dict:
         return describe(self.ctx)
-
-    def _forget_program(self, program) -> None:
-        gpu = self.cache.peek("scene")
-        if gpu is not None:
-            gpu.forget_program(program)
 
     # --- the scene and the control map ---------------------------------------------------------
     @current
@@ -233,11 +240,13 @@ class Engine:
 
     # --- what the surface pass reads ----------------------------------------------------------
     @current
-    def surface_inputs(self, scene, params, control=None, pose=None) -> surface.SurfaceInputs:
+    def surface_inputs(self, scene, params, control=None, pose=None, textures_too: bool = True
+                       ) -> surface.SurfaceInputs:
         """Everything the surface pass reads besides the scene and camera: the maps and
         textures on the GPU, and the draw's derived values (snow.derive.Derived, made here
         once from the occlusion map's projection). What the GPU cannot hold and the
-        control map are checked first."""
+        control map are checked first. ``textures_too`` False: no noise volume nor cube map
+        (None), for the per-vertex snow read back on the CPU."""
         check_packed_ring(params)
         control_tex = self.control_texture(control)
         sky = self.sky_map(scene, params, pose)
@@ -258,8 +267,9 @@ class Engine:
 
         return surface.SurfaceInputs(
             sky=sky, ring=offsets, ring_packed=self.cache.get("ring", ring, params, offsets=offsets.tobytes()),
-            noise=self.cache.get("noise", noise, params), control=control_tex,
-            has_control=control is not None, white=self.kit.white, cube=self.cache.get("cube", cube, params),
+            noise=self.cache.get("noise", noise, params) if textures_too else None, control=control_tex,
+            has_control=control is not None, white=self.kit.white,
+            cube=self.cache.get("cube", cube, params) if textures_too else None,
             derived=derived, thickness=derived.thickness)
 
     @current
@@ -295,7 +305,8 @@ class Engine:
         """Per-vertex snow of every mesh (a list of snow.vertex.VertexSnow), on the GPU or
         from the read-back map (``params.vertex_snow``), limited by slope and support, the
         meshes where ``pose`` puts them; its offsets are on the GPU afterwards."""
-        return self._snow(scene, params, control, pose, self.surface_inputs(scene, params, control, pose))
+        inputs = self.surface_inputs(scene, params, control, pose, textures_too=params.vertex_snow == "gpu")
+        return self._snow(scene, params, control, pose, inputs)
 
     def _snow(self, scene, params, control, pose, inputs) -> list:
         """``vertex_snow`` from a draw's surface inputs (its Derived made once)."""

@@ -22,19 +22,22 @@ class Optional:
     """One need of an optional package. module: what is imported (its top-level name);
     package: the distribution pip installs, as pyproject.toml names it; extra: the extra
     that installs it (``snowcover[extra]``); what: what needs it, in a message; instead:
-    what a user can do without it (None: nothing to say)."""
+    what a user can do without it (None: nothing to say); loads: the module of another
+    package that uses it, imported after it (None: ``module`` itself is used)."""
 
     module: str
     package: str
     extra: str
     what: str
     instead: str | None = None
+    loads: str | None = None
 
 
 #: Every optional need, by name.
 OPTIONAL = {
-    "validate": Optional("embreex", "embreex", "truth", "validate's rays to the sky (Embree)"),
-    "lidar": Optional("embreex", "embreex", "lidar", "the LiDAR's rays (Embree)"),
+    "validate": Optional("embreex", "embreex", "truth", "validate's rays to the sky (Embree)",
+                         loads="trimesh.ray.ray_pyembree"),
+    "lidar": Optional("embreex", "embreex", "lidar", "the LiDAR's rays (Embree)", loads="trimesh.ray.ray_pyembree"),
     "las": Optional("laspy", "laspy", "lidar", "writing LAS files"),
     "usd": Optional("pxr", "usd-core", "usd", "writing USD"),
     "mp4": Optional("imageio_ffmpeg", "imageio-ffmpeg", "video", "an MP4 (imageio's ffmpeg plugin)",
@@ -59,17 +62,14 @@ def missing(name: str, path=None, cause: str | None = None) -> MissingExtra:
 
 
 def require(name: str, path=None):
-    """The module of need ``name`` (a key of OPTIONAL), imported; or its MissingExtra,
-    naming ``path`` if given: not installed, or installed and not loading (a library of
-    the system missing), said with the import's own words."""
+    """The module of need ``name`` (a key of OPTIONAL; its ``loads`` where it names one),
+    imported; or its MissingExtra, naming ``path`` if given: not installed, or installed
+    and not loading (a library of the system missing), said with the import's own words."""
     need = OPTIONAL[name]
     try:
-        return importlib.import_module(need.module)
+        module = importlib.import_module(need.module)
+        return module if need.loads is None else importlib.import_module(need.loads)
     except ImportError as e:
         installed = e.name != need.module and importlib.util.find_spec(need.module) is not None
         raise missing(name, path, cause=str(e) if installed else None) from e
 
-
-def available(name: str) -> bool:
-    """Whether need ``name``'s module is installed (found; not imported)."""
-    return importlib.util.find_spec(OPTIONAL[name].module) is not None

@@ -63,7 +63,7 @@ def end_workers(pool) -> None:
 def join_ray(address) -> bool:
     """Start a local Ray (``address`` None) or join a cluster ('auto', 'ray://host:port');
     True if this call did (and so must shut it down), False if Ray was running already.
-    Raises ParamError without Ray, ClusterError when the cluster cannot be reached."""
+    Raises MissingExtra without Ray, ClusterError when the cluster cannot be reached."""
     from .extras import require
 
     ray = require("ray")

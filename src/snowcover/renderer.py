@@ -17,8 +17,7 @@ from .camera import Camera
 from .engine import Engine
 from .errors import GLError, ParamError
 from .frame import Frame
-from .gl.context import max_image_side, release_with_context
-from .gl.heap import fix_mmap_threshold
+from .gl.context import RELEASED, max_image_side, release_with_context
 from .gl.kit import PassClock, current
 from .gl.targets import Targets
 from .params import SnowParams
@@ -49,6 +48,7 @@ def _release(state: dict, collected: bool = False) -> None:
     # a headless context of the engine's own is safe to make current at any moment (the
     # one current before is current again afterwards); a window's is left to its window
     release_with_context(state, GL_PARTS, collected and not engine.owns_context)
+    state["kit"] = state["engine"] = RELEASED  # (a shared engine lives on with its other users)
     if owns:
         engine.release(collected)
 
@@ -57,14 +57,13 @@ class Renderer:
     """Renders scenes with snow at a fixed image size.
 
     size: (width, height) pixels. engine: the Engine to draw with (shared with other
-    renderers and capabilities); None makes one, on ``ctx`` (a ModernGL context: a
-    window's) or, without it, on a headless EGL context of its own, released with the
-    renderer. ``engine``: the GPU state the passes read; ``kit``: its context, programs
+    renderers and capabilities, and released by whoever made it); None makes one, on
+    ``ctx`` (a ModernGL context: a window's) or, without it, on a headless EGL context of
+    its own, released with the renderer (to share one, make the Engine yourself). ``engine``: the GPU state the passes read; ``kit``: its context, programs
     and shared textures.
     """
 
     def __init__(self, size=(800, 600), ctx: moderngl.Context | None = None, engine: Engine | None = None):
-        fix_mmap_threshold()  # once per process: freed frames go back to the system (gl/heap.py)
         if engine is not None and ctx is not None and ctx is not engine.ctx:
             raise ParamError("Renderer: give a context or an engine (which has its own), not both")
         self._owns_engine = engine is None  # an engine it made is released with it
@@ -122,6 +121,9 @@ class Renderer:
         w, h = check_image_size(size)
         if self.size == (w, h):
             return
+        limit = self.max_image_side
+        if w > limit or h > limit:
+            raise GLError(f"{self.info['renderer']} draws images of at most {limit} pixels a side, not {w}x{h}")
         if self._targets is not None:
             self._targets.release()
         self._targets, self.size = None, None  # until the image's targets exist

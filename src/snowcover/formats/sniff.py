@@ -120,7 +120,7 @@ def _article(name: str) -> str:
     return "an" if name[:1].upper() in _AN_LETTERS else "a"
 
 
-def check_kind(p: Path, kind: str, readers: dict) -> None:
+def check_kind(p: Path, kind: str, readers) -> None:
     """A file whose content says it is another format than its extension (``kind``): say so.
 
     readers: the registered formats (formats.READERS, a registry.Registry), for their

@@ -24,7 +24,6 @@ through a hole of a bigger surface is counted from inside. It knows no GL. Witho
 from __future__ import annotations
 
 import functools
-import importlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -54,12 +53,14 @@ SEED = 0x5EE
 
 @functools.cache
 def available() -> bool:
-    """Whether Embree can be used (the truth extra installs embreex: extras.OPTIONAL); without
-    it, orient winds open pieces by their vote alone."""
+    """Whether Embree can be used (extras.OPTIONAL's "validate": the truth extra installs
+    embreex); without it, orient winds open pieces by their vote alone."""
+    from ..errors import MissingExtra
+    from ..extras import require
+
     try:
-        importlib.import_module("embreex")
-        importlib.import_module("trimesh.ray.ray_pyembree")
-    except ImportError:
+        require("validate")
+    except MissingExtra:
         return False
     return True
 

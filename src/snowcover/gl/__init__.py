@@ -1,1 +1,1 @@
-"""Everything that touches OpenGL lives under this package, passes/ and renderer.py."""
+"""Everything that touches OpenGL lives under this package, passes/, engine.py and renderer.py."""

@@ -44,7 +44,7 @@ def describe(ctx: moderngl.Context) -> dict:
 
 def max_image_side(ctx: moderngl.Context) -> int:
     """The largest image side ``ctx`` draws: its texture, renderbuffer and viewport limits,
-    and resolve.MAX_IMAGE_SIDE."""
+    and snow.derive.MAX_IMAGE_SIDE."""
     from ..snow.derive import MAX_IMAGE_SIDE
 
     info = ctx.info
@@ -123,7 +123,7 @@ class Released:
     """Stands in for the GL parts of a released renderer: any use is one GLError."""
 
     def __getattr__(self, name):
-        raise GLError("this Renderer was released (release() or close()); make a new Renderer")
+        raise GLError("this Renderer or Engine was released (release() or close()); make a new one")
 
     def __bool__(self) -> bool:
         return False

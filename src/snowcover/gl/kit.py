@@ -1,7 +1,7 @@
 """The kit every pass is handed: a context, its programs, the textures all passes share.
 
-Passes are functions of (kit, explicit inputs); none is handed a renderer. The renderer
-makes one kit for its context and releases it with it.
+Passes are functions of (kit, explicit inputs); none is handed a renderer or an engine.
+The engine (engine.py) makes one kit for its context and releases it with it.
 """
 
 from __future__ import annotations
@@ -74,7 +74,7 @@ class Kit:
 
     def _check(self) -> None:
         if self.released:
-            raise GLError("this Renderer was released (release() or close()); make a new Renderer")
+            raise GLError("this Renderer or Engine was released (release() or close()); make a new one")
 
     def make_current(self) -> None:
         """Make the context current (GLError once the kit is released)."""

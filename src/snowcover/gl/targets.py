@@ -26,12 +26,6 @@ class Targets:
     """
 
     def __init__(self, ctx: moderngl.Context, size, renderer_name: str):
-        """GLError for a side past what this GL draws (gl.context.max_image_side)."""
-        from .context import max_image_side
-
-        limit = max_image_side(ctx)
-        if max(size) > limit:
-            raise GLError(f"{renderer_name} draws images of at most {limit} pixels a side, not {size[0]}x{size[1]}")
         self.ctx, self.size, self._name = ctx, tuple(size), renderer_name
         self.textures: list = []
         self.gbuffer_textures: list = []

@@ -89,8 +89,7 @@ class Target:
 
         from ..extras import require
 
-        require("lidar")
-        from trimesh.ray.ray_pyembree import RayMeshIntersector
+        RayMeshIntersector = require("lidar").RayMeshIntersector
         meshes = list(meshes)
         if not sum(len(m.faces) for m in meshes):
             raise ParamError("the scene has no triangles for the LiDAR to see")

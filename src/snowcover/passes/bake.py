@@ -16,8 +16,8 @@ from dataclasses import replace
 import moderngl
 import numpy as np
 
-from ..errors import ParamError, SnowcoverWarning
-from ..extras import available, missing
+from ..errors import MissingExtra, ParamError, SnowcoverWarning
+from ..extras import missing, require
 from ..srgb import to_uint8
 from ..gl.meshes import GL_SRGB8_ALPHA8, srgb_texture
 from . import surface
@@ -47,9 +47,10 @@ def _layout(mesh):
     own = mesh.uvs is not None and np.all((mesh.uvs >= 0.0) & (mesh.uvs <= 1.0))
     if own and uv_area(mesh.uvs, mesh.faces) <= MAX_LAYOUT_AREA:
         return mesh.uvs.astype(np.float32), np.arange(len(mesh.positions)), mesh.faces.astype(np.int64)
-    if not available("atlas"):
+    try:
+        xatlas = require("atlas")
+    except MissingExtra:  # (said by the caller's warning)
         return None
-    import xatlas
 
     vmap, faces, uvs = xatlas.parametrize(mesh.positions, mesh.faces.astype(np.uint32))
     return uvs.astype(np.float32), vmap.astype(np.int64), faces.astype(np.int64)

@@ -21,7 +21,7 @@ def draw_deferred(kit, targets, gpu_scene, camera, params, inputs: surface.Surfa
     """Both passes into ``targets`` (gl.targets.Targets): the image target, or with
     ``plan.write_aovs`` the intermediates (plan: snow.plan.Plan, its shading deferred;
     its displacement moves the geometry pass's vertices). ``mark(name)`` is called after
-    each pass (the renderer's profile)."""
+    each pass (the renderer's clock, gl.kit.PassClock)."""
     ctx = kit.ctx
     write_aovs = plan.write_aovs
     image_geometry, coverage = targets.gbuffer()

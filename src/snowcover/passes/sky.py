@@ -38,7 +38,7 @@ class SkyMap:
         return raw.reshape(self.size, self.size)[::-1].copy()
 
     def data(self):
-        """The map and its projection for the CPU (vertex_snow.SkyData), read back once."""
+        """The map and its projection for the CPU (snow.skydata.SkyData), read back once."""
         from ..snow.skydata import SkyData
 
         if getattr(self, "_data", None) is None:

@@ -29,7 +29,7 @@ class SurfaceInputs:
     sky: object                 # passes.sky.SkyMap
     ring: np.ndarray            # (k, 2) int32 ring offsets, texels
     ring_packed: list           # textures of passes.sky.pack_ring, or []
-    noise: moderngl.Texture     # 3D RGBA8, repeat, linear
+    noise: moderngl.Texture     # 3D RGBA8, repeat, linear (None: the CPU reads the snow back)
     control: moderngl.Texture   # 2D R, [0, 1]
     has_control: bool           # False: ``control`` is the 1x1 white stand-in
     white: moderngl.Texture     # 1x1 white, for meshes without a texture

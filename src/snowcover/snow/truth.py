@@ -95,8 +95,7 @@ def _embree(parts):
 
     from ..extras import require
 
-    require("validate")
-    from trimesh.ray.ray_pyembree import RayMeshIntersector
+    RayMeshIntersector = require("validate").RayMeshIntersector
     return RayMeshIntersector(trimesh.util.concatenate([trimesh.Trimesh(p, f, process=False) for p, f in parts]))
 
 

@@ -312,7 +312,7 @@ class Snowfall:
         None) or with ``params``, which must equal them. The scene must have the meshes and
         geometry it was made on, and the timeline the same duration_h, rate_m_per_h,
         cover_h, step_h, moves, wind, snowfall, weather and melt (its camera may differ:
-        snowstate.TIMELINE_NOT_STATE). Any
+        state.TIMELINE_NOT_STATE). Any
         mismatch is an InputError naming the file and what differs. A state saved before
         these were kept (version 1) loads with a SnowcoverWarning: nothing can be checked,
         and its params are ``params`` or the defaults."""

@@ -14,7 +14,7 @@ does not: G_h, the weather's global radiation on level ground, is taken as all d
 1 mm w.e. is 1 kg/m², so a snow of density ρ (kg/m³) loses M / ρ metres of depth an hour.
 
 Each vertex keeps ``lost`` (depth taken away, world units as metres) and ``melted`` (mm
-w.e.), so its depth is D = r A − lost (snowfall.py), never below zero: a step melts at
+w.e.), so its depth is D = r A − lost (fall.py), never below zero: a step melts at
 most the snow there is. Where a vertex's room (its slope's holding depth, its support's
 width) is less than r A, the snow beyond it had slid off already and is counted lost when
 melt first acts there, so coverage follows the depth that lies: c = clamp(D / (r τ)).
@@ -179,6 +179,9 @@ class MeltState:
         ``engine``: engine.Engine),
         the meshes where ``pose`` puts them. depth: per mesh (n,) r A, the snow that fell
         (world units); limit: per mesh (n,) room for it, or None (unlimited)."""
+        from ..engine import as_engine
+
+        engine = as_engine(engine)
         transforms = pose.transforms if pose is not None else [None] * len(scene.meshes)
         if weather.sun_up:
             drawn = self._drawn_sun(weather.sun)

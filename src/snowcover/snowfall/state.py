@@ -1,6 +1,6 @@
 """What a saved snowfall state was made with, and the checks ``Snowfall.load`` makes of it.
 
-A state (snowfall.py) keeps its params, a fingerprint of each mesh's geometry and the
+A state (fall.py) keeps its params, a fingerprint of each mesh's geometry and the
 timeline's fields that shape the snow; loading it over anything else is an InputError
 naming the file and what differs. No GL here.
 """
