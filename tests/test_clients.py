@@ -247,6 +247,7 @@ def test_blender_imports_the_glb_with_names_material_snow_and_up(exports, tmp_pa
     assert layer and all(o["name"].endswith("_snow") and o["material"] for o in layer)
 
 
+@pytest.mark.gl
 def test_blender_imports_the_ply_upright_with_the_snow_as_a_uv_map(tmp_path):
     if not shutil.which("blender"):
         pytest.skip(NO_BLENDER)
