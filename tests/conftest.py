@@ -51,10 +51,14 @@ def gl_missing() -> str | None:
     return None
 
 
+@pytest.hookimpl(tryfirst=True)  # before -m selects by it
+def pytest_itemcollected(item):
+    if GL_FIXTURES & set(item.fixturenames):
+        item.add_marker(pytest.mark.gl)
+
+
+@pytest.hookimpl(trylast=True)  # after -m has deselected what it deselects
 def pytest_collection_modifyitems(config, items):
-    for item in items:
-        if GL_FIXTURES & set(item.fixturenames):
-            item.add_marker(pytest.mark.gl)
     drawing = [item for item in items if item.get_closest_marker("gl")]
     why = gl_missing() if drawing else None
     if why:
