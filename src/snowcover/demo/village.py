@@ -1,20 +1,16 @@
-"""Built-in scenes made in code: a small winter-ready village, and two test scenes.
-
-World y is up, units are metres, colours are linear RGBA. Boxy objects get flat
-(per-face) normals so hard edges stay hard; terrain, trunks and round things get
-smooth normals. Every random choice comes from a fixed seed, so each call returns
-an identical scene.
-"""
+"""The built-in village (``snowcover demo``): terrain, house, table, trees, fence, ramp,
+board, rock and ball. Every random choice comes from a fixed seed, so each call returns an
+identical scene; terrain, trunks and round things get smooth normals."""
 
 from __future__ import annotations
 
 import numpy as np
 import trimesh
 
-from .scene import Mesh, Scene
+from ..scene import Mesh, Scene
+from .parts import C, UP, _beam, _box, _flat, _grid, _move, _prism, _rot, _span_box
 
 SEED = 20040601                     #: numpy RNG seed for tree, rock and terrain tint
-UP = np.array([0.0, 1.0, 0.0])
 
 TERRAIN_SIZE_M = 24.0               #: square terrain edge length, centred on the origin
 TERRAIN_CELLS = 48                  #: grid cells per edge (0.5 m cells, 4608 triangles)
@@ -27,7 +23,7 @@ HOUSE_XZ = (-4.0, -4.0)             #: centre of the house footprint
 HOUSE_SIZE_M = (6.0, 3.0, 5.0)      #: walls: x length, wall height, z depth
 ROOF_PITCH_DEG = 37.0               #: slope of both roof slabs
 ROOF_EAVE_M = 0.5                   #: overhang past the walls on all sides
-ROOF_THICK_M = 0.15
+ROOF_THICK_M = 0.1                   #: roof slab thickness (0.1: the village was always drawn so)
 FLOOR_RISE_M = 0.6                  #: door sill above the ground, reached by the steps
 STEP_COUNT, STEP_RUN_M, STEP_WIDTH_M = 3, 0.3, 1.4
 DOOR_SIZE_M = (1.0, 2.0)            #: width, height; the door is on the +z wall
@@ -50,83 +46,6 @@ FENCE_POST_M, FENCE_SPACING_M, FENCE_HEIGHT_M = 0.1, 2.0, 1.1
 RAMP_XZ, RAMP_DEG = (-2.0, 5.0), 30.0
 BOARD_XZ, BOARD_DEG = (1.5, 6.0), 60.0
 ROCK_XZ, BALL_XZ = (8.5, 5.0), (2.0, 0.5)
-
-TABLE_HALF_SIZE_M = 1.0             #: table_scene: top is 2 x 2 m ...
-TABLE_THICK_M = 0.1                 #: ... 0.1 m thick ...
-TABLE_UNDERSIDE_M = 1.0             #: ... underside at y = 1.0, top at y = 1.1
-GROUND_SIZE_M, GROUND_CELLS = 10.0, 10  #: test ground: 10 x 10 m at y = 0, 1 m quads
-BOARD_SIZE_M, BOARD_THICK_M = 3.0, 0.05  #: slope_scene board: 3 x 3 m, 0.05 m thick ...
-BOARD_CENTER = (0.0, 2.0, 0.0)      #: ... centred here, tilted about the x axis
-
-# linear RGBA colours
-C = {k: np.array(v + (1.0,), np.float32) for k, v in dict(
-    grass=(0.10, 0.12, 0.04), soil=(0.14, 0.09, 0.04), wall=(0.66, 0.45, 0.23),
-    roof=(0.23, 0.05, 0.03), brick=(0.33, 0.10, 0.06), door=(0.10, 0.05, 0.025),
-    wood=(0.33, 0.19, 0.08), bark=(0.08, 0.055, 0.035), needles=(0.02, 0.08, 0.03),
-    stone=(0.28, 0.28, 0.26), rock=(0.18, 0.18, 0.17), ball=(0.55, 0.12, 0.10)).items()}
-
-
-def _rot(axis, deg: float) -> np.ndarray:
-    """4x4 rotation by deg degrees about axis (right-handed)."""
-    return trimesh.transformations.rotation_matrix(np.radians(deg), axis)
-
-
-def _move(xyz) -> np.ndarray:
-    """4x4 translation."""
-    return trimesh.transformations.translation_matrix(xyz)
-
-
-def _flat(tm: trimesh.Trimesh, color, name: str) -> Mesh:
-    """Mesh with split vertices and per-face normals (hard edges)."""
-    tri = tm.triangles.reshape(-1, 3)
-    normals = np.repeat(tm.face_normals, 3, axis=0)
-    return Mesh(tri, np.arange(len(tri)).reshape(-1, 3), normals, color, name=name)
-
-
-def _box(extents, transform=None) -> trimesh.Trimesh:
-    return trimesh.creation.box(extents=extents, transform=transform)
-
-
-def _span_box(lo, hi) -> trimesh.Trimesh:
-    """Axis-aligned box between corners lo and hi."""
-    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
-    return _box(hi - lo, _move((lo + hi) / 2))
-
-
-def _beam(p0, p1, width: float, height: float) -> trimesh.Trimesh:
-    """Box from p0 to p1 with a width x height cross-section, kept upright."""
-    p0, p1 = np.asarray(p0, float), np.asarray(p1, float)
-    ex = (p1 - p0) / np.linalg.norm(p1 - p0)
-    ez = np.cross(ex, UP)
-    ez /= np.linalg.norm(ez)
-    m = np.eye(4)
-    m[:3, :3] = np.column_stack([ex, np.cross(ez, ex), ez])
-    m[:3, 3] = (p0 + p1) / 2
-    return _box((np.linalg.norm(p1 - p0), height, width), m)
-
-
-def _prism(profile, depth: float, transform) -> trimesh.Trimesh:
-    """Convex CCW polygon in the xy plane extruded along z over +-depth/2."""
-    p = np.asarray(profile, float)
-    k = len(p)
-    v = np.vstack([np.c_[p, np.full(k, -depth / 2)], np.c_[p, np.full(k, depth / 2)]])
-    i = np.arange(k)
-    j = (i + 1) % k
-    sides = np.vstack([np.c_[i, j, j + k], np.c_[i, j + k, i + k]])
-    fan = np.arange(1, k - 1)
-    caps = np.vstack([np.c_[np.full(k - 2, k), fan + k, fan + k + 1], np.c_[np.zeros(k - 2), fan + 1, fan]])
-    return trimesh.Trimesh(v, np.vstack([sides, caps]).astype(int), process=False).apply_transform(transform)
-
-
-def _grid(size: float, cells: int, height) -> tuple[np.ndarray, np.ndarray]:
-    """Square heightfield grid centred on the origin; faces wound so normals point up."""
-    t = np.linspace(-size / 2, size / 2, cells + 1)
-    x, z = np.meshgrid(t, t, indexing="ij")          # vertex (i, j) = x[i], z[j]
-    pos = np.stack([x, height(x, z), z], axis=-1).reshape(-1, 3)
-    v00 = (np.arange(cells)[:, None] * (cells + 1) + np.arange(cells)[None, :]).ravel()
-    v10, v01, v11 = v00 + cells + 1, v00 + 1, v00 + cells + 2
-    faces = np.vstack([np.c_[v00, v11, v10], np.c_[v00, v01, v11]])
-    return pos, faces
 
 
 def _hills(x, z):
@@ -322,77 +241,3 @@ def demo_scene() -> Scene:
     rng = np.random.default_rng(SEED)
     meshes = [_terrain(rng), *_house(), _table(), *_trees(rng), *_props(rng)]
     return Scene(meshes, source="<demo>")
-
-
-def _test_ground() -> Mesh:
-    """GROUND_SIZE_M square at y = 0 in GROUND_CELLS^2 quads, normals straight up."""
-    pos, faces = _grid(GROUND_SIZE_M, GROUND_CELLS, lambda x, z: np.zeros_like(x))
-    return Mesh(pos, faces, np.tile(UP, (len(pos), 1)), C["grass"], name="ground")
-
-
-def table_scene() -> Scene:
-    """Flat ground plus a floating table top, for tests.
-
-    Ground: 10 x 10 m (GROUND_SIZE_M) at y = 0, 1 m quads (GROUND_CELLS = 10), normals +y.
-    Table top: closed box 2 x 2 m (TABLE_HALF_SIZE_M = 1.0, so x and z in [-1, 1]),
-    TABLE_THICK_M = 0.1 thick, underside at y = TABLE_UNDERSIDE_M = 1.0, top at y = 1.1,
-    centred on the origin; no legs, so the ground under it is a clean shadow.
-    """
-    s = TABLE_HALF_SIZE_M
-    top = _span_box((-s, TABLE_UNDERSIDE_M, -s), (s, TABLE_UNDERSIDE_M + TABLE_THICK_M, s))
-    return Scene([_test_ground(), _flat(top, C["wood"], "table_top")], source="<table>")
-
-
-def slope_scene(angle_deg: float) -> Scene:
-    """Flat ground plus one tilted board, for tests.
-
-    Ground: as in :func:`table_scene` (10 x 10 m at y = 0, 1 m quads, normals +y).
-    Board: closed box BOARD_SIZE_M = 3.0 m square, BOARD_THICK_M = 0.05 m thick, centred at
-    BOARD_CENTER = (0, 2, 0), rotated by angle_deg about the +x axis (right-handed), so
-    its upper face normal is (0, cos(angle), sin(angle)).
-    """
-    m = _move(BOARD_CENTER) @ _rot((1, 0, 0), angle_deg)
-    board = _box((BOARD_SIZE_M, BOARD_THICK_M, BOARD_SIZE_M), m)
-    return Scene([_test_ground(), _flat(board, C["wood"], "board")], source=f"<slope {angle_deg:g}>")
-
-
-#: Blocker scenes (``blocker_scene``): a roof ROOF_SIZE_M square and ROOF_THICK_M thick.
-ROOF_SIZE_M, ROOF_THICK_M = 3.0, 0.1
-
-
-def blocker_scene(height_m: float) -> Scene:
-    """Flat ground plus one floating roof, for measuring rims against their blocker.
-
-    Ground: as in :func:`table_scene`, split into 0.1 m cells. Roof: closed box
-    ROOF_SIZE_M square, ROOF_THICK_M thick, its underside ``height_m`` above the ground,
-    centred on the origin."""
-    from .geometry.refine import subdivide
-
-    s = ROOF_SIZE_M / 2.0
-    roof = _span_box((-s, height_m, -s), (s, height_m + ROOF_THICK_M, s))
-    ground = subdivide(Scene([_test_ground()]), 0.1).meshes[0]
-    return Scene([ground, _flat(roof, C["wood"], "roof")], source=f"<blocker {height_m:g} m>")
-
-
-
-#: arcade_scene: a courtyard floor ARCADE_SIZE_M square in ARCADE_CELLS² quads; a gallery
-#: GALLERY_DEPTH_M deep, its slab (and back wall) GALLERY_SLAB_M thick, on columns COLUMN_M
-#: square every COLUMN_BAY_M.
-ARCADE_SIZE_M, ARCADE_CELLS, GALLERY_DEPTH_M, GALLERY_SLAB_M, COLUMN_M, COLUMN_BAY_M = 16.0, 64, 4.0, 0.3, 0.4, 4.0
-
-
-def arcade_scene(height_m: float = 4.0, storey_m: float = 4.0) -> Scene:
-    """A courtyard with one gallery, for measuring shelter seen from inside it.
-
-    Floor: ARCADE_SIZE_M square at y = 0 (x, z in [-8, 8]), normals +y. Gallery along its
-    -z edge (z in [-8, -4]): a ceiling ``height_m`` up under a slab and a building
-    ``storey_m`` tall (0: the bare slab), a back wall at z = -8, columns along z = -4."""
-    e = ARCADE_SIZE_M / 2.0
-    pos, faces = _grid(ARCADE_SIZE_M, ARCADE_CELLS, lambda x, z: np.zeros_like(x))
-    floor = Mesh(pos, faces, np.tile(UP, (len(pos), 1)), C["stone"], name="floor")
-    front, top = -e + GALLERY_DEPTH_M, height_m + GALLERY_SLAB_M + storey_m
-    parts = [_span_box((-e, height_m, -e), (e, top, front)), _span_box((-e, 0.0, -e - GALLERY_SLAB_M), (e, top, -e))]
-    parts += [_span_box((x - COLUMN_M / 2, 0.0, front - COLUMN_M), (x + COLUMN_M / 2, height_m, front))
-              for x in np.arange(-e + COLUMN_BAY_M / 2, e, COLUMN_BAY_M)]
-    gallery = _flat(trimesh.util.concatenate(parts), C["wall"], "gallery")
-    return Scene([floor, gallery], source=f"<arcade {height_m:g} m, storey {storey_m:g} m>")
