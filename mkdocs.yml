@@ -15,6 +15,7 @@ theme:
 nav:
   - Getting started: index.md
   - Input files: input-files.md
+  - Coarse meshes: coarse-meshes.md
   - Photographs and captures: photographs.md
   - Snow in time: time.md
   - Snow that melts: melt.md

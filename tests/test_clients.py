@@ -172,7 +172,8 @@ def test_the_snow_layers_corners_face_their_faces(r, tmp_path):
     branch.apply_translation([0.0, 0.5, 0.0])
     scene = subdivide(Scene([Mesh(branch.vertices, branch.faces, name="branch")]), 0.05)
     params = SnowParams(thickness=0.2, support="paper", slide="paper", map_size=1024)
-    raw = snow_layer(scene.meshes[0], r.engine.vertex_snow(scene, params)[0], 0.2, params.snow_color, "branch_snow")
+    raw = snow_layer(r.engine.snow_surface(scene, params).meshes[0], r.engine.vertex_snow(scene, params)[0], 0.2,
+                     params.snow_color, "branch_snow")
     p, f = raw.positions.astype(np.float64), raw.faces
     fn = np.cross(p[f[:, 1]] - p[f[:, 0]], p[f[:, 2]] - p[f[:, 0]])
     smooth = vertex_normals(raw.positions, raw.faces.astype(np.uint32))

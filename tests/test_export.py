@@ -22,19 +22,28 @@ SnowParams = paper_thickness
 
 
 # --- the snowy mesh in each format ---------------------------------------------------------------
+def _written(engine, scene, params):
+    """The meshes an export of ``scene`` writes (snowy_meshes, each corner facing its face)."""
+    from snowcover.export import face_facing_normals, snowy_meshes
+
+    return [face_facing_normals(m) for m in snowy_meshes(engine, scene, params)]
+
+
 @pytest.mark.parametrize("ext", ["glb", "ply"])
 def test_export_round_trips_with_the_snow_attribute(renderer, fine_tables, tmp_path, ext):
     path = tmp_path / f"snowy.{ext}"
     export(renderer, fine_tables, path, SnowParams(thickness=THICK))
     loaded = trimesh.load(path, process=False, force="mesh")
-    assert len(loaded.vertices) == fine_tables.vertex_count
+    made = _written(renderer, fine_tables, SnowParams(thickness=THICK))
+    count = sum(len(m.positions) for m in made)  # (the surface's vertices, and the skirts' own)
+    assert len(loaded.vertices) == count >= fine_tables.vertex_count
     assert np.all(np.isfinite(loaded.vertices))
     if ext == "glb":
         snow = loaded.vertex_attributes["_snow"]
     else:
         snow = loaded.metadata["_ply_raw"]["vertex"]["data"]["snow"]
     snow = np.asarray(snow).ravel()
-    assert len(snow) == fine_tables.vertex_count and 0.0 <= snow.min() and snow.max() <= 1.0
+    assert len(snow) == count and 0.0 <= snow.min() and snow.max() <= 1.0
     assert snow.max() > 0.9 and snow.min() == 0.0
     # snowy vertices are white-ish, bare ones keep the ground's colour
     if ext == "glb":  # each mesh its material and COLOR_0, so read them mesh by mesh
@@ -56,14 +65,17 @@ def test_exported_colours_come_back_as_they_went_in(renderer, fine_tables, tmp_p
     path = tmp_path / f"c.{ext}"
     export(renderer, fine_tables, path, SnowParams(thickness=THICK))
     back = load(path)
-    vs = renderer.engine.vertex_snow(fine_tables, SnowParams(thickness=THICK))
+    made = _written(renderer, fine_tables, SnowParams(thickness=THICK))
+    surface = renderer.engine.snow_surface(fine_tables, SnowParams(thickness=THICK))
     if ext == "glb":  # one mesh per input mesh, by name
         by_name = {m.name: m for m in back.meshes}
-        colours = np.concatenate([by_name[m.name].colors for m in fine_tables.meshes])
+        colours = np.concatenate([by_name[m.name].colors[:len(s.positions)] for m, s in zip(made, surface.meshes)])
     else:
         colours = np.concatenate([m.colors for m in back.meshes])
-    snow = np.concatenate([v.snow for v in vs])
-    want = np.concatenate([m.colors for m in fine_tables.meshes])
+        colours = np.concatenate([c[:len(s.positions)] for c, s in zip(
+            np.split(colours, np.cumsum([len(m.positions) for m in made])[:-1]), surface.meshes)])
+    snow = np.concatenate([m.snow[:len(s.positions)] for m, s in zip(made, surface.meshes)])
+    want = np.concatenate([m.colors for m in surface.meshes])
     bare = snow == 0.0
     assert bare.sum() > 50
     np.testing.assert_allclose(colours[bare, :3], want[bare, :3], atol=0.012)
@@ -73,12 +85,14 @@ def test_export_obj_writes_colours(renderer, fine_tables, tmp_path):
     path = tmp_path / "snowy.obj"
     export(renderer, fine_tables, path, SnowParams(thickness=THICK))
     loaded = trimesh.load(path, process=False, force="mesh")
-    assert np.all(np.isfinite(loaded.vertices)) and len(loaded.faces) == fine_tables.triangle_count
+    made = _written(renderer, fine_tables, SnowParams(thickness=THICK))
+    assert np.all(np.isfinite(loaded.vertices)) and len(loaded.faces) == sum(len(m.faces) for m in made)
+    assert len(loaded.faces) > fine_tables.triangle_count  # (the table top's skirts close its step)
     # the colours are in the file (OBJ's "v x y z r g b"), snowy white and bare ground green
     rows = [line.split() for line in path.read_text().splitlines() if line.startswith("v ")]
     assert len(rows) == len(loaded.vertices) and all(len(r) == 7 for r in rows)
     rgb = np.array([[float(c) for c in r[4:7]] for r in rows])
-    snow = np.concatenate([v.snow for v in renderer.engine.vertex_snow(fine_tables, SnowParams(thickness=THICK))])
+    snow = np.concatenate([m.snow for m in made])
     assert rgb[snow > 0.99].min() > 0.8
     assert rgb[snow == 0.0, 1].mean() > rgb[snow == 0.0, 2].mean() + 0.1  # green ground
 
@@ -164,15 +178,18 @@ def test_export_keeps_a_z_up_file_z_up(tmp_path, capsys):
     assert ext[2] > 3.0 and ext[1] < 2.5  # z is still the tall axis (plus the snow on top)
     # and +z is still up: the snow lies on the top face, whose corners alone moved, upwards
     # (the file has no normals, so the box is flat-shaded: each corner is split three ways,
-    # and the copies of a corner move together)
-    out_v = np.asarray(back.vertices)
+    # and each side's copy moves by its own snow: the top's alone, a skirt closing the step)
+    out_v = np.asarray(back.vertices)[:24]  # (the box's copies; the skirts' corners follow them)
     source = np.argmin(np.linalg.norm(out_v[:, None, :2] - np.asarray(box.vertices)[None, :, :2], axis=-1)
                        + 10 * np.abs(out_v[:, None, 2:] - np.asarray(box.vertices)[None, :, 2:])[..., 0], axis=1)
     moved = out_v - np.asarray(box.vertices)[source]
     top = np.asarray(box.vertices)[source, 2] > 1.4
-    assert top.sum() == 12 and np.all(moved[top, 2] > 1e-3)
-    np.testing.assert_allclose(moved[top, :2], 0.0, atol=1e-6)  # straight up: the top is flat
-    np.testing.assert_allclose(moved[~top], 0.0, atol=1e-6)
+    lifted = top & (moved[:, 2] > 1e-3)
+    assert top.sum() == 12 and lifted.sum() == 4  # the top face's copies of its corners
+    np.testing.assert_allclose(moved[lifted, :2], 0.0, atol=1e-6)  # straight up: the top is flat
+    np.testing.assert_allclose(moved[~lifted], 0.0, atol=1e-6)
+    assert len(back.faces) > 12  # and the step they rose by is closed by the skirts along the rim
+    assert trimesh.Trimesh(back.vertices, back.faces).is_watertight  # (merged by position)
 
 
 @pytest.mark.gl
@@ -195,7 +212,7 @@ def test_snow_only_is_a_closed_solid(renderer, make):
     params = SnowParams(thickness=THICK)
     snow = renderer.engine.vertex_snow(scene, params)
     solids = 0
-    for m, vs in zip(scene.meshes, snow):
+    for m, vs in zip(renderer.engine.snow_surface(scene, params).meshes, snow):
         layer = snow_layer(m, vs, THICK, params.snow_color, m.name)
         if layer is None:
             continue

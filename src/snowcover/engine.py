@@ -5,7 +5,10 @@ programs and shared textures every pass is handed, gl/kit.py), and what the pass
 besides the camera, each a cached resource whose key follows from what it reads
 (gl/resources.py): the scene on the GPU, the occlusion map and a melt's sun map, the §6
 packed ring, the noise volume, the §4.3 cube map, the control map's texture, method 1's
-per-vertex snow and each vertex's sun.
+per-vertex snow and each vertex's sun. The maps are drawn from the scene as given; the
+per-vertex snow, and the surface a draw shows, are made on the scene's snow surface
+(``snow_surface``: the meshes split at their creases for the snow's terms), whose vertices
+every per-vertex result follows.
 
 Capabilities take it first, as nvdiffrast's ops take their context:
 ``Snowfall.step(engine, dt)``, ``MeltState.step(engine, ...)``, ``export(engine, scene,
@@ -40,6 +43,7 @@ from .snow.derive import derive
 from .snow.noise import noise_volume
 from .snow.plan import Plan, check_instant, plan as draw_plan
 from .snow.vertex import depth_limits, from_values, limited, sun_visibility, vertex_snow
+from .geometry.creases import snow_surface
 
 #: What an engine holds on the GPU, released in this order by release().
 GL_PARTS = ("cache", "kit")
@@ -156,6 +160,27 @@ class Engine:
         gpu.set_pose(None if pose is None else pose.transforms)
         return gpu
 
+    def snow_surface(self, scene, params):
+        """The scene the snow is made on (geometry.creases.snow_surface: its meshes split at
+        ``params.crease_deg``; the scene itself where none splits). Per-vertex snow, a
+        snowfall's state and every product made per vertex follow its vertices."""
+        return self.cache.get("surface", lambda old: snow_surface(scene, params.crease_deg), params,
+                              scene=id(scene))
+
+    def _surface_gpu(self, surface, scene, pose) -> GpuScene:
+        """``surface`` (snow_surface's of ``scene``) on the GPU, posed: the scene's own upload
+        where it is the scene, else one of its own."""
+        if surface is scene:
+            return self.gpu_scene(scene, pose)
+
+        def make(old):
+            release_value(old)
+            return GpuScene(self.kit.ctx, surface)
+
+        gpu = self.cache.get("surface_scene", make)
+        gpu.set_pose(None if pose is None else pose.transforms)
+        return gpu
+
     @current
     def control_texture(self, control) -> moderngl.Texture:
         """The control map's texture (the kit's white texel without one), checked first."""
@@ -194,12 +219,13 @@ class Engine:
         ``params.vertex_snow`` says (passes.sun, snow.vertex.sun_visibility)."""
         lit = params.replace(direction=tuple(-float(c) for c in sun))
         sky = self._map("sun", scene, lit, pose)
-        models = [None] * len(scene.meshes) if pose is None else pose.transforms
+        surface = self.snow_surface(scene, params)
+        models = [None] * len(surface.meshes) if pose is None else pose.transforms
 
         def make(old):
             if params.vertex_snow == "gpu":
-                return gpu_sun_visibility(self.kit, self.gpu_scene(scene, pose), sky, lit)
-            return [sun_visibility(m, sky.data(), lit, model) for m, model in zip(scene.meshes, models)]
+                return gpu_sun_visibility(self.kit, self._surface_gpu(surface, scene, pose), sky, lit)
+            return [sun_visibility(m, sky.data(), lit, model) for m, model in zip(surface.meshes, models)]
 
         return self.cache.get("sun_vertex", make, lit, pose=None if pose is None else pose.key)
 
@@ -280,11 +306,12 @@ class Engine:
         snow's offsets on the GPU; for a snowfall's ``instant`` (snowfall.Instant), its pose
         and direction, and the snow that lies uploaded over this moment's per-vertex snow."""
         pose = None if instant is None else instant.pose
-        if instant is not None:
+        if instant is not None:  # its direction, and the surface its snow is per vertex of
             check_instant(params, True)
-            params = params.replace(direction=instant.direction)
+            params = params.replace(direction=instant.direction, crease_deg=instant.crease_deg)
         inputs = self.surface_inputs(scene, params, control, pose)
-        gpu = self.gpu_scene(scene, pose)
+        surface = self.snow_surface(scene, params)
+        gpu = self._surface_gpu(surface, scene, pose)  # what is drawn: the snow's surface
         lies = None  # a snowfall's snow that lies, over this moment's per-vertex snow
         if instant is not None and snow:
             lies = lying(instant, self._snow(scene, params, control, pose, inputs))
@@ -293,7 +320,7 @@ class Engine:
         if plan.method == "method1" and lies is None:
             self._snow(scene, params, control, pose, inputs)  # (its offsets on the GPU)
         if lies is not None:
-            deepest = upload_instant(gpu, scene, lies, plan.method == "method1")
+            deepest = upload_instant(gpu, surface, lies, plan.method == "method1")
             self._offsets = instant  # the GPU's offsets are the instant's now
             inputs = replace(inputs, thickness=deepest, cover_scale=instant.open_hours / instant.cover_h,
                              cover_h=instant.cover_h)
@@ -310,6 +337,7 @@ class Engine:
 
     def _snow(self, scene, params, control, pose, inputs) -> list:
         """``vertex_snow`` from a draw's surface inputs (its Derived made once)."""
+        surface = self.snow_surface(scene, params)  # (made before the key that follows it is taken)
         ring = inputs.ring.tobytes()
         key = self.cache.key("vertex_snow", params, offsets=ring, limits=inputs.derived.limit_depth)
 
@@ -319,12 +347,15 @@ class Engine:
         snow = self.cache.get("vertex_snow", make, params, offsets=ring, limits=inputs.derived.limit_depth)
         held = self.cache.generation["vertex_snow"]
         if self._offsets != held:  # (a snowfall's instant may have put its own there)
-            self.gpu_scene(scene, pose).write_offsets([v.offset for v in snow])
+            self._surface_gpu(surface, scene, pose).write_offsets([v.offset for v in snow])
             self._offsets = held
         return snow
 
     def _vertex_snow(self, scene, params, control, pose, inputs, key, old) -> list:
         d, sky = inputs.derived, inputs.sky
+        surface = self.snow_surface(scene, params)
+        gpu = self._surface_gpu(surface, scene, pose)
+        scene = surface  # (from here on: the meshes the snow is made on)
         models = [None] * len(scene.meshes) if pose is None else pose.transforms
         widths = [None] * len(scene.meshes)
         measured = False  # whether the GPU measured the support widths
@@ -333,7 +364,7 @@ class Engine:
             measured = d.limited and params.support == "width"
             subsets = self._redo.subsets(scene, pose, sky, inputs.ring, key, old, measured,
                                          self._redraw["sky"].drawn)
-            values = gpu_vertex_snow(self.kit, self.gpu_scene(scene, pose), params, inputs, support=measured,
+            values = gpu_vertex_snow(self.kit, gpu, params, inputs, support=measured,
                                      subsets=subsets)
             kept = self._redo.merge(key, subsets, values)  # the rest as they were, bit for bit
             # (offsets welded once: by ``limited`` below where the depth is limited)

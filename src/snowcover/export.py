@@ -28,6 +28,9 @@ MESH_EXTENSIONS = formats.WRITABLE
 #: share one exported normal (split only for UVs or colours, they shade smoothly across
 #: the seam); vertices split for a hard edge keep it.
 NORMAL_GROUP_STEPS = 256
+#: A skirt (the step between a crease's sides, geometry/creases.py) is written where its
+#: area is more than this share of the square of the mesh's size (the rest have no area).
+SKIRT_MIN_AREA_SHARE = 1e-12
 #: A face belongs to the snow layer of ``--snow-only`` when f_p exceeds this at all three
 #: corners (the layer then has a positive thickness everywhere, also at its rim).
 SNOW_LAYER_MIN = 0.02
@@ -60,6 +63,7 @@ class SnowyMesh:
                                         # over ``uvs`` (the colour stays in the vertex colours)
     depth: np.ndarray | None = None     # (n,) float32: snow depth at each vertex, world units (how far
                                         # it moved: thickness x |offset|, an instant's depth); None: unknown
+    skirts: int = 0                     # how many of ``faces`` (the last) close the snow's steps at creases
 
 
 def displaced_normals(mesh, positions: np.ndarray) -> np.ndarray:
@@ -114,23 +118,24 @@ def _albedo(mesh) -> np.ndarray:
     return rgb
 
 
-def instant_snow(scene, params, instant, limits=None) -> list:
-    """A snowfall's moment as per-vertex snow: VertexSnow per mesh whose ``snow`` is the
+def instant_snow(surface, params, instant, limits=None) -> list:
+    """A snowfall's moment as per-vertex snow of the meshes of ``surface`` (the snow surface
+    its arrays are per vertex of): VertexSnow per mesh whose ``snow`` is the
     coverage clamp(A / τ, 0, 1) and ``offset`` the depth r A along the welded normals
     (world units, so the thickness is 1), no deeper than ``limits`` (per mesh, or None;
     by default the room each vertex had while the snow fell, ``instant.depth_limit``)."""
-    from .snow.vertex import VertexSnow, weld_offsets
+    from .snow.vertex import VertexSnow, mesh_offsets
 
     if limits is None:
         limits = instant.depth_limit
     out = []
-    for k, (m, a) in enumerate(zip(scene.meshes, instant.exposure_time)):
+    for k, (m, a) in enumerate(zip(surface.meshes, instant.exposure_time)):
         a = np.asarray(a, dtype=np.float64)
         cover = np.clip(a / instant.cover_h, 0.0, 1.0).astype(np.float32)
         depth = instant.rate_m_per_h * a if params.displacement != "off" else np.zeros_like(a)
         if limits is not None and limits[k] is not None:
             depth = np.minimum(depth, limits[k])
-        offset = weld_offsets(m.positions, m.normals.astype(np.float64), depth)
+        offset = mesh_offsets(m, depth)
         out.append(VertexSnow(cover, cover, cover, offset))
     return out
 
@@ -151,16 +156,19 @@ def snowy_meshes(engine, scene, params, control=None, instant=None) -> list[Snow
     from .engine import as_engine
 
     engine = as_engine(engine)
+    if instant is not None:  # (the surface its snow is per vertex of)
+        params = params.replace(crease_deg=instant.crease_deg)
+    surface = engine.snow_surface(scene, params)
     if instant is None:
         snow, thickness = engine.vertex_snow(scene, params, control), derive.thickness(scene, params)
         models = [None] * len(scene.meshes)
     else:
         now = engine.vertex_snow(scene, params.replace(direction=instant.direction), control, pose=instant.pose)
         recorded = instant.depth_limit or [None] * len(now)
-        snow = instant_snow(scene, params, instant, [v.limit if k is None else k for v, k in zip(now, recorded)])
+        snow = instant_snow(surface, params, instant, [v.limit if k is None else k for v, k in zip(now, recorded)])
         thickness, models = 1.0, instant.pose.transforms
     out = []
-    for mesh, vs, model in zip(scene.meshes, snow, models):
+    for mesh, vs, model in zip(surface.meshes, snow, models):
         colour = (1.0 - vs.snow[:, None]) * _albedo(mesh) + vs.snow[:, None] * np.asarray(params.snow_color)
         rgba = np.concatenate([colour, mesh.colors[:, 3:4]], axis=1)
         moved = mesh.positions + thickness * vs.offset
@@ -168,10 +176,23 @@ def snowy_meshes(engine, scene, params, control=None, instant=None) -> list[Snow
         moved, normals = _pose(mesh, moved, normals, model)
         uvs, cutout, cutoff = _cutout(mesh)
         depth = (thickness * np.linalg.norm(vs.offset, axis=1)).astype(np.float32)
-        out.append(SnowyMesh(moved, mesh.faces.astype(np.int64), vs.snow, rgba, mesh.name,
-                             mesh.double_sided, normals, uvs=uvs, alpha_cutoff=cutoff, cutout=cutout,
-                             depth=depth))
+        faces = with_skirts(mesh, moved)
+        out.append(SnowyMesh(moved, faces, vs.snow, rgba, mesh.name, mesh.double_sided, normals, uvs=uvs,
+                             alpha_cutoff=cutoff, cutout=cutout, depth=depth, skirts=len(faces) - len(mesh.faces)))
     return out
+
+
+def with_skirts(mesh, moved: np.ndarray) -> np.ndarray:
+    """(m', 3) int64: ``mesh``'s faces and, where the snow has opened a step between the
+    sides of a crease (``moved``: its displaced positions), the skirts that close it
+    (Mesh.skirts: those of no area left out)."""
+    faces = mesh.faces.astype(np.int64)
+    if mesh.skirts is None or not len(mesh.skirts):
+        return faces
+    s = mesh.skirts.astype(np.int64)
+    p = moved.astype(np.float64)
+    area = np.linalg.norm(np.cross(p[s[:, 1]] - p[s[:, 0]], p[s[:, 2]] - p[s[:, 0]]), axis=1)
+    return np.concatenate([faces, s[area > SKIRT_MIN_AREA_SHARE * max(float(np.ptp(p, axis=0).max()), 1e-30) ** 2]])
 
 
 def _cutout(mesh):
@@ -185,31 +206,54 @@ def snow_layer(mesh, vs, thickness: float, snow_color, name: str) -> SnowyMesh |
     """The snow alone as a closed solid: the displaced snowy faces on top, the surface
     under them (reversed) below, and the two stitched along the layer's rim.
 
-    Vertices at one position are welded first, so the solid is watertight wherever the
-    snowy part of the surface is edge-manifold."""
-    first, inverse = weld(mesh.positions)
-    positions = mesh.positions[first]
-    faces = inverse[mesh.faces.astype(np.int64)]
-    n = len(positions)
-    fp = np.zeros(n, np.float32)
-    np.maximum.at(fp, inverse, vs.snow)
-    offset = np.zeros((n, 3), np.float32)
-    offset[inverse] = vs.offset  # welded vertices share one offset
-    keep = np.all(fp[faces] > SNOW_LAYER_MIN, axis=1)
-    keep &= (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 2] != faces[:, 0])
-    top, rim = _layer_faces(faces[keep], n)
-    if top is None:
+    The top has a vertex for each point the snow puts a position's copies at (each side of a
+    crease at its own depth: Mesh.snow_weld_group), and where two snowy sides meet at
+    different depths, the skirt between them (geometry.creases); the bottom has one vertex
+    a position.
+    So the solid is watertight wherever the snowy part of the surface is edge-manifold, and
+    a crease between a snowy side and a bare one is the layer's rim."""
+    from .geometry.creases import corner_caps, oriented_skirts
+
+    f = mesh.faces.astype(np.int64)
+    _, p_first, p_of = np.unique(mesh.weld_group, return_index=True, return_inverse=True)
+    p_of = p_of.ravel()
+    # the top: one vertex where the snow puts one point (a side's copies share one offset;
+    # two sides lifted alike are one surface there)
+    key = np.concatenate([p_of[:, None].astype(np.float64), vs.offset.astype(np.float64)], axis=1)
+    _, s_first, s_of = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    s_of = s_of.ravel()
+    ns, nb = len(s_first), len(p_first)
+    fp = np.zeros(ns, np.float32)
+    np.maximum.at(fp, s_of, vs.snow)
+    offset = vs.offset[s_first]
+    top_f, bottom_f = s_of[f], p_of[f]
+    keep = np.all(fp[top_f] > SNOW_LAYER_MIN, axis=1)
+    keep &= (bottom_f[:, 0] != bottom_f[:, 1]) & (bottom_f[:, 1] != bottom_f[:, 2]) & (bottom_f[:, 2] != bottom_f[:, 0])
+    kept = _layer_faces(bottom_f, keep, nb)
+    if kept is None:
         return None
-    a, b = rim[:, 0], rim[:, 1]
-    sides = np.concatenate([np.stack([b, a, a + n], 1), np.stack([b, a + n, b + n], 1)])
-    all_faces = np.concatenate([top, top[:, ::-1] + n, sides])
-    verts = np.concatenate([positions + thickness * offset, positions]).astype(np.float32)
+    top, bottom = top_f[kept], bottom_f[kept]
+    # the rim: edges one kept face has, by position; oriented as in their face
+    ea = np.concatenate([bottom[:, 0], bottom[:, 1], bottom[:, 2]])
+    eb = np.concatenate([bottom[:, 1], bottom[:, 2], bottom[:, 0]])
+    ta = np.concatenate([top[:, 0], top[:, 1], top[:, 2]])
+    tb = np.concatenate([top[:, 1], top[:, 2], top[:, 0]])
+    _, edge_of, uses = np.unique(np.minimum(ea, eb) * nb + np.maximum(ea, eb), return_inverse=True, return_counts=True)
+    rim = uses[edge_of.ravel()] == 1
+    a, b, pa, pb = ta[rim], tb[rim], ea[rim] + ns, eb[rim] + ns
+    walls = np.concatenate([np.stack([b, a, pa], 1), np.stack([b, pa, pb], 1)])
+    skirts = oriented_skirts(top, bottom, caps=False)  # between snowy sides of a crease, in the top's vertices
+    position_of = np.concatenate([p_of[s_first], np.arange(nb)])  # (the top's copies, the bottom's)
+    caps = corner_caps(np.concatenate([walls, skirts]), position_of)  # where walls and skirts meet
+    all_faces = np.concatenate([top, bottom[:, ::-1] + ns, walls, skirts, caps])
+    positions = mesh.positions.astype(np.float64)
+    verts = np.concatenate([positions[s_first] + thickness * offset, positions[p_first]]).astype(np.float32)
     used, remap = np.unique(all_faces, return_inverse=True)
-    snow = np.concatenate([fp, np.zeros(n, np.float32)])[used]
+    snow = np.concatenate([fp, np.zeros(nb, np.float32)])[used]
     colour = np.concatenate([np.tile(np.float32(snow_color), (len(used), 1)), np.ones((len(used), 1))], axis=1)
     uvs, cutout, cutoff = _cutout(mesh)  # a leaf card's layer keeps the card's outline
     if uvs is not None:
-        uvs = np.concatenate([uvs[first], uvs[first]])[used]
+        uvs = np.concatenate([uvs[s_first], uvs[p_first]])[used]
     return SnowyMesh(verts[used], remap.reshape(-1, 3), snow, colour, name, layer=True,
                      snow_color=tuple(float(c) for c in snow_color), uvs=uvs, alpha_cutoff=cutoff,
                      cutout=cutout)
@@ -231,27 +275,29 @@ def open_edges(faces: np.ndarray) -> int:
 MAX_RIM_TRIMS = 32
 
 
-def _rim(top: np.ndarray) -> np.ndarray:
-    """Edges used by one face of ``top`` (m, 3), oriented as in that face: (k, 2)."""
-    edges = np.concatenate([top[:, [0, 1]], top[:, [1, 2]], top[:, [2, 0]]])
+def _rim(faces: np.ndarray) -> np.ndarray:
+    """Edges used by one face of ``faces`` (m, 3), oriented as in that face: (k, 2)."""
+    edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
     _, idx, counts = np.unique(np.sort(edges, axis=1), axis=0, return_index=True, return_counts=True)
     return edges[idx[counts == 1]]
 
 
-def _layer_faces(top: np.ndarray, n: int):
-    """The snowy faces and their rim, without rim vertices where two snowy patches touch
-    at one point (a bow-tie there would pinch the stitched sides into 4-face edges):
-    faces at such vertices are dropped until none is left. (None, None) when nothing is."""
+def _layer_faces(faces: np.ndarray, keep: np.ndarray, n: int) -> np.ndarray | None:
+    """Which faces (``faces`` (m, 3) by position, ``keep`` (m,) the snowy ones) the layer
+    keeps: the snowy faces less those at rim vertices where two snowy patches touch at one
+    point (a bow-tie there would pinch the stitched sides into 4-face edges), dropped until
+    none is left. (m,) bool, or None when nothing is left."""
+    keep = keep.copy()
     for _ in range(MAX_RIM_TRIMS):
-        if not len(top):
-            return None, None
-        rim = _rim(top)
+        if not keep.any():
+            return None
+        rim = _rim(faces[keep])
         degree = np.bincount(rim.ravel(), minlength=n)
         pinched = degree > 2
         if not pinched.any():
-            return top, rim
-        top = top[~pinched[top].any(axis=1)]
-    return None, None
+            return keep
+        keep &= ~pinched[faces].any(axis=1)
+    return None
 
 
 def face_facing_normals(m: SnowyMesh) -> SnowyMesh:
@@ -308,11 +354,13 @@ def export(engine, scene, path, params, control=None, snow_only: bool = False, u
         if thickness <= 0.0 or (instant is not None and params.displacement == "off"):
             why = "displacement is off" if params.displacement == "off" else "thickness is 0"
             raise OutputError(path, f"--snow-only needs snow with depth, and {why}")
+        layer_params = params if instant is None else params.replace(crease_deg=instant.crease_deg)
+        surface = engine.snow_surface(scene, layer_params)
         snow = (engine.vertex_snow(scene, params, control) if instant is None
-                else instant_snow(scene, params, instant))
+                else instant_snow(surface, layer_params, instant))
         models = [None] * len(scene.meshes) if instant is None else instant.pose.transforms
         layers = [(snow_layer(m, vs, thickness, params.snow_color, f"{m.name}_snow"), model)
-                  for m, vs, model in zip(scene.meshes, snow, models)]
+                  for m, vs, model in zip(surface.meshes, snow, models)]
         meshes = []
         for layer, model in layers:
             if layer is not None:
@@ -352,5 +400,6 @@ def export(engine, scene, path, params, control=None, snow_only: bool = False, u
     if baked:  # the coverage of each baked texture, beside the file
         formats.write_coverage(path, baked)
     return {"meshes": len(meshes), "vertices": sum(len(m.positions) for m in meshes),
-            "triangles": sum(len(m.faces) for m in meshes), "baked": len(baked),
+            "triangles": sum(len(m.faces) for m in meshes), "skirts": sum(m.skirts for m in meshes),
+            "baked": len(baked),
             "coverage": str(formats.coverage_folder(path)) if baked else None}

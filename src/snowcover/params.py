@@ -28,7 +28,7 @@ AUTO_NOISE_TILE_FRACTION = 0.6
 #: Where SnowParams() departs from the paper's own set-up (see SnowParams.paper).
 PAPER_SETUP = {"ring_samples": 4, "cube_map_normalize": True, "shading": "forward",
                "vertex_snow": "readback", "rim": "fixed", "slide": "paper", "support": "paper",
-               "exposure_noise_shape": "paper"}
+               "exposure_noise_shape": "paper", "crease_deg": 180.0}
 #: Snow-slide holding depth of a slope (Bernhardt & Schulz 2010, the SnowSlide model of
 #: CHM: about 3.1 m at 30°, 1.1 m at 45°, 0.45 m at 60°, 0.15 m at 75°), fitted as
 #: HOLD_AT_0_M · exp(-HOLD_PER_DEG · slope in degrees), metres (world units as metres).
@@ -104,8 +104,9 @@ def _p(default, unit, lo=None, hi=None, paper="", help="", choices=None, reads=(
 
 
 #: The cached resources a field may name in ``reads`` (gl/resources.py): the occlusion map,
-#: the §6 packed ring, the noise volume, the normalisation cube map, method 1's per-vertex snow.
-RESOURCES = ("sky", "ring", "noise", "cube", "vertex_snow")
+#: the §6 packed ring, the noise volume, the normalisation cube map, method 1's per-vertex
+#: snow, and the surface the snow is made on (the scene split at creases).
+RESOURCES = ("sky", "ring", "noise", "cube", "vertex_snow", "surface")
 RING, VERTEX = ("ring", "vertex_snow"), ("vertex_snow",)
 
 
@@ -222,6 +223,14 @@ class SnowParams:
     thickness: float | None = _p(None, "world units", 0.0, 1e9, paper="§3.3",
                                  help="snow depth where f_p = 1 "
                                       f"(None: {AUTO_THICKNESS_FRACTION:g} of the scene radius)", reads=())
+    crease_deg: float = _p(30.0, "degrees", 0.0, 180.0, paper="(180: the paper's, the mesh as given)",
+                           help="where a vertex's faces meet at a sharper angle than this, each side "
+                                "carries its own snow (inclination, support, depth, melt: a bare south "
+                                "slope is not lifted by the north slope's snow at the ridge), and a "
+                                "vertex whose file normal leans more than half this from its faces' "
+                                "takes theirs for the snow (a box top's averaged corner); the file's "
+                                "shading normals are kept; 180: the vertices and normals as given",
+                           reads=("surface",))
     support: str = _p("width", "", choices=("width", "paper"), paper="§6 (paper)",
                       help="width: snow is no deeper than the surface under it is wide, seen from "
                            "the sky (a twig carries a twig's worth, a roof its full depth); "

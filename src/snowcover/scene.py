@@ -90,6 +90,12 @@ class Mesh:
                KHR_materials_unlit; a photograph's own colour): the snow's blend goes over
                the colour itself.
     name: for messages.
+    snow_normals: (n, 3) float32 unit vectors the snow's terms read (inclination, slope,
+               support, offsets, sun), for a mesh sorted into the sides of its creases
+               (geometry/creases.py), or None: ``normals``, and vertices at one position
+               move together.
+    skirts:    (k, 3) uint32 faces that close the step where two sides of a crease lie
+               apart under the snow (of no area undisplaced; geometry/creases.py), or None.
     """
 
     positions: np.ndarray
@@ -102,6 +108,8 @@ class Mesh:
     double_sided: bool = False
     name: str = "mesh"
     unlit: bool = False  # (after name: positional calls keep their meaning)
+    snow_normals: np.ndarray | None = None
+    skirts: np.ndarray | None = None
 
     def __post_init__(self):
         self.positions = np.ascontiguousarray(self.positions, dtype=np.float32).reshape(-1, 3)
@@ -123,12 +131,18 @@ class Mesh:
             self.colors = np.ascontiguousarray(c.reshape(n, 4))
         if self.uvs is not None:
             self.uvs = np.ascontiguousarray(self.uvs, dtype=np.float32).reshape(n, 2)
+        if self.snow_normals is not None:
+            self.snow_normals = unit_normals(np.asarray(self.snow_normals, dtype=np.float64).reshape(n, 3),
+                                             self.positions, self.faces)
+        if self.skirts is not None:
+            self.skirts = np.ascontiguousarray(self.skirts, dtype=np.uint32).reshape(-1, 3)
         if self.texture is not None:
             t = np.asarray(self.texture)
             if t.dtype != np.uint8 or t.ndim != 3 or t.shape[2] != 4:
                 raise ValueError("Mesh.texture must be (h, w, 4) uint8")
             self.texture = np.ascontiguousarray(t)
-        for a in (self.positions, self.faces, self.normals, self.colors, self.uvs, self.texture):
+        for a in (self.positions, self.faces, self.normals, self.colors, self.uvs, self.texture, self.snow_normals,
+                  self.skirts):
             _readonly(a)
 
     @property
@@ -149,10 +163,13 @@ class Mesh:
         """True when the faces enclose volumes and wind outward: every edge is run once in
         each direction by two faces, and every connected part has a positive signed volume.
         From outside such a mesh no back face can be seen (the renderer then skips them,
-        unless the mesh has cut-outs or two sides)."""
+        unless the mesh has cut-outs or two sides). A mesh sorted into the sides of its creases
+        (snow_normals) is judged by its positions: its sides' copies hold one surface."""
         f = self.faces.astype(np.int64)
         if len(f) < 4:
             return False
+        if self.snow_normals is not None:
+            f = self.weld_group[f]
         n = len(self.positions)
         a, b = f.ravel(), f[:, [1, 2, 0]].ravel()
         edges = np.sort(a * n + b)
@@ -175,6 +192,22 @@ class Mesh:
     def weld_group(self) -> np.ndarray:
         """(n,) int64: which group of vertices at one position each vertex is in (``weld``)."""
         return weld(self.positions)[1]
+
+    @property
+    def normals_for_snow(self) -> np.ndarray:
+        """(n, 3) float32: the normals the snow's terms read: ``snow_normals``, or ``normals``."""
+        return self.normals if self.snow_normals is None else self.snow_normals
+
+    @cached_property
+    def snow_weld_group(self) -> np.ndarray:
+        """(n,) int64: the vertices that move together under the snow (one depth): at one
+        position and, with snow_normals, on one side of a crease (the same snow normal);
+        without them, ``weld_group``."""
+        if self.snow_normals is None:
+            return self.weld_group
+        key = np.concatenate([self.positions, self.snow_normals], axis=1) + np.float32(0.0)  # -0.0 -> 0.0
+        return np.unique(np.ascontiguousarray(key).view(np.dtype((np.void, key.itemsize * 6))).ravel(),
+                         return_inverse=True)[1].ravel().astype(np.int64)
 
     @cached_property
     def bounds(self) -> np.ndarray:

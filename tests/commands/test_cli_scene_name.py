@@ -4,6 +4,8 @@ folder wins over it."""
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 import trimesh
@@ -45,7 +47,10 @@ def test_render_demo_is_the_demo_command(capsys, here):
 def test_export_animate_validate_take_demo(capsys, here):
     rc, out, err = run(capsys, "export", "demo", "-o", "snowy.ply")
     assert rc == 0, err
-    assert DEMO_MESHES in out and DEMO_TRIANGLES in out and (here / "snowy.ply").is_file()
+    assert DEMO_MESHES in out and (here / "snowy.ply").is_file()
+    # the scene's triangles, and the skirts that close the snow's steps at its creases
+    written, skirts = (int(n.replace(",", "")) for n in re.search(r"([\d,]+) triangles, ([\d,]+) of them the steps", out).groups())
+    assert written - skirts == int(DEMO_TRIANGLES.split()[0].replace(",", "")) and skirts > 0
     rc, out, err = run(capsys, "animate", "demo", "-o", "frames", "--frames", "2", "--turntable", *SIZE)
     assert rc == 0, err
     assert len(list((here / "frames").iterdir())) == 2

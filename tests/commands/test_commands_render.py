@@ -168,7 +168,7 @@ def test_paper_flag_is_the_papers_set_up_with_params_on_top(capsys, box_glb, tmp
     spelled = tmp_path / "paper.toml"
     spelled.write_text('ring_samples = 4\ncube_map_normalize = true\nshading = "forward"\n'
                        'vertex_snow = "readback"\nrim = "fixed"\nslide = "paper"\nsupport = "paper"\n'
-                       'map_size = 512\n')
+                       'exposure_noise_shape = "paper"\ncrease_deg = 180.0\nmap_size = 512\n')
     small = tmp_path / "small.toml"
     small.write_text("map_size = 512\n")
     paper, by_hand, ours = out_dir / "paper.png", out_dir / "by_hand.png", out_dir / "ours.png"

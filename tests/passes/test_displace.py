@@ -47,10 +47,16 @@ def test_vertices_under_the_table_stay_and_open_ground_rises_by_the_thickness(re
     assert under.sum() > 20 and far.sum() > 500
     assert np.all(vs.offset[under] == 0.0) and np.all(vs.snow[under] == 0.0)
     np.testing.assert_allclose(vs.offset[far], np.tile([0.0, 1.0, 0.0], (far.sum(), 1)), atol=1e-6)
-    # the table top's upper face rises by the thickness too
-    top = fine_tables.meshes[1]
-    upper = top.positions[:, 1] > 1.099  # the upper face and the rim it shares with the sides
+    # the table top's upper face rises by the thickness too; its sides stay, each side of the
+    # rim by its own depth (a skirt closes the step between them)
+    top = renderer.engine.snow_surface(fine_tables, params).meshes[1]
+    rim = top.positions[:, 1] > 1.099
+    upper = rim & (top.normals_for_snow[:, 1] > 0.99)
+    assert upper.sum() >= 4 and (rim & ~upper).sum() >= 8
     np.testing.assert_allclose(np.linalg.norm(snow[1].offset[upper], axis=1), 1.0, atol=1e-6)
+    np.testing.assert_allclose(snow[1].offset[rim & ~upper], 0.0, atol=1e-6)
+    skirts = top.skirts.astype(np.int64)
+    assert np.all(rim[skirts], axis=1).sum() >= 8  # along the rim, between its sides' copies
 
 
 def test_displacement_is_along_the_normal_and_proportional_to_snow(renderer):
@@ -141,7 +147,8 @@ def test_thickness_aov(renderer, fine_tables):
     renderer.resize((160, 120))
     f = renderer.render(fine_tables, Camera.orbit(fine_tables, elevation=50, aspect=160 / 120),
                         SnowParams(thickness=THICK))
-    top = f.mask & (f.position[..., 1] > 1.1 + THICK * 0.5) & (f.normal[..., 1] > 0.999)
+    # the lifted top (the skirt that closes its step to the sides lies below it)
+    top = f.mask & (f.position[..., 1] > 1.1 + THICK - 1e-5) & (f.normal[..., 1] > 0.999)
     assert top.sum() > 50
     np.testing.assert_allclose(f.thickness[top], THICK, atol=1e-4)
     assert np.all(f.thickness[~f.mask] == 0.0) and f.thickness.max() <= THICK + 1e-5

@@ -14,7 +14,7 @@ from snowcover import Mesh, Scene, SnowParams
 from snowcover.params import RESOURCES
 
 #: Made after (gl.resources.RESOURCES' ``after``, as params fields see it).
-UPSTREAM = {"sky": (), "ring": ("sky",), "noise": (), "cube": (), "vertex_snow": ("sky",)}
+UPSTREAM = {"sky": (), "ring": ("sky",), "noise": (), "cube": (), "vertex_snow": ("sky", "surface"), "surface": ()}
 
 
 def _scene() -> Scene:
@@ -29,7 +29,7 @@ def _scene() -> Scene:
 
 #: Base parameters under which each resource is in use (the ring packed, the cube map on).
 BASE = {"sky": {}, "ring": {"packed_ring": True, "rim": "fixed", "ring_samples": 4},
-        "noise": {}, "cube": {"cube_map_normalize": True}, "vertex_snow": {}}
+        "noise": {}, "cube": {"cube_map_normalize": True}, "vertex_snow": {}, "surface": {}}
 
 
 def _other(name: str, value):
@@ -60,6 +60,8 @@ def _use(renderer, scene, name, params):
         engine.sky_map(scene, params)
     elif name in ("ring", "noise", "cube"):
         engine.surface_inputs(scene, params)
+    elif name == "surface":
+        engine.snow_surface(scene, params)
     else:
         engine.vertex_snow(scene, params)
     return engine.cache.made[name]
@@ -78,6 +80,9 @@ def _content(renderer, scene, name, params) -> list:
     if name == "cube":
         cube = engine.surface_inputs(scene, params).cube
         return [] if cube is None else [np.frombuffer(cube.read(face), np.uint8) for face in range(6)]
+    if name == "surface":
+        return [a for m in engine.snow_surface(scene, params).meshes
+                for a in (m.positions, m.faces, m.normals_for_snow) + (() if m.skirts is None else (m.skirts,))]
     out = []
     for v in engine.vertex_snow(scene, params):
         out += [v.exposure, v.inclination, v.snow, v.offset] + ([] if v.limit is None else [v.limit])

@@ -69,20 +69,21 @@ def test_a_box_top_as_exporters_write_it_holds_the_open_grounds_depth_to_its_edg
     t = derive.thickness(scene, params)
     assert t == pytest.approx(0.17, abs=0.01)
     vs, ground = r.engine.vertex_snow(scene, params)
-    g = scene.meshes[1]
-    far = (np.abs(g.positions[:, 0]) > 4.0) & (g.normals[:, 1] > 0.99)
+    surface = r.engine.snow_surface(scene, params)  # (the vertices the snow is per vertex of)
+    box, g = surface.meshes
+    far = (np.abs(g.positions[:, 0]) > 4.0) & (g.normals_for_snow[:, 1] > 0.99)
     open_depth = np.median(_depth(ground, t)[far])
     assert open_depth == pytest.approx(t, rel=1e-3)
-    top = (box.positions[:, 1] > CAR_M[1] - 1e-4) & (box.normals[:, 1] > 0.5)
+    top = (box.positions[:, 1] > CAR_M[1] - 1e-4) & (box.normals_for_snow[:, 1] > 0.5)
     assert top.sum() >= 4
     # the limit leaves every top vertex, corners included, at least 90 % of the ground's depth
     assert vs.limit[top].min() >= 0.9 * open_depth
-    depth = _depth(vs, t)[top]
-    if kind == "averaged":  # its corner normals lean 54.7°: f_inc is the file's, the depth the paper's
-        paper = r.engine.vertex_snow(scene, params.replace(support="paper"))[0]
-        np.testing.assert_allclose(depth, _depth(paper, t)[top], rtol=1e-5)
-    else:
-        assert depth.min() >= 0.9 * open_depth
+    # and so does the snow: the averaged box's corners take their inclination from the top's
+    # own face (its crease split: geometry/creases.py), not from their normals leaning 54.7°
+    assert _depth(vs, t)[top].min() >= 0.9 * open_depth
+    if kind == "averaged":  # the paper's way (the mesh as given) keeps the file's leaning corners
+        paper = r.engine.vertex_snow(scene, params.replace(crease_deg=180.0))[0]
+        assert _depth(paper, t)[:8][box.positions[:8, 1] > CAR_M[1] - 1e-4].min() < 0.85 * open_depth
 
 
 # --- round bars -----------------------------------------------------------------------------------
@@ -109,12 +110,12 @@ def test_round_bars_hold_their_width_when_thin_and_the_full_depth_when_wide(r, p
     t = derive.thickness(scene, params)
     limited = r.engine.vertex_snow(scene, params)
     paper = r.engine.vertex_snow(scene, params.replace(support="paper"))
-    for d, mesh, vs, p in zip(DIAMETERS_M, scene.meshes, limited, paper):
+    for d, mesh, vs, p in zip(DIAMETERS_M, r.engine.snow_surface(scene, params).meshes, limited, paper):
         if d < t:  # thin: no deeper than about its width (the paper's is a roof's load)
             assert _depth(p, t).max() > 1.2 * d
             assert _depth(vs, t).max() <= 1.2 * d, d
         else:  # wider than the snow is deep: the top holds at least 0.6 of the depth
-            top = (mesh.normals[:, 1] > 0.9) & (vs.snow > 0.9)
+            top = (mesh.normals_for_snow[:, 1] > 0.9) & (vs.snow > 0.9)
             assert top.sum() >= 6
             assert _depth(vs, t)[top].min() >= 0.6 * t, d
 

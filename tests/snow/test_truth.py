@@ -244,13 +244,13 @@ def test_a_twig_carries_no_more_than_its_width_and_a_roof_its_full_depth(r):
     params = SnowParams(thickness=0.2, map_size=4096, slide="paper")
     vs = r.engine.vertex_snow(scene, params)
     twig, roof = vs[0], vs[1]
+    meshes = r.engine.snow_surface(scene, params).meshes  # (the vertices the snow is per vertex of)
     depth = lambda v: 0.2 * np.linalg.norm(v.offset, axis=1)
-    top_twig = scene.meshes[0].normals[:, 1] > 0.99
-    top_roof = scene.meshes[1].normals[:, 1] > 0.99
+    top_twig = meshes[0].normals_for_snow[:, 1] > 0.99
+    top_roof = meshes[1].normals_for_snow[:, 1] > 0.99
     assert twig.snow[top_twig].min() > 0.8  # it is snowy, just not deep
     assert depth(twig)[top_twig].max() <= 0.02 * 1.5  # about as deep as it is wide (a map texel more)
-    inner = top_roof & (np.abs(scene.meshes[1].positions[:, 0]) < 0.8) & \
-        (np.abs(scene.meshes[1].positions[:, 2] - 1.5) < 0.8)
+    inner = top_roof & (np.abs(meshes[1].positions[:, 0]) < 0.8) & (np.abs(meshes[1].positions[:, 2] - 1.5) < 0.8)
     np.testing.assert_allclose(depth(roof)[inner], 0.2 * roof.snow[inner], rtol=1e-5)
     paper = r.engine.vertex_snow(scene, params.replace(support="paper"))[0]
     assert depth(paper)[top_twig].max() > 0.15  # the paper's twig: a roof's load
@@ -276,5 +276,5 @@ def test_the_papers_behaviour_is_still_produced_when_selected(r):
     a = r.render(scene, cam, SnowParams.paper())
     b = r.render(scene, cam, SnowParams(ring_samples=4, cube_map_normalize=True, shading="forward",
                                         vertex_snow="readback", rim="fixed", slide="paper", support="paper",
-                                        exposure_noise_shape="paper"))
+                                        exposure_noise_shape="paper", crease_deg=180.0))
     np.testing.assert_array_equal(a.color, b.color)

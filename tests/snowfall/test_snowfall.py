@@ -79,8 +79,8 @@ def test_a_box_that_moves_under_a_roof_keeps_its_snow_and_leaves_a_patch(r, stre
     fall = Snowfall(scene, tl, QUIET())
     fall.run(r, 1.0)
     a_open = [a.copy() for a in fall.exposure_time()]
-    box, ground = scene.meshes[1], scene.meshes[0]
-    top = box.normals[:, 1] > 0.99
+    box, ground = fall.surface.meshes[1], fall.surface.meshes[0]  # (the state is per vertex of them)
+    top = box.normals_for_snow[:, 1] > 0.99
     np.testing.assert_allclose(a_open[1][top], 1.0, rtol=1e-9)  # an hour of full exposure
     fall.run(r, 1.1)
     slid = fall.exposure_time()[1][top].copy()
@@ -114,13 +114,15 @@ def test_a_box_under_the_roof_keeps_the_depth_it_carried_in(r, street):
     fall = Snowfall(scene, tl, params)
     fall.run(r, 2.0)
     instant = fall.instant()
-    top = scene.meshes[1].normals[:, 1] > 0.99
+    top = fall.surface.meshes[1].normals_for_snow[:, 1] > 0.99
     assert np.all(instant.depth_limit[1][top] >= RATE * 0.9)
     cam = Camera((3.0, 1.6, 6.0), (3.0, 1.0, 0.0), 40.0)
     f = r.render(scene, cam, params, instant=instant)
-    box_top = f.mask & (f.instance == 1) & (f.normal[..., 1] > 0.9)
-    assert box_top.sum() > 20
-    np.testing.assert_allclose(np.median(f.thickness[box_top]), RATE * 1.0, rtol=0.15)
+    # the top by where it is (y = 1 m and up): the box's 8 averaged corner normals shade its top
+    # as a dome, but its snow takes the face's inclination, to the rim
+    box_top = f.mask & (f.instance == 1) & (f.position[..., 1] > 0.98)
+    assert box_top.sum() > 100
+    np.testing.assert_allclose(np.median(f.thickness[box_top]), RATE * 1.0, rtol=0.1)
 
 
 def test_halving_the_step_moves_a_by_less_than_the_stated_bound(r, street):

@@ -42,8 +42,9 @@ def run(args) -> None:
         counts = export.export(engine, job.scene, out, job.params, control=job.control, snow_only=args.snow_only,
                                up=args.up, instant=instant, write_up=args.write_up, bake=args.bake)
     done = time.perf_counter() - job.simulated_s  # the snowfall's steps are timed apart
+    skirts = f", {counts['skirts']:,} of them the steps of the snow at creases" if counts["skirts"] else ""
     print(f"wrote {out} ({plural(counts['meshes'], 'mesh', 'meshes')}, {plural(counts['vertices'], 'vertex', 'vertices')}, "
-          f"{plural(counts['triangles'], 'triangle')}; {job.simulated()}{done - job.loaded_at:.2f} s to load and export, "
-          f"{common.in_all():.2f} s in all)")
+          f"{plural(counts['triangles'], 'triangle')}{skirts}; {job.simulated()}{done - job.loaded_at:.2f} s to load "
+          f"and export, {common.in_all():.2f} s in all)")
     if counts.get("baked"):
         print(f"wrote {counts['coverage']} (the snow coverage of {plural(counts['baked'], 'baked texture')})")

@@ -42,23 +42,17 @@ def _corner_angles(p: np.ndarray, f: np.ndarray) -> np.ndarray:
     return out
 
 
-def crease_normals(positions: np.ndarray, faces: np.ndarray, crease_deg: float = AUTO_SMOOTH_DEG):
-    """Normals smooth within ``crease_deg`` degrees and split across sharper edges.
-
-    positions: (n, 3) float; faces: (m, 3) int, wound outward. Vertices at one position
-    count as one when finding neighbours (a UV seam stays smooth), but every output vertex
-    comes from one input vertex. Returns (source, faces, normals): source (k,) int64, the
-    input vertex each output vertex copies (positions, colours, UVs); faces (m, 3) int64
-    into the output vertices, same rows and winding; normals (k, 3) float32 unit.
-    ``crease_deg`` 0 gives flat normals (coplanar neighbours still share a vertex).
-    Edges of three or more faces, and rims, are sharp.
-    """
+def smooth_corners(positions: np.ndarray, faces: np.ndarray, crease_deg: float):
+    """The smooth groups round every vertex: (group, weighted). group: (3m,) int64, the
+    smooth group of each face corner (face f's corner k is row 3f + k): corners round one
+    vertex position whose faces meet within ``crease_deg`` degrees, across edges, share one;
+    weighted: (groups, 3) float64, each group's face normals weighted by their corner angles
+    (unnormalised; 0 for a group of degenerate faces). positions (n, 3), faces (m, 3) as
+    for crease_normals; edges of three or more faces, and rims, are sharp."""
     f = np.asarray(faces, dtype=np.int64)
     m = len(f)
     p = np.asarray(positions, dtype=np.float64)
-    cross = np.cross(p[f[:, 1]] - p[f[:, 0]], p[f[:, 2]] - p[f[:, 0]])  # 2 area * unit normal
-    length = np.linalg.norm(cross, axis=1, keepdims=True)
-    unit = np.where(length > 0, cross / np.where(length > 0, length, 1.0), 0.0)
+    unit = face_units(p, f)
     _, group = weld(p.astype(np.float32))
     w = group[f]
     # every edge once per face: (face, corner at its start, corner at its end)
@@ -84,9 +78,35 @@ def crease_normals(positions: np.ndarray, faces: np.ndarray, crease_deg: float =
     _, smooth_group = connected_components(graph, directed=False)
     acc = np.zeros((smooth_group.max() + 1 if m else 0, 3))
     np.add.at(acc, smooth_group, _corner_angles(p, f).reshape(-1, 1) * np.repeat(unit, 3, axis=0))
+    return smooth_group.astype(np.int64), acc
+
+
+def face_units(p: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """(m, 3) float64 unit face normals of positions ``p`` (n, 3) and faces ``f`` (m, 3), as
+    wound (0 for a face of no area)."""
+    cross = np.cross(p[f[:, 1]] - p[f[:, 0]], p[f[:, 2]] - p[f[:, 0]])  # 2 area * unit normal
+    length = np.linalg.norm(cross, axis=1, keepdims=True)
+    return np.where(length > 0, cross / np.where(length > 0, length, 1.0), 0.0)
+
+
+def crease_normals(positions: np.ndarray, faces: np.ndarray, crease_deg: float = AUTO_SMOOTH_DEG):
+    """Normals smooth within ``crease_deg`` degrees and split across sharper edges.
+
+    positions: (n, 3) float; faces: (m, 3) int, wound outward. Vertices at one position
+    count as one when finding neighbours (a UV seam stays smooth), but every output vertex
+    comes from one input vertex. Returns (source, faces, normals): source (k,) int64, the
+    input vertex each output vertex copies (positions, colours, UVs); faces (m, 3) int64
+    into the output vertices, same rows and winding; normals (k, 3) float32 unit.
+    ``crease_deg`` 0 gives flat normals (coplanar neighbours still share a vertex).
+    Edges of three or more faces, and rims, are sharp.
+    """
+    f = np.asarray(faces, dtype=np.int64)
+    m = len(f)
+    smooth_group, acc = smooth_corners(positions, f, crease_deg)
     normal = acc[smooth_group]
     nl = np.linalg.norm(normal, axis=1, keepdims=True)
-    normal = np.where(nl > 0, normal / np.where(nl > 0, nl, 1.0), np.repeat(unit, 3, axis=0))
+    normal = np.where(nl > 0, normal / np.where(nl > 0, nl, 1.0),
+                      np.repeat(face_units(np.asarray(positions, dtype=np.float64), f), 3, axis=0))
     # one output vertex per (input vertex, smooth group)
     source = f.ravel()
     _, first, inverse = np.unique(source * (smooth_group.max() + 1) + smooth_group, return_index=True,

@@ -12,6 +12,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..scene import Mesh, Scene, weld
+from .creases import skirt_faces
 
 #: Most triangles one mesh may be subdivided into by ``subdivide`` (memory guard).
 MAX_SUBDIVIDED_TRIANGLES = 8_000_000
@@ -48,7 +49,9 @@ def refine_mesh(mesh: Mesh, max_edge: float, source: str = "<memory>") -> Mesh:
       pair gets its own midpoint vertex, at one position per geometric edge (so bit-identical
       on both sides), with the renormalised mean of its ends' normals and the mean of their
       colours and UVs;
-    - texture, alpha_cutoff, double_sided, unlit and name are carried over.
+    - texture, alpha_cutoff, double_sided, unlit and name are carried over; a mesh split at
+      its creases (snow_normals) keeps its sides apart (each side's copies get their own
+      midpoints, snow normals interpolated as the normals are) and gets its skirts again.
 
     Returns ``mesh`` itself when no edge is longer than ``max_edge``. Raises InputError
     (naming ``source`` and the mesh) when the result would have more than
@@ -75,6 +78,8 @@ def refine_mesh(mesh: Mesh, max_edge: float, source: str = "<memory>") -> Mesh:
     verts = {"pos": mesh.positions, "normal": mesh.normals, "color": mesh.colors, "group": group}
     if mesh.uvs is not None:
         verts["uv"] = mesh.uvs
+    if mesh.snow_normals is not None:
+        verts["snow"] = mesh.snow_normals
     groups = int(group.max()) + 1
     done_faces, done_roots = [faces[~active]], [np.flatnonzero(~active)]  # roots: input face index
     done_count = len(done_faces[0])
@@ -116,10 +121,12 @@ def refine_mesh(mesh: Mesh, max_edge: float, source: str = "<memory>") -> Mesh:
         if np.any(np.all(mid == pa, axis=1) | np.all(mid == pb, axis=1)):
             raise InputError(source, f"--max-edge {max_edge:g} is below the float32 resolution of "
                                      f"mesh {mesh.name!r}'s coordinates (world units)")
-        normal = verts["normal"][i].astype(np.float64) + verts["normal"][j]
-        length = np.linalg.norm(normal, axis=1, keepdims=True)  # 0: opposite ends, Mesh fills it in
-        new_rows = {"pos": mid[mid_group], "group": groups + mid_group,
-                    "normal": (normal / np.where(length > 0, length, 1.0)).astype(np.float32)}
+        new_rows = {"pos": mid[mid_group], "group": groups + mid_group}
+        for name in ("normal", "snow"):
+            if name in verts:
+                normal = verts[name][i].astype(np.float64) + verts[name][j]
+                length = np.linalg.norm(normal, axis=1, keepdims=True)  # 0: opposite ends, Mesh fills it in
+                new_rows[name] = (normal / np.where(length > 0, length, 1.0)).astype(np.float32)
         for name in ("color", "uv"):
             if name in verts:
                 new_rows[name] = (0.5 * (verts[name][i].astype(np.float64) + verts[name][j])).astype(np.float32)
@@ -149,10 +156,14 @@ def refine_mesh(mesh: Mesh, max_edge: float, source: str = "<memory>") -> Mesh:
         act, roots, act_len = kids[long_], kid_roots[long_], kid_len[long_]
 
     order = np.argsort(np.concatenate(done_roots), kind="stable")
-    return Mesh(verts["pos"], np.concatenate(done_faces)[order], normals=verts["normal"],
-                colors=verts["color"], uvs=verts.get("uv"), texture=mesh.texture,
-                alpha_cutoff=mesh.alpha_cutoff, double_sided=mesh.double_sided, unlit=mesh.unlit,
-                name=mesh.name)
+    out = Mesh(verts["pos"], np.concatenate(done_faces)[order], normals=verts["normal"],
+               colors=verts["color"], uvs=verts.get("uv"), texture=mesh.texture,
+               alpha_cutoff=mesh.alpha_cutoff, double_sided=mesh.double_sided, unlit=mesh.unlit,
+               name=mesh.name, snow_normals=verts.get("snow"))
+    if mesh.skirts is not None:  # the sides' steps along the split edges, found again
+        out.skirts = skirt_faces(out)
+        out.skirts.setflags(write=False)
+    return out
 
 
 def _too_many(source: str, mesh: Mesh, max_edge: float):

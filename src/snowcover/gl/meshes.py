@@ -10,6 +10,9 @@ import numpy as np
 #: Vertex layout shared by every program: position, normal, uv, colour (all float32).
 VERTEX_FORMAT = "3f 3f 2f 4f"
 VERTEX_ATTRIBUTES = ("in_position", "in_normal", "in_uv", "in_color")
+#: The shared vertex buffer read for its normals alone, as the snow's normals of a mesh that
+#: has none of its own (Mesh.snow_normals None): the position, uv and colour skipped.
+NORMALS_ONLY = "12x 3f 24x"
 #: GL internal format that decodes sRGB texels to linear when sampled.
 GL_SRGB8_ALPHA8 = 0x8C43
 #: The pose of a mesh that does not move, as GLSL mat4 / mat3 bytes.
@@ -52,6 +55,8 @@ class GpuMesh:
     closed: bool                     # single-sided, no cut-outs, Mesh.closed: back faces may be culled
     bounds: np.ndarray               # (2, 3) float64, Mesh.bounds
     residual: moderngl.Buffer        # (n,) float32 a snowfall's R / τ per vertex (0 without one)
+    snow_normals: moderngl.Buffer | None = None  # (n, 3) float32 Mesh.snow_normals (None: the normals)
+    skirts: int = 0                  # Mesh.skirts' triangles, in the index buffer after the faces
     model: bytes = IDENTITY_MAT4     # object -> world, column-major float32 (set_pose)
     normal_matrix: bytes = IDENTITY_MAT3
     moved: bool = False              # a pose other than where the file put it
@@ -84,7 +89,7 @@ class GpuMesh:
             prog["u_normal_matrix"].write(self.normal_matrix)
 
     def release(self):
-        for r in (self.vbo, self.ibo, self.offsets, self.residual, self.texture):
+        for r in (self.vbo, self.ibo, self.offsets, self.residual, self.texture, self.snow_normals):
             if r is not None:
                 r.release()
 
@@ -100,7 +105,8 @@ class GpuScene:
             tex = srgb_texture(ctx, m.texture) if m.texture is not None and m.uvs is not None else None
             self.meshes.append(GpuMesh(
                 vbo=ctx.buffer(interleave(m).tobytes()),
-                ibo=ctx.buffer(m.faces.astype(np.uint32).tobytes()),
+                ibo=ctx.buffer(np.concatenate([m.faces, np.zeros((0, 3), np.uint32) if m.skirts is None
+                                               else m.skirts]).astype(np.uint32).tobytes()),
                 offsets=ctx.buffer(np.zeros((len(m.positions), 3), np.float32).tobytes()),
                 texture=tex,
                 alpha_cutoff=-1.0 if m.alpha_cutoff is None else float(m.alpha_cutoff),
@@ -113,6 +119,9 @@ class GpuScene:
                 closed=bool(not m.double_sided and m.alpha_cutoff is None and m.closed),
                 bounds=m.bounds,
                 residual=ctx.buffer(np.zeros(len(m.positions), np.float32).tobytes()),
+                snow_normals=None if m.snow_normals is None else ctx.buffer(
+                    np.ascontiguousarray(m.snow_normals, dtype=np.float32).tobytes()),
+                skirts=0 if m.skirts is None else len(m.skirts),
             ))
         self._vaos: dict = {}
         self.pose_key = None
@@ -164,6 +173,9 @@ class GpuScene:
             content.append((m.offsets, "3f", "in_offset"))
         if "in_residual" in program:
             content.append((m.residual, "1f", "in_residual"))
+        if "in_snow_normal" in program:  # the snow's normals (Mesh.snow_normals), or the normals again
+            content.append((m.snow_normals, "3f", "in_snow_normal") if m.snow_normals is not None
+                           else (m.vbo, NORMALS_ONLY, "in_snow_normal"))
         return content
 
     def vertex_arrays(self, program: moderngl.Program, indexed: bool = True) -> list[moderngl.VertexArray]:

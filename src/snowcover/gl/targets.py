@@ -74,11 +74,12 @@ class Targets:
 
     def gbuffer(self):
         """Deferred shading's (G-buffer, coverage target alone) framebuffers, made on first
-        use: the surface point (RGBA32F) and the normal, albedo and face plane packed in
-        RGBA32UI, 32 bytes a pixel."""
+        use: the surface point (RGBA32F), the normal, albedo and face plane packed in
+        RGBA32UI, and the snow's normal (R32UI), 36 bytes a pixel."""
         if self._gbuffer is None:
-            with self._allocating("the G-buffer (32 bytes a pixel)") as made:
-                tex = [made(self.ctx.texture(self.size, 4, dtype="f4")), made(self.ctx.texture(self.size, 4, dtype="u4"))]
+            with self._allocating("the G-buffer (36 bytes a pixel)") as made:
+                tex = [made(self.ctx.texture(self.size, 4, dtype="f4")), made(self.ctx.texture(self.size, 4, dtype="u4")),
+                       made(self.ctx.texture(self.size, 1, dtype="u4"))]
                 for t in tex:
                     t.filter = (moderngl.NEAREST, moderngl.NEAREST)
                 fb = self.ctx.framebuffer

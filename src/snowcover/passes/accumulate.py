@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..snow.vertex import weld_offsets
+from ..snow.vertex import mesh_offsets
 
 
 @dataclass(frozen=True)
@@ -54,6 +54,6 @@ def upload_instant(gpu_scene, scene, snow: Lying, displace: bool) -> float:
     if not displace or snow.deepest <= 0.0:
         return 0.0
     deepest = snow.deepest
-    gpu_scene.write_offsets([weld_offsets(m.positions, m.normals.astype(np.float64), d / deepest, m.weld_group)
+    gpu_scene.write_offsets([mesh_offsets(m, d / deepest)
                              for m, d in zip(scene.meshes, snow.depths)])
     return deepest

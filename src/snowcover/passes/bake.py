@@ -76,7 +76,8 @@ def bake_mesh(kit, mesh, model, params, inputs, side: int):
         return None, None, None
     bake_uv, vmap, faces = layout
     uv = mesh.uvs[vmap] if mesh.uvs is not None else np.zeros((len(vmap), 2), np.float32)
-    data = np.hstack([mesh.positions[vmap], mesh.normals[vmap], uv, bake_uv, mesh.colors[vmap]]).astype(np.float32)
+    # (the normal slot holds the snow's normals: the bake shades nothing but the snow's terms)
+    data = np.hstack([mesh.positions[vmap], mesh.normals_for_snow[vmap], uv, bake_uv, mesh.colors[vmap]]).astype(np.float32)
     has_texture = mesh.texture is not None and mesh.uvs is not None
     prog = programs.get("bake.glsl", HAS_TEXTURE=int(has_texture), **surface.shading_switches(params, inputs))
     made = []

@@ -108,7 +108,7 @@ def render_sky_map(kit, gpu_scene, direction, size: int, fit_points=None, reuse:
                 (mesh.texture if mesh.texture is not None else kit.white).use(0)
                 prog["u_albedo"].value = 0
                 prog["u_alpha_cutoff"].value = mesh.alpha_cutoff
-            gpu_scene.vertex_array(i, prog).render(moderngl.TRIANGLES)
+            gpu_scene.vertex_array(i, prog).render(moderngl.TRIANGLES, vertices=3 * mesh.triangles)  # (no skirts)
         ctx.disable(moderngl.CULL_FACE)
     fbo.release()
     return SkyMap(depth, view, size)

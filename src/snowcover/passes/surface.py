@@ -16,9 +16,11 @@ from ..snow.vertex import DEPTH_EPSILON_STEPS, DEPTH_STEP
 
 #: Texture units, fixed for every program (units 5..12 hold up to 8 packed ring blocks).
 UNIT_ALBEDO, UNIT_SKY, UNIT_NOISE, UNIT_CONTROL, UNIT_CUBE, UNIT_RING0 = 0, 1, 2, 3, 4, 5
-#: The deferred G-buffer's two textures, read by resolve.glsl.
-UNIT_GBUFFER = (13, 14, 15)
-GBUFFER_SAMPLERS = ("u_gbuffer_base", "u_gbuffer_surface")
+#: The deferred G-buffer's textures (and a snowfall's object-space point), read by resolve.glsl:
+#: units 13-15, and the albedo's unit 0 for the last (the resolve reads no mesh texture; GL
+#: promises 16 units a stage, 0-15).
+UNIT_GBUFFER = (13, 14, 15, UNIT_ALBEDO)
+GBUFFER_SAMPLERS = ("u_gbuffer_base", "u_gbuffer_surface", "u_gbuffer_snow_normal", "u_gbuffer_object")
 
 
 @dataclass
@@ -206,14 +208,20 @@ def draw(kit, gpu_scene, pass_defines: dict, setup, camera=None, aspect: float =
         _set(prog, "u_unlit", mesh.unlit)
         _set(prog, "u_mesh_index", i)
         mesh.set_uniforms(prog)
-        gpu_scene.vertex_array(i, prog).render(moderngl.TRIANGLES)
+        vao = gpu_scene.vertex_array(i, prog)
+        _set(prog, "u_skirt", False)
+        vao.render(moderngl.TRIANGLES, vertices=3 * mesh.triangles)
+        if mesh.skirts:  # the steps between a crease's sides (of no area undisplaced), seen from both sides
+            ctx.disable(moderngl.CULL_FACE)
+            _set(prog, "u_skirt", True)
+            vao.render(moderngl.TRIANGLES, vertices=3 * mesh.skirts, first=3 * mesh.triangles)
     ctx.disable(moderngl.CULL_FACE)
 
 
 def resolve(kit, camera, aspect: float, size, params, inputs: SurfaceInputs, gbuffer, plan):
     """Deferred shading's second pass into the bound framebuffer (whose depth is the
     geometry pass's): one full-screen triangle, the snow of each covered pixel.
-    ``gbuffer``: the two textures written by gbuffer.glsl (three with ``plan.timeline``:
+    ``gbuffer``: the three textures written by gbuffer.glsl (four with ``plan.timeline``:
     the object-space point and residual); plan: snow.plan.Plan."""
     prog = kit.programs.get("resolve.glsl", **pixel_switches(params, inputs, plan))
     view_proj = camera.projection(aspect) @ camera.view()
@@ -222,7 +230,7 @@ def resolve(kit, camera, aspect: float, size, params, inputs: SurfaceInputs, gbu
     _set(prog, "u_eye", tuple(float(c) for c in camera.eye))
     _set(prog, "u_pixel_angle", 2.0 * math.tan(math.radians(camera.fov) / 2.0) / size[1])
     set_snow_uniforms(prog, params, inputs)
-    for unit, name, tex in zip(UNIT_GBUFFER, GBUFFER_SAMPLERS + ("u_gbuffer_object",), gbuffer):
+    for unit, name, tex in zip(UNIT_GBUFFER, GBUFFER_SAMPLERS, gbuffer):
         tex.use(unit)
         _set(prog, name, unit)
     kit.empty_vao(prog).render(moderngl.TRIANGLES, vertices=3)

@@ -176,10 +176,13 @@ def make(image, depth, K, up="auto", *, exclude=None, stride="auto", max_jump: f
     rgba = img if img.shape[2] == 4 else np.concatenate([img, np.full((h, w, 1), 255, np.uint8)], axis=2)
     rgba = rgba.copy()
     rgba[..., 3] = 255  # the photo's alpha is no cut-out
-    world = Mesh(positions=mesh.positions.astype(np.float64) @ rotation.T,
-                 faces=mesh.faces, normals=mesh.normals.astype(np.float64) @ rotation.T,
-                 colors=WHITE, uvs=uvs, texture=rgba, unlit=True, name="photo")
-    world.__dict__.update(closed=False, weld_group=mesh.weld_group)  # as rgbd.depth_mesh_pixels says
+    normals = mesh.normals.astype(np.float64) @ rotation.T
+    # its snow's normals are its own: the depth's creases are the steps of its measurement
+    # (quantised disparity), not edges the snow stops at (geometry/creases.py leaves it so)
+    world = Mesh(positions=mesh.positions.astype(np.float64) @ rotation.T, faces=mesh.faces, normals=normals,
+                 colors=WHITE, uvs=uvs, texture=rgba, unlit=True, name="photo", snow_normals=normals)
+    world.__dict__.update(closed=False, weld_group=mesh.weld_group,  # as rgbd.depth_mesh_pixels says
+                          snow_weld_group=mesh.weld_group)
     seconds["backproject"] = time.perf_counter() - t0
     pose = np.eye(4)
     pose[:3, :3] = rotation

@@ -159,12 +159,16 @@ def sample_control(control: np.ndarray | None, coords: np.ndarray) -> np.ndarray
     return ndimage.map_coordinates(c, [rows, cols], order=1, mode="nearest")
 
 
-def weld_offsets(positions: np.ndarray, normals: np.ndarray, snow: np.ndarray, group=None) -> np.ndarray:
-    """(n, 3) float32 unit-thickness offsets: vertices at one position move together, by the
-    largest f_p among them, along their normals weighted by their f_p. ``group``: the
-    vertices' weld groups when known (``Mesh.weld_group``)."""
+def weld_offsets(positions: np.ndarray, normals: np.ndarray, snow: np.ndarray, group=None, sides=None) -> np.ndarray:
+    """(n, 3) float32 unit-thickness offsets: vertices at one position move in one
+    direction, their normals weighted by their f_p, and, on one side (``sides``: the
+    vertices that move together, Mesh.snow_weld_group; None: every vertex at the position),
+    by the largest f_p among them. ``group``: the vertices' positions' groups when known
+    (Mesh.weld_group)."""
     if group is None:
         _, group = weld(positions)
+    if sides is not None and not np.array_equal(sides, group):
+        return _sided_offsets(normals, snow, group, sides)
     count = group.max() + 1 if len(group) else 0
     if count == len(group):  # no two vertices share a position: each is its own group
         weighted = normals * snow[:, None]  # (the same arithmetic as below, without the gathering)
@@ -180,12 +184,32 @@ def weld_offsets(positions: np.ndarray, normals: np.ndarray, snow: np.ndarray, g
     return (direction * amount[:, None])[group].astype(np.float32)
 
 
+def _sided_offsets(normals: np.ndarray, snow: np.ndarray, group: np.ndarray, sides: np.ndarray) -> np.ndarray:
+    """weld_offsets where a position holds several sides: the direction per position, the
+    amount per side (its largest f_p)."""
+    amount = np.zeros(int(sides.max()) + 1)
+    np.maximum.at(amount, sides, snow)
+    weighted = normals * snow[:, None]
+    count = int(group.max()) + 1
+    direction = np.stack([np.bincount(group, weighted[:, k], minlength=count) for k in range(3)], axis=1)
+    length = np.linalg.norm(direction, axis=1, keepdims=True)
+    direction = np.where(length > 1e-12, direction / np.maximum(length, 1e-12), 0.0)
+    return (direction[group] * amount[sides][:, None]).astype(np.float32)
+
+
+def mesh_offsets(mesh, snow: np.ndarray) -> np.ndarray:
+    """weld_offsets of ``mesh`` for per-vertex amounts ``snow`` (n,): along its snow normals,
+    each side of a crease by its own amount (Mesh.snow_weld_group)."""
+    return weld_offsets(mesh.positions, mesh.normals_for_snow.astype(np.float64), snow, mesh.weld_group,
+                        mesh.snow_weld_group)
+
+
 def vertex_snow(mesh, sky: SkyData, params, ring: np.ndarray, ring_radius: float,
                 noise_volume: np.ndarray, noise_frequency: float, control=None, model=None) -> VertexSnow:
     """f_e, f_inc, f_p and the displacement offset of every vertex of ``mesh``; ``model``:
     its (4, 4) object-to-world pose (None: where the file put it). The noise is read in the
     mesh's own space, the offset is in it too."""
-    world, normals = mesh.positions.astype(np.float64), mesh.normals.astype(np.float64)
+    world, normals = mesh.positions.astype(np.float64), mesh.normals_for_snow.astype(np.float64)
     if model is not None:
         model = np.asarray(model, dtype=np.float64)
         world = world @ model[:3, :3].T + model[:3, 3]
@@ -210,7 +234,7 @@ def vertex_snow(mesh, sky: SkyData, params, ring: np.ndarray, ring_radius: float
     finc = np.where(lit, c + params.inclination_noise * noise_a, 0.0) * slide_fade(c, params)
     fp = np.clip(fe * finc, 0.0, 1.0)
     return VertexSnow(fe.astype(np.float32), finc.astype(np.float32), fp.astype(np.float32),
-                      weld_offsets(mesh.positions, mesh.normals.astype(np.float64), fp, mesh.weld_group))
+                      mesh_offsets(mesh, fp))
 
 
 def sun_visibility(mesh, sky: SkyData, params, model=None) -> np.ndarray:
@@ -222,9 +246,10 @@ def sun_visibility(mesh, sky: SkyData, params, model=None) -> np.ndarray:
 
 
 def posed(mesh, model=None) -> tuple[np.ndarray, np.ndarray]:
-    """(n, 3) float64 world positions and (n, 3) normals (not renormalised) of ``mesh`` in
-    its pose ``model`` ((4, 4) rigid, or None: where the file put it)."""
-    world, normals = mesh.positions.astype(np.float64), mesh.normals.astype(np.float64)
+    """(n, 3) float64 world positions and (n, 3) snow normals (Mesh.normals_for_snow, not
+    renormalised) of ``mesh`` in its pose ``model`` ((4, 4) rigid, or None: where the file
+    put it)."""
+    world, normals = mesh.positions.astype(np.float64), mesh.normals_for_snow.astype(np.float64)
     if model is not None:
         m = np.asarray(model, dtype=np.float64)
         world, normals = world @ m[:3, :3].T + m[:3, 3], normals @ np.linalg.inv(m[:3, :3])
@@ -261,7 +286,7 @@ def limited(mesh, vs: VertexSnow, thickness: float, limit) -> VertexSnow:
     if limit is None or thickness <= 0.0:
         return vs
     amount = np.minimum(vs.snow.astype(np.float64), limit / thickness)
-    offset = weld_offsets(mesh.positions, mesh.normals.astype(np.float64), amount, mesh.weld_group)
+    offset = mesh_offsets(mesh, amount)
     return VertexSnow(vs.exposure, vs.inclination, vs.snow, offset, limit)
 
 
@@ -270,6 +295,6 @@ def from_values(mesh, values: np.ndarray, offsets: bool = True) -> VertexSnow:
     ``offsets`` False: no offsets yet (None), for a caller that limits the depth and welds
     them itself (``limited``)."""
     fe, finc, fp = (np.ascontiguousarray(values[:, k]) for k in range(3))
-    offset = (weld_offsets(mesh.positions, mesh.normals.astype(np.float64), fp.astype(np.float64), mesh.weld_group)
+    offset = (mesh_offsets(mesh, fp.astype(np.float64))
               if offsets else None)
     return VertexSnow(fe, finc, fp, offset)

@@ -89,7 +89,9 @@ class Instant:
     while snow reached it (its slope's holding depth and its support's width then), world
     units, or None (no limit); open_h: W(T), the exposure-time of a point open all along
     (None: T, a constant rate); melted: per mesh (n,) mm w.e. melted, sun: per mesh (n,)
-    the sun visibility now in [0, 1], weather: weather.WeatherNow, all None without melt."""
+    the sun visibility now in [0, 1], weather: weather.WeatherNow, all None without melt;
+    crease_deg: the crease angle of the snow surface the arrays are per vertex of (its
+    snowfall's params': geometry.creases.snow_surface), n its meshes' vertex counts."""
 
     elapsed_h: float
     cover_h: float
@@ -102,6 +104,7 @@ class Instant:
     melted: tuple | None = field(default=None, repr=False)
     sun: tuple | None = field(default=None, repr=False)
     weather: object = None
+    crease_deg: float = 180.0
 
     @property
     def open_hours(self) -> float:
@@ -123,13 +126,18 @@ class Snowfall:
         from ..params import SnowParams
 
         timeline.check(scene)
+        from ..geometry.creases import snow_surface
+
         self.scene = scene
         self.timeline = timeline
         self.params = params or SnowParams()
+        #: the scene the snow is made on (its meshes split at their creases): the state is per
+        #: vertex of it, as the engine's per-vertex snow is
+        self.surface = snow_surface(scene, self.params.crease_deg)
         self.t = 0.0
         self._sky_points = _swept_points(scene, timeline)
         self._points_hash = None if self._sky_points is None else hash(self._sky_points.tobytes())
-        n = [len(m.positions) for m in scene.meshes]
+        n = [len(m.positions) for m in self.surface.meshes]
         self.closed = [np.zeros(k) for k in n]
         self.start = [np.zeros(k) for k in n]
         self.fp = [np.zeros(k) for k in n]
@@ -190,7 +198,8 @@ class Snowfall:
                     "weather": self.timeline.weather_at(self.t)}
         keyed = self.timeline.snowfall is not None
         return Instant(self.t, self.timeline.cover_h, self.timeline.rate_m_per_h, direction, pose,
-                       tuple(self.lying()), limits, open_h=self.timeline.snow_hours(self.t) if keyed else None, **melt)
+                       tuple(self.lying()), limits, open_h=self.timeline.snow_hours(self.t) if keyed else None,
+                       crease_deg=self.params.crease_deg, **melt)
 
     def __repr__(self) -> str:
         a = np.concatenate(self.lying()) if self.closed else np.zeros(0)

@@ -134,7 +134,7 @@ def radiation(normals: np.ndarray, weather, visible: np.ndarray) -> np.ndarray:
 
 def world_normals(mesh, model) -> np.ndarray:
     """(n, 3) float64 unit vertex normals of ``mesh`` in its pose ``model`` ((4, 4) or None)."""
-    n = mesh.normals.astype(np.float64)
+    n = mesh.normals_for_snow.astype(np.float64)
     if model is not None:
         n = n @ np.asarray(model, dtype=np.float64)[:3, :3].T
     return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-30)
@@ -182,6 +182,7 @@ class MeltState:
         from ..engine import as_engine
 
         engine = as_engine(engine)
+        surface = engine.snow_surface(scene, snow_params)  # (the vertices the state is kept on)
         transforms = pose.transforms if pose is not None else [None] * len(scene.meshes)
         if weather.sun_up:
             drawn = self._drawn_sun(weather.sun)
@@ -189,10 +190,10 @@ class MeltState:
             self.sun = [np.asarray(v, dtype=np.float64)
                         for v in engine.sun_visibility(scene, lit, pose, tuple(drawn))]
         else:
-            self.sun = [np.zeros(len(m.positions)) for m in scene.meshes]
+            self.sun = [np.zeros(len(m.positions)) for m in surface.meshes]
         if not weather.air_c > self.params.threshold_c:
             return
-        for k, (mesh, model) in enumerate(zip(scene.meshes, transforms)):
+        for k, (mesh, model) in enumerate(zip(surface.meshes, transforms)):
             g = radiation(self._normals(k, mesh, model), weather, self.sun[k]) if self.params.model == "etim" else 0.0
             loss = self.params.depth_m(self.params.rate(weather.air_c, g * np.ones(len(mesh.positions)))) * dt
             fallen = np.asarray(depth[k], dtype=np.float64)

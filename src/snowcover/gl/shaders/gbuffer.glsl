@@ -17,16 +17,17 @@ layout(location = 0) out vec4 out_base;      // point on the surface (world xyz)
 // triangle is seen edge-on). The resolve turns it into the receiver slope: taken here, the
 // slope cost a fifth of this pass on llvmpipe.
 layout(location = 1) out uvec4 out_surface;
+layout(location = 2) out uint out_snow_normal;  // the snow's normal (snow_normal()), octahedral, 16 bits a number
 #if WRITE_AOVS
-layout(location = 2) out vec4 out_position;  // world xyz, view depth
-layout(location = 3) out vec4 out_normal;    // world unit normal, snow thickness
+layout(location = 3) out vec4 out_position;  // world xyz, view depth
+layout(location = 4) out vec4 out_normal;    // world unit normal, snow thickness
 #endif
 #if TIMELINE
 // the point in its mesh's own space (where the noise is read) and the residual R / τ
 #if WRITE_AOVS
-layout(location = 4) out vec4 out_object;
+layout(location = 5) out vec4 out_object;
 #else
-layout(location = 2) out vec4 out_object;
+layout(location = 3) out vec4 out_object;
 #endif
 #endif
 
@@ -36,13 +37,14 @@ void main() {
     out_base = vec4(v_base, float(u_mesh_index + 1u));  // exact in float32 below 2^24 meshes
 #if SLOPE_FROM_DERIVATIVES
     vec3 face = cross(dFdx(v_base), dFdy(v_base));
-    vec2 plane = dot(face, face) > 0.0 ? oct_encode(face) : vec2(NO_FACE);
+    vec2 plane = dot(face, face) > 0.0 && !u_skirt ? oct_encode(face) : vec2(NO_FACE);
 #else
     vec2 plane = vec2(NO_FACE);
 #endif
     out_surface = uvec4(pack_snorm16x2(oct_encode(n)),
                         pack_unorm8x4(vec4(sqrt(albedo.rgb), 0.0)) | (u_unlit ? 1u << 24u : 0u)
                         | ((u_mesh_index & 0x7Fu) << 25u), floatBitsToUint(plane));
+    out_snow_normal = pack_snorm16x2(oct_encode(snow_normal()));
 #if WRITE_AOVS
     out_position = vec4(v_world, dot(v_world - u_eye, u_eye_forward));
     out_normal = vec4(n, v_thickness);

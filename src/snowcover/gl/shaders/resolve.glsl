@@ -27,6 +27,7 @@ uniform vec3 u_eye;                  // camera position, world
 uniform float u_pixel_angle;         // world size of a pixel per unit of distance from the eye
 uniform sampler2D u_gbuffer_base;    // surface point xyz, coverage (mesh index + 1; 0: none)
 uniform usampler2D u_gbuffer_surface; // packed normal, albedo, face plane (gbuffer.glsl)
+uniform usampler2D u_gbuffer_snow_normal; // the snow's normal, packed (gbuffer.glsl)
 #if TIMELINE
 uniform sampler2D u_gbuffer_object;  // the point in its mesh's own space, R / τ
 #endif
@@ -70,6 +71,9 @@ void main() {
     vec4 base = texelFetch(u_gbuffer_base, px, 0);
     uvec4 surface = texelFetch(u_gbuffer_surface, px, 0);
     vec3 n = oct_decode(unpack_snorm16x2(surface.x));
+    // the snow's normal: the shading normal's bits where the mesh was not split at its creases
+    uint packed_snow = texelFetch(u_gbuffer_snow_normal, px, 0).x;
+    vec3 sn = packed_snow == surface.x ? n : oct_decode(unpack_snorm16x2(packed_snow));
     vec3 albedo = unpack_unorm8x4(surface.y).rgb;
     float mesh = float(surface.y >> 25u);          // the mesh's index mod 128
     bool unlit = ((surface.y >> 24u) & 1u) == 1u;
@@ -77,9 +81,9 @@ void main() {
 #if SLOPE_FROM_DERIVATIVES
     // the paper's slope from screen derivatives: of the plane they spanned in the geometry pass
     vec2 plane = uintBitsToFloat(surface.zw);
-    vec2 slope = plane.x < NO_FACE ? face_slope(oct_decode(plane), n) : edge_on_slope(n);
+    vec2 slope = plane.x < NO_FACE ? face_slope(oct_decode(plane), sn) : edge_on_slope(sn);
 #else
-    vec2 slope = receiver_slope(sky, n);           // from the normal
+    vec2 slope = receiver_slope(sky, sn);          // from the normal
 #endif
     // towards the eye along this pixel's ray (as v_world lies on it in the forward pass)
     vec2 ndc = gl_FragCoord.xy / u_viewport * 2.0 - 1.0;
@@ -90,9 +94,9 @@ void main() {
     vec3 noise_a, noise_b;
 #if TIMELINE
     vec4 object = texelFetch(u_gbuffer_object, px, 0);
-    vec3 f = snow_terms(object.xyz, sky, n, slope, noise_a, noise_b);
+    vec3 f = snow_terms(object.xyz, sky, sn, slope, noise_a, noise_b);
 #else
-    vec3 f = snow_terms(base.xyz, sky, n, slope, noise_a, noise_b);
+    vec3 f = snow_terms(base.xyz, sky, sn, slope, noise_a, noise_b);
 #endif
     float fe = f.x, finc = f.y, fp = f.z;
     float footprint = SAME_SURFACE_FOOTPRINTS * u_pixel_angle * distance(u_eye, base.xyz)

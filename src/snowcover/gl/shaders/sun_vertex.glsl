@@ -19,12 +19,12 @@ uniform mat4 u_model;                // the mesh's object -> world (identity unl
 uniform mat3 u_normal_matrix;        // its rotation, for normals
 
 in vec3 in_position;
-in vec3 in_normal;
+in vec3 in_snow_normal;              // the snow's normal (Mesh.snow_normals, or the shading normal)
 out float out_sun;
 
 void main() {
     vec3 sky = sky_coordinates((u_model * vec4(in_position, 1.0)).xyz);
-    out_sun = exposure_share(sky, receiver_slope(sky, normalize(u_normal_matrix * in_normal)));
+    out_sun = exposure_share(sky, receiver_slope(sky, normalize(u_normal_matrix * in_snow_normal)));
 }
 
 #endif

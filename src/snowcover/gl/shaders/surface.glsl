@@ -27,7 +27,14 @@ void main() {
 #if SNOW
     vec3 noise_a, noise_b;
     vec3 sky = sky_coordinates(v_base);
-    vec3 f = snow_terms(v_object, sky, n, receiver_slope(sky, n), noise_a, noise_b);
+    vec3 sn = snow_normal();
+#if SLOPE_FROM_DERIVATIVES
+    // (a skirt's surface under the snow is its crease's edge alone: no plane to take)
+    vec2 slope = u_skirt ? edge_on_slope(sn) : receiver_slope(sky, sn);
+#else
+    vec2 slope = receiver_slope(sky, sn);
+#endif
+    vec3 f = snow_terms(v_object, sky, sn, slope, noise_a, noise_b);
     float fe = f.x, finc = f.y, fp = f.z;
 #if TIMELINE
     float hours = exposure_time(fp, v_residual);

@@ -55,6 +55,7 @@ uniform mat3 u_normal_matrix;        // its rotation, for normals
 
 in vec3 in_position;
 in vec3 in_normal;
+in vec3 in_snow_normal;              // the snow's normal (Mesh.snow_normals, or in_normal again)
 #if HAS_TEXTURE
 in vec2 in_uv;
 #endif
@@ -73,6 +74,7 @@ out vec3 v_world;                    // displaced position
 out vec3 v_base;                     // position on the surface, where the snow lies
 out vec3 v_object;                   // that point in the mesh's own space: the noise rides with it
 out vec3 v_normal;
+out vec3 v_snow_normal;
 #if HAS_TEXTURE
 out vec2 v_uv;
 #endif
@@ -87,8 +89,8 @@ void main() {
 #if DISPLACE == 1
     vec3 offset = u_thickness * in_offset;
 #elif DISPLACE == 2
-    vec3 n = NORMALIZE(in_normal);
-    float finc = inclination(NORMALIZE(u_normal_matrix * in_normal),
+    vec3 n = NORMALIZE(in_snow_normal);
+    float finc = inclination(NORMALIZE(u_normal_matrix * in_snow_normal),
                              scalar_noise(octave_noise(in_position * u_noise_frequency)));
     vec3 offset = u_thickness * clamp(finc, 0.0, 1.0) * n;
 #else
@@ -104,6 +106,7 @@ void main() {
     v_residual = in_residual;
 #endif
     v_normal = u_normal_matrix * in_normal;
+    v_snow_normal = u_normal_matrix * in_snow_normal;
 #if HAS_TEXTURE
     v_uv = in_uv;
 #endif
@@ -121,11 +124,15 @@ uniform vec4 u_color;                // the mesh's linear RGBA colour (VERTEX_CO
 uniform bool u_double_sided;
 uniform bool u_unlit;                // the colour shows as it is, no light (a photograph's; glTF KHR_materials_unlit)
 uniform uint u_mesh_index;           // which mesh of the scene, in scene order (the instance id)
+// drawing the mesh's skirts (Mesh.skirts): the steps between a crease's sides, whose surface
+// under the snow is the crease's edge alone, so the receiver slope comes from the normal
+uniform bool u_skirt;
 
 in vec3 v_world;
 in vec3 v_base;
 in vec3 v_object;
 in vec3 v_normal;
+in vec3 v_snow_normal;
 #if TIMELINE
 in float v_residual;
 #endif
@@ -166,6 +173,14 @@ vec4 material() {
 // The unit shading normal, turned towards the viewer on double-sided back faces.
 vec3 shading_normal() {
     vec3 n = NORMALIZE(v_normal);
+    return (u_double_sided && !gl_FrontFacing) ? -n : n;
+}
+
+// The unit normal the snow's terms read (its inclination, a slope from the normal), turned
+// as the shading normal is: the mesh's snow normal, where it was split at its creases, else
+// the shading normal itself (bit for bit: the same attribute).
+vec3 snow_normal() {
+    vec3 n = NORMALIZE(v_snow_normal);
     return (u_double_sided && !gl_FrontFacing) ? -n : n;
 }
 

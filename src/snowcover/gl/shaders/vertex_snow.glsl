@@ -22,7 +22,7 @@ uniform mat4 u_model;                // the mesh's object -> world (identity unl
 uniform mat3 u_normal_matrix;        // its rotation, for normals
 
 in vec3 in_position;
-in vec3 in_normal;
+in vec3 in_snow_normal;              // the snow's normal (Mesh.snow_normals, or the shading normal)
 out vec4 out_snow;                   // f_e, f_inc, f_p, support width (below)
 
 #if SUPPORT_WIDTH
@@ -30,7 +30,7 @@ out vec4 out_snow;                   // f_e, f_inc, f_p, support width (below)
 #endif
 
 void main() {
-    vec3 n = normalize(u_normal_matrix * in_normal);
+    vec3 n = normalize(u_normal_matrix * in_snow_normal);
     vec3 p = in_position * u_noise_frequency;  // the noise rides with the mesh
     vec3 sky = sky_coordinates((u_model * vec4(in_position, 1.0)).xyz);
     vec3 noise = octave_noise(p);
