@@ -76,7 +76,7 @@ def sensor_pose(origin, yaw_deg: float = 0.0) -> np.ndarray:
 
 
 class Target:
-    """The surface a sweep is cast against: ``meshes`` (SnowyMesh, export.py) merged into
+    """The surface a sweep is cast against: ``meshes`` (SnowyMesh, export/snowy.py) merged into
     one trimesh ``mesh`` (vertices float64 world, y up), its Embree intersector built once.
 
     face_mesh (F,) int32: each face's mesh; snow, depth (V,) float32: f_p in [0, 1] and snow

@@ -3,24 +3,27 @@
 Every vertex is moved along its (welded) normal by thickness × f_p, the per-vertex snow
 of method 1 (§4.1.1). The snow amount travels as a vertex attribute (glTF ``_snow``,
 PLY property ``snow``) and, blended with the surface colour, as the vertex colour.
-This module makes the snowy meshes (displacement, snow layers, the bake); the formats'
-writers (formats.WRITERS: gltf.py, ply.py, obj.py) write them.
+Here the snowy meshes are made (the displacement, the bake) and written; ``layer.py`` makes
+the snow alone (``--snow-only``), ``snowy.py`` holds the mesh the formats' writers
+(formats.WRITERS: gltf.py, ply.py, obj.py, usd.py) take.
 """
 
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 import numpy as np
 
-from . import formats
-from .snow import derive
-from .errors import OutputError, SnowcoverWarning
-from .srgb import srgb_to_linear
-from .outputs import check_output
-from .scene import Z_UP_TO_Y_UP, vertex_normals
-from .snow.vertex import weld
+from .. import formats
+from ..snow import derive
+from ..errors import OutputError, SnowcoverWarning
+from ..srgb import srgb_to_linear
+from ..outputs import check_output
+from ..scene import Z_UP_TO_Y_UP, vertex_normals
+from ..snow.vertex import weld
+from .layer import _cutout, open_edges, snow_layer
+from .snowy import SnowyMesh
 
 #: Mesh formats written, by extension -> format kind (the registered writers').
 MESH_EXTENSIONS = formats.WRITABLE
@@ -31,39 +34,6 @@ NORMAL_GROUP_STEPS = 256
 #: A skirt (the step between a crease's sides, geometry/creases.py) is written where its
 #: area is more than this share of the square of the mesh's size (the rest have no area).
 SKIRT_MIN_AREA_SHARE = 1e-12
-#: A face belongs to the snow layer of ``--snow-only`` when f_p exceeds this at all three
-#: corners (the layer then has a positive thickness everywhere, also at its rim).
-SNOW_LAYER_MIN = 0.02
-
-
-@dataclass
-class SnowyMesh:
-    """One exported mesh: displaced positions (n, 3) float32, faces (m, 3) int64, snow
-    f_p (n,) float32 in [0, 1], colours (n, 4) float linear RGBA in [0, 1], name, and
-    whether both sides show (glTF doubleSided). ``uvs`` (n, 2) and ``texture`` (h, w, 4)
-    uint8 sRGB: a baked base colour (``--bake``), the colours then white; ``layer``: the
-    snow alone (``--snow-only``), drawn in the snow's material; ``cutout``: without a baked
-    texture, the input's alpha cut-out (a leaf card's outline), written as a white texture
-    with that alpha, so glTF's MASK keeps the outline while the vertex colours give the colour."""
-
-    positions: np.ndarray
-    faces: np.ndarray
-    snow: np.ndarray
-    colors: np.ndarray
-    name: str
-    double_sided: bool = False
-    normals: np.ndarray | None = None  # (n, 3) float32 unit; None: from the faces
-    uvs: np.ndarray | None = None
-    texture: np.ndarray | None = None
-    alpha_cutoff: float | None = None
-    layer: bool = False
-    snow_color: tuple = (0.92, 0.92, 1.0)
-    coverage: np.ndarray | None = None  # (h, w) uint8: the baked snow coverage, in the texture's layout
-    cutout: np.ndarray | None = None    # (h, w) uint8: the input texture's alpha, cut out at alpha_cutoff
-                                        # over ``uvs`` (the colour stays in the vertex colours)
-    depth: np.ndarray | None = None     # (n,) float32: snow depth at each vertex, world units (how far
-                                        # it moved: thickness x |offset|, an instant's depth); None: unknown
-    skirts: int = 0                     # how many of ``faces`` (the last) close the snow's steps at creases
 
 
 def displaced_normals(mesh, positions: np.ndarray) -> np.ndarray:
@@ -124,7 +94,7 @@ def instant_snow(surface, params, instant, limits=None) -> list:
     coverage clamp(A / τ, 0, 1) and ``offset`` the depth r A along the welded normals
     (world units, so the thickness is 1), no deeper than ``limits`` (per mesh, or None;
     by default the room each vertex had while the snow fell, ``instant.depth_limit``)."""
-    from .snow.vertex import VertexSnow, mesh_offsets
+    from ..snow.vertex import VertexSnow, mesh_offsets
 
     if limits is None:
         limits = instant.depth_limit
@@ -153,7 +123,7 @@ def snowy_meshes(engine, scene, params, control=None, instant=None) -> list[Snow
     """Displace every mesh of ``scene`` by its method-1 snow (engine: an engine.Engine, or
     a Renderer for its engine), or by a snowfall's ``instant``: each mesh where it is then,
     by the depth gathered."""
-    from .engine import as_engine
+    from ..engine import as_engine
 
     engine = as_engine(engine)
     if instant is not None:  # (the surface its snow is per vertex of)
@@ -193,111 +163,6 @@ def with_skirts(mesh, moved: np.ndarray) -> np.ndarray:
     p = moved.astype(np.float64)
     area = np.linalg.norm(np.cross(p[s[:, 1]] - p[s[:, 0]], p[s[:, 2]] - p[s[:, 0]]), axis=1)
     return np.concatenate([faces, s[area > SKIRT_MIN_AREA_SHARE * max(float(np.ptp(p, axis=0).max()), 1e-30) ** 2]])
-
-
-def _cutout(mesh):
-    """(uvs, alpha (h, w) uint8, cutoff) of a mesh cut out by its texture's alpha, else Nones."""
-    if mesh.alpha_cutoff is None or mesh.texture is None or mesh.uvs is None:
-        return None, None, None
-    return mesh.uvs, np.ascontiguousarray(mesh.texture[..., 3]), mesh.alpha_cutoff
-
-
-def snow_layer(mesh, vs, thickness: float, snow_color, name: str) -> SnowyMesh | None:
-    """The snow alone as a closed solid: the displaced snowy faces on top, the surface
-    under them (reversed) below, and the two stitched along the layer's rim.
-
-    The top has a vertex for each point the snow puts a position's copies at (each side of a
-    crease at its own depth: Mesh.snow_weld_group), and where two snowy sides meet at
-    different depths, the skirt between them (geometry.creases); the bottom has one vertex
-    a position.
-    So the solid is watertight wherever the snowy part of the surface is edge-manifold, and
-    a crease between a snowy side and a bare one is the layer's rim."""
-    from .geometry.creases import corner_caps, oriented_skirts
-
-    f = mesh.faces.astype(np.int64)
-    _, p_first, p_of = np.unique(mesh.weld_group, return_index=True, return_inverse=True)
-    p_of = p_of.ravel()
-    # the top: one vertex where the snow puts one point (a side's copies share one offset;
-    # two sides lifted alike are one surface there)
-    key = np.concatenate([p_of[:, None].astype(np.float64), vs.offset.astype(np.float64)], axis=1)
-    _, s_first, s_of = np.unique(key, axis=0, return_index=True, return_inverse=True)
-    s_of = s_of.ravel()
-    ns, nb = len(s_first), len(p_first)
-    fp = np.zeros(ns, np.float32)
-    np.maximum.at(fp, s_of, vs.snow)
-    offset = vs.offset[s_first]
-    top_f, bottom_f = s_of[f], p_of[f]
-    keep = np.all(fp[top_f] > SNOW_LAYER_MIN, axis=1)
-    keep &= (bottom_f[:, 0] != bottom_f[:, 1]) & (bottom_f[:, 1] != bottom_f[:, 2]) & (bottom_f[:, 2] != bottom_f[:, 0])
-    kept = _layer_faces(bottom_f, keep, nb)
-    if kept is None:
-        return None
-    top, bottom = top_f[kept], bottom_f[kept]
-    # the rim: edges one kept face has, by position; oriented as in their face
-    ea = np.concatenate([bottom[:, 0], bottom[:, 1], bottom[:, 2]])
-    eb = np.concatenate([bottom[:, 1], bottom[:, 2], bottom[:, 0]])
-    ta = np.concatenate([top[:, 0], top[:, 1], top[:, 2]])
-    tb = np.concatenate([top[:, 1], top[:, 2], top[:, 0]])
-    _, edge_of, uses = np.unique(np.minimum(ea, eb) * nb + np.maximum(ea, eb), return_inverse=True, return_counts=True)
-    rim = uses[edge_of.ravel()] == 1
-    a, b, pa, pb = ta[rim], tb[rim], ea[rim] + ns, eb[rim] + ns
-    walls = np.concatenate([np.stack([b, a, pa], 1), np.stack([b, pa, pb], 1)])
-    skirts = oriented_skirts(top, bottom, caps=False)  # between snowy sides of a crease, in the top's vertices
-    position_of = np.concatenate([p_of[s_first], np.arange(nb)])  # (the top's copies, the bottom's)
-    caps = corner_caps(np.concatenate([walls, skirts]), position_of)  # where walls and skirts meet
-    all_faces = np.concatenate([top, bottom[:, ::-1] + ns, walls, skirts, caps])
-    positions = mesh.positions.astype(np.float64)
-    verts = np.concatenate([positions[s_first] + thickness * offset, positions[p_first]]).astype(np.float32)
-    used, remap = np.unique(all_faces, return_inverse=True)
-    snow = np.concatenate([fp, np.zeros(nb, np.float32)])[used]
-    colour = np.concatenate([np.tile(np.float32(snow_color), (len(used), 1)), np.ones((len(used), 1))], axis=1)
-    uvs, cutout, cutoff = _cutout(mesh)  # a leaf card's layer keeps the card's outline
-    if uvs is not None:
-        uvs = np.concatenate([uvs[s_first], uvs[p_first]])[used]
-    return SnowyMesh(verts[used], remap.reshape(-1, 3), snow, colour, name, layer=True,
-                     snow_color=tuple(float(c) for c in snow_color), uvs=uvs, alpha_cutoff=cutoff,
-                     cutout=cutout)
-
-
-def open_edges(faces: np.ndarray) -> int:
-    """How many edges of ``faces`` (m, 3) are not shared by exactly two faces (rim edges
-    and edges of three or more faces): 0 for a closed surface."""
-    f = np.asarray(faces, dtype=np.int64)
-    if not len(f):
-        return 0
-    a, b = f.ravel(), f[:, [1, 2, 0]].ravel()
-    n = int(f.max()) + 1
-    _, counts = np.unique(np.minimum(a, b) * n + np.maximum(a, b), return_counts=True)
-    return int(np.sum(counts != 2))
-
-
-#: Rounds of trimming bow-tie rim vertices before a snow layer is given up on.
-MAX_RIM_TRIMS = 32
-
-
-def _rim(faces: np.ndarray) -> np.ndarray:
-    """Edges used by one face of ``faces`` (m, 3), oriented as in that face: (k, 2)."""
-    edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-    _, idx, counts = np.unique(np.sort(edges, axis=1), axis=0, return_index=True, return_counts=True)
-    return edges[idx[counts == 1]]
-
-
-def _layer_faces(faces: np.ndarray, keep: np.ndarray, n: int) -> np.ndarray | None:
-    """Which faces (``faces`` (m, 3) by position, ``keep`` (m,) the snowy ones) the layer
-    keeps: the snowy faces less those at rim vertices where two snowy patches touch at one
-    point (a bow-tie there would pinch the stitched sides into 4-face edges), dropped until
-    none is left. (m,) bool, or None when nothing is left."""
-    keep = keep.copy()
-    for _ in range(MAX_RIM_TRIMS):
-        if not keep.any():
-            return None
-        rim = _rim(faces[keep])
-        degree = np.bincount(rim.ravel(), minlength=n)
-        pinched = degree > 2
-        if not pinched.any():
-            return keep
-        keep &= ~pinched[faces].any(axis=1)
-    return None
 
 
 def face_facing_normals(m: SnowyMesh) -> SnowyMesh:
@@ -343,7 +208,7 @@ def export(engine, scene, path, params, control=None, snow_only: bool = False, u
     per-vertex value: it gets the blended colours only. ``up`` "z" turns the result back
     into the z-up axes the scene was read with. Returns counts for a report.
     """
-    from .engine import as_engine
+    from ..engine import as_engine
 
     engine = as_engine(engine)
     path = check_output(path, MESH_EXTENSIONS)
@@ -376,7 +241,7 @@ def export(engine, scene, path, params, control=None, snow_only: bool = False, u
                               "edges (where the snowy surface is not edge-manifold: edges of three or more "
                               "faces, or patches that touch at a point)", SnowcoverWarning, stacklevel=2)
     elif bake is not None:
-        from .passes.bake import bake_meshes
+        from ..passes.bake import bake_meshes
 
         if not writer.textures:
             raise OutputError(path, f"--bake writes textures into the file: export to {_writers_that('textures')}")
