@@ -1,8 +1,9 @@
 """Issue 34: what the products made per vertex say on coarse meshes, against rays to the sky.
 
-Run from the repository root (``--before SRC``: the same with another checkout's code):
+Run from the repository root; the same with another checkout's code through PYTHONPATH:
 
-    .venv/bin/python docs/coarse_truth.py > docs/coarse_truth.txt
+    .venv/bin/python docs/coarse_truth.py > after.json
+    PYTHONPATH=/tmp/base34/src .venv/bin/python docs/coarse_truth.py > before.json
 
 The scenes are snowcover.demo.coarse's (the courtyard with a floor of 12 triangles, the
 carport over two triangles, the gable whose ridge both slopes share, the boxes of eight

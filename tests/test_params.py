@@ -23,12 +23,13 @@ def test_paper_defaults():
 
 def test_the_papers_own_set_up_is_one_call_away(tmp_path):
     """SnowParams() departs from the paper in four measured choices of speed and five of
-    truth (the rim, the slide, the support, the noise's shape, the creases' sides);
+    truth (the rim, the slide, the support, the noise's shape, the creases' sides, the
+    adaptive surface);
     paper() undoes them."""
     ours, paper = SnowParams(), SnowParams.paper()
     differ = {k for k, v in ours.to_dict().items() if paper.to_dict()[k] != v}
     assert differ == {"ring_samples", "cube_map_normalize", "shading", "vertex_snow", "rim", "slide", "support",
-                      "exposure_noise_shape", "crease_deg"}
+                      "exposure_noise_shape", "crease_deg", "surface"}
     assert (paper.rim, paper.slide, paper.support) == ("fixed", "paper", "paper")
     assert paper.ring_samples + 1 == 5 and paper.cube_map_normalize  # fig. 4, §4.3
     assert (paper.shading, paper.vertex_snow, paper.displacement) == ("forward", "readback", "method1")

@@ -251,6 +251,21 @@ def environment(renderer) -> dict:
             "python": platform.python_version(), "machine": platform.machine()}
 
 
+def surface_cost(renderer, scene, params: SnowParams) -> dict:
+    """What making the snow surface costs, once per snow state and not per frame: its crease
+    split (geometry.creases) and its adaptive refinement (snow.adapt), seconds, and the
+    triangles before and after."""
+    from .geometry.creases import snow_surface
+
+    t0 = time.perf_counter()
+    snow_surface(scene, params.crease_deg)
+    crease_s = time.perf_counter() - t0
+    surface = renderer.engine.snow_surface(scene, params)
+    made = renderer.engine.refinement if params.surface == "adaptive" else None
+    return {"triangles": scene.triangle_count, "after": surface.triangle_count, "crease_s": crease_s,
+            "adapt_s": made.seconds if made is not None else 0.0}
+
+
 def run(scene, sizes, frames: int, full: SnowParams | None = None, only=None, progress=None,
         rounds: int = ROUNDS) -> dict:
     """Time every variant at every size (variants in turn, ``rounds`` times). Returns the
@@ -261,7 +276,8 @@ def run(scene, sizes, frames: int, full: SnowParams | None = None, only=None, pr
     full = full or SnowParams()
     todo = [v for v in variants(full) if only is None or v.name in only]
     renderer = Renderer(sizes[0])
-    report = {**environment(renderer), "scene": scene.source, "results": []}
+    report = {**environment(renderer), "scene": scene.source, "results": [],
+              "snow_surface": surface_cost(renderer, scene, full)}
     rounds = max(1, min(rounds, frames))
     report["rounds"] = rounds
     steps = bar(len(sizes) * len(todo) * rounds, "bench", "run", progress)
@@ -304,4 +320,8 @@ def table(report: dict) -> str:
         melt = next((r for r in rows if r["variant"] == "melt"), None)
         if moving and melt:
             lines.append(f"{size:>10} melt step / snowfall step: {melt['ms']['sky'] / moving['ms']['sky']:.2f}")
+    made = report.get("snow_surface")
+    if made:
+        lines.append(f"the snow surface (once per snow state): creases {made['crease_s'] * 1e3:.0f} ms, adaptive "
+                     f"{made['adapt_s'] * 1e3:.0f} ms; {made['triangles']:,} -> {made['after']:,} triangles")
     return "\n".join(lines)

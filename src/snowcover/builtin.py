@@ -16,19 +16,23 @@ def is_demo_name(text, folder=".") -> bool:
     return str(text) == DEMO_SCENE_NAME and not (Path(folder) / DEMO_SCENE_NAME).is_file()
 
 
-def load_scene(name, up: str = "y"):
+def load_scene(name, up: str = "y", unit=None):
     """The Scene of a scene argument: the built-in demo scene for ``demo`` (see
-    is_demo_name; ``up`` does not turn it: it is made y-up), else the file read with the
-    ``up`` axis."""
+    is_demo_name; ``up`` does not turn it: it is made y-up, in metres, and a ``unit`` is a
+    ParamError), else the file read with the ``up`` axis and the ``unit`` (formats.load)."""
     if is_demo_name(name):
         from .demo import demo_scene
 
+        if unit is not None:
+            from .errors import ParamError
+
+            raise ParamError(f"--unit {unit}: the built-in scene is in metres; --unit tells a file's unit")
         return demo_scene()
     from .errors import InputError
     from .formats import load
 
     try:
-        return load(name, up=up)
+        return load(name, up=up, unit=unit)
     except InputError as e:
         if str(name) != DEMO_SCENE_NAME:
             raise

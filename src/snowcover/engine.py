@@ -26,7 +26,6 @@ from dataclasses import replace
 from typing import NamedTuple
 
 import moderngl
-import numpy as np
 
 from .gl.context import create_context, describe, egl_current, release_with_context
 from .gl.heap import fix_mmap_threshold
@@ -35,14 +34,14 @@ from .gl.meshes import GpuScene
 from .gl.resources import ResourceCache, release_value
 from .passes import surface, textures
 from .passes.accumulate import lying, upload_instant
-from .passes.displace import gpu_vertex_snow
 from .passes.reach import PartialRedo
 from .passes.sky import MapRedraw, check_packed_ring, footprint, moving_corners, pack_ring, render_sky_map, ring_offsets
 from .passes.sun import gpu_sun_visibility
 from .snow.derive import derive
-from .snow.noise import noise_volume
 from .snow.plan import Plan, check_instant, plan as draw_plan
-from .snow.vertex import depth_limits, from_values, limited, sun_visibility, vertex_snow
+from .passes.per_vertex import make_vertex_snow
+from .snow.adapt import Sampler, adapt
+from .snow.vertex import sun_visibility
 from .geometry.creases import snow_surface
 
 #: What an engine holds on the GPU, released in this order by release().
@@ -64,10 +63,12 @@ class Prepared(NamedTuple):
 
 
 def _forget_program(cache, program) -> None:
-    """An evicted program's vertex arrays go with it (the scene's on the GPU, in ``cache``)."""
-    gpu = cache.peek("scene")
-    if gpu is not None:
-        gpu.forget_program(program)
+    """An evicted program's vertex arrays go with it (the scene's and a snow surface's on the
+    GPU, in ``cache``)."""
+    for name in ("scene", "surface_scene"):
+        gpu = cache.peek(name)
+        if gpu is not None:
+            gpu.forget_program(program)
 
 
 def as_engine(holder) -> "Engine":
@@ -104,7 +105,7 @@ class Engine:
         self.cache = ResourceCache()
         self._redraw = {"sky": MapRedraw(), "sun": MapRedraw()}  # the maps' moving-mesh records
         self._redo = PartialRedo()  # the GPU's last per-vertex snow, for a step's partial redo
-        self._offsets = None  # what the GPU's method-1 offsets were last written from
+        self._offsets = None  # what the GPU's method-1 offsets were last written from, and into which upload
         self._control_ref = None  # the control array of the texture (keeps its id unique)
         # (the listener holds the cache, not the engine: the finalizer holds this dict, and a
         # path back to the engine from it would keep a dropped engine from being collected)
@@ -160,15 +161,35 @@ class Engine:
         gpu.set_pose(None if pose is None else pose.transforms)
         return gpu
 
-    def snow_surface(self, scene, params):
-        """The scene the snow is made on (geometry.creases.snow_surface: its meshes split at
-        ``params.crease_deg``; the scene itself where none splits). Per-vertex snow, a
-        snowfall's state and every product made per vertex follow its vertices."""
-        return self.cache.get("surface", lambda old: snow_surface(scene, params.crease_deg), params,
-                              scene=id(scene))
+    def snow_surface(self, scene, params, control=None, pose=None):
+        """The scene the per-vertex snow is made on: its meshes split at their creases
+        (geometry.creases.snow_surface, ``params.crease_deg``) and, with ``params.surface``
+        adaptive, refined where the snow changes across a face against this pose's occlusion
+        map (snow.adapt; ``refinement`` says what it did). The scene itself where neither
+        changes it. Per-vertex snow, a snowfall's state and every product made per vertex
+        follow its vertices."""
+        split = snow_surface(scene, params.crease_deg)
+        return split if params.surface == "given" else self.refine(split, scene, params, control, pose)
+
+    def refine(self, base, scene, params, control=None, pose=None):
+        """``base`` (a snow surface of ``scene``) refined against the occlusion map of
+        ``scene`` in ``pose`` (snow.adapt.adapt), cached."""
+        inputs = self.surface_inputs(scene, params, control, pose, textures_too=False)
+
+        def make(old):  # (the control map is not followed: a brush stroke remakes no surface)
+            sampler = Sampler(inputs.sky.data(), inputs.ring, inputs.derived.ring_reach, params)
+            return adapt(base, sampler, None if pose is None else pose.transforms)
+
+        return self.cache.get("surface", make, params, base=id(base), pose=None if pose is None else pose.key)[0]
+
+    @property
+    def refinement(self):
+        """The snow.adapt.Refinement of the adaptive surface made last (None before one)."""
+        held = self.cache.peek("surface")
+        return None if held is None else held[1]
 
     def _surface_gpu(self, surface, scene, pose) -> GpuScene:
-        """``surface`` (snow_surface's of ``scene``) on the GPU, posed: the scene's own upload
+        """``surface`` (a snow surface of ``scene``) on the GPU, posed: the scene's own upload
         where it is the scene, else one of its own."""
         if surface is scene:
             return self.gpu_scene(scene, pose)
@@ -177,7 +198,7 @@ class Engine:
             release_value(old)
             return GpuScene(self.kit.ctx, surface)
 
-        gpu = self.cache.get("surface_scene", make)
+        gpu = self.cache.get("surface_scene", make, surface=id(surface))
         gpu.set_pose(None if pose is None else pose.transforms)
         return gpu
 
@@ -211,15 +232,16 @@ class Engine:
         return self._map("sky", scene, params, pose)
 
     @current
-    def sun_visibility(self, scene, params, pose, sun) -> list:
+    def sun_visibility(self, scene, params, pose, sun, surface=None) -> list:
         """Per mesh (n,) float in [0, 1]: whether the sun towards ``sun`` (3,), a unit world
         vector above the horizon, reaches each vertex: the sky pass along its light (in a
         cache slot of its own, with meshes moving from a layer of the still ones), tested
         at every vertex (no fall cone), on the GPU or from the read-back map as
-        ``params.vertex_snow`` says (passes.sun, snow.vertex.sun_visibility)."""
+        ``params.vertex_snow`` says (passes.sun, snow.vertex.sun_visibility), per vertex of
+        ``surface`` (a snowfall's; None: ``snow_surface``)."""
         lit = params.replace(direction=tuple(-float(c) for c in sun))
+        surface = surface or self.snow_surface(scene, params, pose=pose)
         sky = self._map("sun", scene, lit, pose)
-        surface = self.snow_surface(scene, params)
         models = [None] * len(surface.meshes) if pose is None else pose.transforms
 
         def make(old):
@@ -227,7 +249,7 @@ class Engine:
                 return gpu_sun_visibility(self.kit, self._surface_gpu(surface, scene, pose), sky, lit)
             return [sun_visibility(m, sky.data(), lit, model) for m, model in zip(surface.meshes, models)]
 
-        return self.cache.get("sun_vertex", make, lit, pose=None if pose is None else pose.key)
+        return self.cache.get("sun_vertex", make, lit, pose=None if pose is None else pose.key, surface=id(surface))
 
     def _map(self, slot: str, scene, params, pose):
         """The sky pass of ``slot`` ("sky" or "sun") along ``params.direction``: with some
@@ -308,82 +330,54 @@ class Engine:
         pose = None if instant is None else instant.pose
         if instant is not None:  # its direction, and the surface its snow is per vertex of
             check_instant(params, True)
-            params = params.replace(direction=instant.direction, crease_deg=instant.crease_deg)
+            params = params.replace(direction=instant.direction)
         inputs = self.surface_inputs(scene, params, control, pose)
-        surface = self.snow_surface(scene, params)
-        gpu = self._surface_gpu(surface, scene, pose)  # what is drawn: the snow's surface
         lies = None  # a snowfall's snow that lies, over this moment's per-vertex snow
         if instant is not None and snow:
-            lies = lying(instant, self._snow(scene, params, control, pose, inputs))
+            lies = lying(instant, self._snow(instant.surface, scene, params, control, pose, inputs))
         plan = draw_plan(params, snow=snow, instant=instant is not None, write_aovs=write_aovs,
                          thickness=inputs.derived.thickness if lies is None else lies.deepest)
+        # what is drawn: the snow's surface, the one every product is made on (a bare twin:
+        # the scene as given)
+        drawn = instant.surface if instant is not None else self.snow_surface(scene, params, control, pose)
+        drawn = drawn if snow else scene
         if plan.method == "method1" and lies is None:
-            self._snow(scene, params, control, pose, inputs)  # (its offsets on the GPU)
+            self._snow(drawn, scene, params, control, pose, inputs)  # (its offsets on the GPU)
+        gpu = self._surface_gpu(drawn, scene, pose)
         if lies is not None:
-            deepest = upload_instant(gpu, surface, lies, plan.method == "method1")
-            self._offsets = instant  # the GPU's offsets are the instant's now
+            deepest = upload_instant(gpu, drawn, lies, plan.method == "method1")
+            self._offsets = (instant, gpu)  # the GPU's offsets are the instant's now
             inputs = replace(inputs, thickness=deepest, cover_scale=instant.open_hours / instant.cover_h,
                              cover_h=instant.cover_h)
         return Prepared(params, plan, inputs, gpu)
 
     # --- method 1's per-vertex snow (§4.1.1) ------------------------------------------------
     @current
-    def vertex_snow(self, scene, params, control=None, pose=None) -> list:
-        """Per-vertex snow of every mesh (a list of snow.vertex.VertexSnow), on the GPU or
-        from the read-back map (``params.vertex_snow``), limited by slope and support, the
-        meshes where ``pose`` puts them; its offsets are on the GPU afterwards."""
+    def vertex_snow(self, scene, params, control=None, pose=None, surface=None) -> list:
+        """Per-vertex snow of every mesh of ``surface`` (a snow surface of ``scene``; None:
+        ``snow_surface``) as snow.vertex.VertexSnow, on the GPU or from the read-back map
+        (``params.vertex_snow``), limited by slope and support, the meshes where ``pose``
+        puts them; its offsets are on the GPU afterwards."""
         inputs = self.surface_inputs(scene, params, control, pose, textures_too=params.vertex_snow == "gpu")
-        return self._snow(scene, params, control, pose, inputs)
+        surface = surface or self.snow_surface(scene, params, control, pose)
+        return self._snow(surface, scene, params, control, pose, inputs)
 
-    def _snow(self, scene, params, control, pose, inputs) -> list:
+    def _snow(self, surface, scene, params, control, pose, inputs) -> list:
         """``vertex_snow`` from a draw's surface inputs (its Derived made once)."""
-        surface = self.snow_surface(scene, params)  # (made before the key that follows it is taken)
-        ring = inputs.ring.tobytes()
-        key = self.cache.key("vertex_snow", params, offsets=ring, limits=inputs.derived.limit_depth)
+        ring, limits = inputs.ring.tobytes(), inputs.derived.limit_depth
+        key = self.cache.key("vertex_snow", params, offsets=ring, limits=limits, surface=id(surface))
+        gpu = self._surface_gpu(surface, scene, pose)
 
         def make(old):
-            return self._vertex_snow(scene, params, control, pose, inputs, key, old)
+            return make_vertex_snow(self.kit, self._redo, self._redraw["sky"].drawn, surface, gpu, params,
+                                    control, pose, inputs, key, old)
 
-        snow = self.cache.get("vertex_snow", make, params, offsets=ring, limits=inputs.derived.limit_depth)
+        snow = self.cache.get("vertex_snow", make, params, offsets=ring, limits=limits, surface=id(surface))
         held = self.cache.generation["vertex_snow"]
-        if self._offsets != held:  # (a snowfall's instant may have put its own there)
-            self._surface_gpu(surface, scene, pose).write_offsets([v.offset for v in snow])
-            self._offsets = held
-        return snow
-
-    def _vertex_snow(self, scene, params, control, pose, inputs, key, old) -> list:
-        d, sky = inputs.derived, inputs.sky
-        surface = self.snow_surface(scene, params)
-        gpu = self._surface_gpu(surface, scene, pose)
-        scene = surface  # (from here on: the meshes the snow is made on)
-        models = [None] * len(scene.meshes) if pose is None else pose.transforms
-        widths = [None] * len(scene.meshes)
-        measured = False  # whether the GPU measured the support widths
-        kept = [False] * len(scene.meshes)  # meshes whose snow the map's change cannot reach
-        if params.vertex_snow == "gpu":
-            measured = d.limited and params.support == "width"
-            subsets = self._redo.subsets(scene, pose, sky, inputs.ring, key, old, measured,
-                                         self._redraw["sky"].drawn)
-            values = gpu_vertex_snow(self.kit, gpu, params, inputs, support=measured,
-                                     subsets=subsets)
-            kept = self._redo.merge(key, subsets, values)  # the rest as they were, bit for bit
-            # (offsets welded once: by ``limited`` below where the depth is limited)
-            weld = not (d.limited and d.thickness > 0.0)
-            snow = [old[k] if kept[k] else from_values(m, v, weld)
-                    for k, (m, v) in enumerate(zip(scene.meshes, values))]
-            if measured:
-                widths = [np.where(v[:, 3] < 0, np.inf, v[:, 3]).astype(np.float64) for v in values]
-        else:
-            self._redo.forget()
-            volume = noise_volume(params.seed, params.noise_size)
-            snow = [vertex_snow(m, sky.data(), params, inputs.ring, d.ring_reach, volume, d.noise_frequency, control,
-                                model) for m, model in zip(scene.meshes, models)]
-        if d.limited:
-            # the GPU measured the support widths; the read-back path measures them on the CPU
-            data = sky.data() if params.support == "width" and not measured else None
-            snow = [v if kept[k] else limited(m, v, d.thickness,
-                                              depth_limits(m, params, data, model, w, where=v.snow > 0))
-                    for k, (m, v, model, w) in enumerate(zip(scene.meshes, snow, models, widths))]
+        written = self._offsets
+        if written is None or written[0] != held or written[1] is not gpu:  # (an instant may have put its own)
+            gpu.write_offsets([v.offset for v in snow])
+            self._offsets = (held, gpu)
         return snow
 
     def release(self, collected: bool = False) -> None:

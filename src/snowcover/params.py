@@ -18,8 +18,9 @@ from .errors import InputError, ParamError
 #: Ring radius used when none is given, as a share of the scene's horizontal extent
 #: (largest side of the occlusion map's footprint). Dimensionless.
 AUTO_RING_RADIUS_FRACTION = 0.012
-#: Snow thickness used when none is given, as a share of the scene radius. Dimensionless.
-AUTO_THICKNESS_FRACTION = 0.015
+#: Snow depth where f_p = 1 when none is given, metres: a good winter's cover, whatever
+#: the scene's size (turned into world units by the scene's unit, scene.Unit).
+DEFAULT_SNOW_DEPTH_M = 0.25
 #: World size of one tile of the base noise octave when none is given, as a share of
 #: the scene's radius. Dimensionless.
 AUTO_NOISE_TILE_FRACTION = 0.6
@@ -28,7 +29,8 @@ AUTO_NOISE_TILE_FRACTION = 0.6
 #: Where SnowParams() departs from the paper's own set-up (see SnowParams.paper).
 PAPER_SETUP = {"ring_samples": 4, "cube_map_normalize": True, "shading": "forward",
                "vertex_snow": "readback", "rim": "fixed", "slide": "paper", "support": "paper",
-               "exposure_noise_shape": "paper", "crease_deg": 180.0}
+               "exposure_noise_shape": "paper", "crease_deg": 180.0,
+               "surface": "given"}
 #: Snow-slide holding depth of a slope (Bernhardt & Schulz 2010, the SnowSlide model of
 #: CHM: about 3.1 m at 30°, 1.1 m at 45°, 0.45 m at 60°, 0.15 m at 75°), fitted as
 #: HOLD_AT_0_M · exp(-HOLD_PER_DEG · slope in degrees), metres (world units as metres).
@@ -107,7 +109,10 @@ def _p(default, unit, lo=None, hi=None, paper="", help="", choices=None, reads=(
 #: the §6 packed ring, the noise volume, the normalisation cube map, method 1's per-vertex
 #: snow, and the surface the snow is made on (the scene split at creases).
 RESOURCES = ("sky", "ring", "noise", "cube", "vertex_snow", "surface")
-RING, VERTEX = ("ring", "vertex_snow"), ("vertex_snow",)
+#: RING: what the ring's samples are (the adaptive surface reads them too); VERTEX: method 1's snow.
+RING, VERTEX = ("ring", "vertex_snow", "surface"), ("vertex_snow",)
+#: Fields the adaptive snow surface's test reads besides the map and the ring (snow/adapt.py).
+SHELTER = ("vertex_snow", "surface")
 
 
 @functools.lru_cache(maxsize=None)
@@ -129,7 +134,9 @@ class SnowParams:
     made by measurement against rays to the sky (docs/truth.md): a rim that follows the
     blocker (``rim``), snow that slides off steep faces (``slide``), depth no more than the
     support's width (``support``), and a noise that roughens the rim without moving it
-    (``exposure_noise_shape``). ``SnowParams.paper()`` gives the paper's own set-up.
+    (``exposure_noise_shape``); and two for coarse meshes (docs/coarse-meshes.md): one snow
+    value per side of a crease (``crease_deg``) and the surface refined where the snow
+    changes across a face (``surface``). ``SnowParams.paper()`` gives the paper's own set-up.
     """
 
     # --- where snow comes from -------------------------------------------------------------
@@ -158,12 +165,12 @@ class SnowParams:
                                 "under it (a face within fall_spread_deg of vertical sees part of the "
                                 "cone, a wall half), and the ring and the blocker search leave out the "
                                 "directions under it, so a curved flank is not its own blocker; "
-                                "ignored: every sample counts and the cone is whole", reads=VERTEX)
+                                "ignored: every sample counts and the cone is whole", reads=SHELTER)
     blocker_height: str = _p("lowest", "", choices=("lowest", "mean"),
                              help="rim = blocker: the height that sizes a point's ring: the lowest "
                                   "blocker the search finds above it (the first surface snow paths "
                                   "meet: a wheel's fender, not the van's roof), or the mean of those "
-                                  "found (as soft shadows average theirs)", reads=VERTEX)
+                                  "found (as soft shadows average theirs)", reads=SHELTER)
     exposure_noise: float = _p(0.5, "f_e units", 0.0, 1.0, paper="§4.1",
                                help="scale of f_e's noise (how it is added: exposure_noise_shape)", reads=VERTEX)
     exposure_noise_shape: str = _p("centred", "", choices=("centred", "paper"), paper="§4.1 (paper)",
@@ -175,10 +182,10 @@ class SnowParams:
                                         "sees one ring sample in nine shows as snow", reads=VERTEX)
     depth_bias: float = _p(1.5, "occlusion-map texels of depth slope", 0.0, 64.0,
                            help="constant bias against acne, as the depth change over this many "
-                                "texels of the receiver's slope, plus one depth step", reads=VERTEX)
+                                "texels of the receiver's slope, plus one depth step", reads=SHELTER)
     curvature_bias: float = _p(0.2, "world depth per world unit of ring radius", 0.0, 10.0,
                                help="extra bias for ring samples, so a surface that bends or "
-                                    "kinks within the ring radius does not shade itself", reads=VERTEX)
+                                    "kinks within the ring radius does not shade itself", reads=SHELTER)
     slope_bias: str = _p("derivatives", "", choices=("derivatives", "normal"), paper="§4.1",
                          help="how the receiver's depth slope under the ring is found: from "
                               "screen-space derivatives of the map coordinates (the paper's way, "
@@ -190,13 +197,13 @@ class SnowParams:
     slide: str = _p("repose", "", choices=("repose", "paper"), paper="§3.1 (paper)",
                     help="repose: snow slides off steep faces: f_inc fades to 0 over the "
                          "slide_falloff_deg below slide_limit_deg, and the depth a slope holds is "
-                         "capped by its angle (SnowSlide holding depths); paper: cos θ + n up to 90°", reads=VERTEX)
+                         "capped by its angle (SnowSlide holding depths); paper: cos θ + n up to 90°", reads=SHELTER)
     slide_limit_deg: float = _p(80.0, "degrees", 45.0, 90.0,
                                 help="faces steeper than this hold no snow (the SnowSlide holding "
-                                     "depth is down to about 10 cm at 80°)", reads=VERTEX)
+                                     "depth is down to about 10 cm at 80°)", reads=SHELTER)
     slide_falloff_deg: float = _p(5.0, "degrees", 0.0, 45.0,
                                   help="the band below slide_limit_deg over which f_inc fades out, "
-                                       "so no facet flickers", reads=VERTEX)
+                                       "so no facet flickers", reads=SHELTER)
     # --- noise (§4.2) --------------------------------------------------------------------------
     seed: int = _p(0, "", 0, 2**32 - 1, paper="§4.2", help="seed of the random noise volume", reads=("noise", "vertex_snow"))
     noise_size: int = _p(64, "texels per side", 4, 256, paper="§4.2",
@@ -222,7 +229,9 @@ class SnowParams:
                                "each vertex in it", reads=VERTEX)
     thickness: float | None = _p(None, "world units", 0.0, 1e9, paper="§3.3",
                                  help="snow depth where f_p = 1 "
-                                      f"(None: {AUTO_THICKNESS_FRACTION:g} of the scene radius)", reads=())
+                                      f"(None: {DEFAULT_SNOW_DEPTH_M:g} m in the scene's unit; where nothing "
+                                           "says it, metres and at most 5 % of the scene's diagonal; a photo's: "
+                                           "0.05 m)", reads=())
     crease_deg: float = _p(30.0, "degrees", 0.0, 180.0, paper="(180: the paper's, the mesh as given)",
                            help="where a vertex's faces meet at a sharper angle than this, each side "
                                 "carries its own snow (inclination, support, depth, melt: a bare south "
@@ -230,7 +239,13 @@ class SnowParams:
                                 "vertex whose file normal leans more than half this from its faces' "
                                 "takes theirs for the snow (a box top's averaged corner); the file's "
                                 "shading normals are kept; 180: the vertices and normals as given",
-                           reads=("surface",))
+                           reads=SHELTER)
+    surface: str = _p("adaptive", "", choices=("adaptive", "given"), paper="(given: the paper's)",
+                      help="what every product made per vertex is made on (exports, LiDAR, method "
+                           "1's displacement, thickness, a snowfall's state): adaptive splits the "
+                           "faces where the snow changes across them (a shelter line over a big "
+                           "floor triangle), down to four texels of the occlusion map; given: the "
+                           "mesh as given (--max-edge refines it uniformly)", reads=SHELTER)
     support: str = _p("width", "", choices=("width", "paper"), paper="§6 (paper)",
                       help="width: snow is no deeper than the surface under it is wide, seen from "
                            "the sky (a twig carries a twig's worth, a roof its full depth); "
@@ -264,7 +279,7 @@ class SnowParams:
                             help="face size of the normalisation cube map", reads=("cube",))
     packed_ring: bool = _p(False, "", paper="§6",
                            help="fetch four ring samples at once from an RGBA texture made with "
-                                "the occlusion map", reads=RING)
+                                "the occlusion map", reads=("ring", "vertex_snow"))  # (how they are fetched)
     shading: str = _p("deferred", "", choices=("deferred", "forward"), paper="§5 (forward)",
                       help="deferred: a geometry pass stores position, normal, slope and albedo, "
                            "then one full-screen pass shades each pixel once; forward: the "

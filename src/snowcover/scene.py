@@ -11,7 +11,7 @@ from functools import cached_property
 
 import numpy as np
 
-from .errors import InputError
+from .errors import InputError, ParamError
 from .progress import plural
 
 #: Axis conventions accepted for input files; inside snowcover world y is always up.
@@ -220,15 +220,60 @@ class Mesh:
         return np.array([used.min(axis=0), used.max(axis=0)], dtype=np.float64)
 
 
+#: Metres per unit of the length units a user may name (``--unit``, a data set's ``unit``).
+UNIT_METRES = {"m": 1.0, "km": 1000.0, "cm": 0.01, "mm": 0.001, "ft": 0.3048, "in": 0.0254}
+
+
+@dataclass(frozen=True)
+class Unit:
+    """How long one world unit is, and who says so.
+
+    metres: metres per world unit (> 0); said: where that came from, for the output ("glTF
+    is in metres by its specification"); known: whether the file or the user said it (False:
+    nothing did, and metres are assumed)."""
+
+    metres: float = 1.0
+    said: str = "nothing says its unit: metres assumed"
+    known: bool = False
+
+    @classmethod
+    def named(cls, text, said: str) -> "Unit":
+        """The unit ``text`` names: a key of UNIT_METRES ("cm") or a number of metres per
+        world unit ("0.3048"); ``said``: who named it. ParamError for anything else."""
+        text = str(text).strip().lower()
+        metres = UNIT_METRES.get(text)
+        if metres is None:
+            try:
+                metres = float(text)
+            except ValueError:
+                metres = float("nan")
+        if not (np.isfinite(metres) and metres > 0):
+            raise ParamError(f"{said}: a unit is one of {', '.join(UNIT_METRES)} or metres per world unit "
+                             f"(a number > 0), not {text!r}")
+        return cls(metres, said, True)
+
+    @classmethod
+    def checked(cls, text, said: str) -> str | None:
+        """``text`` as a string where it names a unit (see ``named``), None for None; a
+        ParamError otherwise."""
+        return None if text is None else str(text) if cls.named(text, said) else None
+
+
+#: The unit of a scene made in code (snowcover's own test scenes, the demo): metres.
+METRES = Unit(1.0, "snowcover's own scenes are in metres", True)
+
+
 @dataclass(eq=False)
 class Scene:
     """A list of meshes in one world frame (y up), and where they came from.
 
-    ``source`` names the file for messages ("<demo>" for the built-in scene).
+    ``source`` names the file for messages ("<demo>" for the built-in scene); ``unit``:
+    how long a world unit is (Unit: metres assumed unless the file or the user said).
     """
 
     meshes: list[Mesh] = field(default_factory=list)
     source: str = "<memory>"
+    unit: Unit = Unit()
 
     def __post_init__(self):
         self.meshes = [m for m in self.meshes if m.triangle_count > 0]
@@ -267,6 +312,11 @@ class Scene:
         lo, hi = self.bounds
         return max(float(np.linalg.norm(hi - lo)) / 2.0, 1e-12)
 
+    def with_meshes(self, meshes) -> "Scene":
+        """A scene of ``meshes`` from the same source, in the same unit (a refined surface,
+        a scene split or moved)."""
+        return Scene(list(meshes), source=self.source, unit=self.unit)
+
     def all_positions(self) -> np.ndarray:
         """(N, 3) float32 every vertex of every mesh, stacked."""
         return np.concatenate([m.positions for m in self.meshes])
@@ -279,7 +329,7 @@ class Scene:
             return self
         offsets = np.cumsum([0] + [len(m.positions) for m in self.meshes[:-1]])
         faces = np.concatenate([m.faces.astype(np.int64) + off for m, off in zip(self.meshes, offsets)])
-        return Scene([Mesh(self.all_positions(), faces)], source=self.source)
+        return self.with_meshes([Mesh(self.all_positions(), faces)])
 
 
 #: Rotation taking a z-up file into snowcover's y-up world: (x, y, z) -> (x, z, -y).

@@ -48,9 +48,12 @@ def test_export_animate_validate_take_demo(capsys, here):
     rc, out, err = run(capsys, "export", "demo", "-o", "snowy.ply")
     assert rc == 0, err
     assert DEMO_MESHES in out and (here / "snowy.ply").is_file()
-    # the scene's triangles, and the skirts that close the snow's steps at its creases
+    # the snow surface's triangles (the scene's, split where the snow changes across a face),
+    # and the skirts that close the snow's steps at its creases
     written, skirts = (int(n.replace(",", "")) for n in re.search(r"([\d,]+) triangles, ([\d,]+) of them the steps", out).groups())
-    assert written - skirts == int(DEMO_TRIANGLES.split()[0].replace(",", "")) and skirts > 0
+    given, made = (int(n.replace(",", "")) for n in re.search(r"\(([\d,]+) -> ([\d,]+)", out).groups())
+    assert given == int(DEMO_TRIANGLES.split()[0].replace(",", "")) and made > given
+    assert written - skirts == made and skirts > 0
     rc, out, err = run(capsys, "animate", "demo", "-o", "frames", "--frames", "2", "--turntable", *SIZE)
     assert rc == 0, err
     assert len(list((here / "frames").iterdir())) == 2

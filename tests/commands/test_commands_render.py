@@ -137,7 +137,7 @@ def test_aov_folder(capsys, box_glb, tmp_path, out_dir):
     top, bottom = rows[:third], rows[-third:]
     y = a["position"][..., 1]
     assert np.nanmean(y[top]) > np.nanmean(y[bottom])
-    up = a["normal"][..., 1] > 0.9
+    up = a["normal"][..., 1] > 0.5  # (the top's snow, a quarter metre on a metre box, is a mound)
     assert up.any()
     assert np.mean(np.nonzero(up)[0]) < np.mean(np.nonzero(hit & ~up)[0])
 

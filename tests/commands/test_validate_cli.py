@@ -125,9 +125,12 @@ def test_the_printed_report_says_which_instant_and_map(capsys, tmp_path, street)
                  "--control", str(control)]) == 0
     out = capsys.readouterr().out.splitlines()
     assert "at 0.25 h of the snowfall" in out[0] and "control map" in out[0]
-    assert out[1].startswith("  agreement (snow / no snow)") and len(out) == 9
-    assert out[7].startswith("  as seen (exposure noise 0.5): agreement") and "shown snowy" in out[7]
-    assert "s to simulate the snowfall (1 step)" in out[8] and out[8].endswith(" s in all")
+    assert out[1] == "  every figure weighted by f_inc, the share the slope lets lie (walls count nothing)"
+    assert out[2].startswith("  agreement (snow / no snow)") and len(out) == 15
+    assert out[8].startswith("  as seen (exposure noise 0.5): agreement") and "shown snowy" in out[8]
+    assert out[9].startswith("  the products from this camera") and "where they differ" in out[12]
+    assert out[13].startswith("snow depth ") and "timeline" in out[13]
+    assert "s to simulate the snowfall (1 step)" in out[14] and out[14].endswith(" s in all")
 
 
 def _offered(command: str) -> set[str]:

@@ -204,7 +204,7 @@ def test_no_snow_where_the_sky_is_hidden_under_the_bunnies(renderer, source):
     params = SnowParams(vertex_snow=source)
     snow = renderer.engine.vertex_snow(scene, params)
     sky = renderer.engine.sky_map(scene, params).data()
-    ground, vs = scene.meshes[2], snow[2]
+    ground, vs = renderer.engine.snow_surface(scene, params).meshes[2], snow[2]  # (what the snow is per vertex of)
     top = ground.positions[:, 1] > ground.positions[:, 1].max() - 1e-6
     # ground vertices whose sky view, all ring samples included, is blocked by a bunny
     from snowcover.snow.skydata import sky_coordinates

@@ -9,8 +9,7 @@ import pytest
 
 from snowcover import Renderer, SnowParams
 from snowcover.bench import bench_scene, standin_mesh, _moving_snowfall
-from snowcover import engine
-from snowcover.passes import displace
+from snowcover.passes import displace, per_vertex
 from snowcover.passes.reach import PartialRedo, reached
 
 STEPS = 6
@@ -25,7 +24,7 @@ def run(monkeypatch, partial: bool, params):
         return real(*a, subsets=subsets, **k)
 
     with monkeypatch.context() as m:
-        m.setattr(engine, "gpu_vertex_snow", counted)
+        m.setattr(per_vertex, "gpu_vertex_snow", counted)
         if not partial:
             m.setattr(PartialRedo, "subsets", lambda self, *a, **k: None)
         with Renderer((32, 32)) as r:

@@ -148,7 +148,8 @@ def test_back_faces_of_closed_meshes_are_skipped_without_changing_a_pixel(render
     renderer.resize((200, 150))
     for shading in ("deferred", "forward"):
         # (the meshes as given: a double-sided mesh also shades its crease skirts' backs as fronts)
-        params = SnowParams(shading=shading, crease_deg=180.0)
+        # (a bunny-sized depth: a quarter metre would bury the stand-in and show its backs)
+        params = SnowParams(shading=shading, crease_deg=180.0, thickness=0.015 * culled.radius)
         cam = Camera.orbit(culled, aspect=200 / 150, elevation=20)
         a = renderer.render(culled, cam, params)
         b = renderer.render(two_sided, cam, params)

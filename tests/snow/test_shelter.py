@@ -19,7 +19,7 @@ import trimesh
 
 from snowcover import Camera, Mesh, Renderer, Scene, SnowParams, load
 from snowcover.demo import C, UP, _flat, _grid, arcade_scene, blocker_scene, slope_scene
-from snowcover.snow.truth import SHELTER_EXPOSURE, SNOW_EXPOSURE, cone_directions, validate
+from snowcover.snow.truth import SHELTER_EXPOSURE, SNOW_EXPOSURE, cone_directions, figures, validate
 from snowcover.snow.vertex import cone_above_plane
 from helpers import SHARED_SCENES
 
@@ -67,7 +67,15 @@ def _awning(height_m: float = 0.3, wall_m: float = 8.0, depth_m: float = 0.4) ->
     return Scene([_ground(), _flat(wall, C["wall"], "wall"), _flat(awning, C["wood"], "awning")])
 
 
-def _regions(f: dict) -> dict:
+#: The rim comparisons' params: no depth, and f_inc the cosine alone (every up-facing pixel counted).
+FLAT = SnowParams(displacement="off", slide="paper")
+
+
+def _regions(v) -> dict:
+    """Each region's mean absolute error, every counted pixel once (a rim model is judged per
+    pixel, whatever share of the snow its slope lets lie)."""
+    ok = ~np.isnan(v.reference)
+    f = figures(v.reference[ok], v.ours[ok])
     return {k: f[k]["mae"] for k in ("open", "sheltered", "rim")}
 
 
@@ -145,13 +153,14 @@ def test_a_face_near_vertical_sees_the_share_of_the_cone_above_it(r, tilt):
     cam = Camera.orbit(scene, elevation=15.0, azimuth=0.0)
     n = np.array([0.0, math.cos(math.radians(tilt)), math.sin(math.radians(tilt))])
     expect = cone_above_plane(np.array([math.tan(math.radians(tilt))]), 10.0)[0]
-    v = validate(r, scene, cam, SnowParams(displacement="off"), rays=64)
+    # (slide = paper: f_inc is the cosine alone, so a face past the slide limit is counted)
+    v = validate(r, scene, cam, SnowParams(displacement="off", slide="paper"), rays=64)
     frame = r.render(scene, cam, SnowParams(displacement="off", exposure_noise=0.0))
     face = (frame.instance == 1) & (frame.normal @ n > 0.999) & ~np.isnan(v.reference)
     assert face.sum() > 300 and expect < 0.9
     assert abs(v.reference[face].mean() - expect) < 0.02
     assert np.mean(np.abs(v.ours[face] - expect) < 0.01) > 0.95
-    ignored = validate(r, scene, cam, SnowParams(displacement="off", rim_receiver="ignored"), rays=8)
+    ignored = validate(r, scene, cam, SnowParams(displacement="off", slide="paper", rim_receiver="ignored"), rays=8)
     assert np.mean(ignored.ours[face] == 1.0) > 0.95
 
 
@@ -188,8 +197,8 @@ def test_on_a_lone_curved_shape_the_blocker_rim_is_no_worse_than_the_fixed_ring(
     does not see: the ring sized by the top lets a few of those pixels see a little sky."""
     scene = _torus() if shape == "torus" else _sphere(shape != "sphere")
     cam = Camera.orbit(scene)
-    fixed, blocker = (_regions(validate(r, scene, cam, SnowParams(rim=rim, displacement="off"), rays=32).figures)
-                      for rim in ("fixed", "blocker"))
+    # every up-facing pixel (slide = paper: the flanks past 80° too, where the rims differ most)
+    fixed, blocker = (_regions(validate(r, scene, cam, FLAT.replace(rim=rim), rays=32)) for rim in ("fixed", "blocker"))
     slack = {"sheltered": 0.01} if shape == "sphere on the ground" else {}
     assert all(blocker[k] <= fixed[k] + slack.get(k, 1e-3) for k in fixed), (blocker, fixed)
     assert blocker["rim"] < 0.8 * fixed["rim"], (blocker, fixed)
@@ -204,8 +213,8 @@ def test_on_lone_scanned_models_the_blocker_rim_is_no_worse_than_the_fixed_ring(
         pytest.skip(f"{name} is not in ../shared/scenes")
     scene = load(path)
     cam = Camera.orbit(scene)
-    fixed, blocker = (_regions(validate(r, scene, cam, SnowParams(rim=rim, displacement="off"), rays=32).figures)
-                      for rim in ("fixed", "blocker"))
+    # every up-facing pixel (slide = paper: the flanks past 80° too, where the rims differ most)
+    fixed, blocker = (_regions(validate(r, scene, cam, FLAT.replace(rim=rim), rays=32)) for rim in ("fixed", "blocker"))
     assert all(blocker[k] <= fixed[k] for k in fixed), (blocker, fixed)
 
 

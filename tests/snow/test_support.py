@@ -17,6 +17,7 @@ from scipy.spatial import cKDTree
 from helpers import RATE, make_timeline
 from snowcover import Mesh, Scene, SnowParams, load
 from snowcover.snow import derive
+from snowcover.params import DEFAULT_SNOW_DEPTH_M
 from snowcover.geometry.normals import AUTO_SMOOTH_DEG, FLAT_DEG, crease_normals
 from snowcover.geometry.refine import subdivide
 from snowcover.snowfall.fall import Snowfall
@@ -25,6 +26,8 @@ from helpers import SHARED_SCENES
 
 SCENES = SHARED_SCENES
 ASH = SCENES / "tree_ez_ash_large_branches.ply"
+#: The ash's snow depth, a share of its radius (its file's unit is not metres).
+TWIG_SNOW_SHARE = 0.015
 #: No noise: open flat ground has f_p = 1 exactly, so depths compare sharply.
 QUIET = dict(exposure_noise=0.0, inclination_noise=0.0)
 #: The car of the issue: 1.6 x 1.0 x 1.0 m, on a 16 m ground (the scene's thickness 0.17 m).
@@ -67,7 +70,7 @@ def test_a_box_top_as_exporters_write_it_holds_the_open_grounds_depth_to_its_edg
     scene = Scene([box, _ground()])
     params = SnowParams(vertex_snow=path, **QUIET)
     t = derive.thickness(scene, params)
-    assert t == pytest.approx(0.17, abs=0.01)
+    assert t == pytest.approx(DEFAULT_SNOW_DEPTH_M)  # (metres assumed: a ground 12 m across)
     vs, ground = r.engine.vertex_snow(scene, params)
     surface = r.engine.snow_surface(scene, params)  # (the vertices the snow is per vertex of)
     box, g = surface.meshes
@@ -182,10 +185,13 @@ def _branch_diameters(path: Path, positions: np.ndarray) -> np.ndarray:
 def test_the_ash_trees_limbs_keep_their_snow_and_its_twigs_stay_thin(r):
     scene = load(ASH)
     mesh = scene.meshes[0]
-    params = SnowParams(slide="paper")  # the support alone
+    # the support alone, at the file's vertices, under snow deeper than the twigs are wide
+    # (about one of the file's units: the tree is 96 units tall)
+    params = SnowParams(slide="paper", surface="given", thickness=TWIG_SNOW_SHARE * scene.radius)
     t = derive.thickness(scene, params)
     vs = r.engine.vertex_snow(scene, params)[0]
     paper = r.engine.vertex_snow(scene, params.replace(support="paper"))[0]
+    mesh = r.engine.snow_surface(scene, params).meshes[0]  # (what the snow is per vertex of)
     # limbs as wide as the snow is deep, where the sky sees them (a vertex under another
     # branch has no surface in the map to measure)
     sky = r.engine.sky_map(scene, params).data()

@@ -105,6 +105,7 @@ def test_validate_measures_the_surface_under_the_snow(r):
     cam = Camera.orbit(scene, elevation=35.0, azimuth=30.0)
     thin = validate(r, scene, cam, SnowParams(displacement="off"), rays=16).figures
     deep = validate(r, scene, cam, SnowParams(thickness=0.5), rays=16).figures
+    thin.pop("products"), deep.pop("products")  # (the products carry the depth: they are meant to differ)
     assert thin == deep
 
 
@@ -175,7 +176,7 @@ def _upper_inside(scene, angle_deg: float) -> tuple[int, np.ndarray]:
 
 def test_a_wall_at_85_degrees_gets_no_snow_and_no_displacement(r):
     scene = _face(85.0)
-    params = SnowParams(thickness=0.3)
+    params = SnowParams(thickness=0.3, surface="given")  # (per vertex of the mesh as subdivided)
     board, upper = _upper_inside(scene, 85.0)
     vs = r.engine.vertex_snow(scene, params)[board]
     assert upper.sum() > 20
@@ -200,7 +201,7 @@ def test_a_30_degree_roof_is_unchanged_at_the_default_thickness(r):
 def test_a_60_degree_face_is_capped_at_its_holding_depth(r):
     scene = _face(60.0)
     board, inside = _upper_inside(scene, 60.0)
-    deep = SnowParams(thickness=2.0, support="paper")
+    deep = SnowParams(thickness=2.0, support="paper", surface="given")
     vs = r.engine.vertex_snow(scene, deep)[board]
     paper = r.engine.vertex_snow(scene, deep.replace(slide="paper"))[board]
     depth = 2.0 * np.linalg.norm(vs.offset, axis=1)
@@ -218,7 +219,7 @@ def test_the_fade_is_smooth_across_the_limit(r):
     for angle in np.arange(70.0, 84.0, 1.0):
         scene = _face(float(angle))
         board, upper = _upper_inside(scene, float(angle))
-        vs = r.engine.vertex_snow(scene, SnowParams(inclination_noise=0.0, exposure_noise=0.0))[board]
+        vs = r.engine.vertex_snow(scene, SnowParams(inclination_noise=0.0, exposure_noise=0.0, surface="given"))[board]
         values.append(vs.inclination[upper].max())
     values = np.array(values)
     assert values[0] == pytest.approx(math.cos(math.radians(70)), abs=1e-3)
@@ -276,5 +277,5 @@ def test_the_papers_behaviour_is_still_produced_when_selected(r):
     a = r.render(scene, cam, SnowParams.paper())
     b = r.render(scene, cam, SnowParams(ring_samples=4, cube_map_normalize=True, shading="forward",
                                         vertex_snow="readback", rim="fixed", slide="paper", support="paper",
-                                        exposure_noise_shape="paper", crease_deg=180.0))
+                                        exposure_noise_shape="paper", crease_deg=180.0, surface="given"))
     np.testing.assert_array_equal(a.color, b.color)

@@ -5,16 +5,16 @@ the method (the noise off)."""
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-import snowcover.snow.truth as truth
+import snowcover.snow.rays as rays
 from snowcover import Camera, Mesh, Renderer, Scene, SnowParams
 from snowcover.cli import main
 from snowcover.demo import blocker_scene
-from snowcover.snow.truth import Sky, reference_exposure, texture_alpha, validate
+from snowcover.snow.rays import Sky, texture_alpha
+from snowcover.snow.truth import reference_exposure, validate
 from helpers import SHARED_SCENES
 
 pytest.importorskip("embreex")
@@ -106,7 +106,7 @@ def test_a_ray_goes_on_through_many_cards_up_to_the_bound(monkeypatch):
     scene = Scene([_ground(), *cards])
     sky = Sky(scene)
     assert _exposure(scene, [[0.0, 0.0, 0.0]], intersector=sky)[0] == 1.0 and sky.cut_short == 0
-    monkeypatch.setattr(truth, "MAX_CUTOUT_CROSSINGS", 3)
+    monkeypatch.setattr(rays, "MAX_CUTOUT_CROSSINGS", 3)
     sky = Sky(scene)
     assert _exposure(scene, [[0.0, 0.0, 0.0]], rays=16, intersector=sky)[0] == 0.0 and sky.cut_short == 16
 

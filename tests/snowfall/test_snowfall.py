@@ -296,7 +296,9 @@ def test_the_occlusion_map_is_made_again_only_when_something_moves_and_only_wher
     from snowcover.passes.sky import render_sky_map
 
     scene, tl = street
-    fall = Snowfall(scene, tl, QUIET())
+    # (on the surface as given: an adaptive one is refined first against the maps of the
+    # moments that shape the snow, test_adapt.py)
+    fall = Snowfall(scene, tl, QUIET(surface="given"))
     before = r.stats["sky"]
     fall.run(r, 1.0)
     still = r.stats["sky"] - before

@@ -110,12 +110,16 @@ def test_a_state_of_the_previous_release_loads_with_a_warning_that_its_params_ar
     """A version 1 file (the epochs and the mesh names alone) is still read: its params
     cannot be known, and the warning says so."""
     scene, tl = small
-    path = _saved(small, tmp_path / "state.npz", SnowParams(map_size=512), renderer=r)
+    # (kept per vertex of the mesh as given, as every state was before creases and the
+    # adaptive surface)
+    path = _saved(small, tmp_path / "state.npz", SnowParams(map_size=512, crease_deg=180.0, surface="given"),
+                  renderer=r)
     with np.load(path) as data:
         old = {k: data[k] for k in data.files if k not in ("geometry", "timeline", "params")}
     old["version"] = np.array(1)
     np.savez(tmp_path / "old.npz", **old)
-    with pytest.warns(SnowcoverWarning, match=r"old\.npz: an older snowfall state.*the default SnowParams\(\)"):
+    with pytest.warns(SnowcoverWarning, match=r"old\.npz: an older snowfall state.*the default SnowParams\(\) "
+                                              r"on the mesh as given"):
         fall = Snowfall.load(tmp_path / "old.npz", scene, tl)
-    assert fall.params == SnowParams() and fall.t == 1.0
+    assert fall.params == SnowParams(crease_deg=180.0, surface="given") and fall.t == 1.0
     np.testing.assert_array_equal(fall.closed[0], old["closed_0"])

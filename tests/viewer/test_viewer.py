@@ -174,8 +174,10 @@ def test_control_map_round_trips_through_a_png(viewer, tmp_path, capsys):
                  "--aov", str(tmp_path / "aov"), _scene_file(scene, tmp_path)]) == 0
     pos = np.load(tmp_path / "aov" / "position.npy")
     exp = np.load(tmp_path / "aov" / "exposure.npy")
-    on = (np.abs(np.nan_to_num(pos[..., 2], nan=9) + 3.0) < 0.15) & (np.abs(np.nan_to_num(pos[..., 1], nan=9)) < 0.3)
-    assert on.sum() > 3 and exp[on].mean() < 0.6
+    # the painted strip (x in [-3, 3] along z = -3), inside its ends
+    on = ((np.abs(np.nan_to_num(pos[..., 2], nan=9) + 3.0) < 0.15) & (np.abs(np.nan_to_num(pos[..., 1], nan=9)) < 0.3)
+          & (np.abs(np.nan_to_num(pos[..., 0], nan=9)) < 2.5))
+    assert on.sum() >= 2 and exp[on].mean() < 0.6
 
 
 @pytest.mark.gl

@@ -17,7 +17,7 @@ TURNTABLE_NOTE = ("snowcover: animate: neither --timeline nor --turntable given:
 def add_arguments(p) -> None:
     common.add_scene(p, optional=True, demo=True)
     p.add_argument("-o", "--output", required=True, help="out.mp4, out.gif, or a folder name for PNG frames")
-    common.add(p, "up")
+    common.add(p, "up", "unit")
     common.add_size(p, "640x480", "frame size")
     p.add_argument("--frames", type=int, default=48, metavar="N", help="frames in all (default 48)")
     p.add_argument("--fps", type=int, default=12, help="frames a second of the video (default 12)")
@@ -66,3 +66,4 @@ def run(args) -> None:
           f"{done['seconds']:.2f} s to make them ({done['fps_rendered']:.1f} frames/s"
           f"{', the snowfall included' if timeline else ''}) on {renderer.info['renderer']}, "
           f"{common.in_all():.2f} s in all)")
+    print(job.depth_line())

@@ -76,3 +76,6 @@ def run(args) -> None:
     print(f"wrote {Path(args.output)}: {plural(len(records), 'view')} of {scene.triangle_count:,} triangles "
           f"(clean/, snowy/, mask/{', snow/, thickness/, normal/' if args.aov else ''}); {t1 - t0:.2f} s to read, "
           f"{elapsed:.2f} s to draw and write{typical}; {common.in_all():.2f} s in all")
+    from ..snow.derive import depth_line
+
+    print(depth_line(scene, params))

@@ -84,6 +84,10 @@ def vector(text: str) -> tuple[float, float, float]:
 #: may be reworded per command (``add(p, "azimuth", azimuth="start azimuth ...")``).
 OPTIONS = {
     "up": (("--up",), dict(choices=("y", "z"), default="y", help="the file's up axis (default y)")),
+    "unit": (("--unit",), dict(default=None, metavar="UNIT",
+                               help="the file's length unit: m, cm, mm, km, in, ft, or metres per unit (default: "
+                                    "glTF's metres; OBJ, PLY, STL and OFF say none, and metres are assumed). "
+                                    "The coordinates are kept; the default snow depth follows it")),
     "azimuth": (("--azimuth",), dict(type=float, default=None, metavar="DEG",
                                      help="camera angle about the vertical axis, from +z (default 35)")),
     "elevation": (("--elevation",), dict(type=float, default=None, metavar="DEG",
@@ -157,6 +161,7 @@ class Job:
     loaded_at: float
     simulated_s: float = 0.0
     steps: int = 0
+    refinement: object = None  # a snowfall's snow.adapt.Refinement (``instant``)
 
     @property
     def aspect(self) -> float:
@@ -186,7 +191,34 @@ class Job:
             steps.close()
         instant = fall.instant()
         self.simulated_s, self.steps = time.perf_counter() - t0, fall.steps_taken
+        self.refinement = fall.refinement
         return instant
+
+    def depth_line(self) -> str:
+        """How deep the snow is and where that came from, one line for the output
+        (snow.derive.depth_line; a snowfall's: what its timeline has laid down by ``at``)."""
+        if self.timeline is None:
+            from ..snow.derive import depth_line
+
+            return depth_line(self.scene, self.params)
+        fallen = self.timeline.rate_m_per_h * self.timeline.snow_hours(self.at)
+        return (f"snow depth {fallen:.4g} world units where open all along, at {self.at:g} h (the timeline's "
+                f"snowfall, less what melted; SnowParams.thickness is not used)")
+
+    def notes(self, engine) -> list[str]:
+        """The lines a command that made snow prints after its own: the depth, and what the
+        adaptive surface did (surface_line) where it did anything."""
+        surface = self.surface_line(engine)
+        return [self.depth_line()] + ([surface] if surface else [])
+
+    def surface_line(self, engine) -> str | None:
+        """What the adaptive snow surface of this job did, one line for the output (the
+        snowfall's, or ``engine``'s last: engine.Engine.refinement); None with the surface
+        as given."""
+        if self.params.surface == "given":
+            return None
+        made = self.refinement if self.timeline is not None else engine.refinement
+        return None if made is None else made.summary()
 
     def simulated(self) -> str:
         """How long the snowfall's simulation took, for a command's times ("1.20 s to
@@ -244,15 +276,18 @@ def read_params(args):
 
 
 def read_scene(args):
-    """The scene file (--up), or the demo scene without one or for ``demo``; --max-edge
-    splits its faces."""
+    """The scene file (--up, --unit), or the demo scene without one or for ``demo``;
+    --max-edge splits its faces."""
     path = getattr(args, "scene", None)
+    unit = getattr(args, "unit", None)
     if path is None:  # no scene given: the demo scene, whatever files lie here
         from ..demo import demo_scene
 
+        if unit is not None:
+            raise ParamError(f"--unit {unit}: the built-in scene is in metres; --unit tells a file's unit")
         scene = demo_scene()
     else:
-        scene = load_scene(path, up=getattr(args, "up", "y"))
+        scene = load_scene(path, up=getattr(args, "up", "y"), unit=unit)
     max_edge = getattr(args, "max_edge", None)
     if max_edge is not None:
         from ..geometry.refine import subdivide

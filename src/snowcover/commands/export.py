@@ -14,7 +14,7 @@ def add_arguments(p) -> None:
     common.add_scene(p)
     p.add_argument("-o", "--output", required=True,
                    help="mesh to write (.glb, .ply, .obj; USD: .usd, .usda, .usdc, .usdz)")
-    common.add(p, "up")
+    common.add(p, "up", "unit")
     p.add_argument("--snow-only", action="store_true",
                    help="write the snow layer alone: a closed solid <name>_snow over each mesh that has snow")
     p.add_argument("--bake", nargs="?", type=int, const=0, default=None, metavar="TEXELS",
@@ -41,10 +41,12 @@ def run(args) -> None:
         instant = job.instant(engine)
         counts = export.export(engine, job.scene, out, job.params, control=job.control, snow_only=args.snow_only,
                                up=args.up, instant=instant, write_up=args.write_up, bake=args.bake)
+        notes = job.notes(engine)
     done = time.perf_counter() - job.simulated_s  # the snowfall's steps are timed apart
     skirts = f", {counts['skirts']:,} of them the steps of the snow at creases" if counts["skirts"] else ""
     print(f"wrote {out} ({plural(counts['meshes'], 'mesh', 'meshes')}, {plural(counts['vertices'], 'vertex', 'vertices')}, "
           f"{plural(counts['triangles'], 'triangle')}{skirts}; {job.simulated()}{done - job.loaded_at:.2f} s to load "
           f"and export, {common.in_all():.2f} s in all)")
+    print("\n".join(notes))
     if counts.get("baked"):
         print(f"wrote {counts['coverage']} (the snow coverage of {plural(counts['baked'], 'baked texture')})")

@@ -31,7 +31,7 @@ def add_arguments(p) -> None:
     p.add_argument("--no-snow", action="store_true",
                    help="the bare twin from the same pose: cast at the undisplaced meshes, every label "
                         "the surface's")
-    common.add(p, "up", *common.SNOW, seed="seed of the snow's noise and of the range noise (default 0)")
+    common.add(p, "up", "unit", *common.SNOW, seed="seed of the snow's noise and of the range noise (default 0)")
 
 
 def run(args) -> None:
@@ -53,6 +53,7 @@ def run(args) -> None:
     if args.no_snow:
         transforms = job.timeline.transforms(job.scene, job.at) if job.timeline is not None else None
         target = Target.bare(job.scene, transforms, labels)
+        notes = []
     else:
         from ..engine import Engine
         from ..export import snowy_meshes
@@ -60,6 +61,7 @@ def run(args) -> None:
         with Engine() as engine:  # no picture: the maps and the per-vertex snow alone
             instant = job.instant(engine)
             meshes = snowy_meshes(engine, job.scene, job.params, control=job.control, instant=instant)
+            notes = job.notes(engine)
         target = Target(meshes, labels)
     ready = time.perf_counter() - job.simulated_s
     s = sweep(target, sensor, pose, seed=job.params.seed)
@@ -74,7 +76,7 @@ def run(args) -> None:
           f"{plural(len(s), 'return')}; the cast {s.cast_s * 1e3:.1f} ms, {s.rays_per_s / 1e6:.1f} M rays/s on "
           f"Embree; {job.simulated()}{ready - job.loaded_at:.2f} s to load and make the surface, "
           f"{common.in_all():.2f} s in all)")
-    print(label_map(s, target, out.suffix.lower() == ".las"))
+    print("\n".join([label_map(s, target, out.suffix.lower() == ".las"), *notes]))
 
 
 def label_map(s, target, las: bool = False) -> str:

@@ -103,7 +103,8 @@ def run(args) -> None:
         if Path(args.aov).resolve() == out.resolve():
             raise ParamError(f"--aov {args.aov} and -o {out} must be different paths")
         outputs.check_folder(args.aov)
-    params = photo_params(common.read_params(args))  # 5 cm unless given: metres, not a share of the scene
+    asked = common.read_params(args)
+    params = photo_params(asked)  # 5 cm unless given
     control = None
     if args.control:
         from ..formats import load_control
@@ -141,3 +142,8 @@ def run(args) -> None:
     aov = f" and its snow, thickness, mask and normals into {args.aov}" if args.aov else ""
     print(f"wrote {out}{aov} ({w}x{h}, {plural(shot.scene.triangle_count, 'triangle')}; {job.simulated()}"
           f"{split} on {renderer.info['renderer']}; {common.in_all():.2f} s in all)")
+    from ..photo.shot import PHOTO_SNOW_DEPTH_M
+    from ..snow.derive import depth_line
+
+    print(job.depth_line() if timeline is not None else
+          depth_line(shot.scene, asked, PHOTO_SNOW_DEPTH_M, "a photo's default, a light fall"))

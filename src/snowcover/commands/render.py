@@ -29,7 +29,7 @@ def add_image_options(p) -> None:
 
 def add_arguments(p) -> None:
     common.add_scene(p)
-    common.add(p, "up")
+    common.add(p, "up", "unit")
     add_image_options(p)
 
 
@@ -69,3 +69,5 @@ def run(args) -> None:
     aov = f" and the intermediates into {args.aov}" if args.aov else ""
     print(f"wrote {out}{aov} ({w}x{h}, {plural(job.scene.triangle_count, 'triangle')}; {job.simulated()}"
           f"{elapsed:.2f} s to draw on {renderer.info['renderer']}, {common.in_all():.2f} s in all)")
+    notes = job.notes(renderer.engine)
+    print("\n".join(notes))

@@ -18,7 +18,7 @@ HELP = "measure the snow's exposure against rays cast to the sky"
 
 def add_arguments(p) -> None:
     common.add_scene(p, optional=True, demo=True)
-    common.add(p, "up")
+    common.add(p, "up", "unit")
     common.add_size(p, "320x240", "view size")
     common.add(p, *common.ORBIT)
     p.add_argument("--rays", type=int, default=64, metavar="N", help="rays per pixel through the cone (default 64)")
@@ -55,6 +55,7 @@ def run(args) -> None:
     measured = time.perf_counter() - t0 - job.simulated_s
     for line in truth.report(v, job.scene.source):
         print(line)
+    print(job.depth_line())
     if args.json:
         with outputs.atomic_path(Path(args.json)) as tmp:
             tmp.write_text(json.dumps(v.figures, indent=1))

@@ -10,7 +10,7 @@ HELP = "open the interactive viewer (the demo scene without SCENE)"
 
 def add_arguments(p) -> None:
     common.add_scene(p, optional=True)
-    common.add(p, "up")
+    common.add(p, "up", "unit")
     common.add_size(p, "1280x800", "window size")
     common.add(p, *common.ORBIT, azimuth="start azimuth (default 35)")
     p.add_argument("--frames", type=int, default=None, metavar="N", help="render N frames, then exit")
@@ -55,3 +55,4 @@ def run(args) -> None:
         w, h = shown["size"]
         print(f"wrote {args.screenshot} ({w}x{h}, frame {shown['frames']} of {args.frames}, "
               f"{'with' if not args.no_ui else 'without'} the panel, {where}; {times})")
+    print(job.depth_line() + " at the start (the panel's slider changes it)")

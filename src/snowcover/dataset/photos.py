@@ -146,6 +146,16 @@ def _name(base: Path, path: str) -> str:
         return path
 
 
+def _depth(spec, shot, draw) -> str:
+    """The record's line on the snow's depth: the spec's [snow] thickness, or a photo's own
+    default (photo.shot.PHOTO_SNOW_DEPTH_M)."""
+    from ..photo.shot import PHOTO_SNOW_DEPTH_M
+    from ..snow.derive import depth_line
+
+    params = draw.params if "thickness" in spec.snow else draw.params.replace(thickness=None)
+    return depth_line(shot.scene, params, PHOTO_SNOW_DEPTH_M, "a photo's default, a light fall")
+
+
 def entry(source: PhotoSource, base: Path) -> dict:
     """A photo as JSON values, its paths as ``_name`` gives them (record.json's "photo")."""
     d = source.disparity
@@ -215,7 +225,7 @@ def render(worker, draw, base: dict) -> dict:
         "meshes": [{"instance": i + 1, "name": m.name} for i, m in enumerate(shot.scene.meshes)],
         "camera": camera_record(shot),
         "snow": {k: list(v) if isinstance(v, tuple) else v for k, v in draw.params.to_dict().items()},
-        "resolved": {"thickness": derive.thickness(shot.scene, draw.params),
+        "resolved": {"thickness": derive.thickness(shot.scene, draw.params), "depth": _depth(spec, shot, draw),
                      "ring_radius": derive.ring_radius(draw.params, derive.sky_view(shot.scene, draw.params))},
         "mask_threshold": spec.mask_threshold,
         "coverage_mean": float(frame.snow[frame.mask].mean()) if frame.mask.any() else 0.0,

@@ -164,6 +164,7 @@ class Worker:
             import warnings
 
             from ..formats import load
+            from ..scene import Unit
 
             try:
                 with warnings.catch_warnings():  # a repaired mesh is still a usable sample
@@ -173,7 +174,9 @@ class Worker:
 
                         self._scenes[path] = demo_scene()
                     else:
-                        self._scenes[path] = load(path, up=self.spec.up)
+                        unit = None if self.spec.unit is None else Unit.named(self.spec.unit,
+                                                                              f"the spec's unit {self.spec.unit}")
+                        self._scenes[path] = load(path, up=self.spec.up, unit=unit)
             except SnowcoverError as e:
                 self._scenes[path] = e
         found = self._scenes[path]
@@ -265,7 +268,8 @@ class Worker:
             "meshes": [{"instance": i + 1, "name": m.name} for i, m in enumerate(scene.meshes)],
             "camera": camera_record(camera, spec.size),
             "snow": {k: list(v) if isinstance(v, tuple) else v for k, v in draw.params.to_dict().items()},
-            "resolved": {"thickness": derive.thickness(scene, draw.params),
+            "resolved": {"thickness": derive.thickness(scene, draw.params), "depth": derive.depth_line(scene, draw.params),
+                         "unit": {"metres": scene.unit.metres, "said": scene.unit.said},
                          "ring_radius": derive.ring_radius(draw.params, derive.sky_view(scene, draw.params))},
             "mask_threshold": spec.mask_threshold,
             "coverage_mean": float(frame.snow[frame.mask].mean()) if frame.mask.any() else 0.0,

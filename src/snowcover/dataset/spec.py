@@ -9,6 +9,7 @@ on any machine, in any order, and gives the same bytes. No GL here.
     size = [640, 480]
     count = 500
     scenes = ["scenes/*.glb", "street.obj"]
+    unit = "cm"                      # the OBJ/PLY/STL scenes' unit (default: glTF's metres)
     [camera]                         # ranges [lo, hi] drawn uniformly, or single values
     azimuth = [0, 360]
     elevation = [10, 45]
@@ -17,9 +18,7 @@ on any machine, in any order, and gives the same bytes. No GL here.
     ring_radius = [0.05, 0.2]
     direction_tilt_deg = [0, 20]     # wind tilt in [lo, hi], towards a uniform azimuth
     [[photos]]                       # RGB-D photographs too, or instead (dataset/photos.py)
-    image = "street.png"
-    depth = "street_depth.png"
-    fov = 60
+    image = "street.png"             # (and depth = "street_depth.png", fov = 60)
 
 Samples take the scenes, then the photos, in turn. A photo keeps its own camera and size.
 """
@@ -39,6 +38,7 @@ from ..builtin import DEMO_SCENE_NAME, is_demo_name
 from ..errors import InputError, ParamError
 from ..formats import SUPPORTED
 from ..params import SnowParams, did_you_mean, read_toml, unknown_names
+from ..scene import Unit
 from .layout import output_keys, output_record
 
 #: Coverage (f_p) at or above which a pixel is in the binary snow mask.
@@ -53,8 +53,8 @@ CAMERA_DEFAULTS = {"azimuth": DEFAULT_AZIMUTH_DEG, "elevation": DEFAULT_ELEVATIO
 #: The wind tilt key of [snow]: degrees from straight down, drawn with a uniform azimuth.
 TILT_KEY = "direction_tilt_deg"
 MAX_TILT_DEG = 80.0
-TOP_KEYS = {"out", "seed", "size", "count", "scenes", "up", "mask_threshold", "camera", "snow", "poses", "photos",
-            "lidar", "layers", "png_compress_level"}
+TOP_KEYS = {"out", "seed", "size", "count", "scenes", "up", "unit", "mask_threshold", "camera", "snow", "poses",
+            "photos", "lidar", "layers", "png_compress_level"}
 
 
 @dataclass(frozen=True)
@@ -96,6 +96,7 @@ class Spec:
     lidar: object = None                         # dataset.lidar.LidarSpec, or None
     layers: tuple | None = None                  # the sample files written (layout.LAYERS; None: all)
     png_compress_level: int | None = None        # zlib level 0-9 (None: layout.PNG_COMPRESS_LEVEL)
+    unit: str | None = None                      # the scene files' length unit (formats.load; None: theirs)
 
     @property
     def sources(self) -> tuple:
@@ -139,6 +140,7 @@ class Spec:
         up = data.get("up", "y")
         if up not in ("y", "z"):
             raise ParamError(f"up must be 'y' or 'z', not {up!r}")
+        unit = Unit.checked(data.get("unit"), "unit")  # a bad one refused here, not at the first sample
         threshold = _number(data.get("mask_threshold", DEFAULT_MASK_THRESHOLD), "mask_threshold", 0.0, 1.0)
         camera = _camera(data.get("camera", {}))
         snow = _snow(data.get("snow", {}))
@@ -152,7 +154,7 @@ class Spec:
         if poses is not None and count > len(poses):
             raise ParamError(f"count is {count} but the poses file has {len(poses)} cameras")
         return cls(str(path), str(folder.resolve()), seed, size, count, scenes, up, threshold, camera, snow, poses,
-                   photos, lidar, *output_keys(data))
+                   photos, lidar, *output_keys(data), unit=unit)
 
     # --- drawing -----------------------------------------------------------------------------
     def rng(self, index: int) -> np.random.Generator:
@@ -204,6 +206,7 @@ class Spec:
         return {"spec": self.path, "out": self.out, "seed": self.seed, "size": list(self.size) if scenes else None,
                 "count": self.count, "scenes": [self.scene_name(p) for p in self.scenes],
                 "up": self.up if scenes else None,
+                **({"unit": self.unit} if self.unit is not None else {}),
                 "mask_threshold": self.mask_threshold,
                 "camera": {k: _plain(v) for k, v in self.camera.items()},
                 "snow": {k: _plain(v) for k, v in self.snow.items()},

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import trimesh
 
-from ..scene import Mesh, Scene
+from ..scene import METRES, Mesh, Scene
 from .parts import C, UP, _flat, _span_box
 
 #: atrium_scene: a courtyard ATRIUM_X_M x ATRIUM_Z_M whose floor is ATRIUM_FLOOR_X x
@@ -68,7 +68,7 @@ def atrium_scene() -> Scene:
         for cx in (-ix, ix):
             parts.append(_span_box((cx - h, 0.0, cz - h), (cx + h, GALLERY_HEIGHT_M, cz + h)))
     galleries = _flat(trimesh.util.concatenate(parts), C["wall"], "galleries")
-    return Scene([floor, galleries], source="<atrium>")
+    return Scene([floor, galleries], source="<atrium>", unit=METRES)
 
 
 def carport_scene() -> Scene:
@@ -80,7 +80,7 @@ def carport_scene() -> Scene:
         for pz in (-hz + POST_M / 2, hz - POST_M / 2):
             parts.append(_span_box((px - POST_M / 2, 0.0, pz - POST_M / 2), (px + POST_M / 2, y, pz + POST_M / 2)))
     return Scene([_two_triangles(GROUND_M), _flat(trimesh.util.concatenate(parts), C["wood"], "carport")],
-                 source="<carport>")
+                 source="<carport>", unit=METRES)
 
 
 def gable_roof() -> Mesh:
@@ -100,7 +100,8 @@ def gable_scene() -> Scene:
     """A house HOUSE_X_M x HOUSE_Z_M with walls WALL_M tall and the gable_roof over them, on a
     GROUND_M ground of two triangles: the south slope faces +z, the north slope -z."""
     walls = _span_box((-HOUSE_X_M / 2, 0.0, -HOUSE_Z_M / 2), (HOUSE_X_M / 2, WALL_M, HOUSE_Z_M / 2))
-    return Scene([_two_triangles(GROUND_M), _flat(walls, C["wall"], "walls"), gable_roof()], source="<gable>")
+    return Scene([_two_triangles(GROUND_M), _flat(walls, C["wall"], "walls"), gable_roof()], source="<gable>",
+                 unit=METRES)
 
 
 def box8(centre, size, name: str = "box") -> Mesh:
@@ -115,4 +116,4 @@ def box8(centre, size, name: str = "box") -> Mesh:
 def boxes_scene() -> Scene:
     """BOXES as box8 meshes on a GROUND_M ground of two triangles."""
     boxes = [box8((x, z), (sx, sy, sz), f"box{k}") for k, (x, z, sx, sy, sz) in enumerate(BOXES)]
-    return Scene([_two_triangles(GROUND_M), *boxes], source="<boxes>")
+    return Scene([_two_triangles(GROUND_M), *boxes], source="<boxes>", unit=METRES)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import trimesh
 
-from ..scene import Mesh, Scene
+from ..scene import METRES, Mesh, Scene
 from .parts import C, UP, _box, _flat, _grid, _move, _rot, _span_box
 
 TABLE_HALF_SIZE_M = 1.0             #: table_scene: top is 2 x 2 m ...
@@ -33,7 +33,7 @@ def table_scene() -> Scene:
     """
     s = TABLE_HALF_SIZE_M
     top = _span_box((-s, TABLE_UNDERSIDE_M, -s), (s, TABLE_UNDERSIDE_M + TABLE_THICK_M, s))
-    return Scene([_test_ground(), _flat(top, C["wood"], "table_top")], source="<table>")
+    return Scene([_test_ground(), _flat(top, C["wood"], "table_top")], source="<table>", unit=METRES)
 
 
 def slope_scene(angle_deg: float) -> Scene:
@@ -46,7 +46,8 @@ def slope_scene(angle_deg: float) -> Scene:
     """
     m = _move(BOARD_CENTER) @ _rot((1, 0, 0), angle_deg)
     board = _box((BOARD_SIZE_M, BOARD_THICK_M, BOARD_SIZE_M), m)
-    return Scene([_test_ground(), _flat(board, C["wood"], "board")], source=f"<slope {angle_deg:g}>")
+    return Scene([_test_ground(), _flat(board, C["wood"], "board")], source=f"<slope {angle_deg:g}>",
+                 unit=METRES)
 
 
 #: Blocker scenes (``blocker_scene``): a roof ROOF_SIZE_M square and ROOF_THICK_M thick.
@@ -64,7 +65,7 @@ def blocker_scene(height_m: float) -> Scene:
     s = ROOF_SIZE_M / 2.0
     roof = _span_box((-s, height_m, -s), (s, height_m + ROOF_THICK_M, s))
     ground = subdivide(Scene([_test_ground()]), 0.1).meshes[0]
-    return Scene([ground, _flat(roof, C["wood"], "roof")], source=f"<blocker {height_m:g} m>")
+    return Scene([ground, _flat(roof, C["wood"], "roof")], source=f"<blocker {height_m:g} m>", unit=METRES)
 
 
 
@@ -88,4 +89,4 @@ def arcade_scene(height_m: float = 4.0, storey_m: float = 4.0) -> Scene:
     parts += [_span_box((x - COLUMN_M / 2, 0.0, front - COLUMN_M), (x + COLUMN_M / 2, height_m, front))
               for x in np.arange(-e + COLUMN_BAY_M / 2, e, COLUMN_BAY_M)]
     gallery = _flat(trimesh.util.concatenate(parts), C["wall"], "gallery")
-    return Scene([floor, gallery], source=f"<arcade {height_m:g} m, storey {storey_m:g} m>")
+    return Scene([floor, gallery], source=f"<arcade {height_m:g} m, storey {storey_m:g} m>", unit=METRES)

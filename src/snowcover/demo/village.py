@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import trimesh
 
-from ..scene import Mesh, Scene
+from ..scene import METRES, Mesh, Scene
 from .parts import C, UP, _beam, _box, _flat, _grid, _move, _prism, _rot, _span_box
 
 SEED = 20040601                     #: numpy RNG seed for tree, rock and terrain tint
@@ -240,4 +240,4 @@ def demo_scene() -> Scene:
     """The built-in village: terrain, house, table, trees, fence, ramp, board, rock, ball."""
     rng = np.random.default_rng(SEED)
     meshes = [_terrain(rng), *_house(), _table(), *_trees(rng), *_props(rng)]
-    return Scene(meshes, source="<demo>")
+    return Scene(meshes, source="<demo>", unit=METRES)

@@ -126,14 +126,15 @@ def snowy_meshes(engine, scene, params, control=None, instant=None) -> list[Snow
     from ..engine import as_engine
 
     engine = as_engine(engine)
-    if instant is not None:  # (the surface its snow is per vertex of)
-        params = params.replace(crease_deg=instant.crease_deg)
-    surface = engine.snow_surface(scene, params)
+    # the surface the snow is per vertex of: the engine's (refined where the snow changes
+    # across a face), or the snowfall's
+    surface = engine.snow_surface(scene, params, control) if instant is None else instant.surface
     if instant is None:
-        snow, thickness = engine.vertex_snow(scene, params, control), derive.thickness(scene, params)
+        snow, thickness = engine.vertex_snow(scene, params, control, surface=surface), derive.thickness(scene, params)
         models = [None] * len(scene.meshes)
     else:
-        now = engine.vertex_snow(scene, params.replace(direction=instant.direction), control, pose=instant.pose)
+        now = engine.vertex_snow(scene, params.replace(direction=instant.direction), control, pose=instant.pose,
+                                 surface=surface)
         recorded = instant.depth_limit or [None] * len(now)
         snow = instant_snow(surface, params, instant, [v.limit if k is None else k for v, k in zip(now, recorded)])
         thickness, models = 1.0, instant.pose.transforms
@@ -219,10 +220,9 @@ def export(engine, scene, path, params, control=None, snow_only: bool = False, u
         if thickness <= 0.0 or (instant is not None and params.displacement == "off"):
             why = "displacement is off" if params.displacement == "off" else "thickness is 0"
             raise OutputError(path, f"--snow-only needs snow with depth, and {why}")
-        layer_params = params if instant is None else params.replace(crease_deg=instant.crease_deg)
-        surface = engine.snow_surface(scene, layer_params)
-        snow = (engine.vertex_snow(scene, params, control) if instant is None
-                else instant_snow(surface, layer_params, instant))
+        surface = engine.snow_surface(scene, params, control) if instant is None else instant.surface
+        snow = (engine.vertex_snow(scene, params, control, surface=surface) if instant is None
+                else instant_snow(surface, params, instant))
         models = [None] * len(scene.meshes) if instant is None else instant.pose.transforms
         layers = [(snow_layer(m, vs, thickness, params.snow_color, f"{m.name}_snow"), model)
                   for m, vs, model in zip(surface.meshes, snow, models)]

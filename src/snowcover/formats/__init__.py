@@ -26,7 +26,7 @@ from typing import Callable
 
 from ..errors import InputError, OutputError, ParamError
 from ..geometry.normals import AUTO_SMOOTH_DEG
-from ..scene import UP_AXES, Scene
+from ..scene import UP_AXES, Scene, Unit
 from . import sniff as _sniff
 from .registry import Format, Registry
 
@@ -67,13 +67,22 @@ def _claim(table: dict, kind: str, extensions, what: str) -> tuple[str, ...]:
     return extensions
 
 
+#: Format kind -> the unit its files are in by the format's own rule (glTF: metres), for
+#: formats that have one; a file of another format is in metres assumed, unless told.
+UNITS: dict[str, Unit] = {}
+
+
 def register_reader(kind: str, read: Callable[[Path, str, float], Scene], *, extensions, name: str,
-                    expected: str | None = None, sniff: Callable[[bytes, int], bool] | None = None) -> Format:
+                    expected: str | None = None, sniff: Callable[[bytes, int], bool] | None = None,
+                    unit: Unit | None = None) -> Format:
     """Read files with these ``extensions`` as format ``kind`` with ``read`` (see READERS).
     ``sniff(head, size) -> bool``: tells the format's files by their content (see sniff.py),
     for a format the built-in sniffers do not know. name: the format in messages ("OBJ");
-    expected: what a file of it starts with, said when its content matches no format."""
+    expected: what a file of it starts with, said when its content matches no format;
+    unit: the unit the format's specification puts its files in (None: it says none)."""
     reader = READERS.register(kind, read, extensions=extensions, name=name, expected=expected)
+    if unit is not None:
+        UNITS[kind] = unit
     if sniff is not None:
         _sniff.register_sniffer(kind, sniff)
     return reader
@@ -87,7 +96,7 @@ def register_writer(kind: str, write: Callable, *, extensions, textures: bool = 
     return writer
 
 
-def load(path, up: str = "y", crease_deg: float = AUTO_SMOOTH_DEG) -> Scene:
+def load(path, up: str = "y", crease_deg: float = AUTO_SMOOTH_DEG, unit=None) -> Scene:
     """Read a scene file into a :class:`Scene` (world units as in the file, y up).
 
     path: a file of a registered format (SUPPORTED: .obj, .ply, .stl, .off, .glb, .gltf).
@@ -98,13 +107,17 @@ def load(path, up: str = "y", crease_deg: float = AUTO_SMOOTH_DEG) -> Scene:
     their neighbours are turned (``orient``), with one. Normals the file gives are kept;
     without them glTF meshes get flat normals (as its spec says) and other formats normals
     smooth within ``crease_deg`` degrees and split across sharper edges (Blender's auto
-    smooth). Uncoloured meshes get DEFAULT_SURFACE_COLOR. The scene's source is ``path``.
+    smooth). Uncoloured meshes get DEFAULT_SURFACE_COLOR. The scene's source is ``path``;
+    its unit (scene.Unit): ``unit`` where given (a Unit, or a name of UNIT_METRES or metres
+    per world unit, said as --unit; the coordinates are kept as they are), else the format's own (UNITS: glTF is in
+    metres), else metres assumed.
 
-    Raises ParamError for a bad ``up``, InputError for a missing, unreadable,
+    Raises ParamError for a bad ``up`` or ``unit``, InputError for a missing, unreadable,
     corrupt or triangle-free file.
     """
     if up not in UP_AXES:
         raise ParamError(f"up must be one of {', '.join(map(repr, UP_AXES))} (the file's up axis), got {up!r}")
+    told = unit if isinstance(unit, Unit) or unit is None else Unit.named(unit, f"--unit {unit}")
     p = Path(path)
     if not p.exists():
         raise InputError(p, "file not found")
@@ -119,6 +132,7 @@ def load(path, up: str = "y", crease_deg: float = AUTO_SMOOTH_DEG) -> Scene:
     _sniff.check_kind(p, reader.kind, READERS)
     scene = reader.read(p, up, crease_deg)
     scene.source = str(path)
+    scene.unit = told or UNITS.get(reader.kind) or Unit(1.0, f"{reader.name} does not say its unit: metres assumed")
     return scene
 
 

@@ -21,6 +21,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..geometry.normals import FLAT_DEG
+from ..scene import Unit
 from . import common, register_reader, register_writer
 from .sniff import GLB_MAGIC
 from .writing import SNOW_ATTRIBUTE, trimesh_mesh
@@ -204,6 +205,8 @@ def write_glb(meshes, path: Path, to_file=None) -> None:
     Path(path).write_bytes(add_grey_colour_set(out.export(file_type="glb"), "_" + SNOW_ATTRIBUTE, SNOW_COLOUR_SET))
 
 
-register_reader("glb", read_glb, extensions=(".glb",), name="GLB")
-register_reader("gltf", read_gltf, extensions=(".gltf",), name="glTF (JSON)")
+#: glTF 2.0 puts every linear distance in metres (its specification, "Coordinate System and Units").
+GLTF_UNIT = Unit(1.0, "glTF is in metres by its specification", True)
+register_reader("glb", read_glb, extensions=(".glb",), name="GLB", unit=GLTF_UNIT)
+register_reader("gltf", read_gltf, extensions=(".gltf",), name="glTF (JSON)", unit=GLTF_UNIT)
 register_writer("glb", write_glb, extensions=(".glb",), textures=True, cutouts=True)

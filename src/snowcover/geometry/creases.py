@@ -166,5 +166,5 @@ def snow_surface(scene: Scene, crease_deg: float) -> Scene:
     if key not in held:
         meshes = [snow_split(m, crease_deg) for m in scene.meshes]
         same = all(a is b for a, b in zip(meshes, scene.meshes))
-        held[key] = None if same else Scene(meshes, source=scene.source)  # (None: never the key itself)
+        held[key] = None if same else scene.with_meshes(meshes)  # (None: never the key itself)
     return scene if held[key] is None else held[key]

@@ -55,10 +55,10 @@ class Key(NamedTuple):
 #: Every cached resource of an engine (engine.py makes them).
 RESOURCES = {
     "scene": Resource(inputs=("scene",)),                        # GpuScene: vertex buffers, textures
-    # the surface the snow is made on (the scene split at creases: geometry/creases.py), and
-    # its GpuScene where it is not the scene itself
-    "surface": Resource(inputs=("scene",)),
-    "surface_scene": Resource(after=("surface",)),
+    # the adaptive snow surface (snow/adapt.py: the crease-split surface ``base`` refined
+    # against the occlusion map), and the GpuScene of a snow surface that is not the scene
+    "surface": Resource(after=("sky",), inputs=("base", "pose")),  # (the ring's fields read "surface")
+    "surface_scene": Resource(inputs=("surface",)),
     "control": Resource(inputs=("control",)),                    # the control map's texture
     "sky": Resource(after=("scene",), inputs=("pose",)),         # the occlusion map (§4.1)
     "sky_static": Resource(after=("scene",), inputs=("fit", "moving"), fields="sky"),  # still meshes
@@ -67,11 +67,11 @@ RESOURCES = {
     "cube": Resource(),                                          # the §4.3 cube map
     # method 1 (§4.1.1); "limits": the thickness the slope and support limits compare with,
     # None where they are off (then the thickness does not matter to it)
-    "vertex_snow": Resource(after=("sky", "control", "surface"), inputs=("offsets", "limits")),
+    "vertex_snow": Resource(after=("sky", "control", "surface"), inputs=("offsets", "limits", "surface")),
     # a melt's sun map: the sky pass along the sun (no fall cone), and each vertex's share of sun
     "sun": Resource(after=("scene",), inputs=("pose",), fields="sky"),
     "sun_static": Resource(after=("scene",), inputs=("fit", "moving"), fields="sky"),
-    "sun_vertex": Resource(after=("sun", "surface"), inputs=("pose",), fields="vertex_snow"),
+    "sun_vertex": Resource(after=("sun", "surface"), inputs=("pose", "surface"), fields="vertex_snow"),
 }
 
 

@@ -202,27 +202,43 @@ def sweep(target, sensor: Sensor, sensor_to_world, seed: int = 0) -> Sweep:
     tri, cast_s = target.cast(np.broadcast_to(o, d.shape), d)
     hit = np.flatnonzero(tri >= 0)
     tri, d = tri[hit], d[hit]
-    faces = target.mesh.faces
-    n = target.normals[tri]
-    facing = np.einsum("ij,ij->i", d, n)
-    t = np.einsum("ij,ij->i", target.mesh.vertices[faces[tri, 0]] - o, n) / np.where(facing == 0.0, 1.0, facing)
+    t, facing = plane_hits(target, o, d, tri)
     ok = (np.abs(facing) > GRAZING_COS) & (t > 0.0)
     rng = np.random.default_rng(seed)
     measured = t + (rng.normal(0.0, sensor.range_sigma_m, len(t)) if sensor.range_sigma_m > 0 else 0.0)
     ok &= (measured >= sensor.min_range_m) & (measured <= sensor.max_range_m)
     tri, d, t, facing, measured, hit = tri[ok], d[ok], t[ok], facing[ok], measured[ok], hit[ok]
-    bary = _barycentric(target, tri, o + d * t[:, None])
-    corners = faces[tri]
-    fp = np.clip(np.einsum("ij,ij->i", bary, target.snow[corners]), 0.0, 1.0)
-    depth = np.einsum("ij,ij->i", bary, target.depth[corners])
-    mesh = target.face_mesh[tri]
+    fp, depth, mesh, label = snow_at(target, tri, o + d * t[:, None])
     reflectivity = (1.0 - fp) * SURFACE_REFLECTIVITY + fp * SNOW_REFLECTIVITY
-    label = np.where(fp >= SNOW_LABEL_THRESHOLD, ACCUMULATED_SNOW, target.surface_label[mesh])
     return Sweep(points=(o + d * measured[:, None]).astype(np.float32), range=measured.astype(np.float32),
                  ring=ring[hit], azimuth=azimuth[hit], intensity=(reflectivity * np.abs(facing)).astype(np.float32),
                  label=label.astype(np.uint32), snow_depth=depth.astype(np.float32), mesh=mesh.astype(np.int32),
                  sensor_to_world=pose, sensor=sensor, mesh_names=target.names,
                  back_face=(facing > 0.0) & ~target.double_sided[mesh], rays=len(local), cast_s=cast_s)
+
+
+def plane_hits(target: Target, origins: np.ndarray, directions: np.ndarray, tri: np.ndarray):
+    """Rays from ``origins`` ((3,) or (k, 3)) along unit ``directions`` (k, 3) that met
+    faces ``tri`` (k,): ((k,) distance along each ray to its face's plane, (k,) cosine of
+    the ray against the face's normal: negative on its front)."""
+    n = target.normals[tri]
+    facing = np.einsum("ij,ij->i", directions, n)
+    corner = target.mesh.vertices[target.mesh.faces[tri, 0]]
+    t = np.einsum("ij,ij->i", corner - origins, n) / np.where(facing == 0.0, 1.0, facing)
+    return t, facing
+
+
+def snow_at(target: Target, tri: np.ndarray, points: np.ndarray):
+    """What the target says at ``points`` (k, 3) on its faces ``tri`` (k,): ((k,) f_p in
+    [0, 1] and snow depth, world units, interpolated from the face's corners, (k,) the mesh,
+    (k,) the label: ACCUMULATED_SNOW where f_p reaches SNOW_LABEL_THRESHOLD, else the
+    mesh's)."""
+    bary = _barycentric(target, tri, points)
+    corners = target.mesh.faces[tri]
+    fp = np.clip(np.einsum("ij,ij->i", bary, target.snow[corners]), 0.0, 1.0)
+    depth = np.einsum("ij,ij->i", bary, target.depth[corners])
+    mesh = target.face_mesh[tri]
+    return fp, depth, mesh, np.where(fp >= SNOW_LABEL_THRESHOLD, ACCUMULATED_SNOW, target.surface_label[mesh])
 
 
 def _barycentric(target: Target, tri: np.ndarray, points: np.ndarray) -> np.ndarray:

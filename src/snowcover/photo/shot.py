@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError, ParamError
-from ..scene import Mesh, Scene
+from ..scene import Mesh, Scene, Unit
 from .camera import PhotoCamera
 from .rgbd import MAX_DEPTH_JUMP, depth_mesh_pixels, extend_depth
 
@@ -46,6 +46,8 @@ BORDER_SIDE_SHARE = 0.5
 MIN_UP_LENGTH = 1e-9
 #: The mesh's colour multiplies the texture: white keeps the photo as it is.
 WHITE = (1.0, 1.0, 1.0, 1.0)
+#: A photo's unit: its depth is read in metres (formats.depth.read_depth).
+DEPTH_METRES = Unit(1.0, "a photo's depth is in metres", True)
 
 
 def world_from_camera(up) -> np.ndarray:
@@ -187,7 +189,7 @@ def make(image, depth, K, up="auto", *, exclude=None, stride="auto", max_jump: f
     pose = np.eye(4)
     pose[:3, :3] = rotation
     camera = PhotoCamera.from_pose(K, (w, h), pose)
-    scene = Scene([world], source=str(depth_source))
+    scene = Scene([world], source=str(depth_source), unit=DEPTH_METRES)
     z[~(np.isfinite(z) & (z > 0))] = np.nan
     return Shot(scene, camera, img[..., :3], rotation, rotation[1], found, ex, z, seconds, int(stride))
 

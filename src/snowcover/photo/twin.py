@@ -101,7 +101,7 @@ def level(capture, scene, up=None) -> Twin:
                     colors=BLACK, uvs=m.uvs, texture=m.texture, alpha_cutoff=m.alpha_cutoff,  # (cut-outs kept)
                     double_sided=m.double_sided, unlit=True, name=m.name)
         meshes.append(dark)
-    twin = Twin(Scene(meshes, source=scene.source), r, u / np.linalg.norm(u), tuple(capture.views))
+    twin = Twin(scene.with_meshes(meshes), r, u / np.linalg.norm(u), tuple(capture.views))
     check_in_front(twin, capture.root)
     return twin
 

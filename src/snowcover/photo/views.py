@@ -24,11 +24,14 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from ..scene import Unit
 
 #: The per-view folders, in the order a view's files are written.
 FOLDERS = ("clean", "snowy", "mask")
 AOV_FOLDERS = ("snow", "thickness", "normal")
 REPORT = "capture.json"
+#: A capture's unit: COLMAP's reconstruction and a transforms.json fix no scale of their own.
+CAPTURE_UNIT = Unit(1.0, "a capture's reconstruction fixes no scale: metres assumed")
 
 
 @dataclass(frozen=True)
@@ -54,6 +57,8 @@ class CaptureJob:
 def read_scene(job: CaptureJob):
     """(capture, scene in the capture's world): the mesh file, or the fused depth maps."""
     from ..formats import load
+    from dataclasses import replace
+
     from ..scene import Scene
     from .capture import read_capture
     from .fuse import fuse_tsdf
@@ -61,10 +66,12 @@ def read_scene(job: CaptureJob):
     capture = read_capture(job.root, images=job.images)
     if job.mesh is not None:
         scene = load(job.mesh, up="y")  # in the capture's own frame: turned with the cameras, not alone
+        if not scene.unit.known:
+            scene.unit = replace(scene.unit, said=CAPTURE_UNIT.said)
     else:
         if not any(v.depth_path is not None for v in capture.views):
             raise InputError(job.root, "no --mesh given, and the capture has no depth maps to fuse one from")
-        scene = Scene([fuse_tsdf(capture, voxel_size=job.voxel)], source=f"{job.root} (TSDF)")
+        scene = Scene([fuse_tsdf(capture, voxel_size=job.voxel)], source=f"{job.root} (TSDF)", unit=CAPTURE_UNIT)
     return capture, scene
 
 

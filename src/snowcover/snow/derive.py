@@ -14,7 +14,7 @@ import math
 from dataclasses import dataclass
 
 from ..errors import ParamError
-from ..params import (AUTO_NOISE_TILE_FRACTION, AUTO_RING_RADIUS_FRACTION, AUTO_THICKNESS_FRACTION,
+from ..params import (AUTO_NOISE_TILE_FRACTION, AUTO_RING_RADIUS_FRACTION, DEFAULT_SNOW_DEPTH_M,
                      SnowParams)
 
 #: Largest image side accepted, pixels (GL_MAX_RENDERBUFFER_SIZE is at least this on
@@ -85,14 +85,56 @@ def sky_view(scene, params: SnowParams, pose=None):
     return SkyView.fit(points, params.direction)
 
 
+#: Where nothing says a scene's unit, its default depth is at most this share of the scene's
+#: bounding-box diagonal: 0.25 m would bury a model made at another scale (the Stanford
+#: bunny is 0.15 units tall). A scene 5 units across or more keeps the 0.25 (a 4 m yard
+#: does). Dimensionless.
+UNSURE_DEPTH_SHARE = 0.05
+
+
+def default_depth(scene, metres: float = DEFAULT_SNOW_DEPTH_M) -> tuple[float, bool]:
+    """(the default depth in world units, whether it was capped): ``metres`` in the scene's
+    unit (scene.Unit), at most UNSURE_DEPTH_SHARE of its diagonal where nothing says it."""
+    depth = metres / scene.unit.metres
+    cap = UNSURE_DEPTH_SHARE * 2.0 * scene.radius
+    if scene.unit.known or depth <= cap:
+        return depth, False
+    return cap, True
+
+
 def thickness(scene, params: SnowParams) -> float:
     """Snow depth where f_p = 1, world units: 0 without displacement, else params.thickness
-    or AUTO_THICKNESS_FRACTION of the scene's radius."""
+    or the default_depth (DEFAULT_SNOW_DEPTH_M in the scene's unit)."""
     if params.displacement == "off":
         return 0.0
     if params.thickness is not None:
         return params.thickness
-    return AUTO_THICKNESS_FRACTION * scene.radius
+    return default_depth(scene)[0]
+
+
+def depth_line(scene, params: SnowParams, default_m: float = DEFAULT_SNOW_DEPTH_M,
+               default: str = "the default") -> str:
+    """One line saying how deep the snow is where f_p = 1 and where that came from, for a
+    command's output ("snow depth 0.25 m (the default; glTF is in metres by its
+    specification)"). ``default_m``, ``default``: the depth, metres, and its name where the
+    params leave it to the scene (a photo's is its own). Where the default was capped
+    (default_depth), it says so and how to tell the unit."""
+    if params.displacement == "off":
+        return "snow depth 0 (displacement off: the snow is a colour, not a layer)"
+    unit = scene.unit
+    if params.thickness is not None:
+        said = f"{params.thickness:g} world units"
+        if unit.known:
+            metres = f"{params.thickness * unit.metres:.4g} m"
+            said = metres if unit.metres == 1.0 else f"{said} = {metres}"
+        return f"snow depth {said} (SnowParams.thickness)"
+    depth, capped = default_depth(scene, default_m)
+    if capped:
+        return (f"snow depth {depth:.3g} world units ({default} {default_m:g} m, capped at "
+                f"{UNSURE_DEPTH_SHARE:.0%} of the scene's {2.0 * scene.radius:.3g} units across; {unit.said}; "
+                "say --unit, or set thickness)")
+    text = f"snow depth {default_m:g} m" + ("" if unit.metres == 1.0 else f" = {depth:.4g} world units")
+    return text + f" ({default}; {unit.said})"
 
 
 def noise_frequency(scene, params: SnowParams) -> float:

@@ -14,7 +14,11 @@ drawn without displacement so that the points the rays start from lie on the mes
 are cast against. A snowfall's instant is measured
 where it puts the meshes (the rays are cast at the posed meshes, along its wind), and a
 control map multiplies both exposures, each at its point's place in the occlusion map, as
-a render multiplies f_e. The figures, over the up-facing pixels (those that can hold snow):
+a render multiplies f_e. The figures count the pixels whose surface can hold snow, each
+weighted by the share its slope lets lie (``hold_weight``: the inclination term f_inc
+without its noise, cos of the slope faded to 0 at ``slide_limit_deg``), so a flat floor
+counts fully, a 60° roof half and a wall nothing (a building seen from outside is mostly
+wall, which the cone's rays half see):
 
 - ``agreement``: share of pixels where both say snow, or both say none (exposure >=
   SNOW_EXPOSURE);
@@ -25,7 +29,9 @@ a render multiplies f_e. The figures, over the up-facing pixels (those that can 
   ``sheltered_shown_snowy``: the share of those the method makes snowy;
 - ``seen``: ``agreement``, ``mae`` and ``sheltered_shown_snowy`` of the f_e with the
   noise (``exposure_noise`` as asked);
-- ``cut_short_rays``: rays stopped after MAX_CUTOUT_CROSSINGS cut-out texels (blocked).
+- ``cut_short_rays``: rays stopped after rays.MAX_CUTOUT_CROSSINGS cut-out texels (blocked);
+- ``products``: the exported meshes' per-vertex snow and the LiDAR's labels against the
+  picture from the same camera (products.py).
 
 No GL here beyond the renderer handed in.
 """
@@ -33,13 +39,13 @@ No GL here beyond the renderer handed in.
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import ParamError
+from .rays import RAY_OFFSET_RADII, Sky, cone_directions
 
 #: Exposure at or above which a pixel counts as snowy (for the agreement figure).
 SNOW_EXPOSURE = 0.5
@@ -48,16 +54,10 @@ SNOW_EXPOSURE = 0.5
 SHELTER_EXPOSURE = 0.25
 #: Rays per pixel when none is asked: the cone sampled by a Fibonacci spiral.
 DEFAULT_RAYS = 64
-#: A ray starts this far above its surface point, along the normal and up, in scene radii,
-#: so it does not hit the face it starts on.
-RAY_OFFSET_RADII = 2e-5
-#: Cosine of the normal against up above which a pixel is "up-facing" (can hold snow).
-UP_FACING_COS = 0.0
+#: What the figures count and how, as the report and the JSON say it.
+COUNTED_BY = "weighted by f_inc, the share the slope lets lie (walls count nothing)"
 #: Most rays cast in one call to the engine (memory: about 100 bytes a ray).
 RAY_BATCH = 2_000_000
-#: Most cut-out texels (a leaf card's transparent part) one ray goes on through; a ray
-#: still crossing them after that many counts as blocked (``Sky.cut_short`` counts them).
-MAX_CUTOUT_CROSSINGS = 64
 REGIONS = ("open", "sheltered", "rim")
 #: A region's bias (ours - reference exposure) smaller than this in size is printed as none:
 #: half the last digit the report shows (4 decimals).
@@ -66,142 +66,6 @@ BIAS_SHOWN = 5e-5
 #: each with what its key says.
 REGION_KEY = (("open: every ray escapes", (235, 235, 245)), ("sheltered: none does", (40, 40, 60)),
               ("rim: some do", (230, 150, 40)), ("not counted (facing down, background)", (90, 90, 90)))
-
-
-def cone_directions(up, spread_deg: float, count: int) -> np.ndarray:
-    """(count, 3) float64 unit directions spread evenly over the cone of half-angle
-    ``spread_deg`` round ``up`` (uniform in solid angle: a Fibonacci spiral on the cap);
-    one direction, ``up``, when the spread is 0."""
-    up = np.asarray(up, dtype=np.float64)
-    up = up / np.linalg.norm(up)
-    if spread_deg <= 0.0 or count <= 1:
-        return up[None, :]
-    k = np.arange(count) + 0.5
-    cos_max = math.cos(math.radians(spread_deg))
-    z = 1.0 - (1.0 - cos_max) * k / count
-    phi = k * math.pi * (3.0 - math.sqrt(5.0))
-    r = np.sqrt(np.maximum(0.0, 1.0 - z * z))
-    local = np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
-    a = np.array([1.0, 0.0, 0.0]) if abs(up[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    x = np.cross(up, a)
-    x /= np.linalg.norm(x)
-    y = np.cross(up, x)
-    return local @ np.stack([x, y, up])
-
-
-def _embree(parts):
-    """A trimesh ray intersector (Embree) over the (positions, faces) pairs ``parts``."""
-    import trimesh
-
-    from ..extras import require
-
-    RayMeshIntersector = require("validate").RayMeshIntersector
-    return RayMeshIntersector(trimesh.util.concatenate([trimesh.Trimesh(p, f, process=False) for p, f in parts]))
-
-
-class Sky:
-    """What blocks a ray to the sky: the opaque meshes, and the cut-out meshes (leaf cards,
-    ``Mesh.alpha_cutoff`` set) hit only where their coverage (colour alpha times the
-    texture's alpha, bilinear at full resolution with wrapping, as the renderer's cut-out
-    test) reaches the cutoff. A ray that meets a cut-out texel goes on from just past it,
-    up to MAX_CUTOUT_CROSSINGS times; one still crossing then counts as blocked, and
-    ``cut_short`` counts it. No GL here."""
-
-    def __init__(self, scene, transforms=None):
-        """``transforms``: per mesh of ``scene`` a (4, 4) rigid object-to-world matrix or
-        None (a snowfall's Pose.transforms); None: the meshes as they lie."""
-        transforms = transforms or [None] * len(scene.meshes)
-        opaque, cards = [], []
-        for m, t in zip(scene.meshes, transforms):
-            p = np.asarray(m.positions, np.float64)
-            if t is not None:
-                t = np.asarray(t, np.float64)
-                p = p @ t[:3, :3].T + t[:3, 3]
-            (opaque if m.alpha_cutoff is None else cards).append((m, p))
-        self.opaque = _embree([(p, m.faces) for m, p in opaque]) if opaque else None
-        self.cards = _embree([(p, m.faces) for m, p in cards]) if cards else None
-        self.step = RAY_OFFSET_RADII * scene.radius  # how far past a cut-out texel a ray goes on
-        self.cut_short = 0  # rays stopped after MAX_CUTOUT_CROSSINGS cut-out texels
-        if cards:  # per card face: its corners (F, 3, 3), uvs (F, 3, 2), colour alphas (F, 3), mesh
-            f = [m.faces.astype(np.int64) for m, _ in cards]
-            self._corners = np.concatenate([p[fi] for (_, p), fi in zip(cards, f)])
-            self._uv = np.concatenate([(m.uvs if m.uvs is not None and m.texture is not None
-                                        else np.zeros((len(p), 2), np.float32))[fi] for (m, p), fi in zip(cards, f)])
-            self._alpha = np.concatenate([m.colors[fi, 3] for (m, _), fi in zip(cards, f)]).astype(np.float64)
-            self._mesh = np.concatenate([np.full(len(fi), i) for i, fi in enumerate(f)])
-            self._cutoff = np.array([m.alpha_cutoff for m, _ in cards], np.float64)
-            self._maps = [m.texture[..., 3].astype(np.float32) / 255.0 if m.texture is not None and m.uvs is not None
-                          else None for m, _ in cards]
-
-    def blocked(self, origins: np.ndarray, directions: np.ndarray) -> np.ndarray:
-        """(k,) bool: whether each ray from ``origins`` (k, 3) along unit ``directions``
-        (k, 3), float64 world, meets something before it leaves the scene."""
-        k = len(origins)
-        out = self.opaque.intersects_any(origins, directions) if self.opaque is not None else np.zeros(k, bool)
-        if self.cards is None:
-            return out
-        ray = np.flatnonzero(~out)  # the order along a ray to the sky does not matter: any solid hit blocks
-        o, d = origins[ray], directions[ray]
-        for _ in range(MAX_CUTOUT_CROSSINGS + 1):
-            tri = self.cards.intersects_first(o, d)
-            hit = tri >= 0
-            ray, o, d, tri = ray[hit], o[hit], d[hit], tri[hit]
-            if not len(ray):
-                return out
-            t, bary = _barycentric(self._corners[tri], o, d)
-            solid = self.coverage(tri, bary) >= self._cutoff[self._mesh[tri]]
-            out[ray[solid]] = True
-            ray, o, d, t = ray[~solid], o[~solid], d[~solid], t[~solid]
-            o = o + (np.maximum(t, 0.0) + self.step)[:, None] * d
-        out[ray] = True  # still crossing cut-outs after the bound: counted as blocked
-        self.cut_short += len(ray)
-        return out
-
-    def coverage(self, tri: np.ndarray, bary: np.ndarray) -> np.ndarray:
-        """(k,) float64: the cut-out coverage at barycentric ``bary`` (k, 3) of card faces
-        ``tri`` (k,): colour alpha times texture alpha, as ``surface_common.glsl``'s
-        ``material()`` and ``sky.glsl`` test it."""
-        cover = np.einsum("ij,ij->i", bary, self._alpha[tri])
-        uv = np.einsum("ij,ijk->ik", bary, self._uv[tri])
-        mesh = self._mesh[tri]
-        for i, alpha in enumerate(self._maps):
-            sel = mesh == i
-            if alpha is not None and sel.any():
-                cover[sel] *= texture_alpha(alpha, uv[sel])
-        return cover
-
-
-def _barycentric(corners: np.ndarray, o: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Ray parameter t (k,) and barycentrics (k, 3), clipped to the triangle, where rays
-    ``o`` + t ``d`` (k, 3) meet the planes of triangles ``corners`` (k, 3, 3) (Moeller and
-    Trumbore, float64)."""
-    a, e1, e2 = corners[:, 0], corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]
-    pv = np.cross(d, e2)
-    det = np.einsum("ij,ij->i", e1, pv)
-    inv = 1.0 / np.where(np.abs(det) > 0.0, det, 1.0)
-    tv = o - a
-    u = np.einsum("ij,ij->i", tv, pv) * inv
-    qv = np.cross(tv, e1)
-    v = np.einsum("ij,ij->i", d, qv) * inv
-    t = np.einsum("ij,ij->i", e2, qv) * inv
-    bary = np.clip(np.stack([1.0 - u - v, u, v], axis=1), 0.0, 1.0)  # Embree's hit, a float32 ulp off
-    return t, bary / bary.sum(axis=1, keepdims=True)  # one of three summing to 1 is >= 1/3: never 0
-
-
-def texture_alpha(alpha: np.ndarray, uv: np.ndarray) -> np.ndarray:
-    """(k,) float64 in [0, 1]: ``alpha`` (h, w) float32, top row first, at texture
-    coordinates ``uv`` (k, 2) (OpenGL's: v up), bilinear between texel centres and
-    wrapping, as the renderer samples a mesh's texture at level 0."""
-    h, w = alpha.shape
-    x = np.asarray(uv[:, 0], np.float64) * w - 0.5
-    y = (1.0 - np.asarray(uv[:, 1], np.float64)) * h - 0.5  # the image's rows run down, v up
-    x0, y0 = np.floor(x), np.floor(y)
-    fx, fy = x - x0, y - y0
-    x0, y0 = x0.astype(np.int64) % w, y0.astype(np.int64) % h
-    x1, y1 = (x0 + 1) % w, (y0 + 1) % h
-    top = alpha[y0, x0] * (1.0 - fx) + alpha[y0, x1] * fx
-    bottom = alpha[y1, x0] * (1.0 - fx) + alpha[y1, x1] * fx
-    return top * (1.0 - fy) + bottom * fy
 
 
 def control_at(control, view, points: np.ndarray) -> np.ndarray:
@@ -250,57 +114,78 @@ class Validation:
     seen: np.ndarray | None = field(default=None, repr=False)
 
 
-def figures(reference: np.ndarray, ours: np.ndarray) -> dict:
-    """The figures of the module's docstring for matching (k,) exposures."""
+def hold_weight(frame) -> np.ndarray:
+    """(H, W) float64 in [0, 1]: how much of the snow each pixel's surface lets lie, by its
+    slope alone: the frame's inclination term f_inc (its snow normal against up, faded to 0
+    at ``slide_limit_deg`` where the snow slides; 0 facing down and on background), from a
+    frame drawn without inclination noise."""
+    return np.where(frame.mask, np.clip(np.nan_to_num(frame.inclination), 0.0, 1.0), 0.0)
+
+
+def mean(values: np.ndarray, weights: np.ndarray | None, default: float = 0.0) -> float:
+    """The ``weights``-weighted mean of ``values`` (k,) (None: plain), ``default`` when
+    nothing weighs."""
+    values = np.asarray(values, np.float64)
+    if weights is None:
+        return float(values.mean()) if len(values) else default
+    total = float(np.sum(weights))
+    return float(np.dot(values, weights) / total) if total > 0 else default
+
+
+def figures(reference: np.ndarray, ours: np.ndarray, weights: np.ndarray | None = None) -> dict:
+    """The figures of the module's docstring for matching (k,) exposures, each pixel
+    weighted by ``weights`` (k,) (hold_weight; None: each counts one)."""
     ref, got = np.asarray(reference, np.float64), np.asarray(ours, np.float64)
+    w = None if weights is None else np.asarray(weights, np.float64)
     err = np.abs(got - ref)
     region = np.where(ref >= 1.0 - 1e-9, 0, np.where(ref <= 1e-9, 1, 2))
-    out = {"pixels": int(len(ref)),
-           "agreement": float(np.mean((ref >= SNOW_EXPOSURE) == (got >= SNOW_EXPOSURE))) if len(ref) else 1.0,
-           "mae": float(err.mean()) if len(ref) else 0.0}
+    out = {"pixels": int(len(ref)), "agreement": mean((ref >= SNOW_EXPOSURE) == (got >= SNOW_EXPOSURE), w, 1.0),
+           "mae": mean(err, w)}
     for i, name in enumerate(REGIONS):
         sel = region == i
-        out[name] = {"share": float(sel.mean()) if len(ref) else 0.0,
-                     "mae": float(err[sel].mean()) if sel.any() else 0.0,
-                     "bias": float((got - ref)[sel].mean()) if sel.any() else 0.0}
-    out["outside_rim_mae"] = float(err[region != 2].mean()) if (region != 2).any() else 0.0
+        ws = None if w is None else w[sel]
+        out[name] = {"share": mean(sel, w), "mae": mean(err[sel], ws), "bias": mean((got - ref)[sel], ws)}
+    rest = region != 2
+    out["outside_rim_mae"] = mean(err[rest], None if w is None else w[rest])
     shelter = ref < SHELTER_EXPOSURE
-    out["shelter_share"] = float(shelter.mean()) if len(ref) else 0.0
-    out["sheltered_shown_snowy"] = float(np.mean(got[shelter] >= SNOW_EXPOSURE)) if shelter.any() else 0.0
+    out["shelter_share"] = mean(shelter, w)
+    out["sheltered_shown_snowy"] = mean(got[shelter] >= SNOW_EXPOSURE, None if w is None else w[shelter])
     return out
 
 
-def seen_figures(reference: np.ndarray, seen: np.ndarray, exposure_noise: float) -> dict:
+def seen_figures(reference: np.ndarray, seen: np.ndarray, exposure_noise: float, weights=None) -> dict:
     """The picture a user sees, its f_e with the noise, against the reference (k,) each:
     ``agreement``, ``mae`` and ``sheltered_shown_snowy`` (the share of the pixels with a
     reference under SHELTER_EXPOSURE that show f_e >= SNOW_EXPOSURE), as ``figures``."""
-    f = figures(reference, seen)
+    f = figures(reference, seen, weights)
     return {"exposure_noise": float(exposure_noise), "agreement": f["agreement"], "mae": f["mae"],
             "sheltered_shown_snowy": f["sheltered_shown_snowy"]}
 
 
 def validate(renderer, scene, camera, params, rays: int = DEFAULT_RAYS, control=None,
-             instant=None) -> Validation:
+             instant=None, products: bool = True) -> Validation:
     """Measure ``renderer``'s exposure of ``scene`` from ``camera`` (a capability that
     draws pictures takes its renderer first, as one that draws none takes an engine)
     against rays to the sky through the cone of ``params.fall_spread_deg``. ``control``:
     (h, w) array in [0, 1] over the occlusion map, multiplying both exposures, as in a
     render.
     ``instant``: a snowfall's moment (``Snowfall.instant()``): the meshes are measured
-    where its pose puts them, the snow falling along its direction. Returns a
-    :class:`Validation`."""
+    where its pose puts them, the snow falling along its direction. ``products``: also
+    measure the exported meshes and the LiDAR labels from the camera (products.py).
+    Returns a :class:`Validation`."""
     from .derive import sky_view
 
     if rays < 1:
         raise ParamError(f"rays must be at least 1, not {rays}")
     # the exposure of the surface itself, as the rays see it: no noise, and no snow depth
     # lifting the drawn points off the mesh the rays are cast against (f_e does not change)
-    quiet = params.replace(exposure_noise=0.0, displacement="off")
+    quiet = params.replace(exposure_noise=0.0, inclination_noise=0.0, displacement="off")
     frame = renderer.render(scene, camera, quiet, control=control, instant=instant)
     pose = None if instant is None else instant.pose
     direction = quiet.direction if instant is None else tuple(instant.direction)
     up = -np.asarray(direction, dtype=np.float64)
-    counted = frame.mask & (np.nan_to_num(frame.normal) @ up > UP_FACING_COS)
+    weight = hold_weight(frame)
+    counted = frame.mask & (weight > 0.0)
     ref = np.full(frame.mask.shape, np.nan, np.float32)
     ours = np.full(frame.mask.shape, np.nan, np.float32)
     region = np.full(frame.mask.shape, -1, np.int8)
@@ -312,14 +197,19 @@ def validate(renderer, scene, camera, params, rays: int = DEFAULT_RAYS, control=
         r = r * control_at(control, sky_view(scene, quiet.replace(direction=direction), pose), points)
     ref[counted], ours[counted] = r, frame.exposure[counted]
     region[counted] = np.where(r >= 1.0 - 1e-9, 0, np.where(r <= 1e-9, 1, 2))
-    figs = figures(r, frame.exposure[counted])
+    figs = figures(r, frame.exposure[counted], weight[counted])
     # the picture a user sees: the same surface (no displacement), the noise as asked
     shown = renderer.render(scene, camera, params.replace(displacement="off"), control=control,
                             instant=instant).exposure
     seen = np.full(frame.mask.shape, np.nan, np.float32)
     seen[counted] = shown[counted]
-    figs["seen"] = seen_figures(r, shown[counted], params.exposure_noise)
+    figs["seen"] = seen_figures(r, shown[counted], params.exposure_noise, weight[counted])
     figs["cut_short_rays"] = engine.cut_short
+    figs["counted_by"] = COUNTED_BY
+    if products:
+        from .products import products as measure
+
+        figs["products"] = measure(renderer, scene, camera, params, control=control, instant=instant)
     figs.update({"rays_per_pixel": len(cone_directions(up, quiet.fall_spread_deg, rays)),
                  "fall_spread_deg": quiet.fall_spread_deg, "rim_mode": quiet.rim, "size": list(renderer.size)})
     if instant is not None:
@@ -334,8 +224,9 @@ def report(validation: Validation, source: str) -> list[str]:
     f = validation.figures
     what = "".join([f"; at {f['at_h']:g} h of the snowfall" if "at_h" in f else "",
                     "; exposure times the control map" if f.get("control") else ""])
-    lines = [f"{source}: {f['pixels']:,} up-facing pixels, {f['rays_per_pixel']} rays each through a "
+    lines = [f"{source}: {f['pixels']:,} pixels that can hold snow, {f['rays_per_pixel']} rays each through a "
              f"{f['fall_spread_deg']:g}° cone; rim = {f['rim_mode']}{what}",
+             f"  every figure {f.get('counted_by', COUNTED_BY)}",
              f"  agreement (snow / no snow) {f['agreement']:.1%}   f_e mean abs error {f['mae']:.4f}",
              "  bias = ours - rays' exposure: + is too much snow, - too little"]
     for name in REGIONS:
@@ -349,6 +240,10 @@ def report(validation: Validation, source: str) -> list[str]:
         lines.append(f"  as seen (exposure noise {s['exposure_noise']:g}): agreement {s['agreement']:.1%}   "
                      f"sheltered (rays < {SHELTER_EXPOSURE:g}: {f['shelter_share']:.1%} of pixels) shown snowy "
                      f"{s['sheltered_shown_snowy']:.1%}, noise off {f['sheltered_shown_snowy']:.1%}")
+    if "products" in f:
+        from .products import report_lines
+
+        lines += report_lines(f["products"])
     return lines
 
 

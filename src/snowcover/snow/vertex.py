@@ -66,18 +66,35 @@ def cone_above_plane(rise: np.ndarray, spread_deg: float) -> np.ndarray:
     return out
 
 
+def receiver_plane(sky: SkyData, coords: np.ndarray, normals: np.ndarray, params) -> tuple:
+    """The receivers at map coordinates ``coords`` (n, 3) with normals (n, 3), as
+    exposure.glsl sees them: (g (n, 2) float64 the plane's slope, depth units per uv unit;
+    bias (n,) float64 depth units; texel (n, 2) int64 the map texel each falls in)."""
+    size = sky.depth.shape[0]
+    n = np.asarray(normals, dtype=np.float64) @ sky.rotation.T
+    nz = np.maximum(np.abs(n[:, 2]), MIN_SKY_NORMAL_Z) * np.sign(n[:, 2] + 1e-9)
+    per_view = np.array(sky.extent) / sky.depth_range
+    g = np.clip(n[:, :2] * per_view / nz[:, None], -MAX_SLOPE_DEPTH_PER_UV, MAX_SLOPE_DEPTH_PER_UV)
+    bias = params.depth_bias * np.abs(g).sum(axis=1) * (1.0 / size) + DEPTH_EPSILON_STEPS * DEPTH_STEP
+    texel = np.clip((coords[:, :2] * size).astype(np.int64), 0, size - 1)
+    return g, bias, texel
+
+
+def centre_open(sky: SkyData, coords: np.ndarray, normals: np.ndarray, params) -> np.ndarray:
+    """(n,) bool: whether the occlusion map's centre sample sees each receiver (the first
+    test of exposure_share, without the ring)."""
+    g, bias, texel = receiver_plane(sky, coords, normals, params)
+    return sky.depth[texel[:, 1], texel[:, 0]] >= coords[:, 2] - bias
+
+
 def exposure_share(sky: SkyData, coords: np.ndarray, normals: np.ndarray, ring: np.ndarray,
                    params, ring_radius: float) -> np.ndarray:
     """(n,) float64: share of open samples (centre + ring) as exposure.glsl computes it,
     the receiver's slope from the normal."""
     size = sky.depth.shape[0]
     texel_uv = 1.0 / size
-    n = np.asarray(normals, dtype=np.float64) @ sky.rotation.T
-    nz = np.maximum(np.abs(n[:, 2]), MIN_SKY_NORMAL_Z) * np.sign(n[:, 2] + 1e-9)
     per_view = np.array(sky.extent) / sky.depth_range
-    g = np.clip(n[:, :2] * per_view / nz[:, None], -MAX_SLOPE_DEPTH_PER_UV, MAX_SLOPE_DEPTH_PER_UV)
-    bias = params.depth_bias * np.abs(g).sum(axis=1) * texel_uv + DEPTH_EPSILON_STEPS * DEPTH_STEP
-    texel = np.clip((coords[:, :2] * size).astype(np.int64), 0, size - 1)
+    g, bias, texel = receiver_plane(sky, coords, normals, params)
     d = coords[:, 2]
     centre = sky.depth[texel[:, 1], texel[:, 0]]
     open_ = (centre >= d - bias).astype(np.float64)

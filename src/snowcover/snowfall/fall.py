@@ -43,39 +43,18 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError, ParamError
+from ..geometry.creases import snow_surface
 from .state import geometry_prints, saved_params, timeline_state
+from .surface import arrays as surface_arrays, restore as restore_surface, start_surface
+from .pose import Pose, shape_key, swept_points
 from .timeline import Timeline
 
-#: Version of the saved state's layout (``Snowfall.save``): 3 adds what melted (melt.py); 2
-#: keeps the params, the meshes' geometry and the timeline it was made with; 1 (before) kept
-#: the meshes' names alone. Every one of them is read.
-STATE_VERSION = 3
-READ_VERSIONS = (1, 2, 3)
-
-
-@dataclass(frozen=True)
-class Pose:
-    """Where every mesh is: per mesh a (4, 4) rigid object-to-world matrix, or None where
-    the file put it; sky_points (k, 3): what the occlusion map is fitted to (everywhere the
-    meshes go over the snowfall, so its texels stay put while one moves), or None: the
-    scene as it stands."""
-
-    transforms: tuple
-    sky_points: np.ndarray | None = field(default=None, compare=False, repr=False)
-    #: hash of sky_points' bytes, when the maker knows it (a snowfall's are the same all along)
-    points_hash: int | None = field(default=None, compare=False, repr=False)
-
-    @property
-    def key(self):
-        """A hashable key of the pose (for the engine's caches)."""
-        points = self.points_hash
-        if points is None and self.sky_points is not None:
-            points = hash(np.ascontiguousarray(self.sky_points).tobytes())
-        return (tuple(None if t is None else np.asarray(t, np.float64).tobytes() for t in self.transforms), points)
-
-    @property
-    def still(self) -> bool:
-        return all(t is None for t in self.transforms) and self.sky_points is None
+#: Version of the saved state's layout (``Snowfall.save``): 4 is kept per vertex of the snow
+#: surface (surface.py), its refinement saved with it; 3 adds what melted (melt.py); 2 keeps
+#: the params, the meshes' geometry and the timeline it was made with; 1 (before) kept the
+#: meshes' names alone. Every one of them is read (3 and before: on the mesh as given).
+STATE_VERSION = 4
+READ_VERSIONS = (1, 2, 3, 4)
 
 
 @dataclass(frozen=True)
@@ -90,8 +69,8 @@ class Instant:
     units, or None (no limit); open_h: W(T), the exposure-time of a point open all along
     (None: T, a constant rate); melted: per mesh (n,) mm w.e. melted, sun: per mesh (n,)
     the sun visibility now in [0, 1], weather: weather.WeatherNow, all None without melt;
-    crease_deg: the crease angle of the snow surface the arrays are per vertex of (its
-    snowfall's params': geometry.creases.snow_surface), n its meshes' vertex counts."""
+    surface: the Scene the arrays are per vertex of (its snowfall's snow surface,
+    snowfall/surface.py), n its meshes' vertex counts."""
 
     elapsed_h: float
     cover_h: float
@@ -104,7 +83,7 @@ class Instant:
     melted: tuple | None = field(default=None, repr=False)
     sun: tuple | None = field(default=None, repr=False)
     weather: object = None
-    crease_deg: float = 180.0
+    surface: object = field(default=None, repr=False)
 
     @property
     def open_hours(self) -> float:
@@ -126,17 +105,25 @@ class Snowfall:
         from ..params import SnowParams
 
         timeline.check(scene)
-        from ..geometry.creases import snow_surface
-
         self.scene = scene
         self.timeline = timeline
         self.params = params or SnowParams()
-        #: the scene the snow is made on (its meshes split at their creases): the state is per
+        #: the scene the snow is made on: its meshes split at their creases, and with
+        #: params.surface adaptive refined at the first step (surface.py); the state is per
         #: vertex of it, as the engine's per-vertex snow is
         self.surface = snow_surface(scene, self.params.crease_deg)
+        self._rounds = [[] for _ in self.surface.meshes]  # how it was refined (surface.arrays)
+        self._refined = self.params.surface == "given"
+        #: what the refinement did (snow.adapt.Refinement), None before it or without one
+        self.refinement = None
         self.t = 0.0
-        self._sky_points = _swept_points(scene, timeline)
+        self._sky_points = swept_points(scene, timeline)
         self._points_hash = None if self._sky_points is None else hash(self._sky_points.tobytes())
+        self.steps_taken = 0
+        self._fresh_state()
+
+    def _fresh_state(self) -> None:
+        """Every vertex of the surface at no snow yet."""
         n = [len(m.positions) for m in self.surface.meshes]
         self.closed = [np.zeros(k) for k in n]
         self.start = [np.zeros(k) for k in n]
@@ -146,12 +133,19 @@ class Snowfall:
         # snow that lies stays when the mesh moves under a roof, where the support probe
         # sees the roof and no longer the mesh
         self.limit = [None] * len(n)
-        self.steps_taken = 0
         self.melt = None
-        if timeline.melt is not None:
+        if self.timeline.melt is not None:
             from .melt import MeltState
 
-            self.melt = MeltState(timeline.melt, n)
+            self.melt = MeltState(self.timeline.melt, n)
+
+    def _refine(self, engine, control) -> None:
+        """Before the first step: the surface refined where the snow changes across a face
+        (surface.start_surface), the state made for its vertices."""
+        if not self._refined and self.steps_taken == 0:
+            self.surface, self._rounds, self.refinement = start_surface(engine, self, control)
+            self._fresh_state()
+        self._refined = True
 
     # --- the state ---------------------------------------------------------------------------
     def exposure_time(self, t: float | None = None) -> list:
@@ -199,7 +193,7 @@ class Snowfall:
         keyed = self.timeline.snowfall is not None
         return Instant(self.t, self.timeline.cover_h, self.timeline.rate_m_per_h, direction, pose,
                        tuple(self.lying()), limits, open_h=self.timeline.snow_hours(self.t) if keyed else None,
-                       crease_deg=self.params.crease_deg, **melt)
+                       surface=self.surface, **melt)
 
     def __repr__(self) -> str:
         a = np.concatenate(self.lying()) if self.closed else np.zeros(0)
@@ -218,6 +212,7 @@ class Snowfall:
         if not dt > 0:
             raise ParamError(f"a step must be longer than 0 hours, not {dt}")
         engine = as_engine(engine)
+        self._refine(engine, control)
         self._accumulate(engine, dt, control)
         self._melt(engine, dt)
         self.t += dt
@@ -227,7 +222,7 @@ class Snowfall:
         """f_p of every vertex at the step's end, and new epochs where it changed."""
         pose, direction = self.posed(self.t + dt)
         params = self.params.replace(direction=direction)
-        snow = engine.vertex_snow(self.scene, params, control, pose=pose)
+        snow = engine.vertex_snow(self.scene, params, control, pose=pose, surface=self.surface)
         w = self.timeline.snow_hours(self.t)
         for k, vs in enumerate(snow):
             new = vs.snow.astype(np.float64)
@@ -250,7 +245,8 @@ class Snowfall:
         end = self.t + dt
         pose, _ = self.posed(end)
         fallen = [self.timeline.rate_m_per_h * a for a in self.exposure_time(end)]
-        self.melt.step(engine, self.scene, self.params, pose, self.timeline.weather_at(end), dt, fallen, self.limit)
+        self.melt.step(engine, self.scene, self.params, pose, self.timeline.weather_at(end), dt, fallen, self.limit,
+                       self.surface)
 
     #: Times this close to a step boundary count as on it, hours.
     GRID_EPS_H = 1e-9
@@ -269,6 +265,7 @@ class Snowfall:
         from ..engine import as_engine
 
         engine = as_engine(engine)
+        self._refine(engine, control)
         step_h = step_h or self.timeline.step_h
         if until_h < self.t - 1e-12:
             raise ParamError(f"the snowfall is at {self.t:g} h already; it cannot run back to {until_h:g} h")
@@ -276,7 +273,7 @@ class Snowfall:
         while self.t < until_h - 1e-12:
             grid = (np.floor(self.t / step_h + self.GRID_EPS_H) + 1.0) * step_h
             dt = min(grid, until_h) - self.t
-            shape = _shape_key(*self.posed(self.t + dt))
+            shape = shape_key(*self.posed(self.t + dt))
             if shape != last:
                 self._accumulate(engine, dt, control)
                 last = shape
@@ -303,6 +300,7 @@ class Snowfall:
                   "meshes": self._fingerprint(), "geometry": geometry_prints(self.scene),
                   "timeline": np.array(json.dumps(timeline_state(self.timeline), sort_keys=True)),
                   "params": np.array(json.dumps(self.params.to_dict(), sort_keys=True))}
+        arrays.update(surface_arrays(self.surface, self._rounds))
         for k in range(len(self.scene.meshes)):
             arrays[f"closed_{k}"], arrays[f"start_{k}"], arrays[f"fp_{k}"] = self.closed[k], self.start[k], self.fp[k]
             arrays[f"variation_{k}"] = self.variation[k]
@@ -334,7 +332,14 @@ class Snowfall:
                                        f"versions {', '.join(map(str, READ_VERSIONS))}")
             fall = cls(scene, timeline, saved_params(path, data, scene, timeline, params))
             fall.t, fall.steps_taken = float(data["t"]), int(data["steps"])
-            for k in range(len(scene.meshes)):
+            if fall.params.surface != "given" and (fall.steps_taken or "surface_faces_0" in data):
+                fall.surface, fall._rounds = restore_surface(path, scene, fall.params, data)
+                fall._refined = True
+                fall._fresh_state()
+            for k, mesh in enumerate(fall.surface.meshes):
+                if len(data[f"closed_{k}"]) != len(mesh.positions):
+                    raise InputError(path, f"was kept on another snow surface than mesh {mesh.name!r}'s here "
+                                           f"({len(data[f'closed_{k}']):,} vertices there, {len(mesh.positions):,} here)")
                 fall.closed[k] = data[f"closed_{k}"].astype(np.float64)
                 fall.start[k] = data[f"start_{k}"].astype(np.float64)
                 fall.fp[k] = data[f"fp_{k}"].astype(np.float64)
@@ -351,35 +356,3 @@ class Snowfall:
             cause = "not an .npz numpy reads" if "pickle" in str(e) else e  # numpy's hint to unpickle misleads
             raise InputError(path, f"not a snowfall state: {cause}") from e
         return fall
-
-
-def _shape_key(pose: Pose, direction) -> tuple:
-    """What f_p depends on that changes in time: each mesh's matrix (bytes, or None where
-    it does not move) and the snow's direction (the sky points are the snowfall's own)."""
-    return (tuple(None if m is None else np.asarray(m, np.float64).tobytes() for m in pose.transforms),
-            tuple(float(c) for c in direction))
-
-
-#: Most instants sampled to find everywhere the moving meshes go (for the sky map's fit).
-SWEEP_SAMPLES = 512
-
-
-def _swept_points(scene, timeline: Timeline):
-    """(k, 3) float64: every vertex of the meshes that stay, and the corners of each moving
-    mesh's box at the timeline's keys and at SWEEP_SAMPLES instants between; None when
-    nothing moves (the map is then fitted as for a single frame)."""
-    moving = timeline.moving(scene)
-    if not any(moving):
-        return None
-    times = set(np.linspace(0.0, timeline.duration_h, SWEEP_SAMPLES).tolist())
-    for move in timeline.moves:
-        times.update(move.track.times)
-    still = [m.positions.astype(np.float64) for m, mv in zip(scene.meshes, moving) if not mv]
-    corners = []
-    for t in sorted(times):
-        for m, mv, tr in zip(scene.meshes, moving, timeline.transforms(scene, t)):
-            if mv:
-                lo, hi = m.bounds
-                box = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
-                corners.append(box @ tr[:3, :3].T + tr[:3, 3])
-    return np.concatenate(still + corners)

@@ -174,21 +174,23 @@ class MeltState:
         self.sun_drawn = np.asarray(sun, dtype=np.float64).copy()
         return self.sun_drawn
 
-    def step(self, engine, scene, snow_params, pose, weather, dt: float, depth: list, limit: list) -> None:
+    def step(self, engine, scene, snow_params, pose, weather, dt: float, depth: list, limit: list,
+             surface=None) -> None:
         """Melt dt hours in the weather at the step's end (``weather``: weather.WeatherNow;
         ``engine``: engine.Engine),
         the meshes where ``pose`` puts them. depth: per mesh (n,) r A, the snow that fell
-        (world units); limit: per mesh (n,) room for it, or None (unlimited)."""
+        (world units); limit: per mesh (n,) room for it, or None (unlimited); all per vertex
+        of ``surface`` (the snowfall's snow surface; None: the engine's for ``snow_params``)."""
         from ..engine import as_engine
 
         engine = as_engine(engine)
-        surface = engine.snow_surface(scene, snow_params)  # (the vertices the state is kept on)
+        surface = surface or engine.snow_surface(scene, snow_params, pose=pose)  # (the vertices of the state)
         transforms = pose.transforms if pose is not None else [None] * len(scene.meshes)
         if weather.sun_up:
             drawn = self._drawn_sun(weather.sun)
             lit = snow_params.replace(map_size=self.params.sun_map_size)
             self.sun = [np.asarray(v, dtype=np.float64)
-                        for v in engine.sun_visibility(scene, lit, pose, tuple(drawn))]
+                        for v in engine.sun_visibility(scene, lit, pose, tuple(drawn), surface)]
         else:
             self.sun = [np.zeros(len(m.positions)) for m in surface.meshes]
         if not weather.air_c > self.params.threshold_c:

@@ -79,6 +79,10 @@ def _value(v) -> str:
     return f"{v:g}" if isinstance(v, float) else json.dumps(v)
 
 
+#: The snow surface of a state saved before its params named one: the mesh as given.
+SURFACE_BEFORE = {"crease_deg": 180.0, "surface": "given"}
+
+
 def saved_params(path, data: dict, scene, timeline: Timeline, params):
     """The SnowParams to resume with, after checking the scene and the timeline against the
     state ``data`` of ``path``; InputError naming what differs."""
@@ -88,9 +92,9 @@ def saved_params(path, data: dict, scene, timeline: Timeline, params):
         raise InputError(path, f"was saved for other meshes than those of {scene.source}")
     if int(data["version"]) == 1:  # version 1: snowcover before the state kept what it was made with
         warnings.warn(f"{path}: an older snowfall state, saved without its snow parameters, scene or "
-                      f"timeline; resumed with {'the params passed' if params else 'the default SnowParams()'}, "
+                      f"timeline; resumed with {'the params passed' if params else 'the default SnowParams() on the mesh as given'}, "
                       "unchecked (save it again to keep them)", SnowcoverWarning, stacklevel=3)
-        return params
+        return SnowParams().replace(**SURFACE_BEFORE) if params is None else params
     moved = [m.name for m, a, b in zip(scene.meshes, data["geometry"], geometry_prints(scene)) if a != b]
     if moved:
         raise InputError(path, f"was saved for other geometry than that of {scene.source} "
@@ -99,7 +103,7 @@ def saved_params(path, data: dict, scene, timeline: Timeline, params):
     if keys:
         raise InputError(path, f"was saved over another timeline than {timeline.source}: its "
                                f"{_named(keys)} differ{'s' if len(keys) == 1 else ''}")
-    saved = json.loads(str(data["params"]))
+    saved = {**SURFACE_BEFORE, **json.loads(str(data["params"]))}  # (a state of before: the mesh as given)
     if params is not None:
         now = json.loads(json.dumps(params.to_dict()))
         fields = _differing(saved, now)
