@@ -9,7 +9,8 @@ itself apart). Run from the repository root:
 The coarse scenes are demo/coarse.py's (their shelter lines cross big faces); the 100k
 scenes are the demo split to about 100,000 triangles (--max-edge) and the paper's benchmark
 scene with the 69k Stanford bunny (../shared/scenes; skipped without it). Medians of
-``--repeat`` runs, each in a fresh engine.
+``--repeat`` runs, each in a fresh engine (the crease split: the first run's, as it is
+cached with the scene after it).
 """
 
 from __future__ import annotations
@@ -78,6 +79,7 @@ def main() -> None:
     for name, scene in scenes():
         runs = [measure(scene, params) for _ in range(args.repeat)]
         m = {k: statistics.median(r[k] for r in runs) for k in runs[0]}
+        m["crease_s"] = runs[0]["crease_s"]  # (the split is cached with the scene after the first)
         print(f"{name:<26} {m['before']:>10,.0f} {m['split']:>8,.0f} {m['after']:>9,.0f} "
               f"{m['after'] / m['before']:>6.2f} {m['crease_s']:>9.3f} {m['adapt_s']:>8.3f} "
               f"{m['target_s']:>9.3f} {m['sweep_s']:>8.3f}")

@@ -2,7 +2,7 @@
 
 Run from the repository root; the same with another checkout's code through PYTHONPATH:
 
-    .venv/bin/python docs/coarse_truth.py > after.json
+    .venv/bin/python docs/coarse_truth.py > after.json     # (docs/coarse_truth.txt holds both)
     PYTHONPATH=/tmp/base34/src .venv/bin/python docs/coarse_truth.py > before.json
 
 The scenes are snowcover.demo.coarse's (the courtyard with a floor of 12 triangles, the

@@ -64,7 +64,11 @@ def _fresh_defines(k: int) -> dict:
     """The k-th (ring samples, octaves) pair, each a program set not drawn before."""
     # ring samples in a scattered order, so the warm-up and the run draw programs of
     # every size alike (more samples, more shader code)
-    return {"ring_samples": 1 + (7 * k) % 32, "noise_octaves": 1 + (k // 32) % 8}
+    # every eighth on the adaptive snow surface, made again for its new ring (about 0.7 s
+    # on the demo, and as much for the next frame's own), so surfaces are made and evicted;
+    # the others on the mesh as given
+    return {"ring_samples": 1 + (7 * k) % 32, "noise_octaves": 1 + (k // 32) % 8,
+            "surface": "adaptive" if k % 8 == 0 else "given"}
 
 
 def _run(renderer, scene, first: int, frames: int, fresh_first: int) -> int:

@@ -17,7 +17,8 @@ from snowcover.demo.shapes import slope_scene
 from snowcover.renderer import Renderer
 from snowcover.scene import Mesh, Scene
 from snowcover.snow.products import products, report_lines
-from snowcover.snow.truth import hold_weight, report, validate
+from snowcover.snow.counted import hold_weight
+from snowcover.snow.truth import report, validate
 
 pytestmark = pytest.mark.gl
 

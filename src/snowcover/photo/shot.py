@@ -27,7 +27,7 @@ from .rgbd import MAX_DEPTH_JUMP, depth_mesh_pixels, extend_depth
 #: (pixels) of the depth, plenty for RANSAC (gravity.MAX_POINTS caps them anyway).
 AUTO_UP_STRIDE = 4
 #: Snow depth where coverage is full, metres, for a photo when the params leave it to the
-#: scene: a light fall, 5 cm (the scene-radius rule would bury a street view in a metre).
+#: scene: a light fall, 5 cm (a scene's 0.25 m would lift the photo's pixels visibly).
 PHOTO_SNOW_DEPTH_M = 0.05
 #: Most grid vertices ``stride="auto"`` gives a photo's mesh (count): the per-vertex snow
 #: (method 1's, with its support search) costs about 3 µs a vertex on two CPU cores, so this

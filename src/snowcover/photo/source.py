@@ -185,7 +185,7 @@ def read_exclusion(path, wanted, size) -> np.ndarray:
 
 def photo_params(params):
     """``params`` with the photo's snow depth (``shot.PHOTO_SNOW_DEPTH_M``, metres) where
-    they leave the thickness to the scene: the scene-radius rule is for models."""
+    they leave the thickness to the scene: a light fall, where a scene's is 0.25 m."""
     from .shot import PHOTO_SNOW_DEPTH_M
 
     return params if params.thickness is not None else params.replace(thickness=PHOTO_SNOW_DEPTH_M)

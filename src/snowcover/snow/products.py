@@ -20,7 +20,7 @@ beside the picture's own f_p and depth at that pixel:
 - ``differ``: per mesh, the share of the weight where the export and the picture
   disagree, most first.
 
-Every figure is weighted as truth.py's, by what the slope lets lie (truth.hold_weight).
+Every figure is weighted as truth.py's, by what the slope lets lie (counted.hold_weight).
 No GL here beyond the renderer handed in.
 """
 
@@ -43,7 +43,7 @@ def products(renderer, scene, camera, params, control=None, instant=None) -> dic
     from ..export import snowy_meshes
     from ..lidar.labels import ACCUMULATED_SNOW, SNOW_LABEL_THRESHOLD
     from ..lidar.sweep import Target, plane_hits, snow_at
-    from .truth import hold_weight, mean
+    from .counted import hold_weight, mean
 
     params = params.replace(inclination_noise=0.0)  # (both sides: the weight is its f_inc)
     frame = renderer.render(scene, camera, params, control=control, instant=instant)

@@ -15,7 +15,7 @@ are cast against. A snowfall's instant is measured
 where it puts the meshes (the rays are cast at the posed meshes, along its wind), and a
 control map multiplies both exposures, each at its point's place in the occlusion map, as
 a render multiplies f_e. The figures count the pixels whose surface can hold snow, each
-weighted by the share its slope lets lie (``hold_weight``: the inclination term f_inc
+weighted by the share its slope lets lie (``counted.hold_weight``: the inclination term f_inc
 without its noise, cos of the slope faded to 0 at ``slide_limit_deg``), so a flat floor
 counts fully, a 60° roof half and a wall nothing (a building seen from outside is mostly
 wall, which the cone's rays half see):
@@ -45,6 +45,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ParamError
+from .counted import COUNTED_BY, hold_weight, mean
 from .rays import RAY_OFFSET_RADII, Sky, cone_directions
 
 #: Exposure at or above which a pixel counts as snowy (for the agreement figure).
@@ -54,8 +55,6 @@ SNOW_EXPOSURE = 0.5
 SHELTER_EXPOSURE = 0.25
 #: Rays per pixel when none is asked: the cone sampled by a Fibonacci spiral.
 DEFAULT_RAYS = 64
-#: What the figures count and how, as the report and the JSON say it.
-COUNTED_BY = "weighted by f_inc, the share the slope lets lie (walls count nothing)"
 #: Most rays cast in one call to the engine (memory: about 100 bytes a ray).
 RAY_BATCH = 2_000_000
 REGIONS = ("open", "sheltered", "rim")
@@ -112,24 +111,6 @@ class Validation:
     error: np.ndarray = field(repr=False)
     region: np.ndarray = field(repr=False)
     seen: np.ndarray | None = field(default=None, repr=False)
-
-
-def hold_weight(frame) -> np.ndarray:
-    """(H, W) float64 in [0, 1]: how much of the snow each pixel's surface lets lie, by its
-    slope alone: the frame's inclination term f_inc (its snow normal against up, faded to 0
-    at ``slide_limit_deg`` where the snow slides; 0 facing down and on background), from a
-    frame drawn without inclination noise."""
-    return np.where(frame.mask, np.clip(np.nan_to_num(frame.inclination), 0.0, 1.0), 0.0)
-
-
-def mean(values: np.ndarray, weights: np.ndarray | None, default: float = 0.0) -> float:
-    """The ``weights``-weighted mean of ``values`` (k,) (None: plain), ``default`` when
-    nothing weighs."""
-    values = np.asarray(values, np.float64)
-    if weights is None:
-        return float(values.mean()) if len(values) else default
-    total = float(np.sum(weights))
-    return float(np.dot(values, weights) / total) if total > 0 else default
 
 
 def figures(reference: np.ndarray, ours: np.ndarray, weights: np.ndarray | None = None) -> dict:
