@@ -95,14 +95,39 @@ def test_the_demo_is_in_metres_and_refuses_a_unit(capsys):
 
 
 @pytest.mark.gl
-def test_a_data_sets_record_keeps_the_depth_and_the_unit(tmp_path):
+def test_a_data_sets_record_keeps_the_depth_and_the_unit(tmp_path, capsys):
     _yard(tmp_path / "yard.obj", 8.0)
     spec = tmp_path / "spec.toml"
     spec.write_text('out = "set"\nseed = 1\nsize = [32, 24]\ncount = 1\nscenes = ["yard.obj"]\nunit = "cm"\n')
     assert main(["dataset", str(spec)]) == 0
+    assert "snow depth 0.25 m = 25 world units (the default; the spec's unit cm)" in capsys.readouterr().out
     record = json.loads(next((tmp_path / "set").glob("samples/*/record.json")).read_text())
     assert record["resolved"]["thickness"] == pytest.approx(25.0)
     assert record["resolved"]["depth"] == "snow depth 0.25 m = 25 world units (the default; the spec's unit cm)"
     assert record["resolved"]["unit"] == {"metres": 0.01, "said": "the spec's unit cm"}
     spec.write_text(spec.read_text().replace('unit = "cm"', 'unit = "parsec-ish"'))
     assert main(["dataset", str(spec), "--out", str(tmp_path / "other")]) == 2
+
+
+@pytest.mark.gl
+def test_a_slopes_holding_depth_is_metres_in_a_scene_of_centimetres():
+    """A 45° board holds about 1.1 m before its snow slides: under 2 m of snow (f_p about
+    0.7 there) it keeps its hold, and in the same scene drawn in centimetres 110 world
+    units, not 1.1."""
+    from snowcover.demo.shapes import slope_scene
+    from snowcover.engine import Engine
+    from snowcover.scene import Mesh, Scene
+
+    metres = slope_scene(45.0)
+    cm = Scene([Mesh(m.positions * 100.0, m.faces, m.normals, m.colors, name=m.name) for m in metres.meshes],
+               unit=Unit(0.01, "centimetres, as a test says", True))
+    depths = []
+    with Engine() as engine:
+        for scene, deep in ((metres, 2.0), (cm, 200.0)):
+            params = SnowParams(exposure_noise=0.0, inclination_noise=0.0, thickness=deep)
+            board_snow = engine.vertex_snow(scene, params)[1]
+            board = engine.snow_surface(scene, params).meshes[1]
+            up = board.normals_for_snow[:, 1] > 0.5  # the board's upper face
+            depths.append(np.median(deep * np.linalg.norm(board_snow.offset, axis=1)[up]))
+    assert depths[0] == pytest.approx(1.1, abs=0.1)  # the hold at 45°, under the 1.4 m that fell
+    assert depths[1] == pytest.approx(100.0 * depths[0], rel=0.02)

@@ -33,7 +33,7 @@ PAPER_SETUP = {"ring_samples": 4, "cube_map_normalize": True, "shading": "forwar
                "surface": "given"}
 #: Snow-slide holding depth of a slope (Bernhardt & Schulz 2010, the SnowSlide model of
 #: CHM: about 3.1 m at 30°, 1.1 m at 45°, 0.45 m at 60°, 0.15 m at 75°), fitted as
-#: HOLD_AT_0_M · exp(-HOLD_PER_DEG · slope in degrees), metres (world units as metres).
+#: HOLD_AT_0_M · exp(-HOLD_PER_DEG · slope in degrees), metres (turned into world units by the scene's unit).
 HOLD_AT_0_M, HOLD_PER_DEG = 23.3, 0.0673
 
 

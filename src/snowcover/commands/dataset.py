@@ -53,6 +53,27 @@ def run(args) -> int:
           f"{summary['samples_per_second']:.2f} samples/s with "
           f"{plural(args.workers, 'Ray actor' if args.ray is not None else 'worker')}"
           + (f" (a sample: {split})" if split else "") + f"; {common.in_all():.1f} s in all")
+    depths = _depths(spec.out)
+    if depths:
+        print(depths[0] if len(depths) == 1 else
+              f"{len(depths)} depths of snow over the set (each sample's record.json says its own, resolved.depth), "
+              f"e.g. {depths[0]}")
     for error in summary["errors"]:
         print(f"snowcover: error: {error}", file=sys.stderr)
     return common.EXIT_USER_ERROR if summary["failed"] else 0
+
+
+def _depths(out) -> list[str]:
+    """The distinct lines on the snow's depth in the set's records (resolved.depth), in order."""
+    import json
+    from pathlib import Path
+
+    seen = {}
+    for record in sorted(Path(out).glob("samples/*/record.json")):
+        try:
+            line = json.loads(record.read_text()).get("resolved", {}).get("depth")
+        except (OSError, ValueError):
+            continue
+        if line:
+            seen.setdefault(line, None)
+    return list(seen)

@@ -44,6 +44,8 @@ def make_vertex_snow(kit, redo, drawn, surface, gpu, params, control, pose, inpu
     if d.limited:
         # the GPU measured the support widths; the read-back path measures them on the CPU
         data = sky.data() if params.support == "width" and not measured else None
-        snow = [v if kept[k] else limited(m, v, d.thickness, depth_limits(m, params, data, model, w, where=v.snow > 0))
+        metres = surface.unit.metres  # (the slide's holding depths are metres)
+        snow = [v if kept[k] else limited(m, v, d.thickness, depth_limits(m, params, data, model, w, where=v.snow > 0,
+                                                                          metres=metres))
                 for k, (m, v, model, w) in enumerate(zip(meshes, snow, models, widths))]
     return snow

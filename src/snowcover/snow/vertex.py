@@ -273,10 +273,11 @@ def posed(mesh, model=None) -> tuple[np.ndarray, np.ndarray]:
     return world, normals
 
 
-def depth_limits(mesh, params, sky: SkyData | None, model=None, width=None, where=None) -> np.ndarray | None:
+def depth_limits(mesh, params, sky: SkyData | None, model=None, width=None, where=None,
+                 metres: float = 1.0) -> np.ndarray | None:
     """(n,) float64 the deepest snow each vertex of ``mesh`` (in its pose ``model``) can
-    carry, world units: with slide = repose, the holding depth of its slope (world units
-    taken as metres); with support = width, the width of the surface under it
+    carry, world units: with slide = repose, the holding depth of its slope (metres, in
+    world units of ``metres`` each: the scene's scene.Unit); with support = width, the width of the surface under it
     (``width``, (n,) world units, inf where unlimited, when the GPU measured it; else
     ``support.support_width`` of the read-back map ``sky`` at the vertices ``where``
     ((n,) bool, those with snow; None: all)). None when neither limits it."""
@@ -289,7 +290,7 @@ def depth_limits(mesh, params, sky: SkyData | None, model=None, width=None, wher
     limit = np.full(len(world), np.inf)
     if params.slide == "repose":
         cos = np.clip(normals @ up / np.maximum(np.linalg.norm(normals, axis=1), 1e-30), -1.0, 1.0)
-        limit = np.minimum(limit, np.where(cos > 0, hold_depth(np.degrees(np.arccos(cos))), 0.0))
+        limit = np.minimum(limit, np.where(cos > 0, hold_depth(np.degrees(np.arccos(cos))) / metres, 0.0))
     if params.support == "width" and width is not None:
         limit = np.minimum(limit, width)
     elif params.support == "width" and sky is not None:

@@ -13,7 +13,7 @@ where the sun (towards s, at elevation e) reaches it (the sun map), and nothing 
 does not: G_h, the weather's global radiation on level ground, is taken as all direct.
 1 mm w.e. is 1 kg/m², so a snow of density ρ (kg/m³) loses M / ρ metres of depth an hour.
 
-Each vertex keeps ``lost`` (depth taken away, world units as metres) and ``melted`` (mm
+Each vertex keeps ``lost`` (depth taken away, world units: metres over the scene's unit) and ``melted`` (mm
 w.e.), so its depth is D = r A − lost (fall.py), never below zero: a step melts at
 most the snow there is. Where a vertex's room (its slope's holding depth, its support's
 width) is less than r A, the snow beyond it had slid off already and is counted lost when
@@ -198,6 +198,7 @@ class MeltState:
         for k, (mesh, model) in enumerate(zip(surface.meshes, transforms)):
             g = radiation(self._normals(k, mesh, model), weather, self.sun[k]) if self.params.model == "etim" else 0.0
             loss = self.params.depth_m(self.params.rate(weather.air_c, g * np.ones(len(mesh.positions)))) * dt
+            loss = loss / scene.unit.metres  # (metres of snow, in the scene's world units)
             fallen = np.asarray(depth[k], dtype=np.float64)
             room = np.inf if limit[k] is None else limit[k]
             lies = np.maximum(np.minimum(fallen - self.lost[k], room), 0.0)
