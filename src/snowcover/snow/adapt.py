@@ -232,9 +232,9 @@ def adapt_mesh(mesh, sampler: Sampler, floor: float, texel: float, model=None, b
         return tuple(add if old is None else np.concatenate([old, add]) for old, add in zip(arrays, added))
 
     arrays = (None,) * 5
+    lengths = edge_lengths(verts["pos"], faces)  # (carried from round to round: a face not cut keeps its row)
     for _ in range(MAX_ROUNDS):
         arrays = world, normals, holds, opened, value = grown(arrays)
-        lengths = edge_lengths(verts["pos"], faces)
         longest = lengths.max(axis=1)
         cand = ~settled & holds[faces].any(axis=1) & (longest > floor)
         if not cand.any():
@@ -265,16 +265,19 @@ def adapt_mesh(mesh, sampler: Sampler, floor: float, texel: float, model=None, b
         changed = True
         rounds.append(cut.ends)
         split = np.bincount(cut.parent, minlength=len(faces)) > 1
-        settled = settled[cut.parent] & ~split[cut.parent]
-        faces = cut.kids
+        kept = ~split[cut.parent]
+        settled = settled[cut.parent] & kept
+        carried = np.empty((len(cut.kids), 3))
+        carried[kept] = lengths[cut.parent[kept]]
+        carried[~kept] = edge_lengths(verts["pos"], cut.kids[~kept])
+        faces, lengths = cut.kids, carried
     if not changed:
         return mesh, 0, capped, []
     world, normals, holds, opened, value = grown(arrays)  # (the vertices of the last round)
     if np.isnan(value).any():  # (the corners of faces made last, for the count)
         unknown = np.flatnonzero(np.isnan(value))
         value[unknown] = sampler.snow(world[unknown], normals[unknown])
-    at_floor = _count_at_floor(sampler, world, normals, faces, opened, holds, value, edge_lengths(verts["pos"], faces),
-                               floor, texel)
+    at_floor = _count_at_floor(sampler, world, normals, faces, opened, holds, value, lengths, floor, texel)
     return mesh_from(verts, faces, mesh), at_floor, capped, rounds
 
 
