@@ -4,6 +4,7 @@ slope lets lie (a wall counts nothing)."""
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -16,9 +17,9 @@ from snowcover.demo.coarse import atrium_scene
 from snowcover.demo.shapes import slope_scene
 from snowcover.renderer import Renderer
 from snowcover.scene import Mesh, Scene
-from snowcover.snow.products import products, report_lines
+from snowcover.products import products, report_lines
 from snowcover.snow.counted import hold_weight
-from snowcover.snow.truth import report, validate
+from snowcover.snow.truth import validate
 
 pytestmark = pytest.mark.gl
 
@@ -94,13 +95,21 @@ def test_the_export_and_the_labels_follow_the_picture_under_a_gallery_on_the_ada
     assert adaptive["depth"]["mae"] < 0.05 * adaptive["depth"]["picture_mean"]
 
 
-def test_the_report_and_the_json_carry_the_products(r):
-    scene = atrium_scene()
-    v = validate(r, scene, UNDER_THE_GALLERY, SnowParams(surface="given", crease_deg=180.0), rays=8)
-    p = v.figures["products"]
-    assert set(p) >= {"export", "lidar", "depth", "differ", "pixels", "elsewhere"}
-    lines = report(v, "<atrium>")
+def test_the_command_prints_the_products_and_writes_them_in_its_json(tmp_path, capsys):
+    from snowcover.cli import main
+
+    out = tmp_path / "v.json"
+    assert main(["validate", "demo", "--size", "96x64", "--rays", "4", "--json", str(out)]) == 0
+    lines = capsys.readouterr().out.splitlines()
     assert any("the export's per-vertex snow agrees with the picture on" in line for line in lines)
+    assert any(line.strip().startswith("where they differ") for line in lines)
+    p = json.loads(out.read_text())["products"]
+    assert set(p) >= {"export", "lidar", "depth", "differ", "pixels", "elsewhere"}
+    assert p["export"]["agreement"] > 0.97
+
+
+def test_the_report_names_where_they_differ(r):
+    p = products(r, atrium_scene(), UNDER_THE_GALLERY, SnowParams(surface="given", crease_deg=180.0))
+    lines = report_lines(p)
     assert any(line.strip().startswith("where they differ") and "'floor'" in line for line in lines)
-    quiet = dict(p, differ={})
-    assert report_lines(quiet)[-1].strip() == "where they differ: nowhere"
+    assert report_lines(dict(p, differ={}))[-1].strip() == "where they differ: nowhere"

@@ -105,7 +105,6 @@ def test_validate_measures_the_surface_under_the_snow(r):
     cam = Camera.orbit(scene, elevation=35.0, azimuth=30.0)
     thin = validate(r, scene, cam, SnowParams(displacement="off"), rays=16).figures
     deep = validate(r, scene, cam, SnowParams(thickness=0.5), rays=16).figures
-    thin.pop("products"), deep.pop("products")  # (the products carry the depth: they are meant to differ)
     assert thin == deep
 
 

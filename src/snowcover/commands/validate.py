@@ -5,7 +5,8 @@ It measures what ``render`` would draw: the params (``--paper``, ``--params``,
 (``--timeline``, ``--at``: its pose, its wind and its camera keys) and the control map
 (``--control``, multiplying both exposures). It measures the method with the noise off
 and the picture a user sees with the noise on (the "as seen" line), whose noise
-``--seed`` seeds (the method's figures do not depend on it).
+``--seed`` seeds (the method's figures do not depend on it), and then the products
+against the picture from the same camera (snowcover.products).
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ def run(args) -> None:
     import time
     from pathlib import Path
 
-    from .. import outputs
+    from .. import outputs, products
     from ..snow import truth
 
     def preflight():
@@ -52,8 +53,10 @@ def run(args) -> None:
     instant = job.instant(renderer.engine)  # the snowfall's steps, timed apart from the measuring
     v = truth.validate(renderer, job.scene, camera, job.params, rays=args.rays, control=job.control,
                           instant=instant)
+    v.figures["products"] = products.products(renderer, job.scene, camera, job.params, control=job.control,
+                                              instant=instant)
     measured = time.perf_counter() - t0 - job.simulated_s
-    for line in truth.report(v, job.scene.source):
+    for line in truth.report(v, job.scene.source) + products.report_lines(v.figures["products"]):
         print(line)
     print(job.depth_line())
     if args.json:

@@ -8,7 +8,8 @@ face that can hold snow is tested against the occlusion map the picture reads, a
 (conforming longest-edge bisection, geometry/bisect.py) while
 
 - the map's centre test (is the point seen from the sky? vertex.centre_open) differs
-  between points of a lattice over the face (where it holds snow): a shelter line crosses it; or
+  between points of a lattice over the face (where it holds snow): a shelter line
+  crosses it; or
 - the noise-free snow f_p = f_e f_inc (the ring's exposure share, the inclination, the
   slide: vertex.exposure_share and the rest) at its edges' midpoints or its centre is more
   than ADAPT_TOLERANCE from what its corners interpolate to,
@@ -18,7 +19,8 @@ say). A flip of the centre test is confirmed by the full terms at a few of the f
 lattice points, so a twig's thin shadow, which the ring's share hardly feels, splits
 nothing. The noise is left out on purpose (it is texture, not shelter), and so is the
 control map (a painted footprint is the user's; a brush stroke remakes no surface).
-Every product made per vertex is then made on the refined surface (engine.Engine.snow_surface). No GL.
+Every product made per vertex is then made on the refined surface
+(engine.Engine.snow_surface). No GL.
 """
 
 from __future__ import annotations

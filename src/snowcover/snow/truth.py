@@ -29,9 +29,10 @@ wall, which the cone's rays half see):
   ``sheltered_shown_snowy``: the share of those the method makes snowy;
 - ``seen``: ``agreement``, ``mae`` and ``sheltered_shown_snowy`` of the f_e with the
   noise (``exposure_noise`` as asked);
-- ``cut_short_rays``: rays stopped after rays.MAX_CUTOUT_CROSSINGS cut-out texels (blocked);
-- ``products``: the exported meshes' per-vertex snow and the LiDAR's labels against the
-  picture from the same camera (products.py).
+- ``cut_short_rays``: rays stopped after rays.MAX_CUTOUT_CROSSINGS cut-out texels (blocked).
+
+``snowcover validate`` adds the products' figures (snowcover.products: the exported meshes'
+snow and the LiDAR's labels against the picture from the same camera).
 
 No GL here beyond the renderer handed in.
 """
@@ -144,16 +145,15 @@ def seen_figures(reference: np.ndarray, seen: np.ndarray, exposure_noise: float,
 
 
 def validate(renderer, scene, camera, params, rays: int = DEFAULT_RAYS, control=None,
-             instant=None, products: bool = True) -> Validation:
+             instant=None) -> Validation:
     """Measure ``renderer``'s exposure of ``scene`` from ``camera`` (a capability that
     draws pictures takes its renderer first, as one that draws none takes an engine)
     against rays to the sky through the cone of ``params.fall_spread_deg``. ``control``:
     (h, w) array in [0, 1] over the occlusion map, multiplying both exposures, as in a
     render.
     ``instant``: a snowfall's moment (``Snowfall.instant()``): the meshes are measured
-    where its pose puts them, the snow falling along its direction. ``products``: also
-    measure the exported meshes and the LiDAR labels from the camera (products.py).
-    Returns a :class:`Validation`."""
+    where its pose puts them, the snow falling along its direction. Returns a
+    :class:`Validation`."""
     from .derive import sky_view
 
     if rays < 1:
@@ -187,10 +187,6 @@ def validate(renderer, scene, camera, params, rays: int = DEFAULT_RAYS, control=
     figs["seen"] = seen_figures(r, shown[counted], params.exposure_noise, weight[counted])
     figs["cut_short_rays"] = engine.cut_short
     figs["counted_by"] = COUNTED_BY
-    if products:
-        from .products import products as measure
-
-        figs["products"] = measure(renderer, scene, camera, params, control=control, instant=instant)
     figs.update({"rays_per_pixel": len(cone_directions(up, quiet.fall_spread_deg, rays)),
                  "fall_spread_deg": quiet.fall_spread_deg, "rim_mode": quiet.rim, "size": list(renderer.size)})
     if instant is not None:
@@ -221,10 +217,6 @@ def report(validation: Validation, source: str) -> list[str]:
         lines.append(f"  as seen (exposure noise {s['exposure_noise']:g}): agreement {s['agreement']:.1%}   "
                      f"sheltered (rays < {SHELTER_EXPOSURE:g}: {f['shelter_share']:.1%} of pixels) shown snowy "
                      f"{s['sheltered_shown_snowy']:.1%}, noise off {f['sheltered_shown_snowy']:.1%}")
-    if "products" in f:
-        from .products import report_lines
-
-        lines += report_lines(f["products"])
     return lines
 
 

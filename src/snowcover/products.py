@@ -20,8 +20,9 @@ beside the picture's own f_p and depth at that pixel:
 - ``differ``: per mesh, the share of the weight where the export and the picture
   disagree, most first.
 
-Every figure is weighted as truth.py's, by what the slope lets lie (counted.hold_weight).
-No GL here beyond the renderer handed in.
+Every figure is weighted as snow/truth.py's, by what the slope lets lie
+(snow.counted.hold_weight). ``snowcover validate`` adds them to its figures (``products``)
+and its report. No GL here beyond the renderer handed in.
 """
 
 from __future__ import annotations
@@ -40,10 +41,10 @@ def products(renderer, scene, camera, params, control=None, instant=None) -> dic
     ``camera`` with ``params`` (its full picture: displacement and exposure noise as asked;
     the inclination's noise off, as the weight is f_inc), ``control`` and a snowfall's
     ``instant`` as a render takes them."""
-    from ..export import snowy_meshes
-    from ..lidar.labels import ACCUMULATED_SNOW, SNOW_LABEL_THRESHOLD
-    from ..lidar.sweep import Target, plane_hits, snow_at
-    from .counted import hold_weight, mean
+    from .export import snowy_meshes
+    from .lidar.labels import ACCUMULATED_SNOW, SNOW_LABEL_THRESHOLD
+    from .lidar.sweep import Target, plane_hits, snow_at
+    from .snow.counted import hold_weight, mean
 
     params = params.replace(inclination_noise=0.0)  # (both sides: the weight is its f_inc)
     frame = renderer.render(scene, camera, params, control=control, instant=instant)
