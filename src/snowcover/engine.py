@@ -153,11 +153,15 @@ class Engine:
     def gpu_scene(self, scene, pose=None) -> GpuScene:
         """The scene on the GPU (made once per Scene object: scenes are immutable), every
         mesh where ``pose`` (snowfall.Pose) puts it."""
+        return self._uploaded("scene", "scene", scene, pose)
+
+    def _uploaded(self, resource: str, key: str, scene, pose) -> GpuScene:
+        """``scene`` on the GPU as cached resource ``resource`` (its input ``key``: the object), posed."""
         def make(old):
             release_value(old)
             return GpuScene(self.kit.ctx, scene)
 
-        gpu = self.cache.get("scene", make, scene=id(scene))
+        gpu = self.cache.get(resource, make, **{key: id(scene)})
         gpu.set_pose(None if pose is None else pose.transforms)
         return gpu
 
@@ -193,14 +197,7 @@ class Engine:
         where it is the scene, else one of its own."""
         if surface is scene:
             return self.gpu_scene(scene, pose)
-
-        def make(old):
-            release_value(old)
-            return GpuScene(self.kit.ctx, surface)
-
-        gpu = self.cache.get("surface_scene", make, surface=id(surface))
-        gpu.set_pose(None if pose is None else pose.transforms)
-        return gpu
+        return self._uploaded("surface_scene", "surface", surface, pose)
 
     @current
     def control_texture(self, control) -> moderngl.Texture:
