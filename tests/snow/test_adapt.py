@@ -119,6 +119,10 @@ def test_the_surface_is_made_once_per_map_and_not_for_what_it_does_not_read():
         assert engine.snow_surface(scene, params.replace(ring_radius=0.5)) is not first  # the rim's width
         assert engine.snow_surface(scene, params.replace(surface="given")) is not first
         assert engine.cache.made["surface"] == 2
+        # how the ring is fetched (packed four at a time) is not what it samples
+        fixed = engine.snow_surface(scene, params.replace(rim="fixed"))
+        assert engine.snow_surface(scene, params.replace(rim="fixed", packed_ring=True)) is fixed
+        assert engine.cache.made["surface"] == 3
 
 
 def test_a_cap_on_the_triangles_stops_it_and_says_so(monkeypatch):
