@@ -268,15 +268,20 @@ class Scene:
     """A list of meshes in one world frame (y up), and where they came from.
 
     ``source`` names the file for messages ("<demo>" for the built-in scene); ``unit``:
-    how long a world unit is (Unit: metres assumed unless the file or the user said).
+    how long a world unit is (Unit: metres assumed unless the file or the user said);
+    ``shelter``: meshes that the sky pass draws and nothing else, what shelters the scene
+    without being seen in it (the matter behind a photo's surface, photo/unseen.py): never
+    drawn, exported, snowed on or counted.
     """
 
     meshes: list[Mesh] = field(default_factory=list)
     source: str = "<memory>"
     unit: Unit = Unit()
+    shelter: tuple = ()
 
     def __post_init__(self):
         self.meshes = [m for m in self.meshes if m.triangle_count > 0]
+        self.shelter = tuple(m for m in self.shelter if m.triangle_count > 0)
         if not self.meshes:
             raise InputError(self.source, "the scene contains no triangles")
 
@@ -315,7 +320,7 @@ class Scene:
     def with_meshes(self, meshes) -> "Scene":
         """A scene of ``meshes`` from the same source, in the same unit (a refined surface,
         a scene split or moved)."""
-        return Scene(list(meshes), source=self.source, unit=self.unit)
+        return Scene(list(meshes), source=self.source, unit=self.unit, shelter=self.shelter)
 
     def all_positions(self) -> np.ndarray:
         """(N, 3) float32 every vertex of every mesh, stacked."""

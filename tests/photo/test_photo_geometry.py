@@ -100,7 +100,7 @@ def test_vertices_are_the_ray_casters_hits_and_uvs_the_pixel_centres(box_rgbd):
 
 def test_no_triangle_bridges_the_box_silhouette(box_rgbd):
     depth, world, _ = box_rgbd
-    mesh, pixel = depth_mesh_pixels(depth, K)
+    mesh, pixel = depth_mesh_pixels(depth, K, model="grid")
     z = face_depths(mesh)
     for i, j in ((0, 1), (1, 2), (0, 2)):
         assert np.all(np.abs(z[:, i] - z[:, j]) <= MAX_DEPTH_JUMP * np.minimum(z[:, i], z[:, j]) + 1e-9)
@@ -152,11 +152,11 @@ def test_stride_two_gives_a_quarter_of_the_vertices():
     assert 0.23 < len(m2.faces) / len(m1.faces) < 0.27
 
 
-def test_a_coarser_grid_cuts_a_grazing_floor_sooner():
-    """Near the horizon a floor's depth step per grid step grows with the stride; cells
-    over the limit go, and the faces kept all stay within it."""
+def test_a_coarser_grid_cuts_a_grazing_floor_sooner_in_the_grid_model():
+    """Near the horizon a floor's depth step per grid step grows with the stride; in the
+    grid model (the way before) cells over the limit go, and the faces kept all stay within it."""
     depth, _ = ray_cast_depth(floor(), camera_to_world(35.0), EYE)
-    m1, m2 = depth_mesh(depth, K), depth_mesh(depth, K, stride=2)
+    m1, m2 = depth_mesh(depth, K, model="grid"), depth_mesh(depth, K, stride=2, model="grid")
     assert len(m1.positions) == H * W
     assert len(m2.positions) < (H // 2) * (W // 2)
     z = face_depths(m2)
@@ -231,7 +231,8 @@ def test_bad_input_is_one_named_error():
 
 
 def test_vertex_normals_are_the_meshs_own(box_rgbd):
-    """The normals summed on the grid are the area-weighted ones scene.vertex_normals gives."""
+    """The grid model's normals summed on the grid are the area-weighted ones
+    scene.vertex_normals gives."""
     from snowcover.scene import vertex_normals
-    mesh = depth_mesh(box_rgbd[0], K, stride=2)
+    mesh = depth_mesh(box_rgbd[0], K, stride=2, model="grid")
     assert np.allclose(mesh.normals, vertex_normals(mesh.positions, mesh.faces), atol=1e-5)

@@ -23,6 +23,7 @@ from helpers import run
 from snowcover import SnowParams
 from snowcover.formats.depth import depth_from_disparity
 from snowcover.photo import shot as photo_shot
+from snowcover.photo.edges import DepthSteps
 from snowcover.photo.composite import DEFAULT_MASK_THRESHOLD, camera_normals, fill_seams, snowy_photo
 from snowcover.renderer import Renderer
 
@@ -35,10 +36,14 @@ MM = 0.001                         # metres per millimetre
 K = np.array([[FOCAL_PX, 0.0, CX_PX], [0.0, FOCAL_PX, CY_PX], [0.0, 0.0, 1.0]])
 SNOW_DEPTH_M = 0.05                # full-coverage snow depth, metres (the photo command's default)
 PARAMS = SnowParams(thickness=SNOW_DEPTH_M)
+#: The disparity's precision, as the photo command takes it for --disparity (edges.DepthSteps).
+STEPS = DepthSteps(relative=0.0, disparity_fb=FOCAL_PX * BASELINE_MM * MM)
 SNOWY = DEFAULT_MASK_THRESHOLD     # coverage at or above which a pixel is snow, [0, 1]
 
 #: Boxes (row from, row to, column from, column to), pixels, read off the photo.
-SNOWY_BOXES = {"seat": (165, 185, 170, 290), "tank top": (160, 178, 400, 460),
+#: (The tank top's front, columns 400 to 430, lies under the handlebar and its cables: the
+#: photo's unseen matter behind them, photo/unseen.py, shelters it.)
+SNOWY_BOXES = {"seat": (165, 185, 170, 290), "tank top": (164, 178, 430, 468),
                "floor, front left": (400, 460, 20, 110), "floor, right": (300, 380, 700, 735)}
 BARE_BOXES = {"side cover": (270, 300, 290, 330), "rear tyre's side": (280, 340, 125, 145)}
 #: Share of a snowy box's pixels with coverage >= SNOWY, at least; mean coverage of a bare
@@ -66,7 +71,7 @@ def motorcycle():
 @pytest.fixture(scope="module")
 def drawn(motorcycle):
     image, _, depth = motorcycle
-    shot = photo_shot.make(image, depth, K, up="auto")
+    shot = photo_shot.make(image, depth, K, up="auto", steps=STEPS)
     r = Renderer(shot.size)
     frame = fill_seams(r.render(shot.scene, shot.camera, PARAMS), shot.depth, shot.stride)   # as the command
     r.release()

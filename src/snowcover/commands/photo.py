@@ -63,6 +63,14 @@ def add_arguments(p) -> None:
                    help="back-project every N-th row and column (1: every pixel; auto, the default: the smallest "
                         "that keeps the mesh under 120k vertices, 3 for 1280x720); the outputs stay one value per pixel")
     p.add_argument("--max-depth", type=float, metavar="M", help="depths beyond M metres count as no data")
+    p.add_argument("--unseen", choices=("solid", "rays", "none"), default="solid",
+                   help="what shelters the photo beyond what it shows: solid (the default: every seen point "
+                        "the front of matter reaching back as far again, against its normal, carved by what the "
+                        "photo sees to be empty), rays (the same along the view rays) or none (the surface alone)")
+    p.add_argument("--depth-model", choices=("surface", "grid"), default="surface",
+                   help="surface (the default: the mesh is cut only where the depth's step is not what its "
+                        "slope predicts, normals over the pixels the depth's precision calls for) or grid "
+                        "(cut at a 5%% step, normals of the grid's own cells: the way before)")
     p.add_argument("-o", "--output", default=None,
                    help=f"snowy photo to write (default: the photo's name + {DEFAULT_PHOTO_SUFFIX} in the current folder)")
     p.add_argument("--aov", metavar="DIR", help="also write snow.npy, thickness.npy, mask.png, normal.npy and "
@@ -88,7 +96,7 @@ def source(args):
                        depth_scale=args.depth_scale,
                        disparity=Disparity(args.focal, args.baseline, args.doffs) if args.disparity else None,
                        exclude=args.exclude, exclude_labels=tuple(args.exclude_labels or ()), stride=args.stride,
-                       max_depth=args.max_depth)
+                       max_depth=args.max_depth, unseen=args.unseen, depth_model=args.depth_model)
 
 
 def run(args) -> None:

@@ -27,7 +27,7 @@ from ..photo.source import Disparity, PhotoSource
 PATH_KEYS = ("depth", "intrinsics", "exclude")
 INLINE_K = ("fx", "fy", "cx", "cy")
 PHOTO_KEYS = ("image", "glob", *PATH_KEYS, "depth_scale", "disparity", *INLINE_K, "fov", "up",
-              "exclude_labels", "stride", "max_depth")
+              "exclude_labels", "stride", "max_depth", "unseen", "depth_model")
 DISPARITY_KEYS = ("focal", "baseline", "doffs")
 #: What a glob entry's paths name each photo's files by: its file name without the extension.
 STEM = "{stem}"
@@ -113,7 +113,8 @@ def _source(base: Path, entry: dict, image: str) -> PhotoSource:
                        up=up if isinstance(up, str) else tuple(up) if isinstance(up, list) else up,
                        depth_scale=entry.get("depth_scale"), disparity=_disparity(entry.get("disparity")),
                        exclude=paths.get("exclude"), exclude_labels=_labels(entry.get("exclude_labels", [])),
-                       stride=entry.get("stride", "auto"), max_depth=entry.get("max_depth"))
+                       stride=entry.get("stride", "auto"), max_depth=entry.get("max_depth"),
+                       unseen=entry.get("unseen", "solid"), depth_model=entry.get("depth_model", "surface"))
 
 
 def _labels(v) -> tuple:
@@ -166,7 +167,8 @@ def entry(source: PhotoSource, base: Path) -> dict:
             "depth_scale": source.depth_scale,
             "disparity": None if d is None else {"focal": d.focal, "baseline": d.baseline, "doffs": d.doffs},
             "exclude": None if source.exclude is None else _name(base, source.exclude),
-            "exclude_labels": list(source.exclude_labels), "stride": source.stride, "max_depth": source.max_depth}
+            "exclude_labels": list(source.exclude_labels), "stride": source.stride, "max_depth": source.max_depth,
+            "unseen": source.unseen, "depth_model": source.depth_model}
 
 
 def digest(photos: tuple, base: Path) -> dict:

@@ -25,6 +25,10 @@ GROUND_M = 20.0
 #: carport_scene: a roof CARPORT_X_M x CARPORT_Z_M, CARPORT_SLAB_M thick, its underside
 #: CARPORT_HEIGHT_M up on four posts POST_M square.
 CARPORT_X_M, CARPORT_Z_M, CARPORT_SLAB_M, CARPORT_HEIGHT_M, POST_M = 3.0, 6.0, 0.1, 2.4, 0.12
+#: porch_scene: a house PORCH_HOUSE_M (x, y, z) on the GROUND_M ground, its front at z = 0, and a
+#: porch roof PORCH_X_M wide reaching PORCH_Z_M out from it, its underside PORCH_HEIGHT_M up,
+#: CARPORT_SLAB_M thick, on two posts POST_M square at its outer corners.
+PORCH_HOUSE_M, PORCH_X_M, PORCH_Z_M, PORCH_HEIGHT_M = (10.0, 5.0, 6.0), 6.0, 3.0, 2.6
 #: gable_scene: walls HOUSE_X_M x HOUSE_Z_M, WALL_M tall; a roof of one mesh (six vertices,
 #: the ridge along x shared by both slopes) pitched PITCH_DEG, its eaves EAVE_M past the walls.
 HOUSE_X_M, HOUSE_Z_M, WALL_M, PITCH_DEG, EAVE_M = 8.0, 6.0, 3.0, 35.0, 0.5
@@ -81,6 +85,21 @@ def carport_scene() -> Scene:
             parts.append(_span_box((px - POST_M / 2, 0.0, pz - POST_M / 2), (px + POST_M / 2, y, pz + POST_M / 2)))
     return Scene([_two_triangles(GROUND_M), _flat(trimesh.util.concatenate(parts), C["wood"], "carport")],
                  source="<carport>", unit=METRES)
+
+
+def porch_scene() -> Scene:
+    """A house (x in [-5, 5], z in [-6, 0]) whose front has a porch: a roof PORCH_X_M x PORCH_Z_M
+    (x in [-3, 3], z in [0, 3]) PORCH_HEIGHT_M up on two posts, over a GROUND_M ground of two
+    triangles. Under the roof the ground is sheltered; past its eave it is open."""
+    hx, (sx, sy, sz) = PORCH_X_M / 2, PORCH_HOUSE_M
+    y = PORCH_HEIGHT_M
+    house = _span_box((-sx / 2, 0.0, -sz), (sx / 2, sy, 0.0))
+    parts = [_span_box((-hx, y, 0.0), (hx, y + CARPORT_SLAB_M, PORCH_Z_M))]
+    for px in (-hx + POST_M / 2, hx - POST_M / 2):
+        pz = PORCH_Z_M - POST_M / 2
+        parts.append(_span_box((px - POST_M / 2, 0.0, pz - POST_M / 2), (px + POST_M / 2, y, pz + POST_M / 2)))
+    return Scene([_two_triangles(GROUND_M), _flat(house, C["wall"], "house"),
+                  _flat(trimesh.util.concatenate(parts), C["wood"], "porch")], source="<porch>", unit=METRES)
 
 
 def gable_roof() -> Mesh:

@@ -206,11 +206,29 @@ def read_depth(path, *, depth_scale: float | None = None, image_size=None) -> np
     ``path``; a bad depth_scale a ParamError."""
     if depth_scale is not None and not (math.isfinite(depth_scale) and depth_scale > 0):
         raise ParamError(f"depth scale must be a positive number of metres per unit, not {depth_scale}")
+    return read_depth_stepped(path, depth_scale=depth_scale, image_size=image_size)[0]
+
+
+def read_depth_stepped(path, *, depth_scale: float | None = None, image_size=None) -> tuple[np.ndarray, float | None]:
+    """``read_depth``'s depth, and the metres one unit of an integer file stands for (the
+    smallest step it records), None for a float file. Saturated 16-bit pixels are no data,
+    depths beyond depth_sense.MAX_DEPTH_M too, and float depths that read as kilometres
+    are warned about (depth_sense)."""
+    from .depth_sense import plausible_metres, saturated_as_none
+
+    if depth_scale is not None and not (math.isfinite(depth_scale) and depth_scale > 0):
+        raise ParamError(f"depth scale must be a positive number of metres per unit, not {depth_scale}")
     raw, _ = read_raw(path)
+    integer = bool(np.issubdtype(raw.dtype, np.integer))
+    given = depth_scale is not None
     if depth_scale is None:
-        depth_scale = DEFAULT_DEPTH_SCALE_M if np.issubdtype(raw.dtype, np.integer) else 1.0
-    depth = _no_data_to_nan(raw.astype(np.float64) * depth_scale)
-    return check_depth(depth, path, image_size)
+        depth_scale = DEFAULT_DEPTH_SCALE_M if integer else 1.0
+    if integer:
+        raw = saturated_as_none(raw, path)
+    with np.errstate(over="ignore", invalid="ignore"):
+        depth = _no_data_to_nan(raw.astype(np.float64) * depth_scale)
+    depth = plausible_metres(check_depth(depth, path, image_size), path, integer, given)
+    return depth, (depth_scale if integer else None)
 
 
 def depth_from_disparity(disparity, focal_px: float, baseline: float, doffs_px: float = 0.0, *,
@@ -256,6 +274,7 @@ def check_intrinsics(K, image_size, source=None) -> np.ndarray:
     fx, fy > 0, bottom row (0, 0, 1), K[1, 0] = 0, principal point within the image
     ([-0.5, w - 0.5] × [-0.5, h - 0.5]). Returns (3, 3) float64. Failure: one InputError
     naming ``source`` (a file) or, with no source, a ParamError."""
+    from .depth_sense import check_principal_point
 
     def fail(cause):
         if source is None:
@@ -279,6 +298,7 @@ def check_intrinsics(K, image_size, source=None) -> np.ndarray:
     w, h = int(image_size[0]), int(image_size[1])
     if not (-HALF_PIXEL_PX <= cx <= w - HALF_PIXEL_PX and -HALF_PIXEL_PX <= cy <= h - HALF_PIXEL_PX):
         fail(f"principal point ({cx:g}, {cy:g}) px lies outside the {w}×{h} image")
+    check_principal_point(K, (w, h), source)
     return K
 
 
@@ -287,6 +307,7 @@ def read_intrinsics(path, image_size) -> np.ndarray:
     height) px. The JSON holds {"fx", "fy", "cx", "cy"} (numbers, px) or {"K": 3×3 rows};
     optional "width"/"height" must equal the image's. Bad input is one InputError naming
     ``path`` (unreadable, not JSON, keys missing, or a K that does not fit the image)."""
+    from .depth_sense import check_keys
     path = Path(path)
     if not path.is_file():
         raise InputError(path, "file not found" if not path.exists() else "is not a file")
@@ -296,6 +317,7 @@ def read_intrinsics(path, image_size) -> np.ndarray:
         raise InputError(path, f"cannot read the intrinsics as JSON: {e}") from e
     if not isinstance(doc, dict):
         raise InputError(path, 'intrinsics must be a JSON object with "fx", "fy", "cx", "cy" or "K"')
+    check_keys(doc, path)
     if "K" in doc:
         K = doc["K"]
     elif all(k in doc for k in ("fx", "fy", "cx", "cy")):

@@ -125,6 +125,13 @@ class GpuScene:
             ))
         self._vaos: dict = {}
         self.pose_key = None
+        #: the scene's shelter (Scene.shelter) on the GPU, for the sky pass alone, or None
+        self.shelter = None
+        if getattr(scene, "shelter", ()):
+            from ..scene import Scene
+
+            self.shelter = GpuScene(ctx, Scene(list(scene.shelter), source=scene.source))
+            self.shelter.set_pose(None)
 
     def set_pose(self, transforms) -> None:
         """Each mesh's (4, 4) object-to-world matrix (rigid), or None where it stays where
@@ -204,4 +211,6 @@ class GpuScene:
         self._vaos.clear()
         for m in self.meshes:
             m.release()
+        if self.shelter is not None:
+            self.shelter.release()
         self.meshes.clear()

@@ -110,8 +110,19 @@ def render_sky_map(kit, gpu_scene, direction, size: int, fit_points=None, reuse:
                 prog["u_alpha_cutoff"].value = mesh.alpha_cutoff
             gpu_scene.vertex_array(i, prog).render(moderngl.TRIANGLES, vertices=3 * mesh.triangles)  # (no skirts)
         ctx.disable(moderngl.CULL_FACE)
+        if gpu_scene.shelter is not None and base is None:  # (over a base: the base holds it, as it stays)
+            _draw_shelter(programs, gpu_scene.shelter, view)
     fbo.release()
     return SkyMap(depth, view, size)
+
+
+def _draw_shelter(programs, shelter, view) -> None:
+    """Draw the scene's shelter (Scene.shelter: never moved, no cut-outs) into the bound map."""
+    prog = programs.get("sky.glsl", ALPHA_CUTOUT=0)
+    prog["u_sky_matrix"].write(gl_bytes(view.matrix))
+    for i, mesh in enumerate(shelter.meshes):
+        mesh.set_uniforms(prog)
+        shelter.vertex_array(i, prog).render(moderngl.TRIANGLES, vertices=3 * mesh.triangles)
 
 
 @dataclass

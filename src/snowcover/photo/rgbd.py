@@ -15,6 +15,12 @@ import numpy as np
 
 from ..errors import InputError, ParamError
 from ..scene import Mesh
+from .edges import MAX_SLOPE_RESIDUAL, DepthSteps, support_normals, surface_edges
+
+#: How a depth map becomes a surface: "surface" (the cut follows the surface's own slope and
+#: the normals span the support the depth's precision calls for: photo/edges.py), or "grid"
+#: (every cell within MAX_DEPTH_JUMP of its corners, normals of the grid's own cells).
+DEPTH_MODELS = ("surface", "grid")
 
 MAX_DEPTH_JUMP = 0.05
 """Default largest relative depth step, |z1 - z2| / min(z1, z2) (a ratio, unitless), between
@@ -139,8 +145,9 @@ def _grid_normals(p: np.ndarray, keep: np.ndarray) -> np.ndarray:
     return out
 
 
-def depth_mesh_pixels(depth, K, stride: int = 1, max_jump: float = MAX_DEPTH_JUMP,
-                      path="depth", name: str = "photo") -> tuple[Mesh, np.ndarray]:
+def depth_mesh_pixels(depth, K, stride: int = 1, max_jump: float | None = None,
+                      path="depth", name: str = "photo", model: str = "surface",
+                      steps=None) -> tuple[Mesh, np.ndarray]:
     """The mesh of ``depth_mesh`` and, per vertex, the pixel it came from.
 
     Returns (mesh, pixel): pixel is (n,) int64, the flat index row · w + column of the
@@ -151,6 +158,10 @@ def depth_mesh_pixels(depth, K, stride: int = 1, max_jump: float = MAX_DEPTH_JUM
     z_full = _check_depth(depth, path)
     if isinstance(stride, bool) or not isinstance(stride, (int, np.integer)) or stride < 1:
         raise ParamError(f"stride must be a whole number >= 1, got {stride!r}")
+    if model not in DEPTH_MODELS:
+        raise ParamError(f"the depth model is one of {', '.join(DEPTH_MODELS)}, not {model!r}")
+    if max_jump is None:
+        max_jump = MAX_SLOPE_RESIDUAL if model == "surface" else MAX_DEPTH_JUMP
     try:
         jump = float(max_jump)
     except (TypeError, ValueError):
@@ -172,7 +183,12 @@ def depth_mesh_pixels(depth, K, stride: int = 1, max_jump: float = MAX_DEPTH_JUM
     def same(z1, z2):  # NaN compares False: a missing corner cuts the cell
         return np.abs(z1 - z2) <= jump * np.minimum(z1, z2)
 
-    keep = (same(a, b) & same(a, c_) & same(b, d) & same(c_, d) & same(a, d) & same(b, c_))
+    if model == "surface":  # its four sides run on one surface (edges.surface_edges)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            across, down = surface_edges(1.0 / z, max_residual=jump)
+        keep = across[:-1] & across[1:] & down[:, :-1] & down[:, 1:]
+    else:  # "grid": every pair of corners within ``jump`` of each other
+        keep = (same(a, b) & same(a, c_) & same(b, d) & same(c_, d) & same(a, d) & same(b, c_))
     gh, gw = z.shape
     idx = np.arange(gh * gw).reshape(gh, gw)
     ia, ib, ic, id_ = (idx[:-1, :-1][keep], idx[:-1, 1:][keep],
@@ -184,6 +200,10 @@ def depth_mesh_pixels(depth, K, stride: int = 1, max_jump: float = MAX_DEPTH_JUM
         raise InputError(path, "no grid cell has depth at all four corners, each within "
                                f"{jump:g} × the nearer depth of the others; nothing to mesh")
     normals = _grid_normals(p, keep)
+    if model == "surface":
+        length = np.linalg.norm(normals, axis=-1, keepdims=True)
+        cells = np.divide(normals, length, out=np.zeros_like(normals), where=length > 0)
+        normals = support_normals(p, steps or DepthSteps(), 0.5 * (k[0, 0] + k[1, 1]), int(stride), cells)
     used = np.zeros(gh * gw, bool)
     used[faces.ravel()] = True
     used = np.flatnonzero(used)
@@ -206,8 +226,8 @@ def depth_mesh_pixels(depth, K, stride: int = 1, max_jump: float = MAX_DEPTH_JUM
     return mesh, (pixel_r * w + pixel_c).astype(np.int64)
 
 
-def depth_mesh(depth, K, stride: int = 1, max_jump: float = MAX_DEPTH_JUMP,
-               path="depth", name: str = "photo") -> Mesh:
+def depth_mesh(depth, K, stride: int = 1, max_jump: float | None = None,
+               path="depth", name: str = "photo", model: str = "surface", steps=None) -> Mesh:
     """Back-project a depth map to a triangle mesh on its pixel grid.
 
     depth: (h, w) z along the optical axis in metres (any float or int dtype); 0,
@@ -215,15 +235,20 @@ def depth_mesh(depth, K, stride: int = 1, max_jump: float = MAX_DEPTH_JUMP,
     K: 3×3 intrinsics in pixels (fx, fy > 0; principal point cx, cy).
     stride: take every ``stride``-th row and column (1 = full resolution; 2 gives about a
         quarter of the vertices).
-    max_jump: largest relative depth step |z1 - z2| / min(z1, z2) (ratio > 0) between any
-        two corners of a cell, sides and diagonals, for the cell to be kept; see
-        ``MAX_DEPTH_JUMP``.
+    model: "surface" (the default: a cell is kept where its four sides run on one surface,
+        ``edges.surface_edges``, and each vertex's normal spans the pixels the depth's
+        precision ``steps`` (edges.DepthSteps) calls for, ``edges.support_normals``), or
+        "grid" (the way before: every pair of a cell's corners, sides and diagonals, within
+        ``max_jump`` of each other; normals from the grid's own cells).
+    max_jump: ratio > 0; "surface": the largest share of the nearer pixel's inverse depth
+        by which a step may stray from what the slopes beside it predict (None:
+        ``edges.MAX_SLOPE_RESIDUAL``); "grid": the largest relative depth step
+        |z1 - z2| / min(z1, z2) (None: ``MAX_DEPTH_JUMP``).
     path: the file name bad input is reported against.
 
     Returns a Mesh in camera axes (x right, y down, z forward, metres; *not* y up — the
     caller turns it into the world): one vertex per grid pixel that a kept cell uses,
-    two triangles per kept cell (a cell whose four corners all have data and differ by at
-    most ``max_jump``), wound so their normals face the camera; uvs per vertex =
+    two triangles per kept cell, wound so their normals face the camera; uvs per vertex =
     (column + 0.5) / w, 1 − (row + 0.5) / h, so the photo can be its texture.
     """
-    return depth_mesh_pixels(depth, K, stride, max_jump, path, name)[0]
+    return depth_mesh_pixels(depth, K, stride, max_jump, path, name, model, steps)[0]

@@ -21,7 +21,8 @@ import numpy as np
 from ..errors import InputError, ParamError
 from ..scene import Mesh, Scene, Unit
 from .camera import PhotoCamera
-from .rgbd import MAX_DEPTH_JUMP, depth_mesh_pixels, extend_depth
+from .rgbd import depth_mesh_pixels, extend_depth
+from .unseen import UNSEEN_WAYS, shelter
 
 #: Points --up auto fits the ground plane to: every AUTO_UP_STRIDE-th row and column
 #: (pixels) of the depth, plenty for RANSAC (gravity.MAX_POINTS caps them anyway).
@@ -108,8 +109,9 @@ def auto_stride(size) -> int:
     return stride
 
 
-def make(image, depth, K, up="auto", *, exclude=None, stride="auto", max_jump: float = MAX_DEPTH_JUMP,
-         max_depth: float | None = None, seed: int = 0, depth_source="depth") -> Shot:
+def make(image, depth, K, up="auto", *, exclude=None, stride="auto", max_jump: float | None = None,
+         max_depth: float | None = None, seed: int = 0, depth_source="depth", unseen: str = "solid",
+         model: str = "surface", steps=None) -> Shot:
     """Turn one RGB-D photograph into a Shot.
 
     image: (h, w, 3) or (h, w, 4) uint8 sRGB, top row first. depth: (h, w) z along the
@@ -128,6 +130,8 @@ def make(image, depth, K, up="auto", *, exclude=None, stride="auto", max_jump: f
     if img.dtype != np.uint8 or img.ndim != 3 or img.shape[2] not in (3, 4):
         raise ParamError(f"photo: the image must be (h, w, 3) uint8, got {img.dtype} {img.shape}")
     h, w = img.shape[:2]
+    if unseen not in UNSEEN_WAYS:
+        raise ParamError(f"unseen must be one of {', '.join(UNSEEN_WAYS)}, not {unseen!r}")
     if stride == "auto":
         stride = auto_stride((w, h))
     z = np.array(depth, dtype=np.float64)
@@ -171,7 +175,7 @@ def make(image, depth, K, up="auto", *, exclude=None, stride="auto", max_jump: f
     k_pad = np.array(K, dtype=np.float64)
     k_pad[0, 2] += side
     mesh, pixel = depth_mesh_pixels(extend_depth(z, (0, bottom, side, side)), k_pad, stride=stride,
-                                    max_jump=max_jump, path=depth_source)
+                                    max_jump=max_jump, path=depth_source, model=model, steps=steps)
     row, col = np.divmod(pixel, w + 2 * side)
     row, col = np.clip(row, 0, h - 1), np.clip(col - side, 0, w - 1)  # past the border: its edge's colour
     uvs = np.stack([(col + 0.5) / w, 1.0 - (row + 0.5) / h], axis=1)  # the photo's own pixels
@@ -186,11 +190,17 @@ def make(image, depth, K, up="auto", *, exclude=None, stride="auto", max_jump: f
     world.__dict__.update(closed=False, weld_group=mesh.weld_group,  # as rgbd.depth_mesh_pixels says
                           snow_weld_group=mesh.weld_group)
     seconds["backproject"] = time.perf_counter() - t0
+    z[~(np.isfinite(z) & (z > 0))] = np.nan
+    t0 = time.perf_counter()
+    grid = np.stack(np.divmod(pixel, w + 2 * side), axis=1) // int(stride)
+    behind = shelter(mesh, z, np.asarray(K, dtype=np.float64), grid, unseen)
+    if behind is not None:
+        behind = Mesh(behind.positions.astype(np.float64) @ rotation.T, behind.faces, name=behind.name)
+        seconds["unseen"] = time.perf_counter() - t0
     pose = np.eye(4)
     pose[:3, :3] = rotation
     camera = PhotoCamera.from_pose(K, (w, h), pose)
-    scene = Scene([world], source=str(depth_source), unit=DEPTH_METRES)
-    z[~(np.isfinite(z) & (z > 0))] = np.nan
+    scene = Scene([world], source=str(depth_source), unit=DEPTH_METRES, shelter=() if behind is None else (behind,))
     return Shot(scene, camera, img[..., :3], rotation, rotation[1], found, ex, z, seconds, int(stride))
 
 

@@ -51,6 +51,10 @@ class PhotoSource:
     ``exclude_labels``. stride: back-project every stride-th row and column (>= 1), or
     "auto" (``shot.auto_stride``: at most ``shot.PHOTO_MAX_VERTICES`` vertices).
     max_depth: metres beyond which depth counts as no data (None: keep all).
+    unseen: what lies behind the seen surface, for the sky (photo/unseen.py: "solid", the
+    default, "rays", or "none", the surface alone). depth_model: "surface" (the cut and the
+    normals follow the surface and the depth's precision, photo/edges.py) or "grid" (the
+    way before: a 5 % step cut, the grid cells' normals).
     """
 
     image: str
@@ -65,6 +69,8 @@ class PhotoSource:
     exclude_labels: tuple = ()
     stride: int | str = "auto"
     max_depth: float | None = None
+    unseen: str = "solid"
+    depth_model: str = "surface"
 
     def __post_init__(self):
         given = [what for n, what in (("intrinsics", "intrinsics"), ("K", "fx/fy/cx/cy"), ("fov", "fov"))
@@ -88,6 +94,13 @@ class PhotoSource:
         if self.stride != "auto" and (isinstance(self.stride, bool) or not isinstance(self.stride, int)
                                       or self.stride < 1):
             raise ParamError(f"stride must be a whole number >= 1 or 'auto', not {self.stride!r}")
+        from .rgbd import DEPTH_MODELS
+        from .unseen import UNSEEN_WAYS
+
+        if self.unseen not in UNSEEN_WAYS:
+            raise ParamError(f"unseen must be one of {', '.join(UNSEEN_WAYS)}, not {self.unseen!r}")
+        if self.depth_model not in DEPTH_MODELS:
+            raise ParamError(f"depth model must be one of {', '.join(DEPTH_MODELS)}, not {self.depth_model!r}")
         if self.exclude_labels and self.exclude is None:
             raise ParamError("exclude_labels needs exclude (the label map)")
         if not isinstance(self.exclude_labels, (tuple, list)) or not all(
@@ -127,12 +140,19 @@ class PhotoSource:
 
     def read_depth(self, size) -> np.ndarray:
         """(h, w) float32 metres along the optical axis, NaN = no data, checked to be ``size``."""
-        from ..formats.depth import depth_from_disparity, read_depth
+        return self.read_depth_steps(size)[0]
+
+    def read_depth_steps(self, size):
+        """(depth as ``read_depth``, edges.DepthSteps: the smallest step it records)."""
+        from ..formats.depth import depth_from_disparity, read_depth_stepped
+        from .edges import DepthSteps
 
         if self.disparity is not None:
             d = self.disparity
-            return depth_from_disparity(self.depth, d.focal, d.baseline, d.doffs, image_size=size)
-        return read_depth(self.depth, depth_scale=self.depth_scale, image_size=size)
+            z = depth_from_disparity(self.depth, d.focal, d.baseline, d.doffs, image_size=size)
+            return z, DepthSteps(relative=0.0, disparity_fb=d.focal * d.baseline)
+        z, unit = read_depth_stepped(self.depth, depth_scale=self.depth_scale, image_size=size)
+        return z, DepthSteps() if unit is None else DepthSteps(absolute=unit, relative=0.0)
 
     def read(self, seed: int = 0):
         """Every file read -> ``shot.Shot`` (``seed``: RANSAC's, for up "auto")."""
@@ -140,12 +160,13 @@ class PhotoSource:
 
         image = read_image(self.image)
         size = (image.shape[1], image.shape[0])
-        depth = self.read_depth(size)
+        depth, steps = self.read_depth_steps(size)
         K = self.camera_matrix(size)
         exclude = read_exclusion(self.exclude, self.exclude_labels, size) if self.exclude else None
         up = self.up if isinstance(self.up, str) else tuple(float(v) for v in self.up)
         return make(image, depth, K, up, exclude=exclude, stride=self.stride, max_depth=self.max_depth,
-                    seed=seed, depth_source=Path(self.depth))
+                    seed=seed, depth_source=Path(self.depth), unseen=self.unseen, model=self.depth_model,
+                    steps=steps)
 
 
 def _is_number(v) -> bool:
