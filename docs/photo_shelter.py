@@ -8,7 +8,8 @@ and the photo path makes a Shot of that RGB-D with the true up and draws it. On 
 both see whose normal is within 45° of up, the mesh path's snow (coverage >= 0.5) sorts
 them into sheltered and open; printed: the share of the sheltered ones the photo path leaves
 bare, and the share of the open ones it snows. Displacement and the noise are off, so the
-two compare the occlusion alone. ``unseen``: the ways to compare (default "solid none").
+two compare the occlusion alone. ``unseen``: the ways to compare (default "solid none";
+"before" is the way before: --depth-model grid --unseen none).
 """
 
 from __future__ import annotations
@@ -40,7 +41,6 @@ VIEWS = (
     (atrium_scene, "atrium, under the south gallery", (1.0, 6.5), (-2.0, 2.2, -3.0)),
     (arcade_scene, "arcade, from the yard", (0.0, 4.0), (0.0, 2.0, -8.0)),
     (arcade_scene, "arcade, from the yard, aslant", (5.0, 2.0), (-4.0, 1.5, -6.0)),
-    (arcade_scene, "arcade, under the gallery", (-2.0, -6.5), (3.0, 2.2, 4.0)),
     (carport_scene, "carport, from outside", (5.0, 6.0), (0.0, 1.0, 0.0)),
     (carport_scene, "carport, under it", (0.3, -1.5), (2.0, 1.8, 5.0)),
     (porch_scene, "porch, from the garden", (2.0, 8.0), (0.0, 1.2, 0.0)),
@@ -49,6 +49,7 @@ VIEWS = (
 )
 #: Views whose shelter the photo cannot show (its roof out of the frame): a single view's limit.
 SILENT = (
+    (arcade_scene, "arcade, under the gallery", (-2.0, -6.5), (3.0, 2.2, 4.0)),
     (atrium_scene, "atrium, under the gallery, looking down", (1.0, 6.5), (-2.0, 0.5, -3.0)),
     (arcade_scene, "arcade, under the gallery, looking down", (-2.0, -6.5), (3.0, 0.5, 4.0)),
     (carport_scene, "carport, under it, looking down", (0.3, -1.5), (2.0, 0.3, 5.0)),
@@ -74,7 +75,8 @@ def compare(renderer, scene, m, params, unseen="solid"):
     truth = renderer.render(scene, cam, params)
     photo = renderer.image(scene, cam, params, snow=False)
     depth = np.where(truth.mask, truth.depth, np.nan)
-    shot = make(photo, depth, K, m[:3, :3].T @ np.array([0.0, 1.0, 0.0]), unseen=unseen)
+    way = dict(unseen="none", model="grid") if unseen == "before" else dict(unseen=unseen)
+    shot = make(photo, depth, K, m[:3, :3].T @ np.array([0.0, 1.0, 0.0]), **way)
     got = fill_seams(renderer.render(shot.scene, shot.camera, params), shot.depth, shot.stride)
     seen = truth.mask & got.mask & (truth.normal[..., 1] > UP_FACING_COS)
     sheltered, open_ = seen & (truth.snow < 0.5), seen & (truth.snow >= 0.5)
@@ -97,4 +99,4 @@ def main(ways) -> None:
 
 
 if __name__ == "__main__":
-    main(sys.argv[1:] or ["solid", "none"])
+    main(sys.argv[1:] or ["solid", "none", "before"])
