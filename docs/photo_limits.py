@@ -13,15 +13,17 @@ Displacement is off and the noise too, so the two paths compare the occlusion al
 from __future__ import annotations
 
 import math
+import sys
+from pathlib import Path
 
 import numpy as np
 
 from snowcover import SnowParams
 from snowcover.demo import arcade_scene, demo_scene
-from snowcover.photo.camera import PhotoCamera
-from snowcover.photo.composite import fill_seams
-from snowcover.photo.shot import make
 from snowcover.renderer import Renderer
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from helpers import mesh_and_photo_paths  # noqa: E402  (the tests' own two-path drawing)
 
 SIZE = (480, 320)
 FOCAL_PX = 380.0
@@ -52,12 +54,7 @@ def poses(scene):
 def compare(renderer, scene, pose, params):
     w, h = SIZE
     K = np.array([[FOCAL_PX, 0.0, (w - 1) / 2], [0.0, FOCAL_PX, (h - 1) / 2], [0.0, 0.0, 1.0]])
-    cam = PhotoCamera.from_pose(K, SIZE, pose)
-    truth = renderer.render(scene, cam, params)
-    photo = renderer.image(scene, cam, params, snow=False)
-    depth = np.where(truth.mask, truth.depth, np.nan)
-    shot = make(photo, depth, K, pose[:3, :3].T @ np.array([0.0, 1.0, 0.0]))
-    got = fill_seams(renderer.render(shot.scene, shot.camera, params), shot.depth, shot.stride)
+    truth, got = mesh_and_photo_paths(renderer, scene, pose, K, SIZE, params)
     seen = truth.mask & got.mask & (truth.normal[..., 1] > UP_FACING_COS)
     a, b = truth.snow[seen] >= 0.5, got.snow[seen] >= 0.5
     return float(np.mean(a == b)), float(np.mean(b & ~a)), int(seen.sum())

@@ -16,16 +16,17 @@ from __future__ import annotations
 
 import math
 import sys
+from pathlib import Path
 
 import numpy as np
 
 from snowcover import SnowParams
 from snowcover.demo import arcade_scene
 from snowcover.demo.coarse import atrium_scene, carport_scene, porch_scene
-from snowcover.photo.camera import PhotoCamera
-from snowcover.photo.composite import fill_seams
-from snowcover.photo.shot import make
 from snowcover.renderer import Renderer
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from helpers import cv_look_at, mesh_and_photo_paths  # noqa: E402  (the tests' own two-path drawing)
 
 SIZE = (480, 320)
 FOCAL_PX = 300.0
@@ -56,28 +57,12 @@ SILENT = (
 )
 
 
-def pose(eye, target) -> np.ndarray:
-    """(4, 4) camera-to-world, OpenCV axes (x right, y down, z forward), world y up."""
-    z = np.asarray(target, float) - eye
-    z /= np.linalg.norm(z)
-    x = np.cross(z, (0.0, 1.0, 0.0))
-    x /= np.linalg.norm(x)
-    m = np.eye(4)
-    m[:3, :3], m[:3, 3] = np.stack([x, np.cross(z, x), z], axis=1), eye
-    return m
-
-
 def compare(renderer, scene, m, params, unseen="solid"):
     """(bare share of the sheltered, snowy share of the open, sheltered count, open count)."""
     w, h = SIZE
     K = np.array([[FOCAL_PX, 0.0, (w - 1) / 2], [0.0, FOCAL_PX, (h - 1) / 2], [0.0, 0.0, 1.0]])
-    cam = PhotoCamera.from_pose(K, SIZE, m)
-    truth = renderer.render(scene, cam, params)
-    photo = renderer.image(scene, cam, params, snow=False)
-    depth = np.where(truth.mask, truth.depth, np.nan)
     way = dict(unseen="none", model="grid") if unseen == "before" else dict(unseen=unseen)
-    shot = make(photo, depth, K, m[:3, :3].T @ np.array([0.0, 1.0, 0.0]), **way)
-    got = fill_seams(renderer.render(shot.scene, shot.camera, params), shot.depth, shot.stride)
+    truth, got = mesh_and_photo_paths(renderer, scene, m, K, SIZE, params, **way)
     seen = truth.mask & got.mask & (truth.normal[..., 1] > UP_FACING_COS)
     sheltered, open_ = seen & (truth.snow < 0.5), seen & (truth.snow >= 0.5)
     snowy = got.snow >= 0.5
@@ -91,7 +76,7 @@ def main(ways) -> None:
     with Renderer(SIZE) as r:
         for make_scene, name, (x, z), target in VIEWS + SILENT:
             scene = scenes.setdefault(make_scene, make_scene())
-            m = pose(np.array([x, EYE_M, z]), target)
+            m = cv_look_at((x, EYE_M, z), target)
             for way in ways:
                 bare, snowy, ns, no = compare(r, scene, m, params, way)
                 print(f"{name:42s} {way:6s}: sheltered bare {bare:6.1%} of {ns:6,}, open snowy {snowy:6.1%} "

@@ -225,3 +225,24 @@ def cv_look_at(eye, target, up=(0.0, 1.0, 0.0)) -> np.ndarray:
     m[:3, :3] = np.stack([right, np.cross(f, right), f], axis=1)
     m[:3, 3] = eye
     return m
+
+
+def mesh_and_photo_paths(renderer, scene, camera_to_world, K, size, params, **make_kw):
+    """A scene drawn two ways from one pose: by the mesh path with a PhotoCamera (the truth;
+    its depth along the axis is an RGB-D photo of the scene, its plain picture the photo), and
+    by the photo path from that RGB-D with the true up (``shot.make`` with ``make_kw``, its
+    seams filled as the command does). K: (3, 3) pixels; size: (w, h). Returns (truth, got),
+    two Frames of ``size`` (the renderer is resized to it)."""
+    from snowcover.photo.camera import PhotoCamera
+    from snowcover.photo.composite import fill_seams
+    from snowcover.photo.shot import make
+
+    m = np.asarray(camera_to_world, dtype=np.float64)
+    cam = PhotoCamera.from_pose(K, size, m)
+    renderer.resize(size)
+    truth = renderer.render(scene, cam, params)
+    photo = renderer.image(scene, cam, params, snow=False)
+    shot = make(photo, np.where(truth.mask, truth.depth, np.nan), K, m[:3, :3].T @ np.array([0.0, 1.0, 0.0]),
+                **make_kw)
+    got = fill_seams(renderer.render(shot.scene, shot.camera, params), shot.depth, shot.stride)
+    return truth, got

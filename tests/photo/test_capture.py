@@ -164,7 +164,8 @@ def test_transforms_opengl_axes_become_opencv(tmp_path):
     uv, cam = project(view, np.array([TARGET, TARGET + 0.1 * c2w_cv[:3, 0]]))
     np.testing.assert_allclose(uv[0], (39.5, 29.5), atol=1e-9)     # on the axis
     assert uv[1, 0] > 39.5 + 1 and abs(uv[1, 1] - 29.5) < 1e-9      # camera right -> image right
-    np.testing.assert_allclose(cap.up, (0, 0, 1))
+    assert cap.up is None                                           # the file says no up
+    np.testing.assert_allclose(cap.convention, (0, 0, 1))            # its tool's convention does
 
 
 def test_transforms_as_nerfstudio_writes_a_colmap_model_read_the_same(tmp_path):

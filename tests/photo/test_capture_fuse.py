@@ -76,13 +76,17 @@ def ray_cast(mesh, c2w, distortion=()):
     return z.reshape(H, W), colour.reshape(H, W, 3)
 
 
-def make_capture(root):
+def make_capture(root, world=np.eye(3), azimuths_deg=(30, 120, 210, 300)):
     """A transforms.json capture of four views around the box in ``root``, with depth: .npy
-    metres, one PNG16 in millimetres, the last view through a distorted lens."""
+    metres, one PNG16 in millimetres, the last view through a distorted lens. ``world``:
+    (3, 3) rotation the scene and cameras are written in (identity: z up, as nerfstudio's
+    convention; Z_UP_TO_Y_UP: a y-up world, the file saying neither)."""
     mesh = scene()
+    mesh.vertices = mesh.vertices @ np.asarray(world).T
     frames = []
-    for i, a in enumerate(np.radians([30, 120, 210, 300])):
-        c2w = look_at((2.6 * np.cos(a), 2.6 * np.sin(a), 2.0))
+    for i, a in enumerate(np.radians(azimuths_deg)):
+        c2w = look_at(np.asarray(world) @ (2.6 * np.cos(a), 2.6 * np.sin(a), 2.0), np.asarray(world) @ BOX_CENTRE,
+                      np.asarray(world) @ (0.0, 0.0, 1.0))
         distortion = LENS if i == 3 else ()
         z, colour = ray_cast(mesh, c2w, distortion)
         (root / "images").mkdir(exist_ok=True)

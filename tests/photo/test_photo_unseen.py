@@ -14,17 +14,14 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from helpers import assert_user_error, run
+from helpers import assert_user_error, cv_look_at, mesh_and_photo_paths, run
 from snowcover import SnowParams
 from snowcover.demo import arcade_scene
 from snowcover.demo.coarse import carport_scene, porch_scene
 from snowcover.errors import InputError, SnowcoverWarning
 from snowcover.formats.depth import read_depth, read_intrinsics
-from snowcover.photo.camera import PhotoCamera
-from snowcover.photo.composite import fill_seams
 from snowcover.photo.edges import DepthSteps
 from snowcover.photo.rgbd import depth_mesh_pixels
-from snowcover.photo.shot import make
 
 SIZE, FOCAL = (240, 160), 150.0
 KS = np.array([[FOCAL, 0.0, (SIZE[0] - 1) / 2], [0.0, FOCAL, (SIZE[1] - 1) / 2], [0.0, 0.0, 1.0]])
@@ -34,26 +31,10 @@ UP_FACING_COS = math.cos(math.radians(45.0))
 EYE_M = 1.6
 
 
-def pose(eye, target) -> np.ndarray:
-    z = np.asarray(target, float) - eye
-    z /= np.linalg.norm(z)
-    x = np.cross(z, (0.0, 1.0, 0.0))
-    x /= np.linalg.norm(x)
-    m = np.eye(4)
-    m[:3, :3], m[:3, 3] = np.stack([x, np.cross(z, x), z], axis=1), eye
-    return m
-
-
 def shares(renderer, scene, m, unseen):
     """(share of the sheltered up-facing pixels the photo path leaves bare, share of the open
     ones it snows), the mesh path's snow sorting them."""
-    cam = PhotoCamera.from_pose(KS, SIZE, m)
-    renderer.resize(SIZE)
-    truth = renderer.render(scene, cam, QUIET)
-    photo = renderer.image(scene, cam, QUIET, snow=False)
-    shot = make(photo, np.where(truth.mask, truth.depth, np.nan), KS, m[:3, :3].T @ np.array([0.0, 1.0, 0.0]),
-                unseen=unseen)
-    got = fill_seams(renderer.render(shot.scene, shot.camera, QUIET), shot.depth, shot.stride)
+    truth, got = mesh_and_photo_paths(renderer, scene, m, KS, SIZE, QUIET, unseen=unseen)
     seen = truth.mask & got.mask & (truth.normal[..., 1] > UP_FACING_COS)
     sheltered, open_ = seen & (truth.snow < 0.5), seen & (truth.snow >= 0.5)
     assert sheltered.sum() > 200 and open_.sum() > 2000
@@ -72,7 +53,7 @@ VIEWS = {"arcade from the yard": (arcade_scene, (0.0, 4.0), (0.0, 2.0, -8.0)),
 @pytest.mark.parametrize("name", list(VIEWS))
 def test_the_matter_behind_what_a_photo_sees_shelters_without_roofing_the_open(renderer, name):
     make_scene, (x, z), target = VIEWS[name]
-    scene, m = make_scene(), pose(np.array([x, EYE_M, z]), target)
+    scene, m = make_scene(), cv_look_at((x, EYE_M, z), target)
     bare, snowy = shares(renderer, scene, m, "solid")
     bare_before, _ = shares(renderer, scene, m, "none")
     assert bare >= 0.85 and snowy >= 0.97, (bare, snowy)
@@ -83,7 +64,7 @@ def test_the_matter_behind_what_a_photo_sees_shelters_without_roofing_the_open(r
 def test_along_the_rays_the_matter_roofs_the_ground_past_an_eave(renderer):
     """The first idea (along the view rays) roofs open ground past the eave of a roof seen
     from under it; against the normals it does not: why "solid" is the default."""
-    scene, m = carport_scene(), pose(np.array([0.3, EYE_M, -1.5]), (2.0, 1.8, 5.0))
+    scene, m = carport_scene(), cv_look_at((0.3, EYE_M, -1.5), (2.0, 1.8, 5.0))
     assert shares(renderer, scene, m, "solid")[1] > shares(renderer, scene, m, "rays")[1] + 0.05
 
 

@@ -20,7 +20,9 @@ def add_arguments(p) -> None:
     p.add_argument("--images", metavar="DIR", help="the photos' folder (default: images/ beside the model)")
     p.add_argument("-o", "--output", required=True, metavar="OUT", help="folder for clean/, snowy/, mask/ and capture.json")
     p.add_argument("--up", type=common.vector, default=None, metavar="X,Y,Z",
-                   help="up in the capture's world (default: transforms.json's, else the cameras' mean up)")
+                   help="up in the capture's world (default, in this order: the file's own \"up\"; the "
+                        "direction the cameras' right axes are level about, where they face several ways; "
+                        "transforms.json's convention, +z; the cameras' mean up axis)")
     p.add_argument("--aov", action="store_true", help="also write snow/, thickness/ and normal/ .npy per view")
     p.add_argument("--voxel", type=float, metavar="SIZE", help="TSDF voxel edge, world units (default: from the depths)")
     p.add_argument("--workers", type=int, default=1, metavar="N",
@@ -32,7 +34,7 @@ def add_arguments(p) -> None:
 
 def run(args) -> None:
     from .. import outputs, parallel
-    from ..photo.views import CaptureJob, ViewWorker, read_scene, write_report
+    from ..photo.views import CaptureJob, ViewWorker, check_mesh, read_scene, write_report
     from ..progress import bar, plural
 
     if args.workers < 1:
@@ -46,6 +48,8 @@ def run(args) -> None:
     t0 = time.perf_counter()
     capture, scene = read_scene(job)  # every bad input is found here, before anything is written
     here = ViewWorker(job, (capture, scene))  # levels and checks the poses against the mesh
+    if job.mesh is not None:
+        check_mesh(here, capture)  # and the mesh against the capture's own depth maps
     t1 = time.perf_counter()
     todo = list(range(len(capture.views)))
     joined = parallel.join_ray(None if args.ray == "local" else args.ray) if args.ray is not None else False
@@ -79,3 +83,5 @@ def run(args) -> None:
     from ..snow.derive import depth_line
 
     print(depth_line(scene, params))
+    u = here.twin.up
+    print(f"up in the capture's world: {u[0]:.3f},{u[1]:.3f},{u[2]:.3f}, from {here.twin.up_said}")

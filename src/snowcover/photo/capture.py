@@ -99,8 +99,10 @@ class View:
 @dataclass(frozen=True, eq=False)
 class Capture:
     """A set of views in one world. kind: "colmap" or "transforms". root: the capture's
-    folder. up: (3,) float64 unit world up when the format says (transforms: the file's
-    "up", else +z), None for COLMAP (its world has no up). depth_scale: world units per
+    folder. up: (3,) float64 unit world up where the file itself says (a transforms.json's
+    "up"), else None. convention: (3,) the world up its tool documents where the file is
+    silent (transforms.json: +z, TRANSFORMS_UP), None for COLMAP (its world has no up);
+    ``twin.choose_up`` decides between them and the cameras. depth_scale: world units per
     step of the capture's integer depth maps when the file says (instant-ngp's
     integer_depth_scale), else None (``formats.depth.read_depth``'s millimetres)."""
 
@@ -109,6 +111,7 @@ class Capture:
     views: tuple[View, ...]
     up: np.ndarray | None
     depth_scale: float | None = None
+    convention: np.ndarray | None = None
 
 
 def _frozen(a) -> np.ndarray:
@@ -318,17 +321,19 @@ def _read_transforms(path: Path, images) -> Capture:
         depth_name = frame.get("depth_file_path", frame.get("depth_path"))
         depth = (path.parent / depth_name) if isinstance(depth_name, str) else None
         views.append(View(frame["file_path"], image, stored, _frozen(K), model, distortion, _frozen(c2w), depth))
-    up = doc.get("up", TRANSFORMS_UP)
-    try:
-        up = np.array(up, dtype=np.float64).reshape(3)
-    except (TypeError, ValueError):
-        raise InputError(path, f'"up" must be 3 numbers, not {doc.get("up")!r}') from None
-    if not (np.isfinite(up).all() and np.linalg.norm(up) > 0):
-        raise InputError(path, f'"up" must be a finite non-zero vector, not {up.tolist()}')
+    up = None
+    if "up" in doc:
+        try:
+            up = np.array(doc["up"], dtype=np.float64).reshape(3)
+        except (TypeError, ValueError):
+            raise InputError(path, f'"up" must be 3 numbers, not {doc.get("up")!r}') from None
+        if not (np.isfinite(up).all() and np.linalg.norm(up) > 0):
+            raise InputError(path, f'"up" must be a finite non-zero vector, not {up.tolist()}')
+        up = _frozen(up / np.linalg.norm(up))
     scale = _number(doc, "integer_depth_scale", path, "")
     if scale is not None and scale <= 0:
         raise InputError(path, f'"integer_depth_scale" must be > 0, not {scale:g}')
-    return Capture(path.parent, "transforms", tuple(views), _frozen(up / np.linalg.norm(up)), scale)
+    return Capture(path.parent, "transforms", tuple(views), up, scale, _frozen(TRANSFORMS_UP))
 
 
 def read_capture(path, images=None) -> Capture:

@@ -10,7 +10,7 @@ depth by nearest neighbour, onto COLMAP's pinhole camera (``undistort.py``), sin
 integration takes pinhole intrinsics only.
 
 Units and axes: depths are z along the optical axis in the capture's world units (metres
-when the capture is metric); the mesh is in the capture's world axes (``Capture.up`` says
+when the capture is metric); the mesh is in the capture's world axes (``twin.choose_up`` says
 which way is up; the caller turns it into snowcover's y-up world). No GL here.
 """
 

@@ -25,31 +25,70 @@ MIN_UP_LENGTH = 1e-9
 #: The cameras' right axes must spread over headings at least this much (second singular
 #: value over the first, unitless) for the plane they span to tell up; else the mean up.
 HEADINGS_SPREAD = 0.1
+#: A camera within this many degrees (roll) of level about an up counts as level about it;
+#: this share (ratio) of the cameras must be, for the cameras to say where up is.
+LEVEL_ROLL_DEG, CAMERAS_LEVEL_SHARE = 10.0, 0.8
+#: Cameras facing one way can only tell up from their up axes' mean, which leans with their
+#: pitch: a convention's up within this many degrees of that mean is taken, else the mean.
+MAX_MEAN_PITCH_DEG = 45.0
 #: Vertices looked at per mesh to tell whether a camera sees the scene at all (count).
 FRONT_CHECK_POINTS = 20_000
 #: Black: an unlit black surface adds nothing to the frame's colour but its snow.
 BLACK = (0.0, 0.0, 0.0, 1.0)
 
 
-def cameras_up(capture) -> np.ndarray:
-    """(3,) unit world up of a capture: the format's own when it says (transforms.json),
-    else the direction the cameras' right axes (+x of each OpenCV camera) are all
-    perpendicular to: people hold cameras without roll, so their right axes are level
-    whatever the pitch (the mean of their up axes would lean with the pitch). Its sign is
-    the mean up's (-y of each camera). With every right axis alike (one heading), the mean
-    up itself."""
-    if capture.up is not None:
-        return np.asarray(capture.up, dtype=np.float64)
+def cameras_up(capture) -> tuple[np.ndarray, float] | None:
+    """The up the cameras say, and how far (degrees) the most rolled of them leans from it;
+    None where they cannot say.
+
+    People hold cameras without roll, so every camera's right axis (+x of its OpenCV axes)
+    is level whatever its pitch: up is the direction they are all perpendicular to (the
+    smallest singular vector of the right axes), signed as the mean of the cameras' up axes
+    (-y). It is said where the right axes spread over headings (HEADINGS_SPREAD) and
+    CAMERAS_LEVEL_SHARE of them lie within LEVEL_ROLL_DEG of level about it. With one
+    heading the right axes leave up free about them: None."""
     poses = [np.asarray(v.camera_to_world, dtype=np.float64) for v in capture.views]
     mean = np.mean([-m[:3, 1] for m in poses], axis=0)
+    rights = np.array([m[:3, 0] for m in poses])
+    if len(rights) < 2 or np.linalg.norm(mean) < MIN_UP_LENGTH:
+        return None
+    _, sv, vt = np.linalg.svd(rights, full_matrices=True)
+    if sv[1] < HEADINGS_SPREAD * sv[0]:
+        return None
+    up = vt[2] if vt[2] @ mean > 0 else -vt[2]
+    roll = np.degrees(np.arcsin(np.clip(np.abs(rights @ up), 0.0, 1.0)))
+    if np.mean(roll <= LEVEL_ROLL_DEG) < CAMERAS_LEVEL_SHARE:
+        return None
+    return up / np.linalg.norm(up), float(np.quantile(roll, CAMERAS_LEVEL_SHARE))
+
+
+def choose_up(capture, given=None) -> tuple[np.ndarray, str]:
+    """(up, said): the capture's world up, (3,) unit, and where it came from, in this order:
+    ``given`` (--up); the file's own "up"; the cameras' (``cameras_up``); the convention of
+    the file's tool (transforms.json: +z) where the cameras are level about it and their
+    mean up axis within MAX_MEAN_PITCH_DEG of it; the cameras' mean up axis. ParamError
+    where nothing is left (the cameras' up axes cancel out)."""
+    if given is not None:
+        u = np.asarray(given, dtype=np.float64).reshape(3)
+        return u / max(np.linalg.norm(u), MIN_UP_LENGTH), "--up"
+    if capture.up is not None:
+        return np.asarray(capture.up, dtype=np.float64), "the file's \"up\""
+    level = cameras_up(capture)
+    if level is not None:
+        return level[0], f"the cameras' (their right axes level about it within {level[1]:.1f}°)"
+    poses = [np.asarray(v.camera_to_world, dtype=np.float64) for v in capture.views]
+    mean = np.mean([-m[:3, 1] for m in poses], axis=0)
+    if capture.convention is not None:
+        c = np.asarray(capture.convention, dtype=np.float64)
+        roll = np.degrees(np.arcsin(np.clip(np.abs(np.array([m[:3, 0] for m in poses]) @ c), 0.0, 1.0)))
+        pitch = np.degrees(np.arccos(np.clip(c @ mean / max(np.linalg.norm(mean), MIN_UP_LENGTH), -1.0, 1.0)))
+        if np.mean(roll <= LEVEL_ROLL_DEG) >= CAMERAS_LEVEL_SHARE and pitch <= MAX_MEAN_PITCH_DEG:
+            return c, "transforms.json's convention, +z (the cameras are level about it but cannot say more)"
     if np.linalg.norm(mean) < MIN_UP_LENGTH:
         raise ParamError(f"{capture.root}: the cameras' up directions cancel out; give --up X,Y,Z")
-    rights = np.array([m[:3, 0] for m in poses])
-    _, sv, vt = np.linalg.svd(rights, full_matrices=True)
-    if len(rights) < 2 or sv[1] < HEADINGS_SPREAD * sv[0]:
-        return mean / np.linalg.norm(mean)
-    up = vt[2] if vt[2] @ mean > 0 else -vt[2]
-    return up / np.linalg.norm(up)
+    return mean / np.linalg.norm(mean), ("the cameras' mean up axis (they face one way"
+                                         + (", and the convention's +z is not up for them)" if capture.convention
+                                            is not None else ")"))
 
 
 def rotation_to_y(up) -> np.ndarray:
@@ -71,13 +110,15 @@ class Twin:
     """What every view of a capture is drawn with.
 
     scene: the mesh turned y up, drawn unlit and black; rotation: (3, 3) capture world ->
-    snowcover world; up: (3,) the capture's up that was turned to +y; views: the capture's.
+    snowcover world; up: (3,) the capture's up that was turned to +y; views: the capture's;
+    up_said: where up came from (``choose_up``), for the output and capture.json.
     """
 
     scene: Scene
     rotation: np.ndarray
     up: np.ndarray
     views: tuple
+    up_said: str = "--up"
 
     def camera(self, view, K, size) -> PhotoCamera:
         """The PhotoCamera of ``view`` for an image of ``size`` (w, h) with intrinsics K
@@ -90,10 +131,10 @@ class Twin:
 
 def level(capture, scene, up=None) -> Twin:
     """The Twin of ``capture`` and its ``scene`` (in the capture's world): up (3,) in that
-    world, or None for ``cameras_up``. Each mesh is copied unlit and black, turned y up.
+    world, or None for ``choose_up``'s. Each mesh is copied unlit and black, turned y up.
     InputError when the scene lies behind every camera (poses world-to-camera where
     camera-to-world was meant, or a mesh in another frame)."""
-    u = cameras_up(capture) if up is None else np.asarray(up, dtype=np.float64)
+    u, said = choose_up(capture, up)
     r = rotation_to_y(u)
     meshes = []
     for m in scene.meshes:
@@ -101,7 +142,7 @@ def level(capture, scene, up=None) -> Twin:
                     colors=BLACK, uvs=m.uvs, texture=m.texture, alpha_cutoff=m.alpha_cutoff,  # (cut-outs kept)
                     double_sided=m.double_sided, unlit=True, name=m.name)
         meshes.append(dark)
-    twin = Twin(scene.with_meshes(meshes), r, u / np.linalg.norm(u), tuple(capture.views))
+    twin = Twin(scene.with_meshes(meshes), r, u / np.linalg.norm(u), tuple(capture.views), said)
     check_in_front(twin, capture.root)
     return twin
 

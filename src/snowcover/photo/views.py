@@ -30,6 +30,12 @@ from ..scene import Unit
 FOLDERS = ("clean", "snowy", "mask")
 AOV_FOLDERS = ("snow", "thickness", "normal")
 REPORT = "capture.json"
+#: A given mesh whose depth, seen from the capture's own cameras, strays from their depth
+#: maps by more than this share of the depth (median over the pixels both have; ratio) is
+#: not the capture's mesh: another frame, another scale, another scene.
+MESH_DEPTH_TOLERANCE = 0.05
+#: Views with depth maps a given mesh is checked against (count): the first ones listed.
+MESH_CHECK_VIEWS = 3
 #: A capture's unit: COLMAP's reconstruction and a transforms.json fix no scale of their own.
 CAPTURE_UNIT = Unit(1.0, "a capture's reconstruction fixes no scale: metres assumed")
 
@@ -38,7 +44,7 @@ CAPTURE_UNIT = Unit(1.0, "a capture's reconstruction fixes no scale: metres assu
 class CaptureJob:
     """What a capture run makes. root: the capture (``capture.read_capture``'s path);
     images: its images folder or None; mesh: the scene's mesh file, or None to fuse one
-    from the views' depth maps (TSDF); up: (3,) world up or None (``twin.cameras_up``);
+    from the views' depth maps (TSDF); up: (3,) world up or None (``twin.choose_up``);
     params: SnowParams; out: the output folder; aov: write the float layers too;
     mask_threshold: coverage in [0, 1] that mask/ marks; voxel: the TSDF voxel, world
     units, or None."""
@@ -73,6 +79,40 @@ def read_scene(job: CaptureJob):
             raise InputError(job.root, "no --mesh given, and the capture has no depth maps to fuse one from")
         scene = Scene([fuse_tsdf(capture, voxel_size=job.voxel)], source=f"{job.root} (TSDF)", unit=CAPTURE_UNIT)
     return capture, scene
+
+
+def check_mesh(worker: "ViewWorker", capture) -> float | None:
+    """The median share (ratio) by which the given mesh's depth, drawn from up to
+    MESH_CHECK_VIEWS of the capture's views (no displacement), strays from those views'
+    own depth maps; None where no view has one. InputError naming the mesh beyond
+    MESH_DEPTH_TOLERANCE, before anything is written."""
+    from ..renderer import Renderer
+    from .fuse import pinhole_rgbd
+
+    views = [v for v in worker.twin.views if v.depth_path is not None][:MESH_CHECK_VIEWS]
+    if not views:
+        return None
+    params = worker.job.params.replace(displacement="off")
+    shares = []
+    for view in views:
+        _, depth, K = pinhole_rgbd(view, capture.depth_scale)
+        size = (depth.shape[1], depth.shape[0])
+        if worker.renderer is None:
+            worker.renderer = Renderer(size)
+        worker.renderer.resize(size)
+        frame = worker.renderer.render(worker.twin.scene, worker.twin.camera(view, K, size), params)
+        both = frame.mask & np.isfinite(depth) & (depth > 0)
+        if both.any():
+            shares.append(np.abs(frame.depth[both] - depth[both]) / depth[both])
+    if not shares:
+        raise InputError(worker.job.mesh, f"seen from the capture's cameras it covers none of the pixels their depth "
+                                          f"maps have ({len(views)} views): it is not this capture's mesh")
+    residual = float(np.median(np.concatenate(shares)))
+    if residual > MESH_DEPTH_TOLERANCE:
+        raise InputError(worker.job.mesh, f"seen from the capture's cameras it lies {residual:.0%} of the depth "
+                                          f"(median) off their own depth maps ({len(views)} views; at most "
+                                          f"{MESH_DEPTH_TOLERANCE:.0%}): is it in another frame or scale?")
+    return residual
 
 
 def name_of(view) -> Path:
@@ -149,6 +189,7 @@ def write_report(job: CaptureJob, twin, records: list) -> Path:
     from ..outputs import atomic_path
 
     doc = {"capture": str(job.root), "mesh": job.mesh or "TSDF of the depth maps", "up_in_capture": twin.up.tolist(),
+           "up_from": twin.up_said,
            "rotation_capture_to_world": twin.rotation.tolist(),
            "axes": "world: y up, the capture's units; camera_to_world in OpenCV camera axes (x right, y down, z forward)",
            "params": job.params.to_dict() if hasattr(job.params, "to_dict") else repr(job.params),
