@@ -22,6 +22,7 @@ from snowcover.errors import InputError, SnowcoverWarning
 from snowcover.formats.depth import read_depth, read_intrinsics
 from snowcover.photo.edges import DepthSteps
 from snowcover.photo.rgbd import depth_mesh_pixels
+from snowcover.photo.shot import make
 
 SIZE, FOCAL = (240, 160), 150.0
 KS = np.array([[FOCAL, 0.0, (SIZE[0] - 1) / 2], [0.0, FOCAL, (SIZE[1] - 1) / 2], [0.0, 0.0, 1.0]])
@@ -177,3 +178,29 @@ def test_the_command_refuses_depth_beyond_any_camera_in_one_line(tmp_path, capsy
     rc, _, err = run(capsys, "photo", str(tmp_path / "p.png"), "--depth", str(tmp_path / "d.npy"), "--fov", "50",
                      "-o", str(out))
     assert_user_error(rc, err, out, "d.npy", "every depth is beyond")
+
+
+# --- --up auto with no ground in view ------------------------------------------------------------
+
+@pytest.mark.gl
+def test_a_model_photographed_with_no_ground_is_not_snowed_on_its_side(renderer):
+    """A van-sized box alone (no ground), the camera level, a little above its roof: RANSAC's
+    plane is its side; --up auto says so and draws with a level camera's up instead."""
+    import trimesh
+    from test_photo_geometry import K as K_SMALL, camera_to_world, ray_cast_depth
+
+    van = trimesh.creation.box(extents=(4.0, 1.8, 2.0))
+    van.apply_translation((0.0, 0.9, -5.0))
+    rot = camera_to_world(12.0)
+    depth, world = ray_cast_depth(van, rot, np.array([0.0, 2.4, 0.0]))
+    photo = np.full(depth.shape + (3,), 128, np.uint8)
+    with pytest.warns(SnowcoverWarning, match=r"found no ground.*give --up"):
+        shot = make(photo, depth, K_SMALL, "auto")
+    assert shot.up_rejected is not None and np.allclose(shot.up, (0.0, -1.0, 0.0))
+    renderer.resize(shot.size)
+    frame = renderer.render(shot.scene, shot.camera, QUIET)
+    roof = np.abs(world[..., 1] - 1.8) < 1e-3
+    side = np.abs(world[..., 2] + 4.0) < 1e-3
+    assert roof.sum() > 100 and side.sum() > 100
+    assert np.mean(frame.snow[roof & frame.mask] >= 0.5) > 0.9
+    assert np.mean(frame.snow[side & frame.mask] >= 0.5) < 0.05       # (its top edge meets the roof)

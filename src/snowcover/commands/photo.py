@@ -124,8 +124,11 @@ def run(args) -> None:
     job = common.Job(shot.scene, params, control, timeline, at, {}, shot.size, loaded_at)
     if shot.up_found is not None:
         share, angle = shot.up_found
-        print(f"up found: {angle:.1f}° from a level camera's, the ground plane holding {share:.0%} "
-              f"of the points below the horizon (camera axes {','.join(f'{v:.3f}' for v in shot.up)})")
+        if shot.up_rejected is None:
+            print(f"up found: {angle:.1f}° from a level camera's, the ground plane holding {share:.0%} "
+                  f"of the points below the horizon (camera axes {','.join(f'{v:.3f}' for v in shot.up)})")
+        else:
+            print(f"up: a level camera's (0,-1,0); --up auto's plane was not the ground: {shot.up_rejected}")
 
     from ..renderer import Renderer
 

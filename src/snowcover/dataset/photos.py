@@ -194,7 +194,8 @@ def camera_record(shot) -> dict:
             "K": K.tolist(), "K_pixel_centres": "OpenCV: pixel (0, 0)'s centre at (0, 0)",
             "up_camera": [float(v) for v in shot.up], "world_from_camera": shot.rotation.tolist(),
             "up_auto": None if shot.up_found is None else {"inlier_share": float(shot.up_found[0]),
-                                                           "angle_deg": float(shot.up_found[1])},
+                                                           "angle_deg": float(shot.up_found[1]),
+                                                           "not_the_ground": shot.up_rejected},
             "camera_to_world": np.linalg.inv(view).tolist(),
             "world_to_camera_opencv": (np.diag([1.0, -1.0, -1.0, 1.0]) @ view).tolist()}
 

@@ -130,7 +130,8 @@ def aov_writers(frame, shot, threshold: float = DEFAULT_MASK_THRESHOLD) -> dict:
            "up_camera": [float(v) for v in shot.up], "world_from_camera": shot.rotation.tolist(),
            "axes": "OpenCV camera axes: x right, y down, z forward; world: y up, metres"}
     if shot.up_found is not None:
-        cam["up_auto"] = {"inlier_share": shot.up_found[0], "angle_deg": shot.up_found[1]}
+        cam["up_auto"] = {"inlier_share": shot.up_found[0], "angle_deg": shot.up_found[1],
+                          "not_the_ground": shot.up_rejected}
     text = json.dumps(cam, indent=1) + "\n"
     return {"snow.npy": npy_writer(np.where(frame.mask, frame.snow, 0.0)),
             "thickness.npy": npy_writer(np.where(frame.mask, frame.thickness, 0.0)),

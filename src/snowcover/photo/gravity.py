@@ -31,6 +31,13 @@ RANSAC_TRIALS = 500
 """Default number of RANSAC trials (count); with a floor of 30 % inliers a 3-point sample
 is all inliers with probability 0.027, so 500 trials all miss it with probability about 1e-6."""
 
+#: --up auto's plane is taken for the ground only within this many degrees of a level
+#: camera's up: a photo pitched more steeply (a floor shot from above) is rare, while the
+#: side of a model photographed with no ground in view lies about 90° from it.
+MAX_GROUND_TILT_DEG = 60.0
+#: ... and only where it holds at least this share (ratio) of the points below the horizon.
+MIN_GROUND_SHARE = 0.2
+
 _DEGENERATE_RATIO = 1e-6
 """A sample whose second singular value is below this share of its first is collinear."""
 
@@ -127,3 +134,14 @@ def estimate_up(points, residual_threshold: float | None = None, seed: int = 0,
         normal = -normal
     angle = float(np.degrees(np.arccos(np.clip(normal @ CAMERA_DOWN_UP, -1.0, 1.0))))
     return normal, float(np.count_nonzero(inliers)) / len(p), angle
+
+
+def not_the_ground(share: float, angle_deg: float) -> str | None:
+    """Why a plane ``estimate_up`` found is not the ground (None where it may be): tilted
+    more than MAX_GROUND_TILT_DEG from a level camera's up, or holding less than
+    MIN_GROUND_SHARE of the points. share in [0, 1]; angle_deg in [0, 180]."""
+    if angle_deg > MAX_GROUND_TILT_DEG:
+        return f"it is {angle_deg:.1f}° from a level camera's up (more than {MAX_GROUND_TILT_DEG:g}°)"
+    if share < MIN_GROUND_SHARE:
+        return f"it holds {share:.0%} of the points below the horizon (less than {MIN_GROUND_SHARE:.0%})"
+    return None

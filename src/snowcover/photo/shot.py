@@ -13,12 +13,13 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError, ParamError
+from ..errors import InputError, ParamError, SnowcoverWarning
 from ..scene import Mesh, Scene, Unit
 from .camera import PhotoCamera
 from .rgbd import depth_mesh_pixels, extend_depth
@@ -79,7 +80,9 @@ class Shot:
     camera's up in degrees) when up was found by RANSAC, else None; excluded: (h, w) bool
     pixels kept out, or None; depth: (h, w) float64 metres as meshed (NaN: no data,
     excluded or beyond max_depth), for composite.fill_seams; seconds: time taken per step
-    ("backproject", "up"); stride: the grid's stride, pixels.
+    ("backproject", "up", "unseen"); stride: the grid's stride, pixels; up_rejected: why
+    the plane --up auto found was not taken for the ground (gravity.not_the_ground), a level
+    camera's up drawn instead, or None.
     """
 
     scene: Scene
@@ -92,6 +95,7 @@ class Shot:
     depth: np.ndarray | None = None
     seconds: dict = field(default_factory=dict)
     stride: int = 1
+    up_rejected: str | None = None
 
     @property
     def size(self) -> tuple[int, int]:
@@ -124,7 +128,7 @@ def make(image, depth, K, up="auto", *, exclude=None, stride="auto", max_jump: f
     farther depths count as no data (None: keep all). depth_source: the name bad depth
     is reported against.
     """
-    from .gravity import estimate_up
+    from .gravity import CAMERA_DOWN_UP, estimate_up, not_the_ground
 
     img = np.asarray(image)
     if img.dtype != np.uint8 or img.ndim != 3 or img.shape[2] not in (3, 4):
@@ -153,7 +157,7 @@ def make(image, depth, K, up="auto", *, exclude=None, stride="auto", max_jump: f
                          + (" outside the excluded ones" if ex is not None else "")
                          + (f" nearer than {max_depth:g} m" if max_depth is not None else ""))
     seconds = {}
-    found = None
+    found = rejected = None
     t0 = time.perf_counter()
     if isinstance(up, str):
         if up != "auto":
@@ -163,6 +167,12 @@ def make(image, depth, K, up="auto", *, exclude=None, stride="auto", max_jump: f
         sub = backproject(z[::AUTO_UP_STRIDE, ::AUTO_UP_STRIDE], _strided_K(K, AUTO_UP_STRIDE), depth_source)
         up_vec, share, angle = estimate_up(sub, seed=seed, path=depth_source)
         found = (share, angle)
+        rejected = not_the_ground(share, angle)
+        if rejected is not None:  # no ground in view: a level camera's up, said
+            warnings.warn(f"{depth_source}: --up auto found no ground: the plane found is not it ({rejected}); "
+                          "drawn with a level camera's up instead: give --up X,Y,Z if the camera was tilted",
+                          SnowcoverWarning, stacklevel=2)
+            up_vec = CAMERA_DOWN_UP
         seconds["up"] = time.perf_counter() - t0
     else:
         up_vec = np.asarray(up, dtype=np.float64)
@@ -201,7 +211,7 @@ def make(image, depth, K, up="auto", *, exclude=None, stride="auto", max_jump: f
     pose[:3, :3] = rotation
     camera = PhotoCamera.from_pose(K, (w, h), pose)
     scene = Scene([world], source=str(depth_source), unit=DEPTH_METRES, shelter=() if behind is None else (behind,))
-    return Shot(scene, camera, img[..., :3], rotation, rotation[1], found, ex, z, seconds, int(stride))
+    return Shot(scene, camera, img[..., :3], rotation, rotation[1], found, ex, z, seconds, int(stride), rejected)
 
 
 def _strided_K(K, stride: int) -> np.ndarray:
