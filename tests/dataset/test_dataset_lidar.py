@@ -33,7 +33,7 @@ def made(tmp_path_factory):
 @pytest.fixture(scope="module")
 def on_the_camera(tmp_path_factory):
     folder = tmp_path_factory.mktemp("lidarcam")
-    spec = Spec.read(lidar_spec(folder, f'sensor = "vlp16"\norigin = {MOUNT}\nbare = false\n'))
+    spec = Spec.read(lidar_spec(folder, f'sensor = "vlp16"\norigin = {MOUNT}\nbare = false\nheight = "eye"\n'))
     make(spec)
     return spec
 
@@ -121,3 +121,28 @@ def test_processes_and_ray_make_the_same_sweeps(made, tmp_path):
                 assert set(a.files) == set(b.files)
                 for k in a.files:
                     assert np.array_equal(a[k], b[k]), (how, name, k)
+
+
+@pytest.mark.gl
+def test_on_the_camera_the_sensor_stands_a_roof_above_the_ground_and_sees_the_scene(tmp_path):
+    """The default height: a car roof's 1.73 m above the ground under the camera, or (a
+    camera framing the yard from outside it) above the scene's lowest point, level with
+    the scene, so every sweep meets it; at the eye of a camera looking down from above,
+    a VLP-16 (15° down at most) can miss it."""
+    spec = Spec.read(lidar_spec(tmp_path, 'sensor = "vlp16"\nbare = false\n', count=4))
+    summary = make(spec)
+    assert summary["lidar_empty"] == []
+    for i in range(4):
+        record = json.loads(open(spec.out + f"/{SAMPLES}/{i:06d}/record.json").read())
+        s2w, c2w = np.array(record["lidar"]["sensor_to_world"]), np.array(record["camera"]["camera_to_world"])
+        assert s2w[1, 3] == pytest.approx(1.73, abs=0.3)          # the yard's ground is y = 0 (+ its snow)
+        assert np.allclose(s2w[[0, 2], 3], c2w[[0, 2], 3])        # under the camera
+        assert record["lidar"]["points"] > 300
+
+
+@pytest.mark.gl
+def test_sweeps_with_no_returns_are_named_in_a_warning(tmp_path, capsys):
+    path = lidar_spec(tmp_path, 'sensor = "vlp16"\nmount = "world"\norigin = [0.0, 1000.0, 0.0]\nbare = false\n')
+    rc, _, err = run(capsys, "dataset", str(path))
+    assert rc in (0, None), err
+    assert "the LiDAR got no returns in 2 samples of 2 (samples 0, 1)" in err

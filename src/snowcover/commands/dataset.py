@@ -38,6 +38,10 @@ def indices(text: str) -> list[int]:
     return out
 
 
+#: Samples whose sweep came back empty that the warning names before "..." (count).
+EMPTY_SWEEPS_LISTED = 8
+
+
 def run(args) -> int:
     from ..dataset import Spec, run as make
     from ..progress import plural
@@ -58,6 +62,16 @@ def run(args) -> int:
         print(depths[0] if len(depths) == 1 else
               f"{len(depths)} depths of snow over the set (each sample's record.json says its own, resolved.depth), "
               f"e.g. {depths[0]}")
+    empty = summary.get("lidar_empty") or []
+    if empty:
+        import warnings
+
+        from ..errors import SnowcoverWarning
+
+        listed = ", ".join(map(str, empty[:EMPTY_SWEEPS_LISTED])) + (", ..." if len(empty) > EMPTY_SWEEPS_LISTED else "")
+        warnings.warn(f"{spec.out}: the LiDAR got no returns in {plural(len(empty), 'sample')} of {summary['in_set']} "
+                      f"(samples {listed}): nothing lies within its field of view and range from where [lidar] "
+                      "puts it (see each sample's record.json, lidar.sensor_to_world)", SnowcoverWarning)
     for error in summary["errors"]:
         print(f"snowcover: error: {error}", file=sys.stderr)
     return common.EXIT_USER_ERROR if summary["failed"] else 0

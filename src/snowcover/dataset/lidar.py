@@ -4,13 +4,18 @@
     sensor = "vlp16"           # vlp16 | hdl64 | os1-64, or a sensor FILE.toml (relative to the spec)
     mount = "camera"           # "camera": the origin below is in each sample's camera rig; "world": fixed
     origin = [0.0, 0.3, 0.0]   # metres; mount "camera": right, up, back of the camera, levelled
+    height = 1.73              # mount "camera": metres above the ground under the camera ("eye": at its eye)
     yaw_deg = 0.0              # about world +y, on top of the camera's heading (mount "camera")
     format = "npz"             # npz | bin (KITTI .bin + .label) | ply | las
     bare = true                # also the sweep of the bare scene from the same pose
 
 A car's LiDAR is mounted level, whatever the camera's pitch: with mount "camera" the
-sensor stands at the camera's eye plus ``origin`` in the camera's levelled frame (its
-heading, world up), facing the camera's heading turned by ``yaw_deg``. The sample's sweep
+sensor stands under the camera's eye, ``height`` above the surface there (a ray straight
+down; KITTI's Velodyne is 1.73 m up) or, where the camera frames the scene from outside
+it, above the scene's lowest point, plus ``origin`` in the camera's levelled frame (its
+heading, world up), facing the camera's heading turned by ``yaw_deg``. A data set's cameras
+orbit above the scene, and a sensor at the eye itself (``height = "eye"``, the way before)
+sees over it: a VLP-16 looks 15° down at most. The sample's sweep
 is cast against the snowy surface ``export`` writes for the sample's own snow
 (``export.snowy_meshes``), the bare twin against the undisplaced scene; each sample's range
 noise is seeded by (spec seed, index). Photos have no geometry beyond what their camera
@@ -29,7 +34,10 @@ import numpy as np
 from ..errors import ParamError, SnowcoverError
 from ..params import unknown_names
 
-KEYS = {"sensor", "mount", "origin", "yaw_deg", "format", "bare"}
+KEYS = {"sensor", "mount", "origin", "yaw_deg", "format", "bare", "height"}
+#: mount "camera": the sensor's default height above the ground under the camera, metres
+#: (KITTI's Velodyne HDL-64E, on the car's roof).
+DEFAULT_HEIGHT_M = 1.73
 FORMATS = ("npz", "bin", "ply", "las")
 MOUNTS = ("camera", "world")
 #: The files a sweep adds to a sample (``ext``: the spec's format; a .bin brings its .label).
@@ -44,7 +52,8 @@ SEED_MODULUS = 2 ** 32
 @dataclass(frozen=True)
 class LidarSpec:
     """A validated [lidar] table: the Sensor, what the spec called it, the mount, the
-    origin (3 metres), yaw in degrees, the file format and whether the bare twin is made."""
+    origin (3 metres), yaw in degrees, the file format, whether the bare twin is made, and
+    (mount "camera") the height above the ground under the camera, metres, or "eye"."""
 
     sensor: object
     source: str
@@ -53,10 +62,11 @@ class LidarSpec:
     yaw_deg: float
     format: str
     bare: bool
+    height: float | str = DEFAULT_HEIGHT_M
 
     def to_dict(self) -> dict:
         return {"sensor": self.source, "mount": self.mount, "origin": list(self.origin), "yaw_deg": self.yaw_deg,
-                "format": self.format, "bare": self.bare}
+                "format": self.format, "bare": self.bare, "height": self.height}
 
 
 def parse(base: Path, table) -> LidarSpec:
@@ -90,16 +100,36 @@ def parse(base: Path, table) -> LidarSpec:
     bare = table.get("bare", True)
     if not isinstance(bare, bool):
         raise ParamError(f"[lidar] bare must be true or false, not {bare!r}")
-    return LidarSpec(sensor, source, mount, tuple(float(v) for v in origin), float(yaw), fmt, bare)
+    height = table.get("height", DEFAULT_HEIGHT_M)
+    if height != "eye" and not (isinstance(height, (int, float)) and not isinstance(height, bool)
+                                and math.isfinite(height) and height >= 0):
+        raise ParamError(f'[lidar] height must be metres >= 0 above the ground, or "eye", not {height!r}')
+    return LidarSpec(sensor, source, mount, tuple(float(v) for v in origin), float(yaw), fmt, bare,
+                     height if height == "eye" else float(height))
 
 
-def sensor_to_world(lidar: LidarSpec, camera) -> np.ndarray:
-    """(4, 4) sensor-to-world of a sample whose camera is ``camera`` (snowcover.Camera)."""
+def ground_below(target, point) -> float | None:
+    """World y of the first surface of ``target`` (lidar.sweep.Target) straight below
+    ``point`` (3,), or None where there is none."""
+    hits, _, _ = target.intersector.intersects_location(np.asarray([point], np.float64), [[0.0, -1.0, 0.0]],
+                                                        multiple_hits=False)
+    return float(hits[0, 1]) if len(hits) else None
+
+
+def sensor_to_world(lidar: LidarSpec, camera, target=None) -> np.ndarray:
+    """(4, 4) sensor-to-world of a sample whose camera is ``camera`` (snowcover.Camera);
+    ``target``: what is below the camera (lidar.sweep.Target), for a height above the ground."""
     from ..lidar.sweep import sensor_pose
 
     if lidar.mount == "world":
         return sensor_pose(lidar.origin, lidar.yaw_deg)
-    eye, target = np.asarray(camera.eye, np.float64), np.asarray(camera.target, np.float64)
+    eye, target_point = np.asarray(camera.eye, np.float64), np.asarray(camera.target, np.float64)
+    if lidar.height != "eye" and target is not None:
+        ground = ground_below(target, eye)
+        if ground is None:  # a camera framing the scene from outside it: the scene's lowest level
+            ground = float(target.mesh.vertices[:, 1].min())
+        eye = np.array([eye[0], ground + lidar.height, eye[2]])
+    target = target_point
     forward = target - eye
     forward[1] = 0.0
     if np.linalg.norm(forward) < 1e-12:  # looking straight down or up: the camera's up is its heading
@@ -130,9 +160,10 @@ def sweeps(worker, scene, params, camera, index: int) -> tuple[dict, dict, float
 
     t0 = time.perf_counter()
     lidar = worker.spec.lidar
-    pose = sensor_to_world(lidar, camera)
     seed = sample_seed(worker.spec, index)
-    snowy = sweep(Target(snowy_meshes(worker.renderer().engine, scene, params)), lidar.sensor, pose, seed)
+    surface = Target(snowy_meshes(worker.renderer().engine, scene, params))
+    pose = sensor_to_world(lidar, camera, surface)
+    snowy = sweep(surface, lidar.sensor, pose, seed)
     made = {f"lidar.{lidar.format}": snowy}
     if lidar.bare:
         bare = worker.bare_targets.get(id(scene))

@@ -138,7 +138,9 @@ def run(spec: Spec, workers: int = 1, ray_address: str | None = None, use_ray: b
                "in_set": sum(r["status"] == "done" for r in records), "count": spec.count,
                "seconds": elapsed, "samples_per_second": made / elapsed if elapsed > 0 and made else 0.0,
                "stage_seconds": stages, "workers": workers, "ray": use_ray,
-               "errors": sorted({f["error"] for f in failed})}
+               "errors": sorted({f["error"] for f in failed}),
+               "lidar_empty": [r["index"] for r in records if r.get("status") == "done"
+                               and r.get("lidar", {}).get("points", 1) == 0]}
     with atomic_path(Path(spec.out) / RUN_REPORT) as tmp:
         tmp.write_text(json.dumps(summary, indent=1))
     return summary
