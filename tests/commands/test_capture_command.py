@@ -142,6 +142,10 @@ def test_without_a_mesh_the_depth_maps_are_fused(tmp_path_factory, capsys):
     """A transforms.json capture with depth maps and no --mesh: the TSDF of its depths is the
     scene (test_capture_fuse.py has the fusion's own accuracy); the box top is snowy in the
     views that see it, its walls not."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "photo"))  # (run without tests/photo too)
     from test_capture_fuse import BOX_CENTRE, BOX_HALF, VOXEL, make_capture
 
     root = make_capture(tmp_path_factory.mktemp("fused"))
