@@ -8,9 +8,10 @@ normals and the blended colours (OBJ has no place for a per-vertex value).
 from __future__ import annotations
 
 import re
+import warnings
 from pathlib import Path
 
-from ..errors import InputError
+from ..errors import InputError, SnowcoverWarning
 from . import common, register_reader, register_writer
 from .writing import trimesh_mesh
 
@@ -55,22 +56,39 @@ def _check_obj_indices(p: Path, data: bytes):
 def _check_dropped(p: Path, tscene, data: bytes) -> None:
     """trimesh drops an object's texture coordinates or normals, silently, where a face's
     index runs past their array: where the file's faces name some and an object came
-    without, look for the line, and say it as for vertices (one InputError)."""
+    without, look for the line. A vertex past the array is one InputError; texture
+    coordinates or normals past theirs a SnowcoverWarning (the geometry is sound)."""
     geoms = list(tscene.geometry.values())
     no_uv = any(getattr(g.visual, "uv", None) is None for g in geoms)
     no_normals = any("vertex_normals" not in g._cache for g in geoms)
     if not (no_uv or no_normals):
         return
     if (no_uv and _OBJ_VT_USED.search(data)) or (no_normals and _OBJ_VN_USED.search(data)):
-        message = _obj_index_past(p)
-        if message:
+        found = _first_index_past(p)
+        if found is None:
+            return
+        message, kind = found
+        if kind == b"v":
             raise InputError(p, message)
+        # a face naming texture coordinates or normals the file never defines keeps its
+        # geometry (trimesh, Blender and MeshLab read it): what is missing is dropped, and said
+        what = "texture coordinates" if kind == b"vt" else "normals (they are made from the faces)"
+        warnings.warn(f"{p}: {message}; drawing its geometry without those {what}", SnowcoverWarning,
+                      stacklevel=5)
 
 
 def _obj_index_past(p: Path) -> str | None:
     """The first OBJ face corner naming a vertex, texture coordinate or normal the file has
     not defined, counted as the file counts (from 1; negative: back from the last one so
     far), or naming index 0, as one message; or None."""
+    found = _first_index_past(p)
+    return None if found is None else found[0]
+
+
+def _first_index_past(p: Path) -> tuple[str, bytes] | None:
+    """(``_obj_index_past``'s message, the statement it counts: b"v", b"vt" or b"vn"), or None:
+    the first vertex past its array where there is one (the error that stops the file),
+    else the first texture coordinate or normal."""
     lines = p.read_bytes().splitlines()
     so_far = {slot[0]: 0 for slot in _OBJ_SLOTS}
     totals = {kind: 0 for kind in so_far}
@@ -78,6 +96,7 @@ def _obj_index_past(p: Path) -> str | None:
         first = line.split(b"#", 1)[0].split()[:1]
         if first and first[0] in totals:
             totals[first[0]] += 1
+    first = None
     for number, line in enumerate(lines, start=1):
         words = line.split(b"#", 1)[0].split()
         if not words:
@@ -92,15 +111,20 @@ def _obj_index_past(p: Path) -> str | None:
                     except ValueError:
                         continue  # an empty slot (1//3), or a word trimesh reports itself
                     if i == 0:
-                        return f"a face uses {one} index 0 (line {number}); OBJ counts {many} from 1"
+                        found = f"a face uses {one} index 0 (line {number}); OBJ counts {many} from 1", kind
                     # a positive index may name one defined further down (readers take the whole
                     # file's list); a negative one counts back from the last one so far
-                    if i > totals[kind] or -i > so_far[kind]:
+                    elif i > totals[kind] or -i > so_far[kind]:
                         where = (f"{one} {i}, and only {so_far[kind]} {'is' if so_far[kind] == 1 else 'are'} "
                                  "defined above it" if i < 0
                                  else f"{one} {i}, and the file has {_many(totals[kind], one, many)}")
-                        return f"{past}: line {number} uses {where} (OBJ counts from 1)"
-    return None
+                        found = f"{past}: line {number} uses {where} (OBJ counts from 1)", kind
+                    else:
+                        continue
+                    if kind == b"v":
+                        return found
+                    first = first or found
+    return first
 
 
 def _obj_options(data: bytes) -> tuple[dict, list[str]]:

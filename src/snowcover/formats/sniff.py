@@ -61,9 +61,11 @@ def is_binary_stl(head: bytes, size: int) -> bool:
 
 
 def is_off(head: bytes, size: int) -> bool:
-    """An OFF: its first word is OFF, or OFF with a prefix (COFF, NOFF, STOFF, 4OFF, ...)."""
+    """An OFF: its first word is OFF, or OFF with a prefix (COFF, NOFF, STOFF, 4OFF, ...),
+    perhaps with the vertex count glued on (``OFF8 6 12``: trimesh reads that too)."""
     first = _first_word(head)
-    return first.endswith(b"OFF") and len(first) <= MAX_OFF_KEYWORD_CHARS
+    keyword = first.rstrip(b"0123456789")  # a header glued to its counts ("OFF8 6 12"), as trimesh reads it
+    return keyword.endswith(b"OFF") and len(keyword) <= MAX_OFF_KEYWORD_CHARS
 
 
 def is_ascii_stl(head: bytes, size: int) -> bool:
