@@ -49,10 +49,12 @@ def validate_glb(*paths) -> list:
     return [json.loads(line) for line in out.stdout.splitlines() if line.strip()]
 
 
-def blender_import(path, picture=None) -> dict:
+def blender_import(path, picture=None, way="shim") -> dict:
+    """Blender's report on importing ``path``; ``way``: blender_import.py's SNOWCOVER_BLENDER_WAY."""
     args = ["blender", "-b", "--factory-startup", "--python", str(HERE / "clients" / "blender_import.py"), "--",
             str(path), str(path) + ".json"] + ([str(picture)] if picture else [])
-    out = subprocess.run(args, capture_output=True, text=True, timeout=300)
+    out = subprocess.run(args, capture_output=True, text=True, timeout=300,
+                         env={**os.environ, "SNOWCOVER_BLENDER_WAY": way})
     assert out.returncode == 0 and Path(str(path) + ".json").is_file(), out.stdout[-3000:] + out.stderr[-3000:]
     return json.loads(Path(str(path) + ".json").read_text())
 
@@ -246,6 +248,16 @@ def test_blender_imports_the_glb_with_names_material_snow_and_up(exports, tmp_pa
     assert baked["ground"]["images"] and "Col.001" in baked["ground"]["colour_attributes"]
     layer = blender_import(files["layer"])["objects"]
     assert layer and all(o["name"].endswith("_snow") and o["material"] for o in layer)
+
+
+def test_blender_imports_the_glb_without_the_shim_with_smooth_shading(exports):
+    """docs/exports.md's second way: the importer's Shading set to Smooth never reaches the
+    line that calls np.bool (its "Normals" guess does), so no shim is needed."""
+    if not shutil.which("blender"):
+        pytest.skip(NO_BLENDER)
+    files, scene = exports
+    report = {o["name"]: o for o in blender_import(files["plain"], way="smooth")["objects"]}
+    assert set(report) == {m.name for m in scene.meshes} and report["ground"]["snow_max"] > 0.9
 
 
 @pytest.mark.gl

@@ -2,12 +2,17 @@
 snowcover export with Blender's stock importer and report what a user would find."""
 
 import json
+import os
 import sys
 
 import numpy  # noqa: F401
 
 # Debian's Blender 3.4 glTF importer still uses NumPy's removed np.bool: the one-line shim
-numpy.bool = bool
+# (docs/exports.md gives it to users). SNOWCOVER_BLENDER_WAY="smooth": no shim, and the
+# importer's Shading set to Smooth instead, which does not take that path; "as-is": neither.
+WAY = os.environ.get("SNOWCOVER_BLENDER_WAY", "shim")
+if WAY == "shim":
+    numpy.bool = bool
 
 import bpy  # noqa: E402
 
@@ -15,6 +20,8 @@ path, out = sys.argv[sys.argv.index("--") + 1:][:2]
 bpy.ops.wm.read_factory_settings(use_empty=True)
 if path.endswith(".ply"):
     bpy.ops.import_mesh.ply(filepath=path)
+elif WAY == "smooth":
+    bpy.ops.import_scene.gltf(filepath=path, import_shading="SMOOTH")
 else:
     bpy.ops.import_scene.gltf(filepath=path)
 objects = []
