@@ -17,12 +17,23 @@ setup: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/snowcover demo -o demo.png
 
-test: $(STAMP)
+# a real phone photo with its depth for the tests (an iPhone 13 Pro portrait, HEIC with a
+# depth image): pillow-heif's own test image, from its source release on PyPI, never committed
+PHONE_PHOTO := tests/data/fetched/pug.heic
+PILLOW_HEIF_SDIST := pillow_heif-1.9.0
+
+$(PHONE_PHOTO):
+	mkdir -p .cache/sdist $(dir $(PHONE_PHOTO))
+	$(BIN)/pip download --quiet --no-deps --no-binary :all: -d .cache/sdist pillow-heif==1.9.0
+	tar -xzf .cache/sdist/$(PILLOW_HEIF_SDIST).tar.gz -C .cache/sdist $(PILLOW_HEIF_SDIST)/tests/images/heif_other/pug.heic
+	cp .cache/sdist/$(PILLOW_HEIF_SDIST)/tests/images/heif_other/pug.heic $@
+
+test: $(STAMP) $(PHONE_PHOTO)
 	$(BIN)/python -m pytest -q
 
 # the tests that need no GL, run as on a machine without EGL: libglvnd is pointed at no
 # vendor library, so a test that draws and is not marked gl fails here
-test-without-gl: $(STAMP)
+test-without-gl: $(STAMP) $(PHONE_PHOTO)
 	__EGL_VENDOR_LIBRARY_FILENAMES=/dev/null/no-egl-vendor.json $(BIN)/python -m pytest -q -m "not gl"
 
 # the docs site into site/; --strict: a broken link, a page left out of the nav or an API

@@ -47,6 +47,7 @@ OPTIONAL = {
     "exr": Optional("OpenEXR", "openexr", "photo", "reading OpenEXR depth"),
     "tiff": Optional("tifffile", "tifffile", "photo", "reading TIFF depth"),
     "up": Optional("skimage", "scikit-image", "photo", "finding up in a photo (RANSAC)"),
+    "phone": Optional("pillow_heif", "pillow-heif", "photo", "reading a HEIF/HEIC photo and its depth"),
     "colmap": Optional("pycolmap", "pycolmap", "capture", "reading a camera capture"),
     "tsdf": Optional("open3d", "open3d-cpu", "capture", "TSDF fusion"),
     "viewer": Optional("moderngl_window", "moderngl-window", "view", "the viewer's window"),

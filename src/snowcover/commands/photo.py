@@ -39,11 +39,13 @@ def labels(text: str) -> tuple[int, ...]:
 
 
 def add_arguments(p) -> None:
-    p.add_argument("image", help="the photograph (PNG, JPEG, TIFF, ... 8-bit colour)")
-    p.add_argument("--depth", required=True, metavar="DEPTH",
+    p.add_argument("image", help="the photograph (PNG, JPEG, TIFF, HEIC, ... 8-bit colour); a phone's portrait photo "
+                                 "(HEIC with a depth image, a Dynamic Depth or GDepth JPEG) brings its own depth")
+    p.add_argument("--depth", metavar="DEPTH",
                    help="its depth map, z along the optical axis: .npy (metres), 16-bit PNG (millimetres), "
-                        "OpenEXR, TIFF or PFM; 0, NaN and inf mean no data. With --disparity: a disparity map")
-    k = p.add_mutually_exclusive_group(required=True)
+                        "OpenEXR, TIFF or PFM; 0, NaN and inf mean no data. With --disparity: a disparity map. "
+                        "Leave it out for a photo that carries its own (its intrinsics then come from the file)")
+    k = p.add_mutually_exclusive_group()
     k.add_argument("--intrinsics", metavar="K.json", help='pinhole intrinsics: {"fx", "fy", "cx", "cy"} or {"K": 3×3}, pixels')
     k.add_argument("--fov", type=float, metavar="DEG", help="vertical field of view instead, principal point at the centre")
     p.add_argument("--up", type=up_value, default="auto", metavar="X,Y,Z|auto",
@@ -88,6 +90,10 @@ def source(args):
             raise ParamError(f"--disparity needs {' and '.join(missing)}")
     elif args.focal is not None or args.baseline is not None:
         raise ParamError("--focal and --baseline go with --disparity")
+    if args.depth is None and args.disparity:
+        raise ParamError("--disparity needs --depth DISPARITY")
+    if args.depth is not None and args.intrinsics is None and args.fov is None:
+        raise ParamError("with --depth, give the intrinsics: --intrinsics K.json or --fov DEG")
     if args.exclude_labels and not args.exclude:
         raise ParamError("--exclude-labels needs --exclude LABELS.png")
     if args.stride != "auto" and args.stride < 1:
@@ -122,6 +128,8 @@ def run(args) -> None:
     shot = source(args).read(params.seed)
     timeline, at = common.read_timeline(args, shot.scene)
     job = common.Job(shot.scene, params, control, timeline, at, {}, shot.size, loaded_at)
+    for note in shot.notes:
+        print(note)
     if shot.up_found is not None:
         share, angle = shot.up_found
         if shot.up_rejected is None:

@@ -30,11 +30,27 @@ def read_with_pillow(path, read, what: str = "an image"):
     p = Path(path)
     if not p.is_file():
         raise InputError(p, "file not found" if not p.exists() else "is not a file")
+    _heif_opener(p)
     try:
         with Image.open(p) as im:
             return read(im)
     except (UnidentifiedImageError, OSError, ValueError) as e:
         raise InputError(p, f"not {what} Pillow can read ({e.__class__.__name__})") from None
+
+
+#: Bytes 4 to 8 of an ISO base media file (HEIF, HEIC, AVIF): its ftyp box.
+FTYP = b"ftyp"
+
+
+def _heif_opener(p: Path) -> None:
+    """Let Pillow open a HEIF/HEIC file (pillow-heif's opener, the photo extra's) where the
+    file is one; nothing for other files."""
+    with open(p, "rb") as f:
+        head = f.read(12)
+    if head[4:8] == FTYP:
+        from ..extras import require
+
+        require("phone", p).register_heif_opener()
 
 
 def load_control(path) -> np.ndarray:

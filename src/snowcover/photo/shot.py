@@ -82,7 +82,8 @@ class Shot:
     excluded or beyond max_depth), for composite.fill_seams; seconds: time taken per step
     ("backproject", "up", "unseen"); stride: the grid's stride, pixels; up_rejected: why
     the plane --up auto found was not taken for the ground (gravity.not_the_ground), a level
-    camera's up drawn instead, or None.
+    camera's up drawn instead, or None; notes: where the depth and intrinsics came from,
+    one line each, where the reader had something to say (a phone photo's own depth).
     """
 
     scene: Scene
@@ -96,6 +97,7 @@ class Shot:
     seconds: dict = field(default_factory=dict)
     stride: int = 1
     up_rejected: str | None = None
+    notes: list = field(default_factory=list)
 
     @property
     def size(self) -> tuple[int, int]:

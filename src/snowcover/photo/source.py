@@ -40,9 +40,10 @@ class Disparity:
 class PhotoSource:
     """One photograph with its depth, checked as values (``check()`` checks the files).
 
-    image: the photo (8-bit colour, any format Pillow reads); depth: its depth map
-    (``formats.depth.read_depth``), or with ``disparity`` a disparity map. Intrinsics,
-    exactly one of: ``intrinsics`` a K.json path, ``K`` (3, 3) pixels (OpenCV: pixel
+    image: the photo (8-bit colour, any format Pillow reads, HEIF/HEIC too); depth: its depth
+    map (``formats.depth.read_depth``), or with ``disparity`` a disparity map, or None: the
+    photo's own (a phone's portrait photo, photo/phone.py), its intrinsics the file's unless
+    given. Intrinsics, exactly one of (at most one with the photo's own depth): ``intrinsics`` a K.json path, ``K`` (3, 3) pixels (OpenCV: pixel
     (0, 0)'s centre at (0, 0)), ``fov`` the vertical field of view in degrees (principal
     point at the centre). up: "auto" (RANSAC on the ground) or (3,) in the camera's OpenCV
     axes (x right, y down, z forward; a level camera's is (0, -1, 0)). depth_scale: metres
@@ -58,7 +59,7 @@ class PhotoSource:
     """
 
     image: str
-    depth: str
+    depth: str | None
     intrinsics: str | None = None
     K: tuple | None = None
     fov: float | None = None
@@ -75,7 +76,7 @@ class PhotoSource:
     def __post_init__(self):
         given = [what for n, what in (("intrinsics", "intrinsics"), ("K", "fx/fy/cx/cy"), ("fov", "fov"))
                  if getattr(self, n) is not None]
-        if len(given) != 1:
+        if len(given) > 1 or (not given and self.depth is not None):
             raise ParamError("give the intrinsics one way: a K.json (intrinsics), fx/fy/cx/cy, or fov"
                              + (f", not {' and '.join(given)}" if given else ""))
         if isinstance(self.up, str):
@@ -130,12 +131,19 @@ class PhotoSource:
         """The files without reading them whole: the image's header, the depth there, the
         exclusion mask's header and the intrinsics fitting the image. Returns (w, h) pixels."""
         size = self.size()
-        if not Path(self.depth).is_file():
+        if self.depth is None:
+            from .phone import has_depth
+
+            if not has_depth(self.image):
+                raise InputError(self.image, "has no depth of its own (a HEIF depth image, Dynamic Depth or GDepth "
+                                             "XMP): give --depth")
+        elif not Path(self.depth).is_file():
             raise InputError(self.depth, "file not found" if not Path(self.depth).exists() else "is not a file")
         if self.exclude is not None and image_size(self.exclude) != size:
             w, h = image_size(self.exclude)
             raise InputError(self.exclude, f"the mask is {w}×{h} pixels but the photo is {size[0]}×{size[1]}")
-        self.camera_matrix(size)
+        if self.intrinsics is not None or self.K is not None or self.fov is not None:
+            self.camera_matrix(size)
         return size
 
     def read_depth(self, size) -> np.ndarray:
@@ -158,15 +166,35 @@ class PhotoSource:
         """Every file read -> ``shot.Shot`` (``seed``: RANSAC's, for up "auto")."""
         from .shot import make, read_image
 
-        image = read_image(self.image)
-        size = (image.shape[1], image.shape[0])
-        depth, steps = self.read_depth_steps(size)
-        K = self.camera_matrix(size)
+        notes = []
+        if self.depth is None:  # the photo's own depth (photo/phone.py)
+            from .phone import read_phone
+
+            phone = read_phone(self.image)
+            image, depth, steps, notes = phone.image, phone.depth, phone.step, list(phone.said)
+            size = (image.shape[1], image.shape[0])
+            if self.intrinsics is not None or self.K is not None or self.fov is not None:
+                K = self.camera_matrix(size)
+                notes = [n for n in notes if not n.startswith("intrinsics")]
+            elif phone.K is None:
+                raise InputError(self.image, "says no intrinsics (no ImagingModel, no EXIF focal length): "
+                                             "give --fov or --intrinsics")
+            else:
+                from ..formats.depth import check_intrinsics
+
+                K = check_intrinsics(phone.K, size, self.image)
+        else:
+            image = read_image(self.image)
+            size = (image.shape[1], image.shape[0])
+            depth, steps = self.read_depth_steps(size)
+            K = self.camera_matrix(size)
         exclude = read_exclusion(self.exclude, self.exclude_labels, size) if self.exclude else None
         up = self.up if isinstance(self.up, str) else tuple(float(v) for v in self.up)
-        return make(image, depth, K, up, exclude=exclude, stride=self.stride, max_depth=self.max_depth,
-                    seed=seed, depth_source=Path(self.depth), unseen=self.unseen, model=self.depth_model,
-                    steps=steps)
+        shot = make(image, depth, K, up, exclude=exclude, stride=self.stride, max_depth=self.max_depth,
+                    seed=seed, depth_source=Path(self.depth or self.image), unseen=self.unseen,
+                    model=self.depth_model, steps=steps)
+        shot.notes = notes
+        return shot
 
 
 def _is_number(v) -> bool:
