@@ -23,6 +23,10 @@ def add_arguments(p) -> None:
                    help="up in the capture's world (default, in this order: the file's own \"up\"; the "
                         "direction the cameras' right axes are level about, where they face several ways; "
                         "transforms.json's convention, +z; the cameras' mean up axis)")
+    p.add_argument("--unseen", choices=("solid", "rays", "none"), default="solid",
+                   help="without --mesh: what shelters beyond what the views saw (solid, the default: the matter "
+                        "behind each view's surface, carved by every view's free space; rays; none: the fused "
+                        "surface alone)")
     p.add_argument("--aov", action="store_true", help="also write snow/, thickness/ and normal/ .npy per view")
     p.add_argument("--voxel", type=float, metavar="SIZE", help="TSDF voxel edge, world units (default: from the depths)")
     p.add_argument("--workers", type=int, default=1, metavar="N",
@@ -44,7 +48,7 @@ def run(args) -> None:
     outputs.check_folder(args.output)
     params = common.read_params(args)
     job = CaptureJob(str(args.capture), args.images, args.mesh, args.up, params, str(args.output), args.aov,
-                     voxel=args.voxel)
+                     voxel=args.voxel, unseen=args.unseen)
     t0 = time.perf_counter()
     capture, scene = read_scene(job)  # every bad input is found here, before anything is written
     here = ViewWorker(job, (capture, scene))  # levels and checks the poses against the mesh

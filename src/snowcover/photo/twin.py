@@ -142,7 +142,9 @@ def level(capture, scene, up=None) -> Twin:
                     colors=BLACK, uvs=m.uvs, texture=m.texture, alpha_cutoff=m.alpha_cutoff,  # (cut-outs kept)
                     double_sided=m.double_sided, unlit=True, name=m.name)
         meshes.append(dark)
-    twin = Twin(scene.with_meshes(meshes), r, u / np.linalg.norm(u), tuple(capture.views), said)
+    shelter = tuple(Mesh(np.asarray(m.positions, np.float64) @ r.T, m.faces, name=m.name) for m in scene.shelter)
+    level_scene = Scene(meshes, source=scene.source, unit=scene.unit, shelter=shelter)
+    twin = Twin(level_scene, r, u / np.linalg.norm(u), tuple(capture.views), said)
     check_in_front(twin, capture.root)
     return twin
 

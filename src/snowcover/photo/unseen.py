@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import InputError
 from ..scene import Mesh
 
 UNSEEN_WAYS = ("solid", "rays", "none")
@@ -53,6 +54,9 @@ def seen_extent(positions, faces, grid) -> np.ndarray:
     its grid row and along its grid column. A thin bar is as deep as it is thin, a wall
     above a row of arches as deep as it is tall. positions: (n, 3); faces: (m, 3); grid:
     (n, 2) int64 each vertex's (row, column) on the mesh's grid."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
     p = np.asarray(positions, dtype=np.float64)
     g = np.asarray(grid, dtype=np.int64)
     f = np.asarray(faces, dtype=np.int64)
@@ -64,9 +68,6 @@ def seen_extent(positions, faces, grid) -> np.ndarray:
         run = e[(d[:, other] == 0) & (np.abs(d[:, along]) == 1)]
         length = np.linalg.norm(p[run[:, 0]] - p[run[:, 1]], axis=1)
         # union the vertices joined by these edges (each run is a path on one grid line)
-        from scipy.sparse import coo_matrix
-        from scipy.sparse.csgraph import connected_components
-
         n = len(p)
         graph = coo_matrix((np.ones(len(run)), (run[:, 0], run[:, 1])), shape=(n, n))
         _, label = connected_components(graph, directed=False)
@@ -75,32 +76,46 @@ def seen_extent(positions, faces, grid) -> np.ndarray:
     return np.minimum(out[0], out[1])
 
 
-def free_along(points, direction, reach, depth, K) -> np.ndarray:
-    """(n,) float64 how far (the points' unit) each point may go along ``direction`` before
-    it enters the photo's free space: the last of CARVE_SAMPLES samples up to ``reach``
-    before the first that projects onto a pixel without depth, or in front of the depth
-    that pixel sees. Samples outside the image are not known to be free.
-
-    points, direction: (n, 3) camera axes (direction unit); reach: (n,) >= 0; depth: (h, w)
-    metres, NaN without data (the photo's own grid); K: (3, 3) pixels."""
-    z = np.asarray(depth, dtype=np.float64)
-    h, w = z.shape
+def _seen_by(x, depth, K):
+    """(inside (n,) bool, seen (n,) float64): which points x (n, 3), in a view's camera axes,
+    fall inside its image, and the depth its pixel there sees (NaN: none)."""
+    h, w = depth.shape
     fx, s, cx = K[0]
     fy, cy = K[1, 1], K[1, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = np.rint(fy * x[:, 1] / x[:, 2] + cy)
+        c = np.rint(fx * x[:, 0] / x[:, 2] + s * x[:, 1] / x[:, 2] + cx)
+    inside = (x[:, 2] > 0) & (r >= 0) & (r < h) & (c >= 0) & (c < w)
+    seen = np.full(len(x), np.nan)
+    seen[inside] = depth[r[inside].astype(np.int64), c[inside].astype(np.int64)]
+    return inside, seen
+
+
+def free_along(points, direction, reach, depth, K, others=()) -> np.ndarray:
+    """(n,) float64 how far (the points' unit) each point may go along ``direction`` before
+    it enters the free space a view saw: the last of CARVE_SAMPLES samples up to ``reach``
+    before the first that projects onto a pixel of its own view without depth, or in front
+    of the depth a pixel of any view sees. Samples outside an image are not known to be
+    free there; other views' pixels without depth are not known to be free (holes).
+
+    points, direction: (n, 3) the own view's camera axes (direction unit); reach: (n,) >= 0;
+    depth: (h, w) metres, NaN without data (the own view's grid); K: (3, 3) pixels.
+    others: (depth, K, M) of more views, M (4, 4) taking the own camera's axes to theirs."""
+    views = [(np.asarray(depth, dtype=np.float64), np.asarray(K, dtype=np.float64), None, True)]
+    views += [(np.asarray(d, dtype=np.float64), np.asarray(k, dtype=np.float64), np.asarray(m, dtype=np.float64),
+               False) for d, k, m in others]
     go = np.zeros(len(points))
     alive = np.ones(len(points), bool)
     for i in range(1, CARVE_SAMPLES + 1):
         t = reach * (i / CARVE_SAMPLES)
         x = points + direction * t[:, None]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            v = fy * x[:, 1] / x[:, 2] + cy
-            u = fx * x[:, 0] / x[:, 2] + s * x[:, 1] / x[:, 2] + cx
-        r, c = np.rint(v), np.rint(u)
-        inside = (x[:, 2] > 0) & (r >= 0) & (r < h) & (c >= 0) & (c < w)
-        seen = np.full(len(points), np.nan)
-        seen[inside] = z[r[inside].astype(np.int64), c[inside].astype(np.int64)]
-        with np.errstate(invalid="ignore"):
-            free = inside & (~np.isfinite(seen) | (x[:, 2] < seen * (1.0 - CARVE_MARGIN)))
+        free = np.zeros(len(points), bool)
+        for z, k, m, own in views:
+            xv = x if m is None else x @ m[:3, :3].T + m[:3, 3]
+            inside, seen = _seen_by(xv, z, k)
+            with np.errstate(invalid="ignore"):
+                ahead = xv[:, 2] < seen * (1.0 - CARVE_MARGIN)
+            free |= inside & (ahead | (own & ~np.isfinite(seen)))
         alive &= ~free
         go[alive] = t[alive]
         if not alive.any():
@@ -108,17 +123,19 @@ def free_along(points, direction, reach, depth, K) -> np.ndarray:
     return go
 
 
-def shelter(mesh: Mesh, depth, K, grid, way: str = "solid", share: float = SHELTER_DEPTH_SHARE) -> Mesh | None:
+def shelter(mesh: Mesh, depth, K, grid, way: str = "solid", share: float = SHELTER_DEPTH_SHARE,
+            others=()) -> Mesh | None:
     """The matter behind ``mesh``'s surface that its photo does not show to be empty.
 
     mesh: the depth mesh in camera axes (x right, y down, z forward; normals facing the
     camera), as ``rgbd.depth_mesh_pixels`` makes it; depth: (h, w) metres, NaN without data,
     on the grid of ``K`` (3, 3) pixels; grid: (n, 2) int64 each vertex's (row, column) on
     the mesh's grid; way: one of UNSEEN_WAYS; share: how far behind at most, as a share of
-    each point's distance. Each point reaches back as far as its surface is seen to be large
-    (``seen_extent``), at most ``share`` of its distance, then carved. Returns a Mesh in the same axes (the continuation's far
-    face and the walls along the mesh's open edges), or None for "none" or where nothing
-    is left after the carving.
+    each point's distance; others: more views that carve it (``free_along``). Each point
+    reaches back as far as its surface is seen to be large (``seen_extent``), at most
+    ``share`` of its distance, then carved. Returns a Mesh in the same axes (the
+    continuation's far face and the walls along the mesh's open edges), or None for "none"
+    or where nothing is left after the carving.
     """
     if way == "none":
         return None
@@ -128,7 +145,7 @@ def shelter(mesh: Mesh, depth, K, grid, way: str = "solid", share: float = SHELT
         direction = p / np.maximum(dist, 1e-12)[:, None]
     else:
         direction = -mesh.normals_for_snow.astype(np.float64)
-    reach = free_along(p, direction, np.minimum(share * dist, seen_extent(p, mesh.faces, grid)), depth, K)
+    reach = free_along(p, direction, np.minimum(share * dist, seen_extent(p, mesh.faces, grid)), depth, K, others)
     if not np.any(reach > 0):
         return None
     back = p + direction * reach[:, None]
@@ -141,3 +158,43 @@ def shelter(mesh: Mesh, depth, K, grid, way: str = "solid", share: float = SHELT
     all_faces = np.concatenate([far, walls])
     deep = np.concatenate([reach, reach])[all_faces].max(axis=1) > 0  # a face of no depth shelters nothing
     return Mesh(np.concatenate([p, back]), all_faces[deep], name=f"{mesh.name} (unseen)")
+
+
+#: Most grid vertices each view's depth mesh has when a capture's shelter is made (count).
+CAPTURE_VIEW_VERTICES = 40_000
+
+
+def views_shelter(views, way: str = "solid") -> Mesh | None:
+    """The matter behind what a capture's views see, carved by every view's free space: a
+    capture fused from its depth maps has only what some view saw.
+
+    views: (depth (h, w) metres NaN without data, K (3, 3) pixels, camera_to_world (4, 4)
+    OpenCV axes) of each view with a depth map. Returns one Mesh in the capture's world,
+    or None for "none" or where nothing is left."""
+    from .rgbd import depth_mesh_pixels
+
+    if way == "none":
+        return None
+    positions, faces, count = [], [], 0
+    world_to = [np.linalg.inv(np.asarray(m, dtype=np.float64)) for _, _, m in views]
+    for i, (depth, K, c2w) in enumerate(views):
+        h, w = depth.shape
+        stride = max(1, int(np.ceil(np.sqrt(h * w / CAPTURE_VIEW_VERTICES))))
+        if not np.isfinite(depth).any():
+            continue
+        try:
+            mesh, pixel = depth_mesh_pixels(depth, K, stride=stride)
+        except InputError:  # (no cell of this view has depth at its four corners)
+            continue
+        grid = np.stack(np.divmod(pixel, w), axis=1) // stride
+        c2w = np.asarray(c2w, dtype=np.float64)
+        others = [(d, k, world_to[j] @ c2w) for j, (d, k, _) in enumerate(views) if j != i]
+        part = shelter(mesh, depth, K, grid, way, others=others)
+        if part is None:
+            continue
+        positions.append(part.positions.astype(np.float64) @ c2w[:3, :3].T + c2w[:3, 3])
+        faces.append(part.faces.astype(np.int64) + count)
+        count += len(part.positions)
+    if not faces:
+        return None
+    return Mesh(np.concatenate(positions), np.concatenate(faces), name="unseen")

@@ -47,7 +47,8 @@ class CaptureJob:
     from the views' depth maps (TSDF); up: (3,) world up or None (``twin.choose_up``);
     params: SnowParams; out: the output folder; aov: write the float layers too;
     mask_threshold: coverage in [0, 1] that mask/ marks; voxel: the TSDF voxel, world
-    units, or None."""
+    units, or None; unseen: without a mesh, what shelters beyond what the views saw
+    (photo/unseen.py: "solid", "rays" or "none")."""
 
     root: str
     images: str | None
@@ -58,6 +59,7 @@ class CaptureJob:
     aov: bool = False
     mask_threshold: float = 0.5
     voxel: float | None = None
+    unseen: str = "solid"
 
 
 def read_scene(job: CaptureJob):
@@ -77,8 +79,26 @@ def read_scene(job: CaptureJob):
     else:
         if not any(v.depth_path is not None for v in capture.views):
             raise InputError(job.root, "no --mesh given, and the capture has no depth maps to fuse one from")
-        scene = Scene([fuse_tsdf(capture, voxel_size=job.voxel)], source=f"{job.root} (TSDF)", unit=CAPTURE_UNIT)
+        fused = fuse_tsdf(capture, voxel_size=job.voxel)
+        behind = _views_shelter(capture, job.unseen)
+        scene = Scene([fused], source=f"{job.root} (TSDF)", unit=CAPTURE_UNIT,
+                      shelter=() if behind is None else (behind,))
     return capture, scene
+
+
+def _views_shelter(capture, way: str):
+    """The matter behind what the capture's views saw (unseen.views_shelter), in its world."""
+    from .fuse import pinhole_rgbd
+    from .unseen import views_shelter
+
+    if way == "none":
+        return None
+    views = []
+    for v in capture.views:
+        if v.depth_path is not None:
+            _, depth, K = pinhole_rgbd(v, capture.depth_scale)
+            views.append((depth, K, np.asarray(v.camera_to_world, dtype=np.float64)))
+    return views_shelter(views, way)
 
 
 def check_mesh(worker: "ViewWorker", capture) -> float | None:
