@@ -160,3 +160,35 @@ def test_the_command_snows_an_iphone_portrait_and_writes_its_snow_per_pixel(tmp_
     snowy = np.asarray(Image.open(out))
     assert snow.shape == (3024, 4032) and snowy.shape == (3024, 4032, 3)
     assert 0.05 < np.mean(snow >= 0.5) < 0.95
+
+
+def test_a_gdepth_map_in_the_extended_xmp_is_put_together_from_its_chunks(tmp_path, rgbd):
+    """Phones put GDepth:Data in the extended XMP (XMP part 3: APP1 chunks of at most 64 kB
+    after a GUID, the full length and the chunk's offset), as here in three chunks."""
+    import hashlib
+
+    depth, _, photo = rgbd
+    with np.errstate(divide="ignore"):
+        v = (FAR_M - FAR_M * NEAR_M / depth) / (FAR_M - NEAR_M)
+    data = base64.b64encode(png_bytes(np.rint(np.clip(np.nan_to_num(v, nan=0.0), 0, 1) * 255).astype(np.uint8)))
+    extended = xmp_packet('<rdf:Description rdf:about="" xmlns:GDepth="http://ns.google.com/photos/1.0/depth/" '
+                          f'GDepth:Data="{data.decode()}"/>')
+    guid = hashlib.md5(extended).hexdigest().upper().encode()
+    main = xmp_packet('<rdf:Description rdf:about="" xmlns:GDepth="http://ns.google.com/photos/1.0/depth/" '
+                      'xmlns:xmpNote="http://ns.adobe.com/xmp/note/" '
+                      f'xmpNote:HasExtendedXMP="{guid.decode()}" GDepth:Format="RangeInverse" '
+                      f'GDepth:Near="{NEAR_M}" GDepth:Far="{FAR_M}" GDepth:Mime="image/png"/>')
+    exif = Image.Exif()
+    exif.get_ifd(0x8769)[0xA405] = 30
+    jpeg = jpeg_bytes(photo, main, exif.tobytes())
+    size = -(-len(extended) // 3)
+    segments = b""
+    for offset in range(0, len(extended), size):
+        body = (b"http://ns.adobe.com/xmp/extension/\x00" + guid + len(extended).to_bytes(4, "big")
+                + offset.to_bytes(4, "big") + extended[offset:offset + size])
+        segments += b"\xff\xe1" + (len(body) + 2).to_bytes(2, "big") + body
+    path = tmp_path / "ext.jpg"
+    path.write_bytes(jpeg[:2] + segments + jpeg[2:])       # right after the start of image
+    got = read_phone(path)
+    seen = np.isfinite(depth) & (depth < FAR_M)
+    assert np.max(np.abs(1.0 / got.depth[seen] - 1.0 / depth[seen])) < (1 / NEAR_M - 1 / FAR_M) / 255

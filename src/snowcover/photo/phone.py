@@ -211,6 +211,17 @@ def _xmp_packets(im) -> list[bytes]:
     return standard + extended
 
 
+def _xml(packet: bytes):
+    """An XMP packet's x:xmpmeta (or rdf:RDF) element, parsed; the xpacket wrapper and any
+    padding around it left out."""
+    text = packet.decode("utf-8", "replace")
+    for opening, closing in (("<x:xmpmeta", "</x:xmpmeta>"), ("<rdf:RDF", "</rdf:RDF>")):
+        start, end = text.find(opening), text.rfind(closing)
+        if start >= 0 and end > start:
+            return ET.fromstring(text[start:end + len(closing)])
+    return ET.fromstring(text.strip("\x00 \r\n\t"))
+
+
 def _prop(root, ns: str, name: str):
     """The first value of property ns:name anywhere in the XMP trees: an attribute or an
     element's text."""
@@ -239,14 +250,10 @@ def _read_jpeg(p: Path) -> PhoneDepth:
     data = p.read_bytes()
     with Image.open(io.BytesIO(data)) as im:
         image = np.asarray(im.convert("RGB"))
-        trees = []
-        for packet in _xmp_packets(im):
-            try:
-                trees.append(ET.fromstring(packet.strip(b"\x00").decode("utf-8", "replace")
-                                           [packet.find(b"<x:xmpmeta") if b"<x:xmpmeta" in packet else 0:]
-                                           .split("<?xpacket end")[0]))
-            except ET.ParseError as e:
-                raise InputError(p, f"its XMP is not XML: {e}") from e
+        try:
+            trees = [_xml(packet) for packet in _xmp_packets(im)]
+        except ET.ParseError as e:
+            raise InputError(p, f"its XMP is not XML: {e}") from e
         exif = im.getexif()
     size = image.shape[1::-1]
     if _prop(trees, "dd_depthmap", "Format") is not None:
