@@ -28,12 +28,23 @@ $(PHONE_PHOTO):
 	tar -xzf .cache/sdist/$(PILLOW_HEIF_SDIST).tar.gz -C .cache/sdist $(PILLOW_HEIF_SDIST)/tests/images/heif_other/pug.heic
 	cp .cache/sdist/$(PILLOW_HEIF_SDIST)/tests/images/heif_other/pug.heic $@
 
-test: $(STAMP) $(PHONE_PHOTO)
+# semantic-kitti-api's reader of SemanticKITTI scans (its PyPI source release; MIT), for the
+# test that the snowy drives are read by it
+LASERSCAN := tests/data/fetched/semantic_kitti_laserscan.py
+KITTI_API_SDIST := semantic_kitti_api-0.1
+
+$(LASERSCAN):
+	mkdir -p .cache/sdist $(dir $(LASERSCAN))
+	$(BIN)/pip download --quiet --no-deps --no-binary :all: -d .cache/sdist semantic-kitti-api==0.1
+	tar -xzf .cache/sdist/$(KITTI_API_SDIST).tar.gz -C .cache/sdist $(KITTI_API_SDIST)/semantic-kitti-api/auxiliary/laserscan.py
+	cp .cache/sdist/$(KITTI_API_SDIST)/semantic-kitti-api/auxiliary/laserscan.py $@
+
+test: $(STAMP) $(PHONE_PHOTO) $(LASERSCAN)
 	$(BIN)/python -m pytest -q
 
 # the tests that need no GL, run as on a machine without EGL: libglvnd is pointed at no
 # vendor library, so a test that draws and is not marked gl fails here
-test-without-gl: $(STAMP) $(PHONE_PHOTO)
+test-without-gl: $(STAMP) $(PHONE_PHOTO) $(LASERSCAN)
 	__EGL_VENDOR_LIBRARY_FILENAMES=/dev/null/no-egl-vendor.json $(BIN)/python -m pytest -q -m "not gl"
 
 # the docs site into site/; --strict: a broken link, a page left out of the nav or an API

@@ -7,8 +7,9 @@ imports what is heavy (trimesh, moderngl, the viewer's toolkit) only inside ``ru
 importing them all for ``--help`` needs none of it.
 """
 
-from . import animate, bench, capture, dataset, demo, export, lidar, photo, render, validate, view
+from . import animate, bench, capture, dataset, demo, drive, export, lidar, photo, render, validate, view
 
 #: The dispatch table: each command's name -> its module, in the order ``--help`` lists them.
-COMMANDS = {"render": render, "photo": photo, "capture": capture, "export": export, "lidar": lidar, "view": view,
+COMMANDS = {"render": render, "photo": photo, "capture": capture, "export": export, "lidar": lidar, "drive": drive,
+            "view": view,
             "bench": bench, "dataset": dataset, "validate": validate, "animate": animate, "demo": demo}

@@ -1,0 +1,102 @@
+"""A recorded drive as data: frames of one LiDAR and one camera, calibrated, with poses.
+
+Every layout a drive is recorded in (KITTI odometry / SemanticKITTI today: kitti.py) is
+read into a :class:`Drive`, so what follows (the fusion, the snow, the output) never asks
+which layout it came from. Layouts register in ``LAYOUTS`` (the formats' Registry type),
+one module each; ``read_drive`` tries them in order, asking each whether a folder is its
+own. No GL here.
+
+Frames and axes: the log's world is its own (KITTI: the first camera's frame, x right, y
+down, z forward); ``sensor_to_world`` (4, 4) float64 puts the LiDAR's points (KITTI's
+Velodyne frame: x forward, y left, z up) into it; ``camera_to_world`` (4, 4) float64 puts
+the camera's (OpenCV axes: x right, y down, z forward) there; K (3, 3) float64 px is the
+camera's, top-left pixel centre at (0, 0). ``up`` (3,) is the world's up: the LiDAR's z.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from ..formats.registry import Registry
+
+#: The layouts drives are read from, in the order they are tried. Each Format's ``read``
+#: is ``read(folder: Path) -> Drive`` and its ``sniff`` ``sniff(folder: Path) -> bool``
+#: (whether the folder is in that layout: its marker files are there).
+LAYOUTS = Registry("drive")
+
+
+@dataclass(frozen=True, eq=False)
+class DriveFrame:
+    """One instant of a drive. index: its number in the log (KITTI's NNNNNN); time: seconds;
+    sweep: the LiDAR file; labels: its per-point labels file or None; image: the camera's
+    file; sensor_to_world, camera_to_world: (4, 4) float64 (see the module)."""
+
+    index: int
+    time: float
+    sweep: Path
+    labels: Path | None
+    image: Path
+    sensor_to_world: np.ndarray
+    camera_to_world: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class Drive:
+    """A recorded drive. root: its folder; layout: the LAYOUTS kind it was read as;
+    frames: in time order; K: (3, 3) float64 the camera's intrinsics, px; size: (w, h)
+    of its images; up: (3,) float64 unit world up (the LiDAR's z, averaged over the
+    frames); files: what the layout keeps beside the frames (name -> Path), copied as
+    they are into the snowy drive; points: (n_frames,) int64 returns in each sweep."""
+
+    root: Path
+    layout: str
+    frames: tuple[DriveFrame, ...]
+    K: np.ndarray
+    size: tuple[int, int]
+    up: np.ndarray
+    files: dict
+    points: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.frames)
+
+    def __repr__(self) -> str:
+        labelled = sum(f.labels is not None for f in self.frames)
+        return (f"<Drive {self.root.name} ({self.layout}): {len(self.frames)} frames, "
+                f"{int(self.points.sum()):,} returns, {self.size[0]}×{self.size[1]} images, "
+                f"{labelled} labelled>")
+
+    @property
+    def labelled(self) -> bool:
+        """Whether every frame has its labels."""
+        return all(f.labels is not None for f in self.frames)
+
+
+def mean_up(poses) -> np.ndarray:
+    """(3,) unit mean of the sensors' z axes in the world (``poses``: (4, 4) sensor-to-world)."""
+    z = np.mean([np.asarray(p, np.float64)[:3, 2] for p in poses], axis=0)
+    return z / np.linalg.norm(z)
+
+
+def read_drive(path, layout: str | None = None) -> Drive:
+    """The drive in folder ``path``, in ``layout`` (a LAYOUTS kind) or the first layout
+    that takes the folder. InputError for a missing folder or one no layout takes."""
+    from . import kitti  # noqa: F401  (registers the KITTI layout)
+
+    folder = Path(path)
+    if not folder.is_dir():
+        raise InputError(folder, "no such folder (a drive is a folder: KITTI's velodyne/, image_2/, calib.txt, "
+                                 "poses.txt, times.txt)" if not folder.exists() else "not a folder: a drive is one")
+    if layout is not None:
+        if layout not in LAYOUTS:
+            raise InputError(folder, f"no drive layout {layout!r} (known: {', '.join(f.kind for f in LAYOUTS)})")
+        return LAYOUTS[layout].read(folder)
+    for fmt in LAYOUTS:
+        if fmt.sniff(folder):
+            return fmt.read(folder)
+    expected = "; ".join(f"{f.name}: {f.expected}" for f in LAYOUTS)
+    raise InputError(folder, f"not a drive in any layout snowcover reads ({expected})")

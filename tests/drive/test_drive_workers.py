@@ -1,0 +1,110 @@
+"""Long drives: the frames in worker processes or on Ray come out byte for byte as in one
+process, and a run killed part-way is finished by running it again."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from helpers import run
+
+pytest.importorskip("open3d", reason="the sweeps are fused by open3d's TSDF (the 'drive' extra)")
+pytestmark = pytest.mark.gl
+
+FRAMES = 6
+OUTPUTS = ("velodyne", "labels", "image_2", "mask_2", "snow_2", "thickness_2")
+
+
+@pytest.fixture(scope="module")
+def short_log(tmp_path_factory):
+    from snowcover.drive.record import street_drive
+
+    return street_drive(tmp_path_factory.mktemp("short") / "log", FRAMES, "vlp16", (160, 48), length_m=40.0)
+
+
+def files(out) -> dict:
+    return {f"{sub}/{p.name}": p.read_bytes() for sub in OUTPUTS for p in sorted((out / sub).iterdir())}
+
+
+@pytest.fixture(scope="module")
+def one_process(short_log, tmp_path_factory):
+    import contextlib
+    import io
+
+    from snowcover import cli
+
+    out = tmp_path_factory.mktemp("one") / "out"
+    with contextlib.redirect_stdout(io.StringIO()):
+        assert cli.main(["drive", str(short_log), "-o", str(out), "--aov"]) in (0, None)
+    return out
+
+
+def fused_already(one_process, out):
+    """``out`` holding the one-process run's fused surface and key: the frames alone are made."""
+    import shutil
+
+    (out / ".snowcover" / "frames").mkdir(parents=True)
+    for name in ("job.json", "surface.npz"):
+        shutil.copy(one_process / ".snowcover" / name, out / ".snowcover" / name)
+    return out
+
+
+def test_two_workers_write_what_one_process_writes(short_log, one_process, tmp_path, capsys):
+    out = fused_already(one_process, tmp_path / "two")
+    rc, _, err = run(capsys, "drive", short_log, "-o", out, "--aov", "--workers", "2")
+    assert rc in (0, None), err
+    assert files(tmp_path / "two") == files(one_process)
+
+
+def test_ray_writes_what_one_process_writes(short_log, one_process, tmp_path, capsys):
+    pytest.importorskip("ray")
+    out = fused_already(one_process, tmp_path / "ray")
+    rc, _, err = run(capsys, "drive", short_log, "-o", out, "--aov", "--ray", "--workers", "2")
+    assert rc in (0, None), err
+    assert files(tmp_path / "ray") == files(one_process)
+
+
+def test_a_killed_run_resumes_and_another_job_is_refused(short_log, one_process, tmp_path, capsys):
+    import shutil
+
+    out = tmp_path / "resumed"
+    shutil.copytree(one_process, out)
+    # killed after frame 2: frames 3-5 not written (their records last of all), a temporary file left
+    for i in range(3, FRAMES):
+        (out / ".snowcover" / "frames" / f"{i:06d}.json").unlink()
+        for sub in OUTPUTS:
+            (out / sub / f"{i:06d}{'.npy' if sub in ('snow_2', 'thickness_2') else '.png' if '_2' in sub else '.bin' if sub == 'velodyne' else '.label'}").unlink()
+    (out / "velodyne" / ".000003.x1y2.bin").write_bytes(b"half")
+    rc, stdout, err = run(capsys, "drive", short_log, "-o", out, "--aov")
+    assert rc in (0, None), err
+    assert "3 made, 3 kept" in stdout and "read back (resumed)" in stdout
+    assert files(out) == files(one_process) and not (out / "velodyne" / ".000003.x1y2.bin").exists()
+    assert len(json.loads((out / "snow.json").read_text())["frames"]) == FRAMES
+    rc, _, err = run(capsys, "drive", short_log, "-o", out, "--aov", "--snow-depth", "0.5")
+    assert rc == 2 and "another drive or other options" in err
+
+
+def test_the_fused_surface_is_the_same_whatever_order_open3d_extracts_it_in():
+    import numpy as np
+
+    from snowcover.drive.fuse import canonical
+
+    rng = np.random.default_rng(1)
+    p = rng.uniform(-1, 1, (200, 3)).astype(np.float32)
+    f = rng.integers(0, 200, (300, 3))
+    f = f[(f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])]
+    ref = canonical(p, f)
+    for _ in range(3):  # the same triangles, the vertices listed twice over and shuffled, faces turned and shuffled
+        order = rng.permutation(400)
+        q = np.concatenate([p, p])[order]
+        where = np.argsort(order)
+        g = where[f + rng.integers(0, 2, f.shape) * 200]
+        g = np.roll(g, rng.integers(0, 3), axis=1)[rng.permutation(len(g))]
+        got = canonical(q, g)
+        assert np.array_equal(got[0], ref[0]) and np.array_equal(got[1], ref[1])
+    # the triangles themselves, wound as they were
+    tri = lambda m: {tuple(np.roll(t, -int(np.argmin(t)))) for t in map(tuple, m[1])}  # noqa: E731
+    assert len(tri(ref)) == len(ref[1])
+    assert np.allclose(np.cross(*(ref[0][ref[1][:, 1:]] - ref[0][ref[1][:, :1]]).transpose(1, 0, 2)).sum(0),
+                       np.cross(*(p[f[:, 1:]] - p[f[:, :1]]).transpose(1, 0, 2)).sum(0), atol=1e-4)
