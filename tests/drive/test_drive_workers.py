@@ -108,3 +108,31 @@ def test_the_fused_surface_is_the_same_whatever_order_open3d_extracts_it_in():
     assert len(tri(ref)) == len(ref[1])
     assert np.allclose(np.cross(*(ref[0][ref[1][:, 1:]] - ref[0][ref[1][:, :1]]).transpose(1, 0, 2)).sum(0),
                        np.cross(*(p[f[:, 1:]] - p[f[:, :1]]).transpose(1, 0, 2)).sum(0), atol=1e-4)
+
+
+def test_a_timeline_snows_the_drive_as_deep_as_it_has_fallen(short_log, tmp_path, capsys):
+    import numpy as np
+
+    from snowcover.drive import kitti
+
+    timeline = tmp_path / "t.toml"
+    timeline.write_text("duration_h = 4.0\nrate_m_per_h = 0.05\ncover_h = 0.5\nstep_h = 0.1\n")
+    depths = {}
+    for at in (4.0,):
+        out = tmp_path / f"at{at:g}"
+        rc, stdout, err = run(capsys, "drive", short_log, "-o", out, "--timeline", timeline, "--at", at)
+        assert rc in (0, None), err
+        rises = []
+        for i in range(FRAMES):
+            a = kitti.read_sweep(short_log / "velodyne" / f"{i:06d}.bin")
+            b = kitti.read_sweep(out / "velodyne" / f"{i:06d}.bin")
+            moved = np.any(a != b, axis=1)
+            rises.append(b[moved, 2] - a[moved, 2])            # the Velodyne's z is up
+        depths[at] = float(np.median(np.concatenate(rises)))
+        assert json.loads((out / "snow.json").read_text())["snow_depth"].startswith("the timeline's snowfall")
+    # open ground gathers the rate × the hours it snowed: 20 cm after 4 h (not the default 25 cm)
+    assert abs(depths[4.0] - 0.20) < 0.02, depths
+    bad = tmp_path / "moves.toml"
+    bad.write_text(timeline.read_text() + '[[move]]\nmesh = "car"\nkeys = [{t_h = 0.0, translate = [0, 0, 0]}]\n')
+    rc, _, err = run(capsys, "drive", short_log, "-o", tmp_path / "bad", "--timeline", bad)
+    assert rc == 2 and "no mesh named 'car'" in err and not (tmp_path / "bad").exists()

@@ -107,6 +107,7 @@ def run(args) -> None:
         from ..snowfall.timeline import Timeline
 
         timeline = Timeline.read(args.timeline)
+        timeline.check(_fused_placeholder(args.log))  # a drive's scene is one mesh, "fused"
         if args.at is not None and not 0.0 <= args.at <= timeline.duration_h:
             raise ParamError(f"--at {args.at:g} is outside the timeline's [0, {timeline.duration_h:g}] hours")
     elif args.at is not None:
@@ -163,6 +164,14 @@ def run(args) -> None:
           f"{plural(int(drive.points.sum()), 'return')} of which {snow:,} on snow; the fused surface "
           f"{report['triangles']:,} triangles ({fused}), the frames {t2 - t1:.2f} s; {common.in_all():.2f} s in all")
     print(f"sensor: {sensor.name}, from {said}; snow depth {doc['snow_depth']}")
+
+
+def _fused_placeholder(log):
+    """A scene of one triangle named as the fused surface will be, to check a timeline against."""
+    from ..scene import Mesh, Scene
+
+    return Scene([Mesh([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]], [[0, 1, 2]], name="fused")],
+                 source=f"{log} (its fused surface)")
 
 
 def _sensors():

@@ -51,11 +51,16 @@ DEFAULT_MAX_TRIANGLES = 300_000
 #: test takes of three of them 2.5 times that; 5 % is three such sigmas at 4 m, where a
 #: car's edge against the wall behind it steps by a third. Steps under 2 % always join.
 RANGE_SLOPE_RESIDUAL, RANGE_SMALL_STEP = 0.05, 0.02
+#: Where the surface has more than max_triangles, its vertices are merged in cells of the
+#: voxel's edge times this, again and again, until it has not (Open3D's vertex clustering:
+#: each cell's vertices averaged, which keeps a plane a plane; quadric decimation keeps more
+#: of a curve but took 25 s for a street's 1.4 M triangles where this takes 1).
+CLUSTER_GROWTH = 1.5
 #: Virtual cameras around the sensor (count); each sees 360 / VIEWS degrees.
 VIEWS = 8
 #: Their pixels: this many a firing's azimuth step across, this many a ring's smallest gap
 #: down (counts): finer than the grid, so no triangle of it falls between pixels.
-PIXELS_PER_COLUMN, PIXELS_PER_RING = 1.0, 2.0
+PIXELS_PER_COLUMN, PIXELS_PER_RING = 1.0, 8.0
 #: Open3D's voxel blocks (voxels a side) and how many its hash map starts with.
 BLOCK_RESOLUTION, INITIAL_BLOCK_COUNT = 16, 4000
 #: Weight threshold of the extraction: keep what one view of one sweep saw (photo/fuse.py).
@@ -234,12 +239,15 @@ def fuse_drive(drive, sensor, voxel: float = DEFAULT_VOXEL_M, max_range: float =
                                      f"returns within {max_range:g} m)")
     positions, faces = canonical(mesh.vertex.positions.numpy(), faces)
     extracted = len(faces)
-    legacy = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(positions.astype(np.float64)),
-                                       o3d.utility.Vector3iVector(faces.astype(np.int32)))
+    legacy = full = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(positions.astype(np.float64)),
+                                              o3d.utility.Vector3iVector(faces.astype(np.int32)))
     seconds["marching cubes"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    if extracted > max_triangles:
-        legacy = legacy.simplify_quadric_decimation(int(max_triangles))
+    cell = float(voxel)
+    while len(legacy.triangles) > max_triangles:  # coarser cells until few enough
+        cell *= CLUSTER_GROWTH
+        legacy = full.simplify_vertex_clustering(cell, o3d.geometry.SimplificationContraction.Average)
+        legacy.remove_degenerate_triangles()
         legacy.remove_unreferenced_vertices()
     seconds["decimation"] = time.perf_counter() - t0
     positions = np.asarray(legacy.vertices, dtype=np.float32)
