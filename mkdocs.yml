@@ -22,6 +22,7 @@ nav:
   - Data sets: datasets.md
   - "Exports: Blender, engines, USD": exports.md
   - LiDAR: lidar.md
+  - Recorded drives: drives.md
   - Truth: truth.md
   - Performance: benchmarks.md
   - Big scenes and limits: big_scenes.md

@@ -22,9 +22,15 @@ def test_standin_is_closed_and_about_16k_triangles():
 @pytest.mark.gl
 def test_bench_runs_and_writes_valid_json(tmp_path, capsys):
     out = tmp_path / "bench.json"
-    assert main(["bench", "--frames", "3", "--sizes", "64x64,96x64", "--json", str(out)]) == 0
+    # one round keeps the test short; the default, three rounds, is the parser's (below)
+    assert main(["bench", "--frames", "3", "--rounds", "1", "--sizes", "64x64,96x64", "--json", str(out)]) == 0
     report = json.loads(out.read_text())
-    assert report["rounds"] == 3  # the default: variants visited in turn three times
+    assert report["rounds"] == 1
+    import inspect
+
+    from snowcover.bench import run as run_bench
+
+    assert inspect.signature(run_bench).parameters["rounds"].default == 3  # by default: in turn three times
     for key, kind in (("renderer", str), ("gl_version", str), ("cpus", int), ("results", list)):
         assert isinstance(report[key], kind), key
     variants = {r["variant"] for r in report["results"]}

@@ -50,6 +50,7 @@ OPTIONAL = {
     "phone": Optional("pillow_heif", "pillow-heif", "photo", "reading a HEIF/HEIC photo and its depth"),
     "colmap": Optional("pycolmap", "pycolmap", "capture", "reading a camera capture"),
     "tsdf": Optional("open3d", "open3d-cpu", "capture", "TSDF fusion"),
+    "drive": Optional("open3d", "open3d-cpu", "drive", "a drive's TSDF fusion"),
     "viewer": Optional("moderngl_window", "moderngl-window", "view", "the viewer's window"),
     "panel": Optional("imgui_bundle", "imgui-bundle", "view", "the viewer's panel"),
 }

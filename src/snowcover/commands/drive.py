@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import time
 import warnings
 from pathlib import Path
@@ -72,7 +73,7 @@ def _check(args) -> None:
     if args.workers < 1:
         raise ParamError(f"--workers must be at least 1, not {args.workers}")
     for name, value in (("--voxel", args.voxel), ("--max-range", args.max_range)):
-        if not value > 0 or value != value or value == float("inf"):
+        if not (math.isfinite(value) and value > 0):
             raise ParamError(f"{name} must be a positive number of metres, not {value}")
     if args.max_triangles < 1000:
         raise ParamError(f"--max-triangles must be at least 1000, not {args.max_triangles}")

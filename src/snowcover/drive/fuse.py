@@ -199,7 +199,7 @@ def fuse_drive(drive, sensor, voxel: float = DEFAULT_VOXEL_M, max_range: float =
     callable after each frame. InputError where the fusion finds no surface."""
     from ..extras import require
 
-    o3d = require("tsdf", drive.root)
+    o3d = require("drive", drive.root)
     import open3d.core as o3c
 
     cams = RingCameras(sensor)
@@ -212,10 +212,10 @@ def fuse_drive(drive, sensor, voxel: float = DEFAULT_VOXEL_M, max_range: float =
                                          device=o3c.Device("CPU:0"))
     seconds = {"range images": 0.0, "integration": 0.0}
     fused = left_out = 0
-    for frame in drive.frames:
+    for frame, returns in zip(drive.frames, drive.points):
         t0 = time.perf_counter()
         points = frame_points(frame, exclude)
-        left_out += int(drive.points[drive.frames.index(frame)]) - len(points)
+        left_out += int(returns) - len(points)
         fused += len(points)
         depths = cams.depths(range_image(points, sensor, max_range))
         t1 = time.perf_counter()

@@ -85,8 +85,6 @@ def mean_up(poses) -> np.ndarray:
 def read_drive(path, layout: str | None = None) -> Drive:
     """The drive in folder ``path``, in ``layout`` (a LAYOUTS kind) or the first layout
     that takes the folder. InputError for a missing folder or one no layout takes."""
-    from . import kitti  # noqa: F401  (registers the KITTI layout)
-
     folder = Path(path)
     if not folder.is_dir():
         raise InputError(folder, "no such folder (a drive is a folder: KITTI's velodyne/, image_2/, calib.txt, "
