@@ -92,6 +92,7 @@ def test_a_bad_drive_is_one_line_and_exit_2_with_nothing_written(tmp_path, capsy
     assert not out.exists()
 
 
+@pytest.mark.gl  # the command makes sure of GL before it fuses
 def test_nan_coordinates_are_found_before_anything_is_written(tmp_path, capsys):
     pytest.importorskip("open3d")
     log = write_log(tmp_path / "log")
@@ -117,3 +118,15 @@ def test_a_folder_that_is_no_drive(tmp_path, capsys):
     assert rc == 2 and "not a drive in any layout" in err and "KITTI" in err
     rc, _, err = run(capsys, "drive", tmp_path / "nowhere", "-o", tmp_path / "out")
     assert rc == 2 and "no such folder" in err
+
+
+def test_no_gl_on_the_machine_is_one_line_before_the_fusion_writes_anything(tmp_path):
+    from helpers import run_subprocess
+
+    log = write_log(tmp_path / "log")
+    out = tmp_path / "out"
+    res = run_subprocess("drive", log, "-o", out, env={"__EGL_VENDOR_LIBRARY_FILENAMES": "/nonexistent.json",
+                                                        "EGL_PLATFORM": "surfaceless"})
+    lines = [line for line in res.stderr.splitlines() if line.strip()]
+    assert res.returncode == 2 and "EGL" in lines[-1] and len(lines) == 1, res.stderr
+    assert not out.exists()

@@ -122,6 +122,10 @@ def run(args) -> None:
     sensor_key = args.sensor if args.sensor != "auto" else next(k for k, v in _sensors().items() if v is sensor)
     job = DriveJob(str(Path(args.log)), str(args.output), sensor_key, params, args.voxel, args.max_range,
                    args.max_triangles, exclude, args.timeline, args.at, args.control, args.aov)
+    from ..engine import Engine
+
+    with Engine():  # no GL on this machine is one line now, not after the fusion has written its state
+        pass
     warning = overhead_warning(drive, sensor)
     if warning:
         warnings.warn(warning, SnowcoverWarning, stacklevel=2)
