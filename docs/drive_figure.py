@@ -90,7 +90,7 @@ def measured(log: Path, out: Path) -> list[str]:
     rim = max(CANOPY_M, BRIDGE_M) * math.tan(math.radians(SnowParams().fall_spread_deg)) + 0.3
     calib = kitti.read_calib(log / "calib.txt")
     tally = {k: [] for k in ("open rise", "open 111", "sheltered kept", "blocked", "walls kept", "mask open",
-                             "mask sheltered", "snow on mask")}
+                             "mask sheltered", "snow on mask", "moving car on mask")}
     for i, pose in enumerate(street_poses(FRAMES)):
         stem = f"{i:06d}"
         a, b = kitti.read_sweep(log / "velodyne" / f"{stem}.bin"), kitti.read_sweep(out / "velodyne" / f"{stem}.bin")
@@ -109,7 +109,8 @@ def measured(log: Path, out: Path) -> list[str]:
         wall = (la == 50) & (wa[:, 1] > 2 * DEPTH_M)
         tally["walls kept"].append(lb[wall] == 50)
         mask = np.asarray(Image.open(out / "mask_2" / f"{stem}.png")) == 255
-        for name, pts, pick in (("mask open", a, op), ("mask sheltered", a, still), ("snow on mask", b, lb == 111)):
+        for name, pts, pick in (("mask open", a, op), ("mask sheltered", a, still), ("snow on mask", b, lb == 111),
+                                ("moving car on mask", a, la == 252)):
             cam0 = np.column_stack([pts[:, :3], np.ones(len(pts))]) @ calib["Tr"].T
             uvw = cam0 @ calib["P2"].T
             with np.errstate(divide="ignore", invalid="ignore"):

@@ -130,3 +130,42 @@ def test_no_gl_on_the_machine_is_one_line_before_the_fusion_writes_anything(tmp_
     lines = [line for line in res.stderr.splitlines() if line.strip()]
     assert res.returncode == 2 and "EGL" in lines[-1] and len(lines) == 1, res.stderr
     assert not out.exists()
+
+
+def test_what_real_logs_hold_is_read_as_it_is_meant(tmp_path):
+    """Labels for some frames only, a sweep with no returns, a macOS ._ file beside the sweeps."""
+    from snowcover.drive import read_drive
+    from snowcover.drive.fuse import sweep_elevations
+
+    log = write_log(tmp_path / "log")
+    (log / "labels" / "000001.label").unlink()
+    kitti.write_sweep_files(log / "velodyne" / "000000.bin", log / "labels" / "000000.label",
+                            np.zeros((0, 4), np.float32), np.zeros(0, np.uint32))
+    (log / "velodyne" / "._000000.bin").write_bytes(b"\x00" * 7)
+    drive = read_drive(log)
+    assert [f.labels is not None for f in drive.frames] == [True, False, True] and not drive.labelled
+    assert list(drive.points) == [0, 500, 500]
+    lo, hi = sweep_elevations(drive)                       # the first sweep with returns: the flat ground
+    assert -90 < lo <= hi < 0
+
+
+def test_frames_a_part_of_the_drive_and_its_files_lines(tmp_path):
+    from snowcover.commands.drive import _copy_files
+    from snowcover.drive import read_drive
+    from snowcover.drive.log import select
+    from snowcover.errors import ParamError
+
+    log = write_log(tmp_path / "log", frames=5)
+    part = select(read_drive(log), "1:3")
+    assert [f.index for f in part.frames] == [1, 2] and part.kept == (1, 2) and list(part.points) == [500, 500]
+    assert [f.index for f in select(read_drive(log), "3:").frames] == [3, 4]
+    out = tmp_path / "out"
+    out.mkdir()
+    _copy_files(part, out)
+    lines = (log / "poses.txt").read_text().splitlines()
+    assert (out / "poses.txt").read_text().splitlines() == lines[1:3]
+    assert (out / "times.txt").read_text().splitlines() == (log / "times.txt").read_text().splitlines()[1:3]
+    assert (out / "calib.txt").read_bytes() == (log / "calib.txt").read_bytes()
+    for bad in ("7:9", "a:b", "3"):
+        with pytest.raises(ParamError):
+            select(read_drive(log), bad)

@@ -102,15 +102,20 @@ def test_road_under_the_canopy_and_the_bridge_stays_bare_and_keeps_its_class(sno
 
 def test_walls_and_cars_keep_their_classes(snowy_street):
     log, out, _ = snowy_street
-    walls, moving = [], []
+    walls, moving, parked = [], [], []
     for _, a, b, la, lb, wa, wb in frames(log, out):
         cls = la & kitti.CLASS_MASK
         wall = (cls == WALL) & (wa[:, 1] > 2 * DEPTH_M)     # above the snow piled at its foot
         walls.append(lb[wall] == la[wall])
         car = cls == MOVING_CAR
         moving.append(np.array_equal(lb[car], la[car]) and np.array_equal(a[car], b[car]))
+        here = cls == PARKED_CAR
+        parked.append(lb[here] & kitti.CLASS_MASK)
     assert np.concatenate(walls).mean() >= 0.99
     assert all(moving)  # not in the fused surface: its returns keep everything
+    parked = np.concatenate(parked)
+    # the parked car is in the fused surface: snow on its roof, its own class (and instance) on its sides
+    assert set(np.unique(parked)) == {PARKED_CAR, SNOW} and 0.05 < np.mean(parked == SNOW) < 0.8
 
 
 def test_the_masks_snow_the_open_road_not_the_sheltered_and_agree_with_the_sweeps(snowy_street):
@@ -132,6 +137,22 @@ def test_the_masks_snow_the_open_road_not_the_sheltered_and_agree_with_the_sweep
     assert len(open_px) > 10_000 and len(sheltered_px) > 1_000
     assert open_px.mean() >= 0.90 and sheltered_px.mean() <= 0.10, (open_px.mean(), sheltered_px.mean())
     assert snow_on_mask.mean() >= 0.90, snow_on_mask.mean()
+
+
+def test_the_car_that_drove_by_gets_no_snow_painted_over_it(snowy_street):
+    """The fused surface has no moving car, so the road's snow behind it would be drawn over
+    it; the frame's own returns in front of the surface keep the photo there."""
+    log, out, _ = snowy_street
+    size = read_drive(log).size
+    on_car, seen = [], 0
+    for i, a, b, la, lb, wa, wb in frames(log, out):
+        mask = np.asarray(Image.open(out / "mask_2" / f"{i:06d}.png")) == 255
+        u, v, inside = project(log, a[:, :3].astype(np.float64), size)
+        car = ((la & kitti.CLASS_MASK) == MOVING_CAR) & inside
+        on_car.append(mask[v[car], u[car]])
+        seen += int(car.sum())
+    assert seen > 500
+    assert np.concatenate(on_car).mean() <= 0.10, np.concatenate(on_car).mean()
 
 
 def test_the_output_is_the_layout_it_came_in_with_a_record(snowy_street):

@@ -51,7 +51,7 @@ def fused_already(one_process, out):
 
 
 def test_two_workers_write_what_one_process_writes(short_log, one_process, tmp_path, capsys):
-    out = fused_already(one_process, tmp_path / "two")
+    out = tmp_path / "two"  # fused anew too: the same sweeps give the same surface
     rc, _, err = run(capsys, "drive", short_log, "-o", out, "--aov", "--workers", "2")
     assert rc in (0, None), err
     assert files(tmp_path / "two") == files(one_process)
@@ -76,9 +76,10 @@ def test_a_killed_run_resumes_and_another_job_is_refused(short_log, one_process,
         for sub in OUTPUTS:
             (out / sub / f"{i:06d}{'.npy' if sub in ('snow_2', 'thickness_2') else '.png' if '_2' in sub else '.bin' if sub == 'velodyne' else '.label'}").unlink()
     (out / "velodyne" / ".000003.x1y2.bin").write_bytes(b"half")
+    (out / ".snowcover" / "frames" / "000001.json").unlink()   # killed after its files, before its record
     rc, stdout, err = run(capsys, "drive", short_log, "-o", out, "--aov")
     assert rc in (0, None), err
-    assert "3 made, 3 kept" in stdout and "read back (resumed)" in stdout
+    assert "4 made, 2 kept" in stdout and "read back (resumed)" in stdout
     assert files(out) == files(one_process) and not (out / "velodyne" / ".000003.x1y2.bin").exists()
     assert len(json.loads((out / "snow.json").read_text())["frames"]) == FRAMES
     rc, _, err = run(capsys, "drive", short_log, "-o", out, "--aov", "--snow-depth", "0.5")
@@ -117,21 +118,19 @@ def test_a_timeline_snows_the_drive_as_deep_as_it_has_fallen(short_log, tmp_path
 
     timeline = tmp_path / "t.toml"
     timeline.write_text("duration_h = 4.0\nrate_m_per_h = 0.05\ncover_h = 0.5\nstep_h = 0.1\n")
-    depths = {}
-    for at in (4.0,):
-        out = tmp_path / f"at{at:g}"
-        rc, stdout, err = run(capsys, "drive", short_log, "-o", out, "--timeline", timeline, "--at", at)
-        assert rc in (0, None), err
-        rises = []
-        for i in range(FRAMES):
-            a = kitti.read_sweep(short_log / "velodyne" / f"{i:06d}.bin")
-            b = kitti.read_sweep(out / "velodyne" / f"{i:06d}.bin")
-            moved = np.any(a != b, axis=1)
-            rises.append(b[moved, 2] - a[moved, 2])            # the Velodyne's z is up
-        depths[at] = float(np.median(np.concatenate(rises)))
-        assert json.loads((out / "snow.json").read_text())["snow_depth"].startswith("the timeline's snowfall")
+    out = tmp_path / "at4"
+    rc, stdout, err = run(capsys, "drive", short_log, "-o", out, "--timeline", timeline, "--at", "4")
+    assert rc in (0, None), err
+    rises = []
+    for i in range(FRAMES):
+        a = kitti.read_sweep(short_log / "velodyne" / f"{i:06d}.bin")
+        b = kitti.read_sweep(out / "velodyne" / f"{i:06d}.bin")
+        moved = np.any(a != b, axis=1)
+        rises.append(b[moved, 2] - a[moved, 2])                # the Velodyne's z is up
+    depth = float(np.median(np.concatenate(rises)))
+    assert json.loads((out / "snow.json").read_text())["snow_depth"] == "the timeline's snowfall at 4 h"
     # open ground gathers the rate × the hours it snowed: 20 cm after 4 h (not the default 25 cm)
-    assert abs(depths[4.0] - 0.20) < 0.02, depths
+    assert abs(depth - 0.20) < 0.02, depth
     bad = tmp_path / "moves.toml"
     bad.write_text(timeline.read_text() + '[[move]]\nmesh = "car"\nkeys = [{t_h = 0.0, translate = [0, 0, 0]}]\n')
     rc, _, err = run(capsys, "drive", short_log, "-o", tmp_path / "bad", "--timeline", bad)

@@ -41,6 +41,8 @@ def add_arguments(p) -> None:
     p.add_argument("--moving", default=None, metavar="CLASSES",
                    help="SemanticKITTI classes left out of the fusion, comma separated, or 'none' (default: the "
                         "moving-* classes 252-259 and people 30-32)")
+    p.add_argument("--frames", default=None, metavar="A:B",
+                   help="only the frames numbered A to B - 1 (either may be left out): a long drive a part at a time")
     p.add_argument("--aov", action="store_true", help="also write snow_2/ and thickness_2/ .npy per frame")
     p.add_argument("--workers", type=int, default=1, metavar="N",
                    help="worker processes (or Ray actors) for the frames after the fusion (default 1)")
@@ -87,7 +89,7 @@ def run(args) -> None:
     from .. import outputs, parallel
     from ..drive.fuse import guess_sensor, overhead_warning
     from ..drive.job import DriveJob, clear_stale, done, prepare
-    from ..drive.log import read_drive
+    from ..drive.log import read_drive, select
     from ..drive.worker import DriveWorker
     from ..errors import SnowcoverWarning
     from ..lidar.sensors import sensor_named
@@ -113,7 +115,7 @@ def run(args) -> None:
             raise ParamError(f"--at {args.at:g} is outside the timeline's [0, {timeline.duration_h:g}] hours")
     elif args.at is not None:
         raise ParamError("--at needs --timeline T.toml")
-    drive = read_drive(args.log)  # every bad file is found here, before anything is written
+    drive = select(read_drive(args.log), args.frames)  # every bad file is found here, before anything is written
     if args.sensor == "auto":
         sensor, said = guess_sensor(drive)
     else:
@@ -121,7 +123,7 @@ def run(args) -> None:
     outputs.check_folder(args.output)
     sensor_key = args.sensor if args.sensor != "auto" else next(k for k, v in _sensors().items() if v is sensor)
     job = DriveJob(str(Path(args.log)), str(args.output), sensor_key, params, args.voxel, args.max_range,
-                   args.max_triangles, exclude, args.timeline, args.at, args.control, args.aov)
+                   args.max_triangles, exclude, args.timeline, args.at, args.control, args.aov, frames=args.frames)
     from ..engine import Engine
 
     with Engine():  # no GL on this machine is one line now, not after the fusion has written its state
@@ -137,15 +139,16 @@ def run(args) -> None:
         steps.close()
     clear_stale(job)
     _copy_files(drive, Path(args.output))
+    coarse = sky_warning(job, params)
+    if coarse:
+        warnings.warn(coarse, SnowcoverWarning, stacklevel=2)
     t1 = time.perf_counter()
     todo = [i for i, f in enumerate(drive.frames) if not done(job, f.index)]
     joined = parallel.join_ray(None if args.ray == "local" else args.ray) if args.ray is not None and todo else False
     steps = bar(len(todo), "frames", "frame")
-    surface = None
     try:
         if todo and args.workers == 1 and args.ray is None:
             worker = DriveWorker(job)
-            surface = worker.surface_triangles
             try:
                 for i in todo:
                     worker.frame(i)
@@ -162,7 +165,7 @@ def run(args) -> None:
 
             ray.shutdown()
     t2 = time.perf_counter()
-    doc = write_summary(job, drive, sensor, said, report, surface)
+    doc = write_summary(job, drive, sensor, said, report)
     snow = sum(r["snow_returns"] for r in doc["frames"])
     fused = "read back (resumed)" if report.get("resumed") else f"{t1 - t0:.2f} s"
     print(f"wrote {args.output}: {plural(len(drive), 'frame')} ({len(todo)} made, {len(drive) - len(todo)} kept), "
@@ -186,17 +189,43 @@ def _sensors():
 
 
 def _copy_files(drive, out: Path) -> None:
-    """calib.txt, poses.txt, times.txt into ``out`` as they are (each whole or not there)."""
+    """calib.txt, poses.txt, times.txt into ``out`` as they are, or with the lines of the frames
+    --frames kept (each file whole or not there)."""
     import shutil
 
     from ..outputs import atomic_path
 
     for name, path in drive.files.items():
         with atomic_path(out / name) as tmp:
-            shutil.copyfile(path, tmp)
+            if drive.kept is None or name == "calib.txt":
+                shutil.copyfile(path, tmp)
+            else:
+                lines = [line for line in path.read_text(encoding="utf-8").splitlines() if line.strip()]
+                tmp.write_text("".join(lines[i] + "\n" for i in drive.kept))
 
 
-def write_summary(job, drive, sensor, said: str, report: dict, surface) -> dict:
+#: A sky map texel wider than this, metres, loses shelters a few texels wide (a carport's
+#: posts, a narrow canopy): the drive is then better snowed a part at a time.
+SKY_TEXEL_WARN_M = 0.1
+
+
+def sky_warning(job, params) -> str | None:
+    """A line where the fused surface is so long that its sky map's texels exceed SKY_TEXEL_WARN_M."""
+    import numpy as np
+
+    from ..drive.job import load_surface
+
+    p = np.asarray(load_surface(job).positions, np.float64)
+    extent = float(np.max(p.max(axis=0) - p.min(axis=0)))
+    texel = extent / params.map_size
+    if texel <= SKY_TEXEL_WARN_M:
+        return None
+    return (f"the drive's fused surface spans {extent:.0f} m, so its sky map has {texel:.2f} m texels "
+            f"(map_size {params.map_size}): shelters a few texels wide are lost; snow it a part at a time "
+            "(--frames A:B) or raise map_size (--params)")
+
+
+def write_summary(job, drive, sensor, said: str, report: dict) -> dict:
     """snow.json: the snow's depth and seed, the sensor, the fused surface, every frame's counts."""
     from ..drive.job import frame_record_path
     from ..outputs import atomic_path
@@ -213,8 +242,8 @@ def write_summary(job, drive, sensor, said: str, report: dict, surface) -> dict:
            "sensor": {"name": sensor.name, "from": said}, "up_in_log": [float(v) for v in drive.up],
            "fused_surface": {k: v for k, v in report.items() if k != "resumed"}, "mask_threshold": job.mask_threshold,
            "params": job.params.to_dict(), "frames": frames}
-    if surface is not None:
-        doc["fused_surface"]["snow_surface_triangles"] = surface
+    if frames:  # the snow surface (refined where the snow changes), as the frames were made on it
+        doc["fused_surface"]["snow_surface_triangles"] = frames[0].get("surface_triangles")
     with atomic_path(Path(job.out) / "snow.json") as tmp:
         tmp.write_text(json.dumps(doc, indent=1) + "\n")
     return doc

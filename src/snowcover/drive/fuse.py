@@ -265,26 +265,30 @@ OVERHEAD_DEG = 5.0
 
 
 def sweep_elevations(drive) -> tuple[float, float]:
-    """(lowest, highest) elevation, degrees, of the first sweep's returns (ELEVATION_QUANTILE in)."""
-    p = read_sweep(drive.frames[0].sweep)[:, :3].astype(np.float64)
+    """(lowest, highest) elevation, degrees, of the first sweep with returns (ELEVATION_QUANTILE
+    in); InputError where no sweep has any."""
+    for frame, count in zip(drive.frames, drive.points):
+        if count:
+            break
+    else:
+        raise InputError(drive.root, f"none of the {len(drive)} sweeps holds a return")
+    p = read_sweep(frame.sweep)[:, :3].astype(np.float64)
     r = np.linalg.norm(p, axis=1)
     p, r = p[r > 0], r[r > 0]
-    if not len(p):
-        raise InputError(drive.frames[0].sweep, "holds no returns")
     el = np.degrees(np.arcsin(np.clip(p[:, 2] / r, -1.0, 1.0)))
     return float(np.quantile(el, ELEVATION_QUANTILE)), float(np.quantile(el, 1.0 - ELEVATION_QUANTILE))
 
 
 def guess_sensor(drive):
-    """(the built-in lidar.Sensor whose elevations best bound the first sweep's, what was
-    said of it): the sum of the two ends' differences, least."""
+    """(the built-in lidar.Sensor whose elevations best bound the first sweep's with returns,
+    what was said of it): the sum of the two ends' differences, least."""
     from ..lidar.sensors import SENSORS
 
     lo, hi = sweep_elevations(drive)
     name, sensor = min(SENSORS.items(), key=lambda kv: abs(min(kv[1].elevations_deg) - lo)
                        + abs(max(kv[1].elevations_deg) - hi))
     e = sensor.elevations_deg
-    return sensor, (f"its elevations ({min(e):+.1f}° to {max(e):+.1f}°) fit the first sweep's ({lo:+.1f}° to "
+    return sensor, (f"its elevations ({min(e):+.1f}° to {max(e):+.1f}°) fit the sweeps' ({lo:+.1f}° to "
                     f"{hi:+.1f}°); --sensor names another")
 
 

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import shutil
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -37,7 +36,8 @@ class DriveJob:
     SnowParams; voxel, max_range: metres; max_triangles: the fused surface's most;
     exclude: classes left out of the fusion; timeline, at: a snowfall and its instant
     (hours) or None; control: a control map file or None; aov: write snow_2/,
-    thickness_2/ (npy) too; mask_threshold: the coverage mask_2/ marks, in [0, 1]."""
+    thickness_2/ (npy) too; mask_threshold: the coverage mask_2/ marks, in [0, 1]; frames:
+    "A:B", the frames snowed (log.select), or None for all."""
 
     log: str
     out: str
@@ -52,6 +52,7 @@ class DriveJob:
     control: str | None = None
     aov: bool = False
     mask_threshold: float = 0.5
+    frames: str | None = None
 
     @property
     def state(self) -> Path:
@@ -62,6 +63,9 @@ class DriveJob:
         and of the timeline, control map and sensor file it names."""
         fields = asdict(self)
         fields.pop("out")
+        for name in ("log", "sensor", "timeline", "control"):  # however the paths were spelt
+            if fields[name] is not None and Path(fields[name]).exists():
+                fields[name] = str(Path(fields[name]).resolve())
         fields["params"] = self.params.to_dict()
         files = [p for f in drive.frames for p in (f.sweep, f.labels, f.image) if p is not None]
         files += list(drive.files.values()) + [Path(p) for p in (self.timeline, self.control, self.sensor)
@@ -137,5 +141,5 @@ def clear_stale(job: DriveJob) -> None:
     for stale in out.glob("*/.*.*"):
         if stale.is_file():
             stale.unlink(missing_ok=True)
-    for stale in (job.state / FRAMES).glob(".*.tmp"):
-        shutil.rmtree(stale, ignore_errors=True)
+    for stale in (job.state / FRAMES).glob(".*.json"):
+        stale.unlink(missing_ok=True)

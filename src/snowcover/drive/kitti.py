@@ -161,9 +161,9 @@ def read(folder: Path) -> Drive:
     sweep_dir = folder / SWEEPS
     if not sweep_dir.is_dir():
         raise InputError(sweep_dir, "folder not found (the drive's LiDAR sweeps, NNNNNN.bin)")
-    sweeps = sorted(sweep_dir.glob("*.bin"))
+    sweeps = sorted(p for p in sweep_dir.glob("*.bin") if p.stem.isdigit())  # not ._000000.bin, not temporaries
     if not sweeps:
-        raise InputError(sweep_dir, "holds no .bin sweeps")
+        raise InputError(sweep_dir, "holds no .bin sweeps named by their frame (000000.bin)")
     calib = read_calib(folder / CALIB)
     poses_path, times_path = _poses_path(folder), folder / TIMES
     poses, times = read_poses(poses_path), read_times(times_path)
@@ -183,17 +183,16 @@ def read(folder: Path) -> Drive:
             read_sweep(sweep)  # the message
         n = size_bytes // POINT_BYTES
         label = label_dir / f"{sweep.stem}.label" if labelled else None
-        if label is not None and (not label.is_file() or label.stat().st_size != n * LABEL_BYTES):
+        if label is not None and not label.is_file():
+            label = None  # labels where present: this frame has none
+        if label is not None and label.stat().st_size != n * LABEL_BYTES:
             read_label_file(label, n)  # the message
         image = _image_of(folder / IMAGES, sweep.stem)
         w_h = read_with_pillow(image, lambda im: (int(im.size[0]), int(im.size[1])))
         if size is not None and w_h != size:
             raise InputError(image, f"is {w_h[0]}×{w_h[1]} pixels; the drive's first image is {size[0]}×{size[1]}")
         size = w_h
-        try:
-            index = int(sweep.stem)
-        except ValueError:
-            raise InputError(sweep, "a sweep's name must be its frame number (000000.bin)") from None
+        index = int(sweep.stem)
         frames.append(DriveFrame(index, float(t), sweep, label, image, pose @ calib[VELODYNE_KEY], pose @ cam0_to_cam2))
         counts.append(n)
     if not math.isfinite(K[0, 0]) or K[0, 0] <= 0:

@@ -50,7 +50,8 @@ class Drive:
     frames: in time order; K: (3, 3) float64 the camera's intrinsics, px; size: (w, h)
     of its images; up: (3,) float64 unit world up (the LiDAR's z, averaged over the
     frames); files: what the layout keeps beside the frames (name -> Path), copied as
-    they are into the snowy drive; points: (n_frames,) int64 returns in each sweep."""
+    they are into the snowy drive; points: (n_frames,) int64 returns in each sweep; kept:
+    where ``select`` took some frames, their places in the log (its files' lines), else None."""
 
     root: Path
     layout: str
@@ -60,6 +61,7 @@ class Drive:
     up: np.ndarray
     files: dict
     points: np.ndarray
+    kept: tuple | None = None
 
     def __len__(self) -> int:
         return len(self.frames)
@@ -74,6 +76,29 @@ class Drive:
     def labelled(self) -> bool:
         """Whether every frame has its labels."""
         return all(f.labels is not None for f in self.frames)
+
+
+def select(drive: Drive, frames: str | None) -> Drive:
+    """The drive's frames ``frames`` ("A:B": frame numbers A to B - 1 as the log numbers them;
+    either end may be left out), or the whole drive for None. ParamError for a range that is
+    not one or holds no frame."""
+    from dataclasses import replace
+
+    from ..errors import ParamError
+
+    if frames is None:
+        return drive
+    try:
+        a, b = (int(v) if v.strip() else None for v in frames.split(":"))
+    except ValueError:
+        raise ParamError(f"--frames must be A:B (frame numbers, either may be left out), not {frames!r}") from None
+    keep = [i for i, f in enumerate(drive.frames) if (a is None or f.index >= a) and (b is None or f.index < b)]
+    if not keep:
+        first, last = drive.frames[0].index, drive.frames[-1].index
+        raise ParamError(f"--frames {frames}: the drive's frames are {first} to {last}; none is in that range")
+    return replace(drive, frames=tuple(drive.frames[i] for i in keep), points=drive.points[keep],
+                   up=mean_up([drive.frames[i].sensor_to_world for i in keep]),
+                   kept=tuple(keep))
 
 
 def mean_up(poses) -> np.ndarray:

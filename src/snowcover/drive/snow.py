@@ -60,8 +60,14 @@ def snow_on_returns(points, intensity, labels, sensor_to_world, bare, snowy, on_
     surface without and with snow; on_surface: metres (``surface_tolerance``).
 
     Returns (points (n, 3) float32, intensity (n,) float32, labels (n,) uint32, moved (n,)
-    bool, rise (n,) float32 metres each return came nearer along its beam)."""
+    bool, rise (n,) float32 metres each return came nearer along its beam, front (n,) bool:
+    the return lies nearer than the fused surface along its beam by more than
+    ``on_surface``, or has no surface behind it: something the fusion does not hold)."""
     p = np.asarray(points, np.float64)
+    if not len(p):  # a sweep with no returns: nothing to cast
+        empty = np.zeros(0, bool)
+        return (np.zeros((0, 3), np.float32), np.zeros(0, np.float32), np.zeros(0, np.uint32), empty,
+                np.zeros(0, np.float32), empty)
     r = np.linalg.norm(p, axis=1)
     ok = r > 0
     local = np.where(ok[:, None], p / np.where(ok, r, 1.0)[:, None], (1.0, 0.0, 0.0))
@@ -87,7 +93,8 @@ def snow_on_returns(points, intensity, labels, sensor_to_world, bare, snowy, on_
         snowed = idx[fp >= SNOW_LABEL_THRESHOLD]
         labels[snowed] = np.uint32(ACCUMULATED_SNOW)  # instance 0
     rise = np.where(moved, rise, 0.0).astype(np.float32)
-    return out_p, out_i, labels, moved, rise
+    front = ok & (r < t_bare - on_surface)
+    return out_p, out_i, labels, moved, rise, front
 
 
 def classes(labels) -> np.ndarray:

@@ -56,10 +56,10 @@ class DriveWorker:
     def __init__(self, job: DriveJob):
         from ..lidar import Target
         from ..lidar.sensors import sensor_named
-        from .log import read_drive
+        from .log import read_drive, select
 
         self.job = job
-        self.drive = read_drive(job.log)
+        self.drive = select(read_drive(job.log), job.frames)
         self.twin, self.rotation = level_drive(self.drive, load_surface(job))
         self.sensor = sensor_named(job.sensor)
         self.renderer = None
@@ -98,6 +98,24 @@ class DriveWorker:
     def make_many(self, indices) -> list:
         return [self.frame(i) for i in indices]
 
+    def _behind_what_moved(self, frame, f, points, tolerance):
+        """(the frame without snow where the sweep's returns off the fused surface stand in
+        front of it (occlude.py), how many pixels that is)."""
+        from dataclasses import replace
+
+        from .occlude import in_front, window
+
+        velodyne_to_camera = np.linalg.inv(np.asarray(f.camera_to_world)) @ np.asarray(f.sensor_to_world)
+        cam = points.astype(np.float64) @ velodyne_to_camera[:3, :3].T + velodyne_to_camera[:3, 3]
+        hide = in_front(cam, self.drive.K, self.drive.size, frame.depth, tolerance, window(self.sensor, self.drive.K))
+        hide &= frame.snow > 0
+        if not hide.any():
+            return frame, 0
+        keep = ~hide
+        return replace(frame, snow=np.where(keep, frame.snow, 0.0).astype(frame.snow.dtype),
+                       color=np.where(keep[..., None], frame.color, 0.0).astype(frame.color.dtype),
+                       thickness=np.where(keep, frame.thickness, 0.0).astype(frame.thickness.dtype)), int(hide.sum())
+
     def frame(self, position: int) -> dict:
         """Snow frame ``position`` (its place in the drive) and write its files; its record."""
         from ..outputs import npy_writer, write_image
@@ -115,11 +133,12 @@ class DriveWorker:
         t1 = time.perf_counter()
         pose = self.rotation @ np.asarray(f.sensor_to_world, np.float64)
         tolerance = surface_tolerance(self.job.voxel, self.sensor.range_sigma_m)
-        points, intensity, out_labels, moved, rise = snow_on_returns(xyzi[:, :3], xyzi[:, 3], labels, pose,
-                                                                     self.bare, self.snowy, tolerance)
+        points, intensity, out_labels, moved, rise, front = snow_on_returns(
+            xyzi[:, :3], xyzi[:, 3], labels, pose, self.bare, self.snowy, tolerance)
         t2 = time.perf_counter()
         camera = self.twin.camera(view, self.drive.K, self.drive.size)
         frame = self.renderer.render(self.twin.scene, camera, self.job.params, self.control, instant=self.instant)
+        frame, hidden = self._behind_what_moved(frame, f, xyzi[front, :3], tolerance)
         snowy_photo = snow_over(frame, photo)
         mask = (snow_mask(frame, self.job.mask_threshold) * 255).astype(np.uint8)
         t3 = time.perf_counter()
@@ -141,7 +160,8 @@ class DriveWorker:
         snowed = int(np.sum((out_labels & kitti.CLASS_MASK) == ACCUMULATED_SNOW))
         record = {"index": f.index, "time": f.time, "returns": int(len(points)), "moved": int(moved.sum()),
                   "snow_returns": snowed, "mean_rise_m": float(rise[moved].mean()) if moved.any() else 0.0,
-                  "mask_share": float(np.mean(mask > 0)),
+                  "mask_share": float(np.mean(mask > 0)), "pixels_behind_what_moved": hidden,
+                  "surface_triangles": self.surface_triangles,
                   "seconds": {"read": t1 - t0, "sweep": t2 - t1, "image": t3 - t2, "write": t4 - t3}}
         path = frame_record_path(self.job, f.index)
         path.parent.mkdir(parents=True, exist_ok=True)
