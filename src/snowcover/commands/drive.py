@@ -31,7 +31,7 @@ def add_arguments(p) -> None:
                    help="snow depth on open level ground, metres (default 0.25; with --timeline, its snowfall's)")
     p.add_argument("--sensor", default="auto", metavar="|".join(("auto",) + tuple(SENSORS)) + "|FILE.toml",
                    help="the LiDAR whose beam grid the sweeps are fused on (default auto: the built-in one whose "
-                        "elevations fit the first sweep's)")
+                        "elevations fit the first sweep's with returns)")
     p.add_argument("--voxel", type=float, default=DEFAULT_VOXEL_M, metavar="M",
                    help=f"the fusion's voxel edge, metres (default {DEFAULT_VOXEL_M:g})")
     p.add_argument("--max-range", type=float, default=DEFAULT_MAX_RANGE_M, metavar="M",
