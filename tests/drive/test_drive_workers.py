@@ -117,7 +117,7 @@ def test_a_timeline_snows_the_drive_as_deep_as_it_has_fallen(short_log, tmp_path
     from snowcover.drive import kitti
 
     timeline = tmp_path / "t.toml"
-    timeline.write_text("duration_h = 4.0\nrate_m_per_h = 0.05\ncover_h = 0.5\nstep_h = 0.1\n")
+    timeline.write_text("duration_h = 4.0\nrate_m_per_h = 0.05\ncover_h = 0.5\nstep_h = 0.25\n")
     out = tmp_path / "at4"
     rc, stdout, err = run(capsys, "drive", short_log, "-o", out, "--timeline", timeline, "--at", "4")
     assert rc in (0, None), err

@@ -243,7 +243,8 @@ def fuse_drive(drive, sensor, voxel: float = DEFAULT_VOXEL_M, max_range: float =
                                               o3d.utility.Vector3iVector(faces.astype(np.int32)))
     seconds["marching cubes"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    cell = float(voxel)
+    # triangles go as the cell's area: start where that says they will be few enough
+    cell = float(voxel) * max(1.0, math.sqrt(extracted / max_triangles)) / CLUSTER_GROWTH
     while len(legacy.triangles) > max_triangles:  # coarser cells until few enough
         cell *= CLUSTER_GROWTH
         legacy = full.simplify_vertex_clustering(cell, o3d.geometry.SimplificationContraction.Average)
