@@ -8,9 +8,10 @@ behind it is cut). That surface is seen from the sensor's centre by VIEWS virtua
 cameras around it (``RingCameras``: the surface's inverse range interpolated over each
 grid triangle a pixel's ray crosses), and each such depth image is integrated into
 Open3D's TSDF (``VoxelBlockGrid``, as photo/fuse.py does for a capture's depth maps) at
-that camera's pose in the drive's world. Marching cubes gives the mesh, which Open3D's
-quadric decimation brings down to at most ``max_triangles``; the snow refines it again
-where the snow changes (the adaptive snow surface).
+that camera's pose in the drive's world. Marching cubes gives the mesh, put in an order of
+its own (``canonical``), whose vertices Open3D's vertex clustering merges in cells until it
+has at most ``max_triangles``; the snow refines it again where the snow changes (the
+adaptive snow surface).
 
 Returns of moving things (SemanticKITTI's moving-* classes, and people, where a drive has
 labels: ``MOVING_CLASSES``) are left out: they are not there a frame later, and would
