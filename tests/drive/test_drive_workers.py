@@ -135,3 +135,26 @@ def test_a_timeline_snows_the_drive_as_deep_as_it_has_fallen(short_log, tmp_path
     bad.write_text(timeline.read_text() + '[[move]]\nmesh = "car"\nkeys = [{t_h = 0.0, translate = [0, 0, 0]}]\n')
     rc, _, err = run(capsys, "drive", short_log, "-o", tmp_path / "bad", "--timeline", bad)
     assert rc == 2 and "no mesh named 'car'" in err and not (tmp_path / "bad").exists()
+
+
+def test_the_thickness_layer_is_the_depth_the_sweeps_rise_by(short_log, one_process):
+    """thickness_2/ (the picture's snow depth) where a snow return lands is the height that return rose."""
+    import numpy as np
+
+    from snowcover.drive import kitti
+    from snowcover.drive.log import read_drive
+    from test_drive_street import project
+
+    size = read_drive(short_log).size
+    gaps = []
+    for i in range(FRAMES):
+        a = kitti.read_sweep(short_log / "velodyne" / f"{i:06d}.bin")
+        b = kitti.read_sweep(one_process / "velodyne" / f"{i:06d}.bin")
+        lb = kitti.read_label_file(one_process / "labels" / f"{i:06d}.label", len(b)) & kitti.CLASS_MASK
+        thickness = np.load(one_process / "thickness_2" / f"{i:06d}.npy")
+        u, v, inside = project(short_log, b[:, :3].astype(np.float64), size)
+        snow = inside & (lb == 111) & (a[:, 2] < -1.5)     # snow on the ground (the Velodyne is 1.73 m up)
+        gaps.append(thickness[v[snow], u[snow]] - (b[snow, 2] - a[snow, 2]))
+    gaps = np.concatenate(gaps)
+    assert len(gaps) > 500
+    assert np.median(np.abs(gaps)) < 0.02 and np.mean(np.abs(gaps) < 0.05) > 0.9, np.percentile(gaps, [5, 50, 95])

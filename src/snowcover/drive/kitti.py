@@ -28,14 +28,15 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from ..lidar.write import INSTANCE_SHIFT, LABEL_CLASS_MASK
 from .log import LAYOUTS, Drive, DriveFrame, mean_up
 
 SWEEPS, LABELS, IMAGES = "velodyne", "labels", "image_2"
 CALIB, POSES, TIMES = "calib.txt", "poses.txt", "times.txt"
 #: Bytes of one return in a .bin (x, y, z, intensity as float32) and of one .label entry.
 POINT_BYTES, LABEL_BYTES = 16, 4
-#: The lower 16 bits of a .label entry are the class, the upper 16 the instance.
-CLASS_MASK, INSTANCE_SHIFT = 0xFFFF, 16
+#: The lower 16 bits of a .label entry are the class, the upper 16 the instance (as lidar/ writes them).
+CLASS_MASK, INSTANCE_SHIFT = LABEL_CLASS_MASK, INSTANCE_SHIFT
 #: The calib.txt entries read: camera 2's projection and the Velodyne-to-camera-0 transform.
 CAMERA_KEY, VELODYNE_KEY = "P2", "Tr"
 #: Largest |RᵀR − I| entry (unitless) of a pose's or Tr's rotation: KITTI's files carry 6-9
