@@ -9,7 +9,7 @@ STAMP := $(VENV)/.installed
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[test,view,cluster,video,truth,bake,photo,capture,drive,usd,lidar,docs]'
+	$(BIN)/pip install --quiet -e '.[test,view,cluster,video,truth,bake,photo,capture,drive,splat,usd,lidar,docs]'
 	touch $(STAMP)
 
 setup: $(STAMP)

@@ -51,6 +51,7 @@ OPTIONAL = {
     "colmap": Optional("pycolmap", "pycolmap", "capture", "reading a camera capture"),
     "tsdf": Optional("open3d", "open3d-cpu", "capture", "TSDF fusion"),
     "drive": Optional("open3d", "open3d-cpu", "drive", "a drive's TSDF fusion"),
+    "splat": Optional("gsply", "gsply", "splat", "reading and writing compressed PLY and SPZ splats"),
     "viewer": Optional("moderngl_window", "moderngl-window", "view", "the viewer's window"),
     "panel": Optional("imgui_bundle", "imgui-bundle", "view", "the viewer's panel"),
 }

@@ -25,6 +25,8 @@ from .passes import readback, surface
 from .passes.deferred import draw_deferred
 from .passes.vertex_values import melt_aovs
 from .snow.derive import check_image_size
+from .splat import draw as splat_draw
+from .splat.gaussians import is_splat_scene
 
 #: GL_FRAMEBUFFER_SRGB: writes to an sRGB target are encoded (and blended) by the GPU.
 GL_FRAMEBUFFER_SRGB = 0x8DB9
@@ -156,6 +158,14 @@ class Renderer:
         snowfall's moment (snowfall.Instant): its pose, wind and accumulated snow."""
         self._check_size()
         camera = camera.for_image(scene, self.size[0] / self.size[1])
+        if is_splat_scene(scene):  # Gaussians: the splat pass (splat/draw.py) into the same targets
+            if instant is not None:
+                raise ParamError("a timeline's snowfall runs on meshes: a splat is snowed at one depth")
+            self._targets.aov()
+            depth = splat_draw.draw(self.engine, self._targets, scene, camera, params, with_snow=snow,
+                                    aovs=write_aovs)
+            self._last, self._drawn = ("splat", write_aovs), (scene, camera, params, depth)
+            return
         # 1. the plan and what its passes read: maps, textures, per-vertex and a snowfall's snow
         params, plan, inputs, gpu = self.engine.prepare(scene, params, control, snow=snow, instant=instant,
                                                         write_aovs=write_aovs)
@@ -202,6 +212,8 @@ class Renderer:
     def read_image(self):
         """(h, w, 3) uint8 sRGB image of the last draw made without intermediates."""
         self._check_size()
+        if self._last[0] == "splat":
+            return splat_draw.read_image(self._targets, self._drawn[2])
         return readback.read_image(self._targets.image_fbo, self.size)
 
     @current
@@ -228,6 +240,11 @@ class Renderer:
     def read_frame(self) -> Frame:
         """The last draw made with intermediates (``render``, or ``draw`` with write_aovs),
         read back into a Frame."""
+        if self._last[0] == "splat":
+            if not self._last[1]:
+                raise GLError("read_frame() reads the last draw's intermediates: render() (or draw() with "
+                              "write_aovs) first")
+            return splat_draw.read_frame(self.engine, self._targets, *self._drawn[1:])
         return readback.read_frame(self._targets, self._last[1])
 
     @current

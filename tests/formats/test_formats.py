@@ -231,7 +231,8 @@ def test_every_format_is_registered_and_listed():
     from snowcover.formats import sniff as sniffing
 
     assert {r.kind: r.extensions for r in formats.READERS} == {
-        "obj": (".obj",), "ply": (".ply",), "stl": (".stl",), "off": (".off",), "glb": (".glb",), "gltf": (".gltf",)}
+        "obj": (".obj",), "ply": (".ply",), "stl": (".stl",), "off": (".off",), "glb": (".glb",), "gltf": (".gltf",),
+        "spz": (".spz",)}
     assert {k: w.extensions for k, w in formats.WRITERS.items()} == {
         "obj": (".obj",), "ply": (".ply",), "glb": (".glb",), "usd": (".usd", ".usda", ".usdc", ".usdz")}
     assert formats.SUPPORTED == {e: r.kind for r in formats.READERS for e in r.extensions}

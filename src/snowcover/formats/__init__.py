@@ -164,6 +164,7 @@ from . import obj  # noqa: E402,F401
 from . import ply  # noqa: E402,F401
 from . import gltf  # noqa: E402,F401
 from . import usd  # noqa: E402,F401
+from . import splat  # noqa: E402,F401
 from .image import coverage_folder, load_control, write_coverage  # noqa: E402
 
 __all__ = ["load", "save", "load_control", "register_reader", "register_writer", "writer_for",

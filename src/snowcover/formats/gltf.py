@@ -145,7 +145,8 @@ def _chunks(data: bytes) -> tuple[dict, bytes]:
     return doc, blob
 
 
-def _pack(doc: dict, blob: bytes) -> bytes:
+def pack_glb(doc: dict, blob: bytes) -> bytes:
+    """A GLB container of ``doc`` (the JSON chunk) and ``blob`` (the binary chunk), padded."""
     text = json.dumps(doc, separators=(",", ":")).encode("utf-8")
     text += b" " * (-len(text) % ALIGNMENT)
     blob += b"\0" * (-len(blob) % ALIGNMENT)
@@ -189,7 +190,7 @@ def add_grey_colour_set(data: bytes, attribute: str = "_snow", colour_set: str =
     from .._version import __version__
 
     doc.setdefault("asset", {})["generator"] = f"snowcover {__version__} (through trimesh)"
-    return _pack(doc, bytes(blob))
+    return pack_glb(doc, bytes(blob))
 
 
 def write_glb(meshes, path: Path, to_file=None) -> None:

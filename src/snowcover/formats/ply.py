@@ -64,7 +64,13 @@ def _off_error(p: Path, exc: Exception) -> str | None:
 
 
 def read_ply(p: Path, up: str, crease_deg: float):
-    """A PLY as a Scene of one mesh (an ASCII one shorter than its header says: an InputError)."""
+    """A PLY as a Scene of one mesh (an ASCII one shorter than its header says: an
+    InputError); one whose header declares the 3DGS properties as a splat.SplatScene."""
+    from ..splat.read import read_splat, splat_kind
+
+    kind = splat_kind(p)
+    if kind is not None:
+        return read_splat(p, up, kind)
     _check_ascii_ply_length(p)
     tscene = common.read_trimesh(p, "ply", hint=_HINT)
     return common.to_scene(tscene, p, common.stem_names(tscene, p), up, srgb=True, crease_deg=crease_deg,

@@ -72,6 +72,12 @@ RESOURCES = {
     "sun": Resource(after=("scene",), inputs=("pose",), fields="sky"),
     "sun_static": Resource(after=("scene",), inputs=("fit", "moving"), fields="sky"),
     "sun_vertex": Resource(after=("sun", "surface"), inputs=("pose", "surface"), fields="vertex_snow"),
+    # a splat's (splat/draw.py): its Gaussians' storage buffers, as read and snowy; its
+    # occlusion map (and floaters); its snow, which reads every field (colour, depth, noise)
+    "splat_gpu": Resource(inputs=("gaussians",)),
+    "splat_snowy_gpu": Resource(after=("splat_snow",), inputs=("gaussians",)),
+    "splat_sky": Resource(inputs=("splat",), fields="sky"),
+    "splat_snow": Resource(after=("splat_sky",), inputs=("splat", "snow_params")),
 }
 
 

@@ -69,6 +69,35 @@ def octave_noise(volume: np.ndarray, coords: np.ndarray, octaves: int) -> np.nda
     return total / norm
 
 
+def octave_scalar_noise(volume: np.ndarray, coords: np.ndarray, octaves: int) -> np.ndarray:
+    """``scalar_noise(octave_noise(volume, coords, octaves))`` (..., ) float64 in [0, 1],
+    made on the volume's channel mean: the mean of a trilinear lookup is the lookup of the
+    mean, so one channel is gathered instead of three (about 3x faster for many points)."""
+    mean = _texels(volume).mean(axis=1, keepdims=True).astype(np.float32)
+    s = volume.shape[0]
+    c = np.asarray(coords, dtype=np.float64).reshape(-1, 3)
+    total = np.zeros(len(c))
+    amplitude, norm = 1.0, 0.0
+    for k in range(octaves):
+        t = c * (s * 2.0 ** k) - 0.5
+        i0 = np.floor(t)
+        w = (t - i0).astype(np.float32)
+        i0 = i0.astype(np.int64) % s
+        i1 = (i0 + 1) % s
+        out = np.zeros(len(c), np.float32)
+        for dz in (0, 1):
+            z = (i1 if dz else i0)[:, 2] * (s * s)
+            wz = w[:, 2] if dz else 1 - w[:, 2]
+            for dy in (0, 1):
+                zy = z + (i1 if dy else i0)[:, 1] * s
+                wzy = wz * (w[:, 1] if dy else 1 - w[:, 1])
+                out += wzy * (1 - w[:, 0]) * mean[zy + i0[:, 0], 0] + wzy * w[:, 0] * mean[zy + i1[:, 0], 0]
+        total += amplitude * out
+        norm += amplitude
+        amplitude *= 0.5
+    return (total / norm).reshape(np.shape(coords)[:-1])
+
+
 def scalar_noise(v: np.ndarray) -> np.ndarray:
     """The paper's single noise value: the mean of the three components, in [0, 1]."""
     return np.mean(v, axis=-1)

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from .noise import SECOND_LOOKUP_OFFSET, octave_noise, scalar_noise
+from .noise import SECOND_LOOKUP_OFFSET, octave_scalar_noise
 from ..scene import weld  # weld_offsets groups by it
 from .skydata import SkyData, sky_coordinates
 from .support import support_width
@@ -232,26 +232,42 @@ def vertex_snow(mesh, sky: SkyData, params, ring: np.ndarray, ring_radius: float
         world = world @ model[:3, :3].T + model[:3, 3]
         normals = normals @ np.linalg.inv(model[:3, :3])
         normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-30)
+    fe, finc, fp = point_snow(world, normals, mesh.positions, sky, params, ring, ring_radius, noise_volume,
+                              noise_frequency, control)
+    return VertexSnow(fe, finc, fp, mesh_offsets(mesh, fp))
+
+
+def point_snow(world: np.ndarray, normals: np.ndarray, noise_at: np.ndarray, sky: SkyData, params,
+               ring: np.ndarray, ring_radius: float, noise_volume: np.ndarray, noise_frequency: float,
+               control=None, lift: np.ndarray | None = None) -> tuple:
+    """(f_e, f_inc, f_p), each (n,) float32, of receivers at ``world`` (n, 3) with unit
+    ``normals`` (n, 3), the noise read at ``noise_at`` (n, 3; world units, scaled by
+    ``noise_frequency``): what vertex_snow computes for a vertex, and the splat for a
+    Gaussian. ``lift``: (n,) world units each receiver counts as nearer the sky than it
+    is (a Gaussian's own depth in its surface), or None."""
     coords = sky_coordinates(sky, world)
-    p = mesh.positions.astype(np.float64) * noise_frequency
+    if lift is not None:
+        coords[:, 2] -= np.asarray(lift, np.float64) / sky.depth_range
+    p = np.asarray(noise_at, dtype=np.float64) * noise_frequency
     up = -np.asarray(params.direction, dtype=np.float64)
     c = normals @ up
     share = exposure_share(sky, coords, normals, ring, params, ring_radius)
     # the noise is only looked up where it can matter (the shader computes it everywhere)
     lit, open_ = c > 0, share > 0
     noise_a, noise_b = np.zeros(len(p)), np.zeros(len(p))
-    noise_a[lit] = scalar_noise(octave_noise(noise_volume, p[lit], params.noise_octaves))
     if params.noise_lookups == 2:
-        noise_b[open_] = scalar_noise(octave_noise(noise_volume, p[open_] + SECOND_LOOKUP_OFFSET,
-                                                   params.noise_octaves))
-    else:  # the paper's one noise vector serves f_e too
-        noise_b[open_] = scalar_noise(octave_noise(noise_volume, p[open_], params.noise_octaves))
+        noise_a[lit] = octave_scalar_noise(noise_volume, p[lit], params.noise_octaves)
+        noise_b[open_] = octave_scalar_noise(noise_volume, p[open_] + SECOND_LOOKUP_OFFSET, params.noise_octaves)
+    else:  # the paper's one noise vector serves f_e too: looked up once where either needs it
+        need = lit | open_
+        noise_a[need] = octave_scalar_noise(noise_volume, p[need], params.noise_octaves)
+        noise_b[open_] = noise_a[open_]
+        noise_a[~lit] = 0.0
     fe = noisy_exposure(share, noise_b, params)
     fe = fe * sample_control(control, coords)
     finc = np.where(lit, c + params.inclination_noise * noise_a, 0.0) * slide_fade(c, params)
     fp = np.clip(fe * finc, 0.0, 1.0)
-    return VertexSnow(fe.astype(np.float32), finc.astype(np.float32), fp.astype(np.float32),
-                      mesh_offsets(mesh, fp))
+    return fe.astype(np.float32), finc.astype(np.float32), fp.astype(np.float32)
 
 
 def sun_visibility(mesh, sky: SkyData, params, model=None) -> np.ndarray:

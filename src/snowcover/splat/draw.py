@@ -1,0 +1,135 @@
+"""A splat drawn: its snow made on an engine, and a camera's Frame of it.
+
+``snow(engine, scene, params)`` makes (and the engine keeps, by derived keys) the splat's
+occlusion map and its snow (splat/sky.py, splat/snow.py); ``draw`` puts the snowy splat,
+or the splat as read, through a camera into a renderer's targets; ``read_frame`` reads
+them back into the same Frame a mesh gives.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..frame import Frame
+from ..passes import splat as splat_pass
+from ..passes.readback import read_rgba
+from ..srgb import linear_to_srgb, srgb_to_linear
+from .sky import floaters, sky_map
+from .snow import SplatSnow, snow_on
+
+
+def _buffers(engine, name: str, gaussians, terms=None):
+    """The engine's storage buffers of ``gaussians`` (resource ``name``: one held at a time)."""
+    def make(old):
+        if old is not None:
+            old.release()
+        return splat_pass.upload(engine.ctx, gaussians, terms)
+
+    return engine.cache.get(name, make, gaussians=gaussians)
+
+
+def snow(engine, scene, params) -> SplatSnow:
+    """The snow of ``scene`` (splat.gaussians.SplatScene) under ``params`` (SnowParams),
+    made on ``engine`` and kept there until the splat or the params it reads change."""
+    from ..snow.derive import sky_view
+
+    engine.kit.make_current()
+    g = scene.gaussians
+
+    def make_sky(old):
+        floater = floaters(g)
+        keep = ~floater
+        view = sky_view(_Points(g.means[keep] if keep.any() else g.means), params)
+        buffers = _buffers(engine, "splat_gpu", g)
+        return sky_map(engine.kit, buffers, g, view, params.map_size, keep), view, floater
+
+    sky, view, floater = engine.cache.get("splat_sky", make_sky, params, splat=g)
+    return engine.cache.get("splat_snow", lambda old: snow_on(scene, sky, view, floater, params), splat=g,
+                            snow_params=params)
+
+
+class _Points:
+    """What sky_view reads of a scene: its points."""
+
+    def __init__(self, points):
+        self._points = points
+
+    def all_positions(self):
+        return self._points
+
+
+def draw(engine, targets, scene, camera, params, with_snow: bool = True, aovs: bool = True) -> float:
+    """Draw ``scene`` (a SplatScene) through ``camera`` (already framed for the image) into
+    ``targets``' four float targets (gl.targets.Targets.aov): the snowy splat, or with
+    ``with_snow`` False the Gaussians as read (the clean twin). Returns the snow's depth
+    where f_p = 1 (world units; 0 for the clean twin), for ``read_frame``."""
+    ctx, kit = engine.ctx, engine.kit
+    w, h = targets.size
+    if with_snow:
+        made = snow(engine, scene, params)
+        gaussians, name, terms, snow_depth = made.snowy, "splat_snowy_gpu", made.terms(), made.depth
+    else:
+        gaussians, name, terms, snow_depth = scene.gaussians, "splat_gpu", None, 0.0
+    buffers = _buffers(engine, name, gaussians, terms)
+    view = camera.view()
+    proj = camera.projection(w / h)
+    depth = -(gaussians.means.astype(np.float64) @ view[2, :3] + view[2, 3])
+    drawn = splat_pass.order(depth, near=camera.near)
+    fbo = targets.aov()[0 if aovs else 1]
+    to_file = scene.file.to_file if scene.file is not None else np.eye(3)
+    with ctx.scope(fbo):
+        ctx.viewport = (0, 0, w, h)
+        fbo.clear(0.0, 0.0, 0.0, 0.0)
+        splat_pass.draw(kit, buffers, drawn, view, (w, h), sky=False, fetch=splat_pass.has_fetch(ctx), proj=proj,
+                        eye=camera.eye, sh_frame=to_file, aovs=aovs)
+    return snow_depth
+
+
+def _over_background(color: np.ndarray, params) -> np.ndarray:
+    """(h, w, 3) display values: the composited ``color`` (h, w, 4: sums, 1 - T) over the
+    background (SnowParams.background, linear, in display values)."""
+    bg = linear_to_srgb(np.asarray(params.background, np.float64))
+    return np.clip(color[..., :3] + (1.0 - color[..., 3])[..., None] * bg, 0.0, 1.0)
+
+
+def read_image(targets, params) -> np.ndarray:
+    """(h, w, 3) uint8 sRGB picture of the last ``draw`` into ``targets``, top row first."""
+    from ..srgb import to_uint8
+
+    return to_uint8(_over_background(read_rgba(targets.aov()[0], 0, targets.size), params))
+
+
+def read_frame(engine, targets, camera, params, snow_depth: float) -> Frame:
+    """The Frame of the last ``draw`` into ``targets``: colour composited over the
+    background (linear RGB), the mask where the accumulated opacity reached 1/2, and
+    there the snow's terms (opacity-weighted), the median Gaussian's point, normal and
+    depth (core GL without fetch: their opacity-weighted means), the snow's depth there
+    (without fetch: f_p x ``snow_depth``)."""
+    fbo, size = targets.aov()[0], targets.size
+    color, snow_t, pos, nrm = (read_rgba(fbo, k, size) for k in range(4))
+    acc = color[..., 3]
+    fetch = splat_pass.has_fetch(engine.ctx)
+    weight = np.maximum(acc, 1e-12)[..., None]
+    mask = acc >= 0.5
+    display = _over_background(color, params)
+    terms = snow_t[..., :3] / weight
+    if fetch:
+        position, normal, depth = pos[..., :3], nrm[..., :3], pos[..., 3]
+    else:
+        position, normal = pos[..., :3] / weight, nrm[..., :3] / weight
+        normal = normal / np.maximum(np.linalg.norm(normal, axis=-1, keepdims=True), 1e-12)
+        view = camera.view()
+        depth = -(position @ view[2, :3] + view[2, 3])
+    thickness = nrm[..., 3] / weight[..., 0] if fetch else terms[..., 0] * snow_depth
+    m3 = mask[..., None]
+    return Frame(
+        color=np.ascontiguousarray(np.clip(srgb_to_linear(display), 0.0, 1.0), np.float32),
+        mask=mask,
+        snow=np.where(mask, terms[..., 0], 0.0).astype(np.float32),
+        exposure=np.where(mask, terms[..., 1], 0.0).astype(np.float32),
+        inclination=np.where(mask, terms[..., 2], 0.0).astype(np.float32),
+        position=np.where(m3, position, np.nan).astype(np.float32),
+        normal=np.where(m3, normal, 0.0).astype(np.float32),
+        depth=np.where(mask, depth, np.inf).astype(np.float32),
+        thickness=np.where(mask, np.maximum(thickness, 0.0), 0.0).astype(np.float32),
+        instance=np.where(mask, 0, -1).astype(np.int32))

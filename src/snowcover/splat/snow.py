@@ -1,0 +1,143 @@
+"""Snow on a splat: each Gaussian's terms, the snow Gaussians, the snowy splat.
+
+A Gaussian is a receiver as a vertex is (snow/vertex.point_snow): its centre, its thin
+axis turned to the sky as its normal, tested against the splat's occlusion map
+(splat/sky.py) with the ring, the noise and the paper's f_p = f_e f_inc. Its own depth in
+its surface (three sigmas along the snow's fall, and LAYER_TEXELS of the map) counts as
+open, so the Gaussians of one surface do not shelter each other.
+
+Where f_p reaches DISC_COVER a snow Gaussian is laid over it: a flat disc as wide as the
+Gaussian, on its plane, f_p x the snow's depth above it, in the snow's colour lit by the
+scene's light and varied by the noise. Thinner cover is blended into the Gaussian's own
+colour: base colour mix(c, snow, f_p), the view-dependent terms scaled by 1 - f_p.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..snow.derive import derive
+from ..snow.noise import noise_volume, octave_scalar_noise
+from ..snow.skydata import SkyData
+from ..snow.vertex import point_snow
+from .gaussians import SH_C0, Gaussians
+
+#: Where f_p reaches this, a snow Gaussian covers the Gaussian.
+DISC_COVER = 0.5
+#: A Gaussian's own depth in its surface, in its sigmas along the fall, counted as open.
+LAYER_SIGMAS = 3.0
+#: ... and this many occlusion-map texels more (the map's own step).
+LAYER_TEXELS = 2.0
+#: A snow disc's long axes, in its Gaussian's long axes (a little wider: no gaps between).
+DISC_WIDEN = 1.15
+#: A snow disc's short axis, as a share of its long ones.
+DISC_THIN_SHARE = 0.05
+#: A snow disc's peak opacity.
+DISC_OPACITY = 0.95
+#: The snow's brightness varies by this share with the noise (dimensionless), the noise read
+#: at this many times the snow's own base frequency (finer grain than the cover's).
+SNOW_NOISE_SHADE, SHADE_FREQUENCY = 0.12, 4.0
+
+
+@dataclass
+class SplatSnow:
+    """The snow of one splat. Per input Gaussian, (n,) float32: exposure f_e,
+    inclination f_inc, snow f_p (its coverage), floater (bool: it shelters nothing);
+    ``sky``: the occlusion map (snow.skydata.SkyData); ``depth``: the snow's depth where
+    f_p = 1, world units; ``hosts``: (m,) int64 the input Gaussian each snow Gaussian lies
+    on; ``snowy``: the input Gaussians, thin cover blended in and ``snow`` = f_p, then the
+    m snow Gaussians (``snow`` = 1), one Gaussians."""
+
+    exposure: np.ndarray
+    inclination: np.ndarray
+    snow: np.ndarray
+    floater: np.ndarray
+    sky: SkyData
+    depth: float
+    hosts: np.ndarray
+    snowy: Gaussians
+
+    @property
+    def added(self) -> int:
+        """How many snow Gaussians."""
+        return len(self.hosts)
+
+    def terms(self) -> np.ndarray:
+        """(n + m, 4) float32 per Gaussian of ``snowy``: f_p, f_e, f_inc, the snow's depth
+        there (world units), what the frame's snow targets read."""
+        fp = np.concatenate([self.snow, np.ones(self.added, np.float32)])
+        fe = np.concatenate([self.exposure, self.exposure[self.hosts]])
+        fi = np.concatenate([self.inclination, self.inclination[self.hosts]])
+        thick = np.concatenate([self.snow, self.snow[self.hosts]]) * self.depth
+        return np.stack([fp, fe, fi, thick], axis=1).astype(np.float32)
+
+
+def _lift(gaussians, up: np.ndarray, texel_world: float) -> np.ndarray:
+    """(n,) world units: each Gaussian's own depth in its surface (see the module)."""
+    # sigma along up: |S R^T up|, each axis's length times its share of up
+    along = np.linalg.norm((up.astype(np.float32) @ gaussians.axes) * gaussians.scales, axis=1)
+    return LAYER_SIGMAS * along + LAYER_TEXELS * texel_world
+
+
+def snow_color(params, normals: np.ndarray, shade_noise: np.ndarray) -> np.ndarray:
+    """(n, 3) display (sRGB) values of snow with ``normals`` (n, 3) under the scene's light:
+    snow_color x (ambient + light x max(n . l, 0)), varied by ``shade_noise`` (n,) in [0, 1]."""
+    from ..srgb import linear_to_srgb
+
+    light = np.asarray(params.light_direction, np.float64)
+    light /= np.linalg.norm(light)
+    lit = np.asarray(params.ambient) + np.asarray(params.light_color) * np.maximum(normals @ light, 0.0)[:, None]
+    lit = lit * (1.0 - SNOW_NOISE_SHADE * (shade_noise[:, None] - 0.5))
+    return linear_to_srgb(np.clip(np.asarray(params.snow_color) * lit, 0.0, 1.0))
+
+
+def snow_on(scene, sky: SkyData, view, floater: np.ndarray, params) -> SplatSnow:
+    """The snow of ``scene`` (splat.gaussians.SplatScene) under ``params``, from its
+    occlusion map ``sky`` (made through ``view``, camera.SkyView, without the ``floater``
+    Gaussians)."""
+    from ..passes.sky import ring_offsets
+
+    g = scene.gaussians
+    d = derive(scene, params, view)
+    up = -np.asarray(params.direction, np.float64)
+    size = sky.depth.shape[0]
+    ring = ring_offsets(params.ring_samples, d.ring_reach, view.extent, size)
+    normals = g.up_normals(up).astype(np.float64)
+    volume = noise_volume(params.seed, params.noise_size)
+    lift = _lift(g, up, max(view.extent) / size)
+    fe, finc, fp = point_snow(g.means.astype(np.float64), normals, g.means, sky, params, ring, d.ring_reach,
+                              volume, d.noise_frequency, lift=lift)
+    fe, finc, fp = (np.where(floater, 0.0, v).astype(np.float32) for v in (fe, finc, fp))
+    depth = d.thickness if d.thickness > 0 else 0.0
+    hosts = np.flatnonzero(fp >= DISC_COVER)
+    shade = octave_scalar_noise(volume, g.means[hosts].astype(np.float64) * d.noise_frequency * SHADE_FREQUENCY,
+                                params.noise_octaves)
+    discs = _discs(g, hosts, normals[hosts], fp[hosts] * depth, snow_color(params, normals[hosts], shade))
+    covered = _blend(g, fp, snow_color(params, normals, np.full(len(g), 0.5)))
+    return SplatSnow(fe, finc, fp, floater, sky, depth, hosts, Gaussians.concatenate([covered, discs]))
+
+
+def _discs(g: Gaussians, hosts: np.ndarray, normals: np.ndarray, rise: np.ndarray, colour: np.ndarray) -> Gaussians:
+    """The snow Gaussians on ``hosts``: each host's rotation and long axes (DISC_WIDEN
+    wider), DISC_THIN_SHARE of that thick, ``rise`` (m,) world units up its ``normals``."""
+    scales = g.scales[hosts].astype(np.float64)
+    thin = np.argmin(scales, axis=1)
+    long_axes = np.where(np.arange(3)[None, :] == thin[:, None], 0.0, scales).max(axis=1)
+    scales = np.where(np.arange(3)[None, :] == thin[:, None], DISC_THIN_SHARE * long_axes[:, None],
+                      scales * DISC_WIDEN)
+    means = g.means[hosts] + normals * rise[:, None]
+    dc = ((colour - 0.5) / SH_C0)[:, None, :]
+    return Gaussians(means, scales, g.rotations[hosts], np.full(len(hosts), DISC_OPACITY), dc,
+                     np.ones(len(hosts), np.float32))
+
+
+def _blend(g: Gaussians, fp: np.ndarray, colour: np.ndarray) -> Gaussians:
+    """The Gaussians with thin cover blended in (see the module); ``snow`` = fp."""
+    f = fp.astype(np.float64)[:, None]
+    base = g.base_colors().astype(np.float64)
+    sh = g.sh.astype(np.float64).copy()
+    sh[:, 0] = (base * (1.0 - f) + colour * f - 0.5) / SH_C0
+    sh[:, 1:] *= (1.0 - f)[:, :, None]
+    return Gaussians(g.means, g.scales, g.rotations, g.opacities, sh, fp)
