@@ -270,7 +270,7 @@ def test_a_registered_reader_loads_through_load(tmp_path, monkeypatch):
     assert sniffing.sniff(toy.read_bytes(), toy.stat().st_size) == "toy"
     with pytest.raises(InputError, match=r"is a TOY file, not OBJ: rename it to \.toy"):
         load(toy.rename(tmp_path / "tri.obj"))
-    with pytest.raises(InputError, match=r"supported: .*\.gltf, \.toy$"):
+    with pytest.raises(InputError, match=r"supported: .*\.gltf, \.spz, \.toy$"):
         load(_write(tmp_path / "x.usd", b"#usda 1.0\n"))
     with pytest.raises(ValueError, match="not a new"):  # an extension is one format's
         formats.register_reader("toy2", read_toy, extensions=(".obj",), name="TOY2")
