@@ -80,7 +80,13 @@ def products(renderer, scene, camera, params, control=None, instant=None) -> dic
 
 
 def report_lines(p: dict) -> list[str]:
-    """The products' figures (``products``) as ``snowcover validate`` prints them."""
+    """The products' figures (``products``) as ``snowcover validate`` prints them (a
+    splat's: its exported Gaussians against the picture, splat.truth.export_agreement)."""
+    if "splat" in p:
+        s = p["splat"]
+        return [f"  the product from this camera: the snowy splat's per-Gaussian snow agrees with the picture on "
+                f"{s['agreement']:.1%} of the {s['shown']:,} Gaussians it shows (f_p mean abs difference "
+                f"{s['mae']:.4f})"]
     depth = p["depth"]
     lines = [f"  the products from this camera ({p['pixels']:,} pixels; {p['elsewhere']:.1%} met another surface, "
              "not compared):",

@@ -164,7 +164,9 @@ class Renderer:
             self._targets.aov()
             depth = splat_draw.draw(self.engine, self._targets, scene, camera, params, with_snow=snow,
                                     aovs=write_aovs)
-            self._last, self._drawn = ("splat", write_aovs), (scene, camera, params, depth)
+            if write_aovs:  # the targets as a mesh's draw leaves them (what read_frame and data sets read)
+                splat_draw.resolve(self.engine, self._targets, camera, params, depth)
+            self._last, self._drawn = ("aov" if write_aovs else "splat", False), (None, camera, params)
             return
         # 1. the plan and what its passes read: maps, textures, per-vertex and a snowfall's snow
         params, plan, inputs, gpu = self.engine.prepare(scene, params, control, snow=snow, instant=instant,
@@ -212,7 +214,7 @@ class Renderer:
     def read_image(self):
         """(h, w, 3) uint8 sRGB image of the last draw made without intermediates."""
         self._check_size()
-        if self._last[0] == "splat":
+        if self._last[0] == "splat":  # a splat's picture: its colour target over the background
             return splat_draw.read_image(self._targets, self._drawn[2])
         return readback.read_image(self._targets.image_fbo, self.size)
 
@@ -240,11 +242,6 @@ class Renderer:
     def read_frame(self) -> Frame:
         """The last draw made with intermediates (``render``, or ``draw`` with write_aovs),
         read back into a Frame."""
-        if self._last[0] == "splat":
-            if not self._last[1]:
-                raise GLError("read_frame() reads the last draw's intermediates: render() (or draw() with "
-                              "write_aovs) first")
-            return splat_draw.read_frame(self.engine, self._targets, *self._drawn[1:])
         return readback.read_frame(self._targets, self._last[1])
 
     @current

@@ -293,6 +293,11 @@ class Scene:
     def vertex_count(self) -> int:
         return sum(len(m.positions) for m in self.meshes)
 
+    @property
+    def counted(self) -> str:
+        """What it is made of, for a command's output ("16,000 triangles")."""
+        return plural(self.triangle_count, "triangle")
+
     def __repr__(self) -> str:
         lo, hi = self.bounds
         size = " x ".join(f"{v:.3g}" for v in hi - lo)

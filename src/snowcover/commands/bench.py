@@ -22,6 +22,9 @@ def add_arguments(p) -> None:
                         "machine slows all alike (default 3)")
     p.add_argument("--variants", help="only these variants, comma-separated (default: all)")
     p.add_argument("--json", metavar="FILE", help="also write every figure as JSON")
+    p.add_argument("--splat", type=int, default=None, metavar="N",
+                   help="time a splat of N Gaussians instead (sampled on the porch scene): its sky map, its "
+                        "snow, and frames at --sizes as read and snowy, with the sort's share")
     common.add(p, "params", params="SnowParams of the full effect")
 
 
@@ -49,6 +52,8 @@ def run(args) -> None:
     if args.json:
         outputs.check_output(args.json, {".json"})
     full = SnowParams.from_toml(args.params) if args.params else SnowParams()
+    if args.splat is not None:
+        return _splat(args, sizes, rounds, full)
     if args.mesh:
         mesh = load_scene(args.mesh).merged().meshes[0]
     else:
@@ -69,3 +74,25 @@ def run(args) -> None:
             tmp.write_text(json.dumps(report, indent=2))
     wrote = f"wrote {args.json}; " if args.json else ""
     print(f"{wrote}{timed:.1f} s to benchmark, {common.in_all():.1f} s in all")
+
+
+def _splat(args, sizes, rounds: int, params) -> None:
+    """``bench --splat N``: splat/bench.py's figures."""
+    import json
+    from pathlib import Path
+
+    from .. import outputs
+    from ..splat import bench as splat_bench
+
+    if args.splat < 100:
+        raise ParamError(f"--splat must be at least 100 Gaussians, not {args.splat}")
+    if args.mesh or args.variants:
+        raise ParamError("--splat times a splat of its own: --mesh and --variants are for the mesh benchmark")
+    t0 = time.perf_counter()
+    report = splat_bench.run(args.splat, sizes, args.frames, params, rounds)
+    print(splat_bench.table(report))
+    if args.json:
+        with outputs.atomic_path(Path(args.json)) as tmp:
+            tmp.write_text(json.dumps(report, indent=2))
+    wrote = f"wrote {args.json}; " if args.json else ""
+    print(f"{wrote}{time.perf_counter() - t0:.1f} s to benchmark, {common.in_all():.1f} s in all")

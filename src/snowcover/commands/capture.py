@@ -81,7 +81,7 @@ def run(args) -> None:
     elapsed = time.perf_counter() - t1
     later = sorted(r["seconds"]["read"] + r["seconds"]["draw"] + r["seconds"]["write"] for r in records[1:])
     typical = f"; a view after the first {later[len(later) // 2]:.2f} s (median)" if later else ""
-    print(f"wrote {Path(args.output)}: {plural(len(records), 'view')} of {scene.triangle_count:,} triangles "
+    print(f"wrote {Path(args.output)}: {plural(len(records), 'view')} of {scene.counted} "
           f"(clean/, snowy/, mask/{', snow/, thickness/, normal/' if args.aov else ''}); {t1 - t0:.2f} s to read, "
           f"{elapsed:.2f} s to draw and write{typical}; {common.in_all():.2f} s in all")
     from ..snow.derive import depth_line

@@ -35,7 +35,6 @@ def add_arguments(p) -> None:
 
 def run(args) -> None:
     from .. import outputs
-    from ..progress import plural
 
     if args.output is None:  # render: named after the scene, in the current folder
         args.output = Path(args.scene).stem + DEFAULT_RENDER_SUFFIX
@@ -67,7 +66,7 @@ def run(args) -> None:
     outputs.write_image(out, image)
     w, h = job.size
     aov = f" and the intermediates into {args.aov}" if args.aov else ""
-    print(f"wrote {out}{aov} ({w}x{h}, {plural(job.scene.triangle_count, 'triangle')}; {job.simulated()}"
+    print(f"wrote {out}{aov} ({w}x{h}, {job.scene.counted}; {job.simulated()}"
           f"{elapsed:.2f} s to draw on {renderer.info['renderer']}, {common.in_all():.2f} s in all)")
     notes = job.notes(renderer.engine)
     print("\n".join(notes))

@@ -51,10 +51,25 @@ def run(args) -> None:
     t0 = time.perf_counter()
     renderer = Renderer(job.size)
     instant = job.instant(renderer.engine)  # the snowfall's steps, timed apart from the measuring
-    v = truth.validate(renderer, job.scene, camera, job.params, rays=args.rays, control=job.control,
-                          instant=instant)
-    v.figures["products"] = products.products(renderer, job.scene, camera, job.params, control=job.control,
-                                              instant=instant)
+    from ..splat.gaussians import is_splat_scene
+
+    if is_splat_scene(job.scene):  # rays meet the Gaussians as discs; the product is the snowy splat
+        from ..splat import truth as splat_truth
+        from ..splat.draw import snow
+
+        made = snow(renderer.engine, job.scene, job.params)
+        v = truth.validate(renderer, job.scene, camera, job.params, rays=args.rays, control=job.control,
+                           against=splat_truth.discs(job.scene, ~made.floater))
+        # (without depth: each snow disc lies on its Gaussian, so a pixel shows the Gaussian it covers)
+        flat = job.params.replace(inclination_noise=0.0, displacement="off")
+        frame = renderer.render(job.scene, camera, flat)
+        made = snow(renderer.engine, job.scene, flat)
+        v.figures["products"] = {"splat": splat_truth.export_agreement(frame, camera, job.scene, made)}
+    else:
+        v = truth.validate(renderer, job.scene, camera, job.params, rays=args.rays, control=job.control,
+                           instant=instant)
+        v.figures["products"] = products.products(renderer, job.scene, camera, job.params, control=job.control,
+                                                  instant=instant)
     measured = time.perf_counter() - t0 - job.simulated_s
     for line in truth.report(v, job.scene.source) + products.report_lines(v.figures["products"]):
         print(line)

@@ -134,8 +134,14 @@ def level(capture, scene, up=None) -> Twin:
     world, or None for ``choose_up``'s. Each mesh is copied unlit and black, turned y up.
     InputError when the scene lies behind every camera (poses world-to-camera where
     camera-to-world was meant, or a mesh in another frame)."""
+    from ..splat.gaussians import is_splat_scene
+
     u, said = choose_up(capture, up)
     r = rotation_to_y(u)
+    if is_splat_scene(scene):  # a splat: its Gaussians turned, black
+        twin = Twin(scene.turned(r, dark=True), r, u / np.linalg.norm(u), tuple(capture.views), said)
+        check_in_front(twin, capture.root)
+        return twin
     meshes = []
     for m in scene.meshes:
         dark = Mesh(np.asarray(m.positions, np.float64) @ r.T, m.faces, np.asarray(m.normals, np.float64) @ r.T,
@@ -152,7 +158,8 @@ def level(capture, scene, up=None) -> Twin:
 def check_in_front(twin: Twin, source) -> None:
     """InputError naming ``source`` unless some camera has some of the scene in front of
     it (z > 0 in its OpenCV axes)."""
-    pts = np.concatenate([m.positions[:: max(1, len(m.positions) // FRONT_CHECK_POINTS)] for m in twin.scene.meshes])
+    every = twin.scene.all_positions()
+    pts = every[:: max(1, len(every) // FRONT_CHECK_POINTS)]
     for v in twin.views:
         c2w = np.asarray(v.camera_to_world, dtype=np.float64)
         rot, eye = twin.rotation @ c2w[:3, :3], twin.rotation @ c2w[:3, 3]

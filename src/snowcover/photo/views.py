@@ -179,7 +179,8 @@ class ViewWorker:
         elif self.renderer.size != size:
             self.renderer.resize(size)
         camera = self.twin.camera(view, K, size)
-        frame = self.renderer.render(self.twin.scene, camera, self.job.params)
+        # (black behind the twin: a splat's edges let the background through, weighed in its colour)
+        frame = self.renderer.render(self.twin.scene, camera, self.job.params.replace(background=(0.0, 0.0, 0.0)))
         snowy = snow_over(frame, photo)
         mask = (snow_mask(frame, self.job.mask_threshold) * 255).astype(np.uint8)
         t2 = time.perf_counter()

@@ -145,12 +145,13 @@ def seen_figures(reference: np.ndarray, seen: np.ndarray, exposure_noise: float,
 
 
 def validate(renderer, scene, camera, params, rays: int = DEFAULT_RAYS, control=None,
-             instant=None) -> Validation:
+             instant=None, against=None) -> Validation:
     """Measure ``renderer``'s exposure of ``scene`` from ``camera`` (a capability that
     draws pictures takes its renderer first, as one that draws none takes an engine)
     against rays to the sky through the cone of ``params.fall_spread_deg``. ``control``:
     (h, w) array in [0, 1] over the occlusion map, multiplying both exposures, as in a
-    render.
+    render. ``against``: the Scene the rays are cast on (None: ``scene``; a splat's:
+    splat.truth.discs).
     ``instant``: a snowfall's moment (``Snowfall.instant()``): the meshes are measured
     where its pose puts them, the snow falling along its direction. Returns a
     :class:`Validation`."""
@@ -171,8 +172,9 @@ def validate(renderer, scene, camera, params, rays: int = DEFAULT_RAYS, control=
     ours = np.full(frame.mask.shape, np.nan, np.float32)
     region = np.full(frame.mask.shape, -1, np.int8)
     points = frame.position[counted]
-    engine = Sky(scene, None if pose is None else pose.transforms)
-    r = reference_exposure(scene, points, frame.normal[counted], direction, quiet.fall_spread_deg, rays,
+    against = scene if against is None else against
+    engine = Sky(against, None if pose is None else pose.transforms)
+    r = reference_exposure(against, points, frame.normal[counted], direction, quiet.fall_spread_deg, rays,
                            intersector=engine)
     if control is not None:  # as the render: f_e times the map where the point lies in it
         r = r * control_at(control, sky_view(scene, quiet.replace(direction=direction), pose), points)

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..frame import Frame
 from ..passes import splat as splat_pass
 from ..passes.readback import read_rgba
 from ..srgb import linear_to_srgb, srgb_to_linear
@@ -86,50 +85,47 @@ def draw(engine, targets, scene, camera, params, with_snow: bool = True, aovs: b
 
 
 def _over_background(color: np.ndarray, params) -> np.ndarray:
-    """(h, w, 3) display values: the composited ``color`` (h, w, 4: sums, 1 - T) over the
+    """(..., 3) display values: the composited ``color`` (..., 4: sums, 1 - T) over the
     background (SnowParams.background, linear, in display values)."""
     bg = linear_to_srgb(np.asarray(params.background, np.float64))
     return np.clip(color[..., :3] + (1.0 - color[..., 3])[..., None] * bg, 0.0, 1.0)
 
 
 def read_image(targets, params) -> np.ndarray:
-    """(h, w, 3) uint8 sRGB picture of the last ``draw`` into ``targets``, top row first."""
+    """(h, w, 3) uint8 sRGB picture of the last ``draw`` without intermediates into
+    ``targets``, top row first."""
     from ..srgb import to_uint8
 
     return to_uint8(_over_background(read_rgba(targets.aov()[0], 0, targets.size), params))
 
 
-def read_frame(engine, targets, camera, params, snow_depth: float) -> Frame:
-    """The Frame of the last ``draw`` into ``targets``: colour composited over the
-    background (linear RGB), the mask where the accumulated opacity reached 1/2, and
-    there the snow's terms (opacity-weighted), the median Gaussian's point, normal and
-    depth (core GL without fetch: their opacity-weighted means), the snow's depth there
-    (without fetch: f_p x ``snow_depth``)."""
-    fbo, size = targets.aov()[0], targets.size
-    color, snow_t, pos, nrm = (read_rgba(fbo, k, size) for k in range(4))
+def resolve(engine, targets, camera, params, snow_depth: float) -> None:
+    """Turn the sums the splat pass left in ``targets``' four float targets into what a
+    mesh's draw leaves there (readback.read_frame reads both alike): colour linear RGB
+    over the background; snow (f_p, f_e, f_inc) the opacity-weighted means, and 1 (the
+    splat's index + 1) where the accumulated opacity reached 1/2, 0 elsewhere (the mask);
+    position (the median Gaussian's point, its view depth) and normal (its normal, the
+    snow's depth there). In core GL without fetch the point and normal are the opacity-
+    weighted means and the snow's depth f_p x ``snow_depth``. On the CPU: read, made,
+    written back."""
+    w, h = targets.size
+    tex = targets.textures
+    color, snow_t, pos, nrm = (np.frombuffer(t.read(), np.float32).reshape(h, w, 4) for t in tex[:4])
     acc = color[..., 3]
-    fetch = splat_pass.has_fetch(engine.ctx)
     weight = np.maximum(acc, 1e-12)[..., None]
-    mask = acc >= 0.5
-    display = _over_background(color, params)
+    mask = (acc >= 0.5)[..., None]
     terms = snow_t[..., :3] / weight
-    if fetch:
-        position, normal, depth = pos[..., :3], nrm[..., :3], pos[..., 3]
+    if splat_pass.has_fetch(engine.ctx):
+        point, normal, depth, thick = pos[..., :3], nrm[..., :3], pos[..., 3:], nrm[..., 3:] / weight
     else:
-        position, normal = pos[..., :3] / weight, nrm[..., :3] / weight
-        normal = normal / np.maximum(np.linalg.norm(normal, axis=-1, keepdims=True), 1e-12)
+        point = pos[..., :3] / weight
+        normal = nrm[..., :3] / np.maximum(np.linalg.norm(nrm[..., :3], axis=-1, keepdims=True), 1e-12)
         view = camera.view()
-        depth = -(position @ view[2, :3] + view[2, 3])
-    thickness = nrm[..., 3] / weight[..., 0] if fetch else terms[..., 0] * snow_depth
-    m3 = mask[..., None]
-    return Frame(
-        color=np.ascontiguousarray(np.clip(srgb_to_linear(display), 0.0, 1.0), np.float32),
-        mask=mask,
-        snow=np.where(mask, terms[..., 0], 0.0).astype(np.float32),
-        exposure=np.where(mask, terms[..., 1], 0.0).astype(np.float32),
-        inclination=np.where(mask, terms[..., 2], 0.0).astype(np.float32),
-        position=np.where(m3, position, np.nan).astype(np.float32),
-        normal=np.where(m3, normal, 0.0).astype(np.float32),
-        depth=np.where(mask, depth, np.inf).astype(np.float32),
-        thickness=np.where(mask, np.maximum(thickness, 0.0), 0.0).astype(np.float32),
-        instance=np.where(mask, 0, -1).astype(np.int32))
+        depth = -(point @ view[2, :3] + view[2, 3])[..., None]
+        thick = terms[..., :1] * snow_depth
+    out = [np.concatenate([srgb_to_linear(_over_background(color, params)), acc[..., None]], axis=-1),
+           np.concatenate([np.where(mask, terms, 0.0), mask.astype(np.float32)], axis=-1),
+           np.where(mask, np.concatenate([point, depth], axis=-1), 0.0),
+           np.where(mask, np.concatenate([normal, np.maximum(thick, 0.0)], axis=-1), 0.0)]
+    for t, a in zip(tex[:4], out):
+        t.write(np.ascontiguousarray(a, np.float32).tobytes())

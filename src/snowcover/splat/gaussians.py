@@ -172,6 +172,13 @@ class SplatScene:
     def gaussian_count(self) -> int:
         return len(self.gaussians)
 
+    @property
+    def counted(self) -> str:
+        """What it is made of, for a command's output ("500,000 Gaussians")."""
+        from ..progress import plural
+
+        return plural(len(self.gaussians), "Gaussian")
+
     def __repr__(self) -> str:
         lo, hi = self.bounds
         size = " x ".join(f"{v:.3g}" for v in hi - lo)
@@ -195,6 +202,30 @@ class SplatScene:
     def all_positions(self) -> np.ndarray:
         """(n, 3) float32 the means."""
         return self.gaussians.means
+
+    def turned(self, rotation: np.ndarray, dark: bool = False) -> "SplatScene":
+        """This splat turned by ``rotation`` (3, 3) about the origin (means and orientations;
+        the SH stay in the file's axes, which ``file.to_file`` follows). ``dark``: every
+        colour black (the twin a capture's snow is drawn from, as its meshes are black)."""
+        from dataclasses import replace
+
+        from scipy.spatial.transform import Rotation
+
+        from .read import _rotate_quaternions
+
+        r = np.asarray(rotation, np.float64)
+        g = self.gaussians
+        x, y, z, w = Rotation.from_matrix(r).as_quat()
+        q = _rotate_quaternions(g.rotations.astype(np.float64), np.array([w, x, y, z]))
+        sh = g.sh
+        if dark:
+            sh = np.zeros_like(sh)
+            sh[:, 0] = -0.5 / SH_C0
+        moved = Gaussians(g.means.astype(np.float64) @ r.T, g.scales, q, g.opacities, sh, g.snow)
+        file = self.file
+        if file is not None:
+            file = replace(file, to_file=np.asarray(file.to_file) @ r.T)
+        return SplatScene(moved, source=self.source, unit=self.unit, file=file)
 
 
 def is_splat_scene(scene) -> bool:

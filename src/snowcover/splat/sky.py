@@ -59,22 +59,24 @@ def sky_map(kit, buffers, gaussians, view, size: int, keep: np.ndarray) -> SkyDa
     drawn = splat_pass.order(np.where(keep, depth, np.inf))
     drawn = drawn[np.isfinite(depth[drawn]) & keep[drawn]]
     fetch = splat_pass.has_fetch(ctx)
-    # (1 - T, median depth); blended, (sum a T d, ., ., 1 - T): the "under" operator needs alpha
+    # (median depth, 1 - T); blended, (sum a T d, ., ., 1 - T): the "under" operator needs alpha
     components = 2 if fetch else 4
     tex = ctx.texture((size, size), components, dtype="f4")
     fbo = ctx.framebuffer(color_attachments=[tex])
     try:
         with ctx.scope(fbo):
             ctx.viewport = (0, 0, size, size)
-            fbo.clear(0.0, 1.0, 0.0, 0.0) if fetch else fbo.clear(0.0, 0.0, 0.0, 0.0)
+            fbo.clear(1.0, 0.0, 0.0, 0.0) if fetch else fbo.clear(0.0, 0.0, 0.0, 0.0)
             splat_pass.draw(kit, buffers, drawn, m, (size, size), sky=True, fetch=fetch)
-        raw = np.frombuffer(tex.read(), np.float32).reshape(size, size, components)
+        # with fetch the depth alone (its red channel) is read back
+        raw = np.frombuffer(fbo.read(components=1 if fetch else 4, dtype="f4"), np.float32)
+        raw = raw.reshape(size, size, 1 if fetch else 4)
     finally:
         fbo.release()
         tex.release()
         ctx.blend_func = moderngl.DEFAULT_BLENDING
     if fetch:
-        out = raw[..., 1].copy()
+        out = raw[..., 0].copy()
     else:  # blended: the opacity-weighted mean depth where the opacity reaches 1/2
         out = np.where(raw[..., 3] >= 0.5, raw[..., 0] / np.maximum(raw[..., 3], 1e-12), 1.0).astype(np.float32)
     return SkyData(np.ascontiguousarray(out), view.matrix, view.rotation, view.extent, view.depth_range)

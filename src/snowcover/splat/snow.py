@@ -109,7 +109,7 @@ def snow_on(scene, sky: SkyData, view, floater: np.ndarray, params) -> SplatSnow
     lift = _lift(g, up, max(view.extent) / size)
     fe, finc, fp = point_snow(g.means.astype(np.float64), normals, g.means, sky, params, ring, d.ring_reach,
                               volume, d.noise_frequency, lift=lift)
-    fe, finc, fp = (np.where(floater, 0.0, v).astype(np.float32) for v in (fe, finc, fp))
+    fp = np.where(floater, 0.0, fp).astype(np.float32)  # (a floater is tested as any receiver: no snow lies on it)
     depth = d.thickness if d.thickness > 0 else 0.0
     hosts = np.flatnonzero(fp >= DISC_COVER)
     shade = octave_scalar_noise(volume, g.means[hosts].astype(np.float64) * d.noise_frequency * SHADE_FREQUENCY,

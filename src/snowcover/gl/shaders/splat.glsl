@@ -177,7 +177,7 @@ uniform mat4 u_view_inverse;
 
 #if FETCH
 #if SKY
-layout(location = 0) inout vec4 o_sky;        // 1 - T, median depth (0 near the sky, 1 far)
+layout(location = 0) inout vec4 o_sky;        // median depth (0 near the sky, 1 far), 1 - T
 #else
 layout(location = 0) inout vec4 o_color;      // sum c a T (display values), 1 - T
 #if AOVS
@@ -208,11 +208,11 @@ void main() {
     // texels a side wide, a Gaussian's tilt within it matters little)
     float d = clamp(v_mean.z * 0.5 + 0.5, 0.0, 1.0);
 #if FETCH
-    float acc = o_sky.x;
-    if (1.0 - acc < T_MIN)
+    float acc = o_sky.y;
+    if (acc >= 0.5)                  // the median is found: what lies below cannot move it
         discard;
     float w = a * (1.0 - acc);
-    o_sky = vec4(acc + w, (acc < 0.5 && acc + w >= 0.5) ? d : o_sky.y, 0.0, 0.0);
+    o_sky = vec4(acc + w >= 0.5 ? d : o_sky.x, acc + w, 0.0, 0.0);
 #else
     o_sky = vec4(a * d, 0.0, 0.0, a);
 #endif
