@@ -197,6 +197,14 @@ def _every_glb_snowcover_writes_is_valid(request):
                          capture_output=True, text=True, timeout=120,
                          env={**os.environ, "GLTF_VALIDATOR_MODULES": str(_VALIDATOR)})
     reports = [json.loads(line) for line in out.stdout.splitlines() if line.strip()]
-    bad = [r for r in reports if r["errors"]]
+    bad = [r for r in reports if [m for m in r["messages"] if m.startswith("error") and not _splat_attribute(m)]]
     assert out.returncode == 0 and not bad, bad or out.stderr
+
+
+def _splat_attribute(message: str) -> bool:
+    """An error the validator (2.0.0-dev.3.10, 2022, the last release) gives every
+    KHR_gaussian_splatting file: it knows no attribute named after an extension
+    ("KHR_gaussian_splatting:ROTATION"), the naming the extension (2025) brought. Such
+    files are read by their own client in tests/splat (PlayCanvas' splat-transform)."""
+    return "MESH_PRIMITIVE_INVALID_ATTRIBUTE" in message and "/attributes/KHR_gaussian_splatting:" in message
 

@@ -163,7 +163,7 @@ class Renderer:
                 raise ParamError("a timeline's snowfall runs on meshes: a splat is snowed at one depth")
             self._targets.aov()
             depth = splat_draw.draw(self.engine, self._targets, scene, camera, params, with_snow=snow,
-                                    aovs=write_aovs)
+                                    aovs=write_aovs, control=control)
             if write_aovs:  # the targets as a mesh's draw leaves them (what read_frame and data sets read)
                 splat_draw.resolve(self.engine, self._targets, camera, params, depth)
             self._last, self._drawn = ("aov" if write_aovs else "splat", False), (None, camera, params)

@@ -27,9 +27,21 @@ def _buffers(engine, name: str, gaussians, terms=None):
     return engine.cache.get(name, make, gaussians=gaussians)
 
 
-def snow(engine, scene, params) -> SplatSnow:
-    """The snow of ``scene`` (splat.gaussians.SplatScene) under ``params`` (SnowParams),
-    made on ``engine`` and kept there until the splat or the params it reads change."""
+def _control_key(control) -> str | None:
+    """What a control map is, for a key: its shape and a digest of its values (a painted
+    map changes in place)."""
+    if control is None:
+        return None
+    import hashlib
+
+    a = np.ascontiguousarray(control, np.float32)
+    return f"{a.shape}:{hashlib.sha1(a.tobytes()).hexdigest()}"
+
+
+def snow(engine, scene, params, control=None) -> SplatSnow:
+    """The snow of ``scene`` (splat.gaussians.SplatScene) under ``params`` (SnowParams)
+    and ``control`` ((h, w) in [0, 1] over the occlusion map, multiplying f_e, or None),
+    made on ``engine`` and kept there until the splat, the params or the map change."""
     from ..snow.derive import sky_view
 
     engine.kit.make_current()
@@ -43,8 +55,36 @@ def snow(engine, scene, params) -> SplatSnow:
         return sky_map(engine.kit, buffers, g, view, params.map_size, keep), view, floater
 
     sky, view, floater = engine.cache.get("splat_sky", make_sky, params, splat=g)
-    return engine.cache.get("splat_snow", lambda old: snow_on(scene, sky, view, floater, params), splat=g,
-                            snow_params=params)
+    return engine.cache.get("splat_snow", lambda old: snow_on(scene, sky, view, floater, params, control),
+                            splat=g, snow_params=params, control=_control_key(control))
+
+
+class SkyTexture:
+    """A splat's occlusion map as a texture and its projection (camera.SkyView), as the
+    viewer shows and paints a mesh's (``depth``, ``view``)."""
+
+    def __init__(self, depth, view):
+        self.depth, self.view = depth, view
+
+    def release(self):
+        self.depth.release()
+
+
+def sky_texture(engine, scene, params) -> SkyTexture:
+    """The occlusion map of ``scene`` (a SplatScene) on ``engine``'s GPU, one float a texel."""
+    import moderngl
+
+    made = snow(engine, scene, params)
+
+    def make(old):
+        if old is not None:
+            old.release()
+        data = np.ascontiguousarray(made.sky.depth, np.float32)
+        tex = engine.ctx.texture(data.shape[::-1], 1, data.tobytes(), dtype="f4")
+        tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        return SkyTexture(tex, made.view)
+
+    return engine.cache.get("splat_sky_texture", make, splat=scene.gaussians)
 
 
 class _Points:
@@ -57,7 +97,8 @@ class _Points:
         return self._points
 
 
-def draw(engine, targets, scene, camera, params, with_snow: bool = True, aovs: bool = True) -> float:
+def draw(engine, targets, scene, camera, params, with_snow: bool = True, aovs: bool = True,
+         control=None) -> float:
     """Draw ``scene`` (a SplatScene) through ``camera`` (already framed for the image) into
     ``targets``' four float targets (gl.targets.Targets.aov): the snowy splat, or with
     ``with_snow`` False the Gaussians as read (the clean twin). Returns the snow's depth
@@ -65,7 +106,7 @@ def draw(engine, targets, scene, camera, params, with_snow: bool = True, aovs: b
     ctx, kit = engine.ctx, engine.kit
     w, h = targets.size
     if with_snow:
-        made = snow(engine, scene, params)
+        made = snow(engine, scene, params, control)
         gaussians, name, terms, snow_depth = made.snowy, "splat_snowy_gpu", made.terms(), made.depth
     else:
         gaussians, name, terms, snow_depth = scene.gaussians, "splat_gpu", None, 0.0

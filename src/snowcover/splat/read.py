@@ -136,8 +136,9 @@ def _read_gsply(p: Path, kind: str):
     try:
         d = gsply.read_spz(str(p)) if kind == "spz" else gsply.plyread(str(p))
     except Exception as e:  # gzip's, zlib's, struct's and gsply's own errors on a broken file
-        cause = "is cut short or corrupt" if isinstance(e, (EOFError, OSError)) else "is not a readable splat"
-        raise InputError(p, f"{cause} ({type(e).__name__}: {str(e)[:100] or 'no detail'})") from e
+        said = str(e).replace(f": {p}", "").replace(str(p), "the file")[:100] or "no detail"
+        cause = "is cut short or corrupt" if kind == "spz" or isinstance(e, EOFError) else "is not a readable splat"
+        raise InputError(p, f"{cause} ({type(e).__name__}: {said})") from e
     means = np.asarray(d.means, np.float64)
     sh0 = np.asarray(d.sh0, np.float64).reshape(len(means), 1, 3)
     shn = np.asarray(d.shN, np.float64).reshape(len(means), -1, 3) if d.shN is not None and np.size(d.shN) else None
@@ -155,7 +156,8 @@ def ply_properties(means, log_scales, quats, logit_opacity, sh) -> np.ndarray:
              + ["opacity", "scale_0", "scale_1", "scale_2", "rot_0", "rot_1", "rot_2", "rot_3"])
     cols = [means, sh[:, 0], sh[:, 1:].transpose(0, 2, 1).reshape(n, 3 * k), logit_opacity[:, None],
             log_scales, quats]
-    flat = np.concatenate([np.asarray(c, np.float32).reshape(n, -1) for c in cols], axis=1)
+    widths = (3, 3, 3 * k, 1, 3, 4)
+    flat = np.concatenate([np.asarray(c, np.float32).reshape(n, w) for c, w in zip(cols, widths)], axis=1)
     out = np.empty(n, dtype=[(name, "<f4") for name in names])
     for i, name in enumerate(names):
         out[name] = flat[:, i]

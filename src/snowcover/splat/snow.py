@@ -45,7 +45,7 @@ SNOW_NOISE_SHADE, SHADE_FREQUENCY = 0.12, 4.0
 class SplatSnow:
     """The snow of one splat. Per input Gaussian, (n,) float32: exposure f_e,
     inclination f_inc, snow f_p (its coverage), floater (bool: it shelters nothing);
-    ``sky``: the occlusion map (snow.skydata.SkyData); ``depth``: the snow's depth where
+    ``sky``: the occlusion map (snow.skydata.SkyData), ``view`` its camera.SkyView; ``depth``: the snow's depth where
     f_p = 1, world units; ``hosts``: (m,) int64 the input Gaussian each snow Gaussian lies
     on; ``snowy``: the input Gaussians, thin cover blended in and ``snow`` = f_p, then the
     m snow Gaussians (``snow`` = 1), one Gaussians."""
@@ -55,6 +55,7 @@ class SplatSnow:
     snow: np.ndarray
     floater: np.ndarray
     sky: SkyData
+    view: object
     depth: float
     hosts: np.ndarray
     snowy: Gaussians
@@ -93,10 +94,10 @@ def snow_color(params, normals: np.ndarray, shade_noise: np.ndarray) -> np.ndarr
     return linear_to_srgb(np.clip(np.asarray(params.snow_color) * lit, 0.0, 1.0))
 
 
-def snow_on(scene, sky: SkyData, view, floater: np.ndarray, params) -> SplatSnow:
+def snow_on(scene, sky: SkyData, view, floater: np.ndarray, params, control=None) -> SplatSnow:
     """The snow of ``scene`` (splat.gaussians.SplatScene) under ``params``, from its
     occlusion map ``sky`` (made through ``view``, camera.SkyView, without the ``floater``
-    Gaussians)."""
+    Gaussians); ``control``: (h, w) in [0, 1] over the map, multiplying f_e, or None."""
     from ..passes.sky import ring_offsets
 
     g = scene.gaussians
@@ -108,7 +109,7 @@ def snow_on(scene, sky: SkyData, view, floater: np.ndarray, params) -> SplatSnow
     volume = noise_volume(params.seed, params.noise_size)
     lift = _lift(g, up, max(view.extent) / size)
     fe, finc, fp = point_snow(g.means.astype(np.float64), normals, g.means, sky, params, ring, d.ring_reach,
-                              volume, d.noise_frequency, lift=lift)
+                              volume, d.noise_frequency, control=control, lift=lift)
     fp = np.where(floater, 0.0, fp).astype(np.float32)  # (a floater is tested as any receiver: no snow lies on it)
     depth = d.thickness if d.thickness > 0 else 0.0
     hosts = np.flatnonzero(fp >= DISC_COVER)
@@ -116,7 +117,7 @@ def snow_on(scene, sky: SkyData, view, floater: np.ndarray, params) -> SplatSnow
                                 params.noise_octaves)
     discs = _discs(g, hosts, normals[hosts], fp[hosts] * depth, snow_color(params, normals[hosts], shade))
     covered = _blend(g, fp, snow_color(params, normals, np.full(len(g), 0.5)))
-    return SplatSnow(fe, finc, fp, floater, sky, depth, hosts, Gaussians.concatenate([covered, discs]))
+    return SplatSnow(fe, finc, fp, floater, sky, view, depth, hosts, Gaussians.concatenate([covered, discs]))
 
 
 def _discs(g: Gaussians, hosts: np.ndarray, normals: np.ndarray, rise: np.ndarray, colour: np.ndarray) -> Gaussians:

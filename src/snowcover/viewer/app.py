@@ -27,16 +27,15 @@ from .brush import stamp
 from .panel import Panel, check_start, draw_panel
 from .window import has_display, open_window
 from ..params import SnowParams
+from ..splat import draw as splat_draw, gaussians as splat_gaussians
 
 #: Side of the control map the brush paints into, texels.
 CONTROL_SIZE = 1024
 #: Orbit speed, degrees per pixel of mouse motion; zoom factor per wheel step.
-ORBIT_DEG_PER_PX = 0.4
-ZOOM_PER_STEP = 0.9
+ORBIT_DEG_PER_PX, ZOOM_PER_STEP = 0.4, 0.9
 #: Default brush: radius as a share of the sky map's extent, and strength (share of snow
 #: pressed away at the centre of one stamp).
-BRUSH_RADIUS_FRACTION = 0.01
-BRUSH_STRENGTH = 0.8
+BRUSH_RADIUS_FRACTION, BRUSH_STRENGTH = 0.01, 0.8
 #: How often the title's frame rate is refreshed, seconds.
 TITLE_REFRESH_S = 0.5
 
@@ -130,8 +129,7 @@ class Viewer:
         self.orbit = self._framed(o.azimuth, o.elevation, None, o.fov)
 
     def _framed(self, azimuth, elevation, distance, fov) -> "Orbit":
-        """The orbit of Camera.orbit for this window's aspect (framed and centred when
-        ``distance`` is None), as a look-at point and a distance from it."""
+        """Camera.orbit's at this window's aspect (framed where distance is None), as a target and distance."""
         aspect = self.renderer.size[0] / self.renderer.size[1]
         cam = Camera.orbit(self.scene, azimuth, elevation, distance, fov, aspect)
         dist = float(np.linalg.norm(np.subtract(cam.eye, cam.target)))
@@ -148,8 +146,7 @@ class Viewer:
     PLAY_SHARE_PER_S = 0.1
 
     def set_time(self, hours: float):
-        """Show the snowfall at ``hours`` (clamped to the timeline): it runs on from where it
-        is, or falls again from the start to go back."""
+        """Show the snowfall at ``hours`` (clamped): it runs on, or falls again from the start to go back."""
         self.time_h = float(min(max(hours, 0.0), self.timeline.duration_h))
 
     def set_rate(self, rate_m_per_h: float):
@@ -182,6 +179,8 @@ class Viewer:
         """The occlusion map the last frame was drawn with (a snowfall's: its instant's pose
         and wind), so footprints land where they are painted and no other map is made."""
         drawn = getattr(self, "_drawn", None)
+        if splat_gaussians.is_splat_scene(self.scene):  # a splat's, drawn through its Gaussians
+            return splat_draw.sky_texture(self.renderer.engine, self.scene, self.params)
         if drawn is None:
             return self.renderer.engine.sky_map(self.scene, self.params)
         return self.renderer.engine.sky_map(self.scene, self.params.replace(direction=drawn.direction), drawn.pose)
