@@ -34,12 +34,13 @@ def to_sh_dc(display_rgb: np.ndarray) -> np.ndarray:
     return ((np.asarray(display_rgb, np.float64) - 0.5) / SH_C0)[:, None, :]
 
 
-def splat_from_scene(scene, spacing: float, seed: int = 0, floaters: float = 0.0) -> SplatScene:
+def splat_from_scene(scene, spacing: float, seed: int = 0, floaters: float = 0.0,
+                     floater_opacity=FLOATER_OPACITY) -> SplatScene:
     """A splat of ``scene`` (a Scene of meshes): flat Gaussians SPREAD_SPACINGS x ``spacing``
     across, about one per spacing^2 of surface (area-weighted, seeded), in the meshes'
     colours (sRGB), the thin axis along the face normal; plus ``floaters`` (a share of the
-    surface Gaussians' count) faint, isolated, round Gaussians placed at random in the
-    scene's box above its lowest point."""
+    surface Gaussians' count) isolated, round Gaussians placed at random in the scene's
+    box, of peak opacity uniform in ``floater_opacity`` (faint by default)."""
     import trimesh
 
     from ..srgb import linear_to_srgb
@@ -67,6 +68,6 @@ def splat_from_scene(scene, spacing: float, seed: int = 0, floaters: float = 0.0
         where = rng.uniform(lo, hi, size=(k, 3))
         size = FLOATER_SPACINGS * spacing
         fl = Gaussians(where, np.full((k, 3), size), np.tile([1.0, 0, 0, 0], (k, 1)),
-                       rng.uniform(*FLOATER_OPACITY, size=k), to_sh_dc(np.full((k, 3), 0.8)))
+                       rng.uniform(*floater_opacity, size=k), to_sh_dc(np.full((k, 3), 0.8)))
         out = Gaussians.concatenate([surface, fl])
     return SplatScene(out, source=f"<splat of {scene.source}>", unit=getattr(scene, "unit", METRES))

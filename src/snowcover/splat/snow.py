@@ -139,6 +139,7 @@ def _blend(g: Gaussians, fp: np.ndarray, colour: np.ndarray) -> Gaussians:
     f = fp.astype(np.float64)[:, None]
     base = g.base_colors().astype(np.float64)
     sh = g.sh.astype(np.float64).copy()
-    sh[:, 0] = (base * (1.0 - f) + colour * f - 0.5) / SH_C0
-    sh[:, 1:] *= (1.0 - f)[:, :, None]
+    covered = fp > 0  # (elsewhere the coefficients stay as read, bit for bit)
+    sh[covered, 0] = (base[covered] * (1.0 - f[covered]) + colour[covered] * f[covered] - 0.5) / SH_C0
+    sh[covered, 1:] *= (1.0 - f[covered])[:, :, None]
     return Gaussians(g.means, g.scales, g.rotations, g.opacities, sh, fp)
