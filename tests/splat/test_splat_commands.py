@@ -48,7 +48,8 @@ def run(*argv):
 
 def test_under_the_table_the_picture_has_no_snow(r, table_splat):
     """Seen from under the table's edge, the ground under its top is bare, the open ground
-    snowy (the surface seen there: the snow discs, 0.25 m up), its depth f_p x 0.25 m."""
+    snowy (the surface seen there: the snow discs, f_p x 0.25 m up), and the picture's snow
+    depth that height."""
     r.resize((160, 120))
     cam = Camera((0.0, 0.75, 2.2), (0.0, 0.0, 0.0), 70.0)
     f = r.render(table_splat, cam, SnowParams())
@@ -60,8 +61,9 @@ def test_under_the_table_the_picture_has_no_snow(r, table_splat):
     assert under.sum() > 150 and open_.sum() > 2000
     assert np.mean(f.snow[under] < 0.2) > 0.9 and np.median(y[under]) < 0.02  # the bare ground itself
     assert np.mean(f.snow[open_] > 0.8) > 0.9 and np.median(y[open_]) == pytest.approx(0.25, abs=0.02)
-    # the picture's snow depth is its coverage times the depth, pixel by pixel
-    np.testing.assert_allclose(f.thickness[open_], 0.25 * f.snow[open_], atol=2e-3)
+    # the picture's snow depth is the height its snow surface stands above the ground
+    gap = np.abs(f.thickness[open_] - y[open_])
+    assert np.median(gap) < 0.01 and np.mean(gap < 0.03) > 0.95
 
 
 def test_render_animate_validate_and_view_take_a_splat(table_ply, tmp_path):
