@@ -63,7 +63,7 @@ def test_under_the_table_the_picture_has_no_snow(r, table_splat):
     assert np.mean(f.snow[open_] > 0.8) > 0.9 and np.median(y[open_]) == pytest.approx(0.25, abs=0.02)
     # the picture's snow depth is the height its snow surface stands above the ground
     gap = np.abs(f.thickness[open_] - y[open_])
-    assert np.median(gap) < 0.01 and np.mean(gap < 0.03) > 0.95
+    assert np.median(gap) < 0.005 and np.mean(gap < 0.03) > 0.9
 
 
 def test_render_animate_validate_and_view_take_a_splat(table_ply, tmp_path):

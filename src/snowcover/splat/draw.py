@@ -146,7 +146,7 @@ def resolve(engine, targets, camera, params, snow_depth: float) -> None:
     over the background; snow (f_p, f_e, f_inc) the opacity-weighted means, and 1 (the
     splat's index + 1) where the accumulated opacity reached 1/2, 0 elsewhere (the mask);
     position (the median Gaussian's point, its view depth) and normal (its normal, the
-    snow's depth there). In core GL without fetch the point and normal are the opacity-
+    snow's depth on it). In core GL without fetch the point and normal are the opacity-
     weighted means and the snow's depth f_p x ``snow_depth``. On the CPU: read, made,
     written back."""
     w, h = targets.size
@@ -157,7 +157,7 @@ def resolve(engine, targets, camera, params, snow_depth: float) -> None:
     mask = (acc >= 0.5)[..., None]
     terms = snow_t[..., :3] / weight
     if splat_pass.has_fetch(engine.ctx):
-        point, normal, depth, thick = pos[..., :3], nrm[..., :3], pos[..., 3:], nrm[..., 3:] / weight
+        point, normal, depth, thick = pos[..., :3], nrm[..., :3], pos[..., 3:], nrm[..., 3:]
     else:
         point = pos[..., :3] / weight
         normal = nrm[..., :3] / np.maximum(np.linalg.norm(nrm[..., :3], axis=-1, keepdims=True), 1e-12)

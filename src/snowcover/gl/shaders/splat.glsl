@@ -6,8 +6,9 @@
 //
 // Per pixel, after Gaussians i = 1..k: T = prod (1 - a_i) (the light still passing),
 // C = sum c_i a_i T_(i-1). The surface a pixel sees is the Gaussian at which the
-// accumulated opacity 1 - T first reaches 1/2 (the median depth): its point, normal and
-// depth are what the position and normal targets keep.
+// accumulated opacity 1 - T first reaches 1/2 (the median depth): its point, normal,
+// depth and snow depth are what the position and normal targets keep; the snow's terms
+// (f_p, f_e, f_inc) are weighted a T, as the colour is.
 //
 // FETCH 1 (GL_EXT_shader_framebuffer_fetch: Mesa, llvmpipe) reads the pixel's sums so far
 // and finds that Gaussian exactly; FETCH 0 (core GL) blends every target the same way, so
@@ -183,7 +184,7 @@ layout(location = 0) inout vec4 o_color;      // sum c a T (display values), 1 -
 #if AOVS
 layout(location = 1) inout vec4 o_snow;       // sum (f_p, f_e, f_inc) a T; 1 once 1 - T >= 1/2
 layout(location = 2) inout vec4 o_position;   // world point, view depth of the median Gaussian
-layout(location = 3) inout vec4 o_normal;     // its normal; sum of the snow's thickness a T
+layout(location = 3) inout vec4 o_normal;     // its normal and the snow's depth on it
 #endif
 #endif
 #else
@@ -238,10 +239,9 @@ void main() {
     o_color += vec4(v_color * w, w);
 #if AOVS
     o_snow.xyz += v_terms.xyz * w;
-    o_normal.w += v_terms.w * w;
     if (acc < 0.5 && acc + w >= 0.5) {
         o_position = vec4(world, depth);
-        o_normal.xyz = v_world_normal;
+        o_normal = vec4(v_world_normal, v_terms.w);
         o_snow.w = 1.0;
     }
 #endif
