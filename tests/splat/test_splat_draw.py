@@ -135,3 +135,17 @@ def test_snowy_and_clean_pictures_and_the_same_seed(r):
     where = snowy.mask & clean.mask & (snowy.snow > 0.8)
     assert snowy.color[where].mean() > clean.color[where].mean() + 0.2
     assert str(r.gl_error()) == "GL_NO_ERROR"
+
+
+def test_floaters_in_front_hide_no_snow_from_the_mask(r):
+    """Faint floaters between the camera and the open ground: the picture's coverage there
+    stays the ground's (the snow's terms are weighed over the surfaces' Gaussians)."""
+    from snowcover.demo.shapes import table_scene
+    from snowcover.splat import splat_from_scene
+
+    splat = splat_from_scene(table_scene(), 0.12, seed=2, floaters=0.08)
+    f = r.render(splat, Camera.orbit(splat, 30.0, 50.0), SnowParams())
+    x, z = f.position[..., 0], f.position[..., 2]
+    open_ = f.mask & ((np.abs(x) > 1.6) | (np.abs(z) > 1.6)) & (f.position[..., 1] < 0.3)
+    assert open_.sum() > 1000
+    assert np.mean(f.snow[open_] >= 0.5) > 0.99

@@ -143,7 +143,8 @@ def read_image(targets, params) -> np.ndarray:
 def resolve(engine, targets, camera, params, snow_depth: float) -> None:
     """Turn the sums the splat pass left in ``targets``' four float targets into what a
     mesh's draw leaves there (readback.read_frame reads both alike): colour linear RGB
-    over the background; snow (f_p, f_e, f_inc) the opacity-weighted means, and 1 (the
+    over the background; snow (f_p, f_e, f_inc) the opacity-weighted means (of the
+    Gaussians that are no floaters, with fetch), and 1 (the
     splat's index + 1) where the accumulated opacity reached 1/2, 0 elsewhere (the mask);
     position (the median Gaussian's point, its view depth) and normal (its normal, the
     snow's depth on it). In core GL without fetch the point and normal are the opacity-
@@ -155,8 +156,9 @@ def resolve(engine, targets, camera, params, snow_depth: float) -> None:
     acc = color[..., 3]
     weight = np.maximum(acc, 1e-12)[..., None]
     mask = (acc >= 0.5)[..., None]
-    terms = snow_t[..., :3] / weight
-    if splat_pass.has_fetch(engine.ctx):
+    fetch = splat_pass.has_fetch(engine.ctx)
+    terms = snow_t[..., :3] / (np.maximum(snow_t[..., 3:], 1e-12) if fetch else weight)
+    if fetch:
         point, normal, depth, thick = pos[..., :3], nrm[..., :3], pos[..., 3:], nrm[..., 3:]
     else:
         point = pos[..., :3] / weight

@@ -67,11 +67,12 @@ class SplatSnow:
 
     def terms(self) -> np.ndarray:
         """(n + m, 4) float32 per Gaussian of ``snowy``: f_p, f_e, f_inc, the snow's depth
-        there (world units), what the frame's snow targets read."""
+        there (world units; -1 on a floater), what the frame's snow targets read."""
         fp = np.concatenate([self.snow, np.ones(self.added, np.float32)])
         fe = np.concatenate([self.exposure, self.exposure[self.hosts]])
         fi = np.concatenate([self.inclination, self.inclination[self.hosts]])
-        thick = np.concatenate([self.snow, self.snow[self.hosts]]) * self.depth
+        thick = np.concatenate([np.where(self.floater, -1.0, self.snow * self.depth),
+                                self.snow[self.hosts] * self.depth])
         return np.stack([fp, fe, fi, thick], axis=1).astype(np.float32)
 
 

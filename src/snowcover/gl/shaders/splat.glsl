@@ -8,7 +8,8 @@
 // C = sum c_i a_i T_(i-1). The surface a pixel sees is the Gaussian at which the
 // accumulated opacity 1 - T first reaches 1/2 (the median depth): its point, normal,
 // depth and snow depth are what the position and normal targets keep; the snow's terms
-// (f_p, f_e, f_inc) are weighted a T, as the colour is.
+// (f_p, f_e, f_inc) are weighted a T, as the colour is, over the Gaussians that are no
+// floaters (with FETCH: the core-GL way weighs floaters in too).
 //
 // FETCH 1 (GL_EXT_shader_framebuffer_fetch: Mesa, llvmpipe) reads the pixel's sums so far
 // and finds that Gaussian exactly; FETCH 0 (core GL) blends every target the same way, so
@@ -42,7 +43,7 @@ layout(std430, binding = 0) readonly buffer Means { vec4 g_mean[]; };      // xy
 layout(std430, binding = 1) readonly buffer Shapes { vec4 g_shape[]; };    // quaternion (w x y z), axis lengths
 layout(std430, binding = 2) readonly buffer Order { uint g_order[]; };     // front to back
 #if !SKY
-layout(std430, binding = 3) readonly buffer Terms { vec4 g_terms[]; };     // f_p f_e f_inc thickness
+layout(std430, binding = 3) readonly buffer Terms { vec4 g_terms[]; };     // f_p f_e f_inc thickness (< 0: a floater)
 layout(std430, binding = 5) readonly buffer Harmonics { float g_sh[]; };   // SH_COEFFS x 3 a Gaussian
 #endif
 
@@ -182,7 +183,7 @@ layout(location = 0) inout vec4 o_sky;        // median depth (0 near the sky, 1
 #else
 layout(location = 0) inout vec4 o_color;      // sum c a T (display values), 1 - T
 #if AOVS
-layout(location = 1) inout vec4 o_snow;       // sum (f_p, f_e, f_inc) a T; 1 once 1 - T >= 1/2
+layout(location = 1) inout vec4 o_snow;       // sum (f_p, f_e, f_inc) a T over surfaces; sum a T of them
 layout(location = 2) inout vec4 o_position;   // world point, view depth of the median Gaussian
 layout(location = 3) inout vec4 o_normal;     // its normal and the snow's depth on it
 #endif
@@ -238,11 +239,11 @@ void main() {
     float w = a * (1.0 - acc);
     o_color += vec4(v_color * w, w);
 #if AOVS
-    o_snow.xyz += v_terms.xyz * w;
+    if (v_terms.w >= 0.0)            // a floater in front hides no snow from the snow's terms
+        o_snow += vec4(v_terms.xyz, 1.0) * w;
     if (acc < 0.5 && acc + w >= 0.5) {
         o_position = vec4(world, depth);
-        o_normal = vec4(v_world_normal, v_terms.w);
-        o_snow.w = 1.0;
+        o_normal = vec4(v_world_normal, max(v_terms.w, 0.0));
     }
 #endif
 #else
