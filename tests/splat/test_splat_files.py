@@ -157,3 +157,20 @@ def test_every_required_property_is_named_where_missing(tmp_path):
         write_3dgs(tmp_path / "p.ply", gaussians(degree=0), drop=(gone,))
         with pytest.raises(InputError, match=f"but not {gone}"):
             load(tmp_path / "p.ply")
+
+
+@pytest.mark.parametrize("argv, said", [
+    (["render", "{s}", "-o", "{o}.png", "--max-edge", "0.5"], "--max-edge splits a mesh's faces"),
+    (["animate", "{s}", "-o", "{o}.gif", "--timeline", "{t}"], "--timeline: a snowfall runs on meshes"),
+    (["lidar", "{s}", "-o", "{o}.bin", "--origin", "0,1,0"], "is a splat: the LiDAR's rays meet triangles"),
+    (["export", "{s}", "-o", "{o}.glb", "--bake"], "--bake is for meshes"),
+    (["export", "{s}", "-o", "{o}.obj"], "unsupported output type .obj"),
+])
+def test_what_is_for_meshes_is_one_line_for_a_splat(tmp_path, capsys, argv, said):
+    write_3dgs(tmp_path / "s.ply", gaussians(degree=0))
+    (tmp_path / "t.toml").write_text("duration_h = 1\nrate_m_per_h = 0.1\n")
+    args = [a.format(s=tmp_path / "s.ply", o=tmp_path / "out", t=tmp_path / "t.toml") for a in argv]
+    assert cli.main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and said in err[0], err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.ply", "t.toml"]

@@ -289,6 +289,10 @@ def read_scene(args):
     else:
         scene = load_scene(path, up=getattr(args, "up", "y"), unit=unit)
     max_edge = getattr(args, "max_edge", None)
+    from ..splat.gaussians import is_splat_scene
+
+    if max_edge is not None and is_splat_scene(scene):  # no faces to split
+        raise ParamError(f"--max-edge splits a mesh's faces; {path} is a splat of Gaussians")
     if max_edge is not None:
         from ..geometry.refine import subdivide
 
@@ -308,6 +312,11 @@ def read_timeline(args, scene):
         return None, None
     from ..snowfall.timeline import Timeline
 
+    from ..splat.gaussians import is_splat_scene
+
+    if is_splat_scene(scene):
+        raise ParamError(f"--timeline: a snowfall runs on meshes; {scene.source} is a splat, snowed at one depth "
+                         "(its params' thickness)")
     timeline = Timeline.read(args.timeline)
     timeline.check(scene)
     at = timeline.duration_h if at is None else at

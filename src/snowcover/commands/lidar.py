@@ -49,6 +49,12 @@ def run(args) -> None:
         sensor = sensor_named(args.sensor)
 
     job = common.build(args, preflight)
+    from ..errors import ParamError
+    from ..splat.gaussians import is_splat_scene
+
+    if is_splat_scene(job.scene):
+        raise ParamError(f"{job.scene.source} is a splat: the LiDAR's rays meet triangles (a mesh of the scene, or "
+                         "`snowcover drive` for recorded sweeps)")
     labels = read_labels(args.labels, [m.name for m in job.scene.meshes]) if args.labels else None
     if args.no_snow:
         transforms = job.timeline.transforms(job.scene, job.at) if job.timeline is not None else None
