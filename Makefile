@@ -54,7 +54,7 @@ docs: $(STAMP)
 
 # every picture of the docs, made again by the script in docs/ that makes it (the scaling
 # sweep takes minutes; blender_compare.py needs blender on PATH and ../shared/scenes)
-DOCS_IMAGE_SCRIPTS := make_images photo_figures photo_streaks lidar_figure drive_figure snowfall_images melt_figure truth truth_exposure viewer_shot scaling
+DOCS_IMAGE_SCRIPTS := make_images photo_figures photo_streaks lidar_figure drive_figure splat_figure snowfall_images melt_figure truth truth_exposure viewer_shot scaling
 docs-images: $(STAMP)
 	$(BIN)/pip install --quiet -e '.[bench]'
 	for s in $(DOCS_IMAGE_SCRIPTS); do $(BIN)/python docs/$$s.py || exit 1; done

@@ -23,6 +23,7 @@ nav:
   - "Exports: Blender, engines, USD": exports.md
   - LiDAR: lidar.md
   - Recorded drives: drives.md
+  - Gaussian splats: splats.md
   - Truth: truth.md
   - Performance: benchmarks.md
   - Big scenes and limits: big_scenes.md

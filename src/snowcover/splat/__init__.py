@@ -2,7 +2,7 @@
 
     read_splat(path, up)   a .ply (3DGS or PlayCanvas' compressed layout) or .spz file
     splat_from_scene(...)  flat Gaussians sampled on a mesh scene (a splat with a known truth)
-    snow(engine, scene, params) -> SplatSnow   each Gaussian's terms, the snow Gaussians
+    splat_snow(engine, scene, params) -> SplatSnow   each Gaussian's terms, the snow Gaussians
     write_splat(...)       the snowy splat as .ply, .spz or .glb (KHR_gaussian_splatting)
 
 A SplatScene goes where a Scene goes: Renderer.render draws it through the splat pass
@@ -13,11 +13,12 @@ from .gaussians import Gaussians, SplatScene, is_splat_scene
 from .make import splat_from_scene
 from .read import read_splat
 
-__all__ = ["Gaussians", "SplatScene", "is_splat_scene", "read_splat", "splat_from_scene", "snow", "write_splat"]
+__all__ = ["Gaussians", "SplatScene", "is_splat_scene", "read_splat", "splat_from_scene", "splat_snow",
+           "write_splat"]
 
 
 def __getattr__(name):
-    if name == "snow":
+    if name == "splat_snow":  # (GL: loaded when asked for)
         from .draw import snow
 
         return snow
