@@ -158,14 +158,9 @@ class Renderer:
         snowfall's moment (snowfall.Instant): its pose, wind and accumulated snow."""
         self._check_size()
         camera = camera.for_image(scene, self.size[0] / self.size[1])
-        if is_splat_scene(scene):  # Gaussians: the splat pass (splat/draw.py) into the same targets
-            if instant is not None:
-                raise ParamError("a timeline's snowfall runs on meshes: a splat is snowed at one depth")
-            self._targets.aov()
-            depth = splat_draw.draw(self.engine, self._targets, scene, camera, params, with_snow=snow,
-                                    aovs=write_aovs, control=control)
-            if write_aovs:  # the targets as a mesh's draw leaves them (what read_frame and data sets read)
-                splat_draw.resolve(self.engine, self._targets, camera, params, depth)
+        if is_splat_scene(scene):  # Gaussians: the splat pass into the same targets (splat/draw.py)
+            splat_draw.draw(self.engine, self._targets, scene, camera, params, with_snow=snow, aovs=write_aovs,
+                            control=control, instant=instant)
             self._last, self._drawn = ("aov" if write_aovs else "splat", False), (None, camera, params)
             return
         # 1. the plan and what its passes read: maps, textures, per-vertex and a snowfall's snow

@@ -251,7 +251,7 @@ def test_the_dispatch_tables_import_what_they_dispatch_to_by_name():
 
     for module in (cli, snowcover.commands, snowcover.formats):
         assert "import_module" not in Path(module.__file__).read_text(), module.__name__
-    assert [r.kind for r in snowcover.formats.READERS] == ["obj", "ply", "stl", "off", "glb", "gltf"]
+    assert [r.kind for r in snowcover.formats.READERS] == ["obj", "ply", "stl", "off", "glb", "gltf", "spz"]
 
 
 def test_commands_offer_the_shared_options_they_honour():

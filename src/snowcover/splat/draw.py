@@ -98,11 +98,16 @@ class _Points:
 
 
 def draw(engine, targets, scene, camera, params, with_snow: bool = True, aovs: bool = True,
-         control=None) -> float:
+         control=None, instant=None) -> None:
     """Draw ``scene`` (a SplatScene) through ``camera`` (already framed for the image) into
-    ``targets``' four float targets (gl.targets.Targets.aov): the snowy splat, or with
-    ``with_snow`` False the Gaussians as read (the clean twin). Returns the snow's depth
-    where f_p = 1 (world units; 0 for the clean twin), for ``read_frame``."""
+    ``targets``' four float targets (gl.targets.Targets.aov), resolved as a mesh's draw
+    leaves them (``resolve``): the snowy splat, or with ``with_snow`` False the Gaussians as
+    read (the clean twin); without ``aovs`` the colour target alone (``read_image``).
+    ``instant`` (a snowfall's) is a ParamError: a splat is snowed at one depth."""
+    from ..errors import ParamError
+
+    if instant is not None:
+        raise ParamError("a timeline's snowfall runs on meshes: a splat is snowed at one depth")
     ctx, kit = engine.ctx, engine.kit
     w, h = targets.size
     if with_snow:
@@ -122,7 +127,8 @@ def draw(engine, targets, scene, camera, params, with_snow: bool = True, aovs: b
         fbo.clear(0.0, 0.0, 0.0, 0.0)
         splat_pass.draw(kit, buffers, drawn, view, (w, h), sky=False, fetch=splat_pass.has_fetch(ctx), proj=proj,
                         eye=camera.eye, sh_frame=to_file, aovs=aovs)
-    return snow_depth
+    if aovs:
+        resolve(engine, targets, camera, params, snow_depth)
 
 
 def _over_background(color: np.ndarray, params) -> np.ndarray:

@@ -91,12 +91,6 @@ class Gaussians:
         side = np.where(n @ np.asarray(up, np.float32) < 0, -1.0, 1.0).astype(np.float32)
         return n * side[:, None]
 
-    def covariances(self) -> np.ndarray:
-        """(n, 6) float32 the world covariance R S S R^T as (xx, xy, xz, yy, yz, zz)."""
-        m = self.axes.astype(np.float64) * self.scales[:, None, :].astype(np.float64)
-        c = m @ np.transpose(m, (0, 2, 1))
-        return np.stack([c[:, 0, 0], c[:, 0, 1], c[:, 0, 2], c[:, 1, 1], c[:, 1, 2], c[:, 2, 2]], 1).astype(np.float32)
-
     def base_colors(self) -> np.ndarray:
         """(n, 3) float32 the view-independent colour 0.5 + SH_C0 f_dc, display values, >= 0."""
         return np.maximum(0.5 + SH_C0 * self.sh[:, 0], 0.0).astype(np.float32)

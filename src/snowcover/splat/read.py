@@ -49,16 +49,16 @@ class SplatFile:
     to_file: np.ndarray
 
 
-def ply_elements(p: Path) -> dict:
+def ply_elements(p: Path) -> dict | None:
     """{element name: [property names]} of a PLY's header, parsed by plyfile (its data
-    is not read)."""
+    is not read); None for a header plyfile cannot parse (the mesh reader says why)."""
     from plyfile import PlyData, PlyHeaderParseError
 
     try:
         with open(p, "rb") as f:
             ply = PlyData._parse_header(f)  # plyfile's own header parser, without the data
-    except (PlyHeaderParseError, UnicodeDecodeError, ValueError) as e:
-        raise InputError(p, f"has a broken PLY header ({e})") from e
+    except (PlyHeaderParseError, UnicodeDecodeError, ValueError):
+        return None
     return {el.name: [prop.name for prop in el.properties] for el in ply.elements}
 
 
@@ -66,6 +66,8 @@ def splat_kind(p: Path) -> str | None:
     """"ply", "compressed ply" or None (a mesh or point cloud PLY) by the header's
     elements; an InputError where some but not all of the splat properties are declared."""
     elements = ply_elements(p)
+    if elements is None:
+        return None
     if COMPRESSED_CHUNK in elements and "packed_position" in elements.get("vertex", ()):
         return "compressed ply"
     names = set(elements.get("vertex", ()))
