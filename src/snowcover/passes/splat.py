@@ -87,8 +87,8 @@ def draw(kit, buffers: SplatBuffers, drawn: np.ndarray, view: np.ndarray, size, 
             buffer.bind_to_storage_buffer(binding)
         uniforms = {"u_view": view, "u_size": np.asarray(size, np.float32)}
         if not sky:
-            uniforms.update(u_proj=proj, u_view_inverse=np.linalg.inv(np.asarray(view, np.float64)), u_eye=eye,
-                            u_sh_frame=np.eye(3) if sh_frame is None else sh_frame)
+            uniforms.update({"u_proj": proj, "u_view_inverse": np.linalg.inv(np.asarray(view, np.float64)),
+                             "u_eye": eye, "u_sh_frame": np.eye(3) if sh_frame is None else sh_frame})
         for name, value in uniforms.items():
             if name in prog:  # (the compiler drops what a variant does not read: u_sh_frame at degree 0)
                 # GL's matrices are column-major: the transpose's bytes

@@ -2,8 +2,9 @@
 
 ``snow(engine, scene, params)`` makes (and the engine keeps, by derived keys) the splat's
 occlusion map and its snow (splat/sky.py, splat/snow.py); ``draw`` puts the snowy splat,
-or the splat as read, through a camera into a renderer's targets; ``read_frame`` reads
-them back into the same Frame a mesh gives.
+or the splat as read, through a camera into a renderer's targets and ``resolve``s them as
+a mesh's draw leaves them, so readback.read_frame gives the same Frame a mesh does;
+``read_image`` is the picture alone.
 """
 
 from __future__ import annotations
