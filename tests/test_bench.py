@@ -46,3 +46,17 @@ def test_bench_runs_and_writes_valid_json(tmp_path, capsys):
         deferred = r["variant"] not in ("plain", "forward", "method2", "paper")
         assert ("geometry" in r["ms"] and "resolve" in r["ms"]) == deferred, r
     assert "snow / plain" in capsys.readouterr().out
+
+
+@pytest.mark.gl
+def test_bench_splat_times_a_splat_and_writes_its_stages(tmp_path, capsys):
+    out = tmp_path / "splat.json"
+    assert main(["bench", "--splat", "3000", "--frames", "1", "--rounds", "1", "--sizes", "64x48",
+                 "--json", str(out)]) == 0
+    report = json.loads(out.read_text())
+    assert 2800 <= report["gaussians"] <= 3200 and report["rounds"] == 2  # (the first compiles: two at least)
+    assert set(report["stages"]) == {"floaters", "upload", "sky_map", "sky_sort", "snow"}
+    row = report["sizes"]["64x48"]
+    assert row["snowy"]["gaussians"] > row["clean"]["gaussians"] == report["gaussians"]
+    assert all(v > 0 for v in report["stages"].values()) and row["clean"]["sort"] < row["clean"]["seconds"]
+    assert "the sort" in capsys.readouterr().out

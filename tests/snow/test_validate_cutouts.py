@@ -134,11 +134,13 @@ def test_the_renderer_and_the_reference_agree_under_a_leaf_card(r, axis):
 @pytest.mark.skipif(not (SHARED / "tree_ez_ash_large.glb").is_file(), reason=f"no leafy ash tree in {SHARED}")
 def test_the_leafy_tree_is_measured_through_its_leaves(r):
     """Leaf cards are 84 % clear texels: taken as solid quads the reference had 82 % of the
-    tree sheltered and agreed on 68 %; seen through, shelter is the exception."""
+    tree sheltered and agreed on 68 %; seen through, shelter is the exception. (The tree's
+    surface as given: the adaptive surface's refinement of its 150k leaf triangles took 45
+    of this test's 46 s, and the reference's cut-outs do not depend on it.)"""
     from snowcover import load
 
     scene = load(SHARED / "tree_ez_ash_large.glb")
-    f = validate(r, scene, Camera.orbit(scene), SnowParams(), rays=16).figures
+    f = validate(r, scene, Camera.orbit(scene), SnowParams(surface="given"), rays=16).figures
     assert f["sheltered"]["share"] < 0.3 and f["agreement"] > 0.8
 
 

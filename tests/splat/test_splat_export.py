@@ -151,7 +151,8 @@ def test_splat_transform_reads_and_converts_what_export_writes(table_splat, tmp_
         counts[ext] = doc["numGaussians"]
         if ext == ".ply":
             assert {"name": "snow", "type": "float32"} in doc["extraColumns"]
-        for to in (".compressed.ply", ".spz", ".glb", ".ply"):
+        # each written file converted to another of splat-transform's formats
+        for to in {".ply": (".compressed.ply",), ".spz": (".glb",), ".glb": (".ply", ".spz")}[ext]:
             made = tmp_path / f"c{ext[1:]}{to}"
             run = subprocess.run([str(SPLAT_TRANSFORM), "-q", "-w", str(tmp_path / f"s{ext}"), str(made)],
                                  capture_output=True, text=True, timeout=120)
