@@ -56,7 +56,8 @@ def test_snow_gaussians_stand_on_open_surfaces_and_cover_them(snowed):
     snowy = made.snowy
     added = snowy.take(np.arange(len(g), len(snowy)))
     rise = np.einsum("ij,ij->i", added.means - g.means[host], g.up_normals(up)[host])
-    np.testing.assert_allclose(rise, made.snow[host] * made.depth, atol=1e-4)  # f_p x depth up its normal
+    np.testing.assert_allclose(rise, made.rise[host], atol=1e-4)  # its snow depth up its normal
+    assert np.all(made.rise <= made.snow * made.depth + 1e-6)
     assert np.all(added.snow == 1) and np.all(snowy.snow[: len(g)] == made.snow)
 
 
@@ -125,3 +126,32 @@ def test_a_slope_gets_about_its_cosine(engine):
     board = (n[:, 1] < 0.9) & (n[:, 1] > 0.1) & (splat.gaussians.means[:, 1] > 0.5)
     assert board.sum() > 200
     np.testing.assert_allclose(np.median(made.inclination[board]), np.cos(np.radians(60.0)), atol=0.02)
+
+
+def test_snow_on_a_narrow_rail_is_no_deeper_than_the_rail_is_wide(engine):
+    """As on a mesh (SnowParams.support = width): a 6 cm rail 1 m up carries about 6 cm of
+    a 25 cm snow; the open ground round it the whole depth."""
+    import trimesh
+
+    from snowcover.scene import METRES, Mesh, Scene
+    from snowcover.splat.draw import snow
+
+    ground = trimesh.Trimesh([[-3, 0, -3], [3, 0, -3], [3, 0, 3], [-3, 0, 3]], [[0, 2, 1], [0, 3, 2]])
+    rail = trimesh.creation.box(extents=(4.0, 0.06, 0.06))
+    rail.apply_translation([0, 1.0, 0])
+    scene = Scene([Mesh(ground.vertices, ground.faces, name="ground"), Mesh(rail.vertices, rail.faces, name="rail")],
+                  unit=METRES)
+    splat = splat_from_scene(scene, 0.02, seed=1)
+    params = SnowParams(thickness=0.25, map_size=1024)
+    made = snow(engine, splat, params)
+    g = splat.gaussians
+    up = g.up_normals((0, 1, 0))[:, 1] > 0.9
+    top = up & (g.means[:, 1] > 1.02) & (np.abs(g.means[:, 0]) < 1.5)  # the rail's top, away from its ends
+    open_ground = (g.means[:, 1] < 0.01) & (np.abs(g.means[:, 2]) > 1.0)
+    assert top.sum() > 100 and np.mean(made.snow[top] >= 0.5) > 0.9
+    assert np.median(made.rise[top]) < 0.09  # the rail's width (the search: within 19 %), not 0.25
+    on_ground = open_ground & (made.snow > 0.9)
+    np.testing.assert_allclose(made.rise[on_ground], made.snow[on_ground] * 0.25, rtol=1e-5)
+    engine.cache.release()
+    free = snow(engine, splat, params.replace(support="paper"))  # the paper's way: no support limit
+    assert np.median(free.rise[top]) > 0.2
