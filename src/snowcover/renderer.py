@@ -145,7 +145,7 @@ class Renderer:
         self._check_size()
         t = self._targets
         t.aov()
-        color = t.textures[0] if self._last[0] == "aov" else t.image_tex
+        color = t.textures[0] if self._last[0] in ("aov", "splat") else t.image_tex
         return {"color": color, **dict(zip(("snow", "position", "normal"), t.textures[1:4]))}
 
     # --- rendering ------------------------------------------------------------------------------
@@ -209,8 +209,8 @@ class Renderer:
     def read_image(self):
         """(h, w, 3) uint8 sRGB image of the last draw made without intermediates."""
         self._check_size()
-        if self._last[0] == "splat":  # a splat's picture: its colour target over the background
-            return splat_draw.read_image(self._targets, self._drawn[2])
+        if self._last[0] == "splat":  # a splat's picture: its colour target, resolved
+            return splat_draw.read_image(self._targets)
         return readback.read_image(self._targets.image_fbo, self.size)
 
     @current

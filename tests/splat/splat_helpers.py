@@ -50,3 +50,15 @@ def truth(scene, splat, floater, params):
     exposure[facing] = reference_exposure(scene, g.means[facing], normals[facing], params.direction,
                                           params.fall_spread_deg, TRUTH_RAYS)
     return facing, facing & (exposure >= OPEN), facing & (exposure <= SHELTERED)
+
+
+def write_in_axes(splat, path, to_file) -> None:
+    """``splat`` (its Gaussians in snowcover's world) written as a 3DGS PLY in other axes
+    (``to_file``: (3, 3) world -> file): a z-up file with Z_UP_TO_Y_UP.T."""
+    from plyfile import PlyData, PlyElement
+
+    from snowcover.splat.read import ply_properties
+    from snowcover.splat.write import file_encoding
+
+    props = ply_properties(*file_encoding(splat.gaussians, to_file))
+    PlyData([PlyElement.describe(props, "vertex")]).write(str(path))

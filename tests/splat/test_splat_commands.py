@@ -77,7 +77,13 @@ def test_render_animate_validate_and_view_take_a_splat(table_ply, tmp_path):
     product = re.search(r"splat's per-Gaussian snow agrees with the picture on ([\d.]+)%", said)
     assert rc == 0 and float(agree.group(1)) >= 95 and float(product.group(1)) >= 95, said
     rc, _ = run("view", table_ply, "--frames", "2", "--screenshot", tmp_path / "v.png", "--size", "96x64", "--no-ui")
-    assert rc == 0 and Image.open(tmp_path / "v.png").size == (96, 64)
+    # the viewer shows what render draws (the same default camera)
+    shown = np.asarray(Image.open(tmp_path / "v.png").convert("RGB")).astype(int)
+    rc2, _ = run("render", table_ply, "-o", tmp_path / "r2.png", "--size", "96x64")
+    drawn = np.asarray(Image.open(tmp_path / "r2.png").convert("RGB")).astype(int)
+    assert rc == rc2 == 0 and shown.shape == drawn.shape == (64, 96, 3)
+    diff = np.abs(shown - drawn).max(axis=-1)
+    assert diff.mean() < 1.0 and np.mean(diff > 3) < 0.02
 
 
 def test_a_data_set_of_a_splat_pairs_clean_and_snowy_views_with_masks(table_ply, tmp_path):
@@ -102,11 +108,11 @@ def test_a_data_set_of_a_splat_pairs_clean_and_snowy_views_with_masks(table_ply,
 def test_a_capture_beside_its_splat_gives_its_training_views_snowy(table_splat, tmp_path):
     """A transforms.json of three level cameras round the table, in a z-up world, and the
     splat written in that world: capture levels both and snows each view."""
-    from snowcover.splat.write import write_splat
+    from splat_helpers import write_in_axes
 
     root = tmp_path / "cap"
     (root / "images").mkdir(parents=True)
-    write_splat(table_splat.turned(Z_UP_TO_Y_UP.T), None, root / "splat.ply")  # y up -> z up
+    write_in_axes(table_splat, root / "splat.ply", Z_UP_TO_Y_UP.T)  # y up -> z up
     w, h, fl = 96, 72, 80.0
     frames = []
     for i, a in enumerate(np.radians([20.0, 140.0, 260.0])):

@@ -149,3 +149,35 @@ def test_floaters_in_front_hide_no_snow_from_the_mask(r):
     open_ = f.mask & ((np.abs(x) > 1.6) | (np.abs(z) > 1.6)) & (f.position[..., 1] < 0.3)
     assert open_.sum() > 1000
     assert np.mean(f.snow[open_] >= 0.5) > 0.99
+
+
+def test_a_turned_gaussian_turns_its_footprint(r):
+    """The quaternion's rotation reaches the footprint: the long axis turned 90 degrees
+    about the view's axis lies along x instead of y."""
+    sigma, d = 0.05, 4.0
+    q = np.array([[np.cos(np.pi / 4), 0.0, 0.0, np.sin(np.pi / 4)]])  # 90 degrees about z
+    scene = white([[0, 0, 0]], [[sigma, 3 * sigma, 1e-3]], rotations=q)
+    a = alpha(r.render(scene, looking_down_z(d), BLACK, snow=False))
+    h, w = a.shape
+    row, col = a[h // 2 - 1: h // 2 + 1].mean(axis=0), a[:, w // 2 - 1: w // 2 + 1].mean(axis=1)
+    x, y = np.arange(w) + 0.5 - w / 2, np.arange(h) + 0.5 - h / 2
+    fit = lambda v, t: np.sqrt(np.sum(v * t * t) / np.sum(v))  # noqa: E731
+    assert fit(row, x) > 2.5 * fit(col, y)  # now long along x
+
+
+@pytest.mark.parametrize("degree, k, direction, basis", [
+    (2, 4, (1, 1, 0), 1.09254843 * 0.5),             # x y
+    (3, 10, (1, 1, 1), 2.89061144 / 3 ** 1.5),       # x y z
+])
+def test_higher_bands_follow_the_view(r, degree, k, direction, basis):
+    """One coefficient of a higher band, seen along ``direction`` (from the eye to the
+    Gaussian): its basis function's value there adds to the colour."""
+    sh = np.zeros((1, (degree + 1) ** 2, 3))
+    sh[0, k] = 0.3
+    scene = white([[0, 0, 0]], [[0.3, 0.3, 0.3]], sh=sh)
+    d = np.asarray(direction, float) / np.linalg.norm(direction)
+    eye = -4.0 * d  # the view runs along +d
+    up = (0.0, 0.0, 1.0) if abs(d[2]) < 0.9 else (0.0, 1.0, 0.0)
+    cam = Camera(tuple(eye), (0.0, 0.0, 0.0), 30.0, up=up, near=0.01, far=100.0)
+    c = linear_to_srgb(r.render(scene, cam, BLACK, snow=False).color[48, 64]) / 0.99
+    np.testing.assert_allclose(c, 0.5 + basis * 0.3, atol=0.02)

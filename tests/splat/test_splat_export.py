@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import struct
 import subprocess
 from pathlib import Path
@@ -76,7 +75,7 @@ def test_the_ply_keeps_every_input_gaussian_then_adds_snow(table_splat, tmp_path
     assert np.array_equal(v["f_dc_0"][:n][none], written["f_dc_0"][none])
     assert np.all(v["f_dc_0"][:n][cover > 0.9] > written["f_dc_0"][cover > 0.9])
     added = v[n:]
-    assert len(added) >= 0.5 * np.sum(cover >= 0.5) and np.all(added["snow"] == 1)
+    assert len(added) == np.sum(cover >= 0.5) and np.all(added["snow"] == 1)  # one on each covered one
     assert np.all(added["trainer_id"] == 0)
     # --snow-only: those snow Gaussians alone, the same ones
     only = tmp_path / "only.ply"
@@ -135,6 +134,42 @@ def test_the_glb_is_khr_gaussian_splatting_with_the_snow(table_splat, tmp_path):
                                atol=1e-6)
     snow = PlyData.read(str(tmp_path / "s.ply"))["vertex"].data["snow"]
     np.testing.assert_array_equal(accessor("_SNOW")[:, 0], snow)
+    np.testing.assert_allclose(accessor("KHR_gaussian_splatting:OPACITY")[:, 0], back.opacities, atol=1e-6)
+    np.testing.assert_allclose(accessor("KHR_gaussian_splatting:SH_DEGREE_1_COEF_2"), back.sh[:, 3], atol=1e-6)
+    assert "rotation" not in doc["nodes"][0]  # a y-up file: glTF's own axes
+
+
+def test_a_z_up_splat_is_written_back_in_its_axes_snow_gaussians_too(table_splat, tmp_path):
+    """Read z up, snowed, written: the PLY is in the file's z-up axes, its snow Gaussians
+    too (read back z up they lie where the snow put them); the GLB keeps the file's axes
+    under a node turning them y up."""
+    from snowcover.engine import Engine
+    from snowcover.scene import Z_UP_TO_Y_UP
+    from snowcover.splat import read_splat
+    from snowcover.splat.draw import snow
+    from snowcover.splat.write import write_splat
+    from snowcover.params import SnowParams
+
+    from splat_helpers import write_in_axes
+
+    plain = read_splat(table_splat[0].with_name("plain.ply"))
+    write_in_axes(plain, tmp_path / "z.ply", Z_UP_TO_Y_UP.T)  # the table in z-up axes
+    scene = read_splat(tmp_path / "z.ply", up="z")
+    with Engine() as engine:
+        made = snow(engine, scene, SnowParams(seed=2))
+    write_splat(scene, made, tmp_path / "zs.ply")
+    write_splat(scene, made, tmp_path / "zs.glb")
+    back = read_splat(tmp_path / "zs.ply", up="z").gaussians
+    np.testing.assert_allclose(back.means, made.snowy.means, atol=1e-5)
+    same = np.abs(np.einsum("ij,ij->i", back.rotations, made.snowy.rotations))  # q and -q: one turn
+    np.testing.assert_allclose(same, 1.0, atol=1e-5)
+    v = PlyData.read(str(tmp_path / "zs.ply"))["vertex"].data
+    assert np.ptp(v["z"]) > 1.0 and np.ptp(v["y"]) > 5.0  # z up in the file: the table 1.1 m tall
+    doc, _ = glb_json(tmp_path / "zs.glb")
+    from scipy.spatial.transform import Rotation
+
+    turn = Rotation.from_quat(doc["nodes"][0]["rotation"]).as_matrix()
+    np.testing.assert_allclose(turn, Z_UP_TO_Y_UP, atol=1e-6)  # file -> glTF's y up
 
 
 @pytest.mark.skipif(not SPLAT_TRANSFORM.exists(), reason=NO_CLIENT)
@@ -158,4 +193,3 @@ def test_splat_transform_reads_and_converts_what_export_writes(table_splat, tmp_
                                  capture_output=True, text=True, timeout=120)
             assert run.returncode == 0 and made.stat().st_size > 0, (ext, to, run.stderr)
     assert len(set(counts.values())) == 1 and counts[".ply"] > 0
-    assert shutil.which("node")

@@ -174,3 +174,29 @@ def test_what_is_for_meshes_is_one_line_for_a_splat(tmp_path, capsys, argv, said
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and said in err[0], err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["s.ply", "t.toml"]
+
+
+def test_a_point_cloud_with_opacity_is_a_point_cloud(tmp_path):
+    cloud = np.zeros(5, dtype=[("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("opacity", "<f4")])
+    PlyData([PlyElement.describe(cloud, "vertex")]).write(str(tmp_path / "c.ply"))
+    with pytest.raises(InputError, match="contains no triangles"):
+        load(tmp_path / "c.ply")
+
+
+def test_a_scale_logged_past_any_size_is_broken(tmp_path):
+    parts = list(gaussians(degree=0))
+    parts[1] = parts[1].copy()
+    parts[1][2] = (30.0, -3.0, -3.0)  # e^30 m: a trillion metres across
+    write_3dgs(tmp_path / "s.ply", parts)
+    with pytest.raises(InputError, match="Gaussian 2 is 1.07e\\+13 world units across"):
+        load(tmp_path / "s.ply")
+
+
+def test_the_scalar_noise_is_the_mean_of_the_vector_noise():
+    from snowcover.snow.noise import noise_volume, octave_noise, octave_scalar_noise, scalar_noise
+
+    v = noise_volume(3, 32)
+    p = np.random.default_rng(0).uniform(-5, 5, (5000, 3))
+    for octaves in (1, 3):
+        np.testing.assert_allclose(octave_scalar_noise(v, p, octaves), scalar_noise(octave_noise(v, p, octaves)),
+                                   atol=1e-6)

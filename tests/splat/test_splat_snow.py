@@ -80,7 +80,7 @@ def test_floaters_are_found_and_shelter_nothing(snowed):
 def test_opaque_floaters_would_shelter_without_the_filter(engine, monkeypatch):
     """Isolated floaters as opaque as a surface: the filter keeps the open ground under them
     snowy; with the filter off they cast shelters (the test can fail)."""
-    from snowcover.splat import draw, sky
+    from snowcover.splat import draw
 
     scene = SCENES["tree"]()
     splat = splat_from_scene(scene, SPACING_M, seed=2, floaters=0.03, floater_opacity=(0.85, 0.95))
@@ -100,7 +100,6 @@ def test_opaque_floaters_would_shelter_without_the_filter(engine, monkeypatch):
     assert under.sum() > 20
     assert np.mean(with_filter.snow[under] >= 0.5) >= 0.95
     assert np.mean(without.snow[under] >= 0.5) < 0.5
-    assert sky.FLOATER_MIN_NEIGHBOURS > 1
 
 
 def test_the_same_seed_gives_the_same_snow_and_another_seed_other_noise(engine):
@@ -155,3 +154,24 @@ def test_snow_on_a_narrow_rail_is_no_deeper_than_the_rail_is_wide(engine):
     engine.cache.release()
     free = snow(engine, splat, params.replace(support="paper"))  # the paper's way: no support limit
     assert np.median(free.rise[top]) > 0.2
+
+
+def test_a_splat_with_no_snow_draws_and_exports(engine, tmp_path):
+    """A control map of zeros: no Gaussian is snowed, nothing is added, and the picture and
+    the export still come out (--snow-only says there is nothing to write)."""
+    from snowcover.errors import ParamError
+    from snowcover.renderer import Renderer
+    from snowcover.splat.draw import snow
+    from snowcover.splat.write import write_splat
+
+    splat = splat_from_scene(SCENES["tree"](), 0.25, seed=1)
+    zeros = np.zeros((8, 8), np.float32)
+    made = snow(engine, splat, SnowParams(), zeros)
+    assert made.added == 0 and not made.snow.any()
+    with Renderer((64, 48), engine=engine) as r:
+        f = r.render(splat, None, SnowParams(), control=zeros)
+    assert f.mask.any() and not f.snow.any()
+    assert write_splat(splat, made, tmp_path / "s.ply")["snow"] == 0
+    with pytest.raises(ParamError, match="no snow Gaussians"):
+        write_splat(splat, made, tmp_path / "only.ply", snow_only=True)
+    assert not (tmp_path / "only.ply").exists()

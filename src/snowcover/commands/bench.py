@@ -84,8 +84,8 @@ def _splat(args, sizes, rounds: int, params) -> None:
     from .. import outputs
     from ..splat import bench as splat_bench
 
-    if args.splat < 100:
-        raise ParamError(f"--splat must be at least 100 Gaussians, not {args.splat}")
+    if args.splat < splat_bench.MIN_GAUSSIANS:
+        raise ParamError(f"--splat must be at least {splat_bench.MIN_GAUSSIANS} Gaussians, not {args.splat}")
     if args.mesh or args.variants:
         raise ParamError("--splat times a splat of its own: --mesh and --variants are for the mesh benchmark")
     t0 = time.perf_counter()

@@ -74,7 +74,7 @@ def export_splat(args, job, out) -> None:
         if given:
             raise ParamError(f"{option} is for meshes: a splat is written in its own file's axes, snowed at one depth")
     with Engine() as engine:
-        made = snow(engine, job.scene, job.params)
+        made = snow(engine, job.scene, job.params, job.control)
         counts = write_splat(job.scene, made, out, snow_only=args.snow_only)
     beside = f"; its coverage in {counts['sidecar']} (SPZ has no field for it)" if counts["sidecar"] else ""
     print(f"wrote {out} ({counts['gaussians']:,} Gaussians: {counts['input']:,} of the splat, {counts['snow']:,} of "

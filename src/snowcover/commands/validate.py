@@ -57,13 +57,13 @@ def run(args) -> None:
         from ..splat import truth as splat_truth
         from ..splat.draw import snow
 
-        made = snow(renderer.engine, job.scene, job.params)
+        made = snow(renderer.engine, job.scene, job.params, job.control)
         v = truth.validate(renderer, job.scene, camera, job.params, rays=args.rays, control=job.control,
-                           against=splat_truth.discs(job.scene, ~made.floater))
+                           against=splat_truth.discs(job.scene, ~made.floater), control_view=made.view)
         # (without depth: each snow disc lies on its Gaussian, so a pixel shows the Gaussian it covers)
         flat = job.params.replace(inclination_noise=0.0, displacement="off")
-        frame = renderer.render(job.scene, camera, flat)
-        made = snow(renderer.engine, job.scene, flat)
+        frame = renderer.render(job.scene, camera, flat, control=job.control)
+        made = snow(renderer.engine, job.scene, flat, job.control)
         v.figures["products"] = {"splat": splat_truth.export_agreement(frame, camera, job.scene, made)}
     else:
         v = truth.validate(renderer, job.scene, camera, job.params, rays=args.rays, control=job.control,

@@ -77,7 +77,7 @@ RESOURCES = {
     "splat_gpu": Resource(inputs=("gaussians",)),
     "splat_snowy_gpu": Resource(after=("splat_snow",), inputs=("gaussians",)),
     "splat_sky": Resource(inputs=("splat",), fields="sky"),
-    "splat_snow": Resource(after=("splat_sky",), inputs=("splat", "snow_params", "control")),
+    "splat_snow": Resource(after=("splat_sky",), inputs=("splat", "snow_params", "control", "unit")),
     "splat_sky_texture": Resource(after=("splat_sky",), inputs=("splat",)),
 }
 

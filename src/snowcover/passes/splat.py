@@ -16,6 +16,9 @@ import numpy as np
 
 #: The extension that lets a fragment read its pixel's values so far (Mesa has it).
 FETCH_EXTENSION = "GL_EXT_shader_framebuffer_fetch"
+#: The accumulated opacity at which a pixel meets its surface (the median depth), as
+#: splat.glsl's MEDIAN: where a pixel never reaches it, it shows no surface.
+MEDIAN_OPACITY = 0.5
 #: Storage-buffer bindings, as splat.glsl declares them.
 BIND_MEANS, BIND_SHAPES, BIND_ORDER, BIND_TERMS, _, BIND_SH = range(6)
 
@@ -77,7 +80,7 @@ def draw(kit, buffers: SplatBuffers, drawn: np.ndarray, view: np.ndarray, size, 
     if len(drawn) == 0:
         return
     prog = kit.programs.get("splat.glsl", FETCH=int(fetch), SKY=int(sky), SH_COEFFS=buffers.sh_coeffs,
-                            AOVS=int(aovs and not sky))
+                            AOVS=int(aovs and not sky), MEDIAN=MEDIAN_OPACITY)
     order_buffer = ctx.buffer(np.ascontiguousarray(drawn, np.uint32).tobytes())
     try:
         binds = [(buffers.means, BIND_MEANS), (buffers.shapes, BIND_SHAPES), (order_buffer, BIND_ORDER)]

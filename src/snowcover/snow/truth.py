@@ -145,13 +145,14 @@ def seen_figures(reference: np.ndarray, seen: np.ndarray, exposure_noise: float,
 
 
 def validate(renderer, scene, camera, params, rays: int = DEFAULT_RAYS, control=None,
-             instant=None, against=None) -> Validation:
+             instant=None, against=None, control_view=None) -> Validation:
     """Measure ``renderer``'s exposure of ``scene`` from ``camera`` (a capability that
     draws pictures takes its renderer first, as one that draws none takes an engine)
     against rays to the sky through the cone of ``params.fall_spread_deg``. ``control``:
     (h, w) array in [0, 1] over the occlusion map, multiplying both exposures, as in a
     render. ``against``: the Scene the rays are cast on (None: ``scene``; a splat's:
-    splat.truth.discs).
+    splat.truth.discs); ``control_view``: the camera.SkyView the control map lies over
+    (None: the scene's, as sky_view fits it; a splat's is fitted without its floaters).
     ``instant``: a snowfall's moment (``Snowfall.instant()``): the meshes are measured
     where its pose puts them, the snow falling along its direction. Returns a
     :class:`Validation`."""
@@ -177,7 +178,8 @@ def validate(renderer, scene, camera, params, rays: int = DEFAULT_RAYS, control=
     r = reference_exposure(against, points, frame.normal[counted], direction, quiet.fall_spread_deg, rays,
                            intersector=engine)
     if control is not None:  # as the render: f_e times the map where the point lies in it
-        r = r * control_at(control, sky_view(scene, quiet.replace(direction=direction), pose), points)
+        view = control_view or sky_view(scene, quiet.replace(direction=direction), pose)
+        r = r * control_at(control, view, points)
     ref[counted], ours[counted] = r, frame.exposure[counted]
     region[counted] = np.where(r >= 1.0 - 1e-9, 0, np.where(r <= 1e-9, 1, 2))
     figs = figures(r, frame.exposure[counted], weight[counted])

@@ -10,8 +10,9 @@ import time
 
 import numpy as np
 
-#: Floaters added to the benchmark's splat (a share of its Gaussians).
-BENCH_FLOATERS = 0.02
+#: Floaters added to the benchmark's splat (a share of its Gaussians); the fewest Gaussians
+#: it is made of.
+BENCH_FLOATERS, MIN_GAUSSIANS = 0.02, 100
 
 
 def bench_splat(count: int, seed: int = 1):

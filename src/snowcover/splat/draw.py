@@ -43,21 +43,29 @@ def snow(engine, scene, params, control=None) -> SplatSnow:
     """The snow of ``scene`` (splat.gaussians.SplatScene) under ``params`` (SnowParams)
     and ``control`` ((h, w) in [0, 1] over the occlusion map, multiplying f_e, or None),
     made on ``engine`` and kept there until the splat, the params or the map change."""
+    sky, view, floater = splat_sky(engine, scene, params)
+    return engine.cache.get("splat_snow", lambda old: snow_on(scene, sky, view, floater, params, control),
+                            splat=scene.gaussians, snow_params=params, control=_control_key(control),
+                            unit=scene.unit)
+
+
+def splat_sky(engine, scene, params) -> tuple:
+    """(the occlusion map (snow.skydata.SkyData), its camera.SkyView, the floaters (n,)
+    bool) of ``scene`` (a SplatScene) along ``params.direction``, made on ``engine`` and
+    kept there until the splat or the map's params change."""
     from ..snow.derive import sky_view
 
     engine.kit.make_current()
     g = scene.gaussians
 
-    def make_sky(old):
+    def make(old):
         floater = floaters(g)
         keep = ~floater
         view = sky_view(_Points(g.means[keep] if keep.any() else g.means), params)
         buffers = _buffers(engine, "splat_gpu", g)
         return sky_map(engine.kit, buffers, g, view, params.map_size, keep), view, floater
 
-    sky, view, floater = engine.cache.get("splat_sky", make_sky, params, splat=g)
-    return engine.cache.get("splat_snow", lambda old: snow_on(scene, sky, view, floater, params, control),
-                            splat=g, snow_params=params, control=_control_key(control))
+    return engine.cache.get("splat_sky", make, params, splat=g)
 
 
 class SkyTexture:
@@ -75,15 +83,15 @@ def sky_texture(engine, scene, params) -> SkyTexture:
     """The occlusion map of ``scene`` (a SplatScene) on ``engine``'s GPU, one float a texel."""
     import moderngl
 
-    made = snow(engine, scene, params)
+    sky, view, _ = splat_sky(engine, scene, params)
 
     def make(old):
         if old is not None:
             old.release()
-        data = np.ascontiguousarray(made.sky.depth, np.float32)
+        data = np.ascontiguousarray(sky.depth, np.float32)
         tex = engine.ctx.texture(data.shape[::-1], 1, data.tobytes(), dtype="f4")
         tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
-        return SkyTexture(tex, made.view)
+        return SkyTexture(tex, view)
 
     return engine.cache.get("splat_sky_texture", make, splat=scene.gaussians)
 
@@ -130,6 +138,8 @@ def draw(engine, targets, scene, camera, params, with_snow: bool = True, aovs: b
                         eye=camera.eye, sh_frame=to_file, aovs=aovs)
     if aovs:
         resolve(engine, targets, camera, params, snow_depth)
+    else:
+        resolve_colour(targets, params)
 
 
 def _over_background(color: np.ndarray, params) -> np.ndarray:
@@ -139,12 +149,21 @@ def _over_background(color: np.ndarray, params) -> np.ndarray:
     return np.clip(color[..., :3] + (1.0 - color[..., 3])[..., None] * bg, 0.0, 1.0)
 
 
-def read_image(targets, params) -> np.ndarray:
-    """(h, w, 3) uint8 sRGB picture of the last ``draw`` without intermediates into
-    ``targets``, top row first."""
+def read_image(targets) -> np.ndarray:
+    """(h, w, 3) uint8 sRGB picture of the last ``draw`` into ``targets`` (its colour target,
+    resolved), top row first."""
     from ..srgb import to_uint8
 
-    return to_uint8(_over_background(read_rgba(targets.aov()[0], 0, targets.size), params))
+    return to_uint8(linear_to_srgb(read_rgba(targets.aov()[0], 0, targets.size)[..., :3]))
+
+
+def resolve_colour(targets, params) -> None:
+    """The colour target alone resolved (see ``resolve``): linear RGB over the background,
+    1 - T in alpha; what the viewer shows and ``read_image`` reads."""
+    w, h = targets.size
+    color = np.frombuffer(targets.textures[0].read(), np.float32).reshape(h, w, 4)
+    out = np.concatenate([srgb_to_linear(_over_background(color, params)), color[..., 3:]], axis=-1)
+    targets.textures[0].write(np.ascontiguousarray(out, np.float32).tobytes())
 
 
 def resolve(engine, targets, camera, params, snow_depth: float) -> None:
@@ -162,7 +181,7 @@ def resolve(engine, targets, camera, params, snow_depth: float) -> None:
     color, snow_t, pos, nrm = (np.frombuffer(t.read(), np.float32).reshape(h, w, 4) for t in tex[:4])
     acc = color[..., 3]
     weight = np.maximum(acc, 1e-12)[..., None]
-    mask = (acc >= 0.5)[..., None]
+    mask = (acc >= splat_pass.MEDIAN_OPACITY)[..., None]
     fetch = splat_pass.has_fetch(engine.ctx)
     terms = snow_t[..., :3] / (np.maximum(snow_t[..., 3:], 1e-12) if fetch else weight)
     if fetch:

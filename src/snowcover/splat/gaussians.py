@@ -56,7 +56,8 @@ class Gaussians:
         n = len(self.means)
         self.means, self.scales = _ro(self.means).reshape(n, 3), _ro(self.scales).reshape(n, 3)
         self.rotations, self.opacities = _ro(self.rotations).reshape(n, 4), _ro(self.opacities).reshape(n)
-        self.sh = _ro(self.sh).reshape(n, -1, 3)
+        sh = np.asarray(self.sh)
+        self.sh = _ro(sh if sh.ndim == 3 else sh.reshape(n, -1, 3))  # ((0, k, 3) for none: its k kept)
         self.snow = _ro(np.zeros(n) if self.snow is None else self.snow).reshape(n)
         if self.sh.shape[1] not in SH_COEFFS:
             raise ValueError(f"sh has {self.sh.shape[1]} coefficients a channel, not 1, 4, 9 or 16")
@@ -116,9 +117,9 @@ class Gaussians:
 
 
 def check_gaussians(path, means, scales, quats) -> None:
-    """InputError naming ``path`` and the first Gaussian at fault: a mean or scale NaN or
-    infinite, a quaternion of zero length (or not finite), a scale past MAX_SCALE_SHARE of
-    the means' extent."""
+    """InputError naming ``path`` and the first Gaussian at fault: a mean or scale (axis
+    lengths, world units: the file's logs taken out) NaN or infinite, a quaternion of zero
+    length (or not finite), a scale past MAX_SCALE_SHARE of the means' extent."""
     for name, a in (("position", means), ("scale", scales), ("rotation", quats)):
         bad = ~np.isfinite(a).all(axis=1)
         if bad.any():
@@ -217,8 +218,12 @@ class SplatScene:
             sh[:, 0] = -0.5 / SH_C0
         moved = Gaussians(g.means.astype(np.float64) @ r.T, g.scales, q, g.opacities, sh, g.snow)
         file = self.file
-        if file is not None:
-            file = replace(file, to_file=np.asarray(file.to_file) @ r.T)
+        if file is None:  # a splat made in memory: its axes before the turn are its own
+            from .read import SplatFile, ply_properties
+            from .write import file_encoding
+
+            file = SplatFile("memory", ply_properties(*file_encoding(g, np.eye(3))), np.eye(3))
+        file = replace(file, to_file=np.asarray(file.to_file) @ r.T)
         return SplatScene(moved, source=self.source, unit=self.unit, file=file)
 
 

@@ -22,15 +22,17 @@ from .gaussians import Gaussians, SplatScene, check_gaussians
 REQUIRED = ("x", "y", "z", "f_dc_0", "f_dc_1", "f_dc_2", "opacity", "scale_0", "scale_1", "scale_2",
             "rot_0", "rot_1", "rot_2", "rot_3")
 #: Properties only a splat has: a vertex element with any of them is read as a splat (and
-#: one with some but not all of REQUIRED is an error, not a point cloud).
-SPLAT_ONLY = ("f_dc_0", "f_dc_1", "f_dc_2", "opacity", "scale_0", "scale_1", "scale_2", "rot_0", "rot_1",
-              "rot_2", "rot_3")
+#: one with some but not all of REQUIRED is an error, not a point cloud). (``opacity``
+#: alone is not one: point clouds carry it too.)
+SPLAT_ONLY = ("f_dc_0", "f_dc_1", "f_dc_2", "scale_0", "scale_1", "scale_2", "rot_0", "rot_1", "rot_2", "rot_3")
 #: How many f_rest_* a file of SH degree 1, 2, 3 has (3 channels x (degree + 1)^2 - 1).
 REST_COUNTS = (0, 9, 24, 45)
 #: The element PlayCanvas' compressed PLY keeps its per-chunk ranges in.
 COMPRESSED_CHUNK = "chunk"
-#: Bytes of header read to decide what a PLY is.
-HEADER_BYTES = 1 << 16
+#: Largest log scale taken as a number (e^700 is near float64's end): beyond, not finite.
+LOG_SCALE_MAX = 700.0
+#: Logits are clipped to this before the sigmoid (its value is 0 or 1 to float precision).
+LOGIT_CLIP = 80.0
 #: The quaternion (w, x, y, z) of Z_UP_TO_Y_UP: -90 degrees about x.
 Z_UP_QUATERNION = np.array([np.sqrt(0.5), -np.sqrt(0.5), 0.0, 0.0])
 
@@ -93,14 +95,15 @@ def _rotate_quaternions(q: np.ndarray, r: np.ndarray) -> np.ndarray:
 
 
 def _sigmoid(x):
-    return 1.0 / (1.0 + np.exp(-np.clip(x, -80.0, 80.0)))
+    return 1.0 / (1.0 + np.exp(-np.clip(x, -LOGIT_CLIP, LOGIT_CLIP)))
 
 
 def _world(p: Path, means, log_scales, quats, logit_opacity, sh, up: str):
     """Gaussians in snowcover's world from the 3DGS encodings (log scales, logit opacity,
     quaternions of any length), checked; (Gaussians, to_file)."""
-    check_gaussians(p, means, log_scales, quats)
-    scales = np.exp(np.clip(log_scales, -80.0, 80.0))
+    with np.errstate(over="ignore"):  # (a log past float's range is a scale that is no number)
+        scales = np.exp(np.minimum(log_scales, LOG_SCALE_MAX))
+    check_gaussians(p, means, np.where(log_scales > LOG_SCALE_MAX, np.inf, scales), quats)
     q = quats / np.linalg.norm(quats, axis=1, keepdims=True)
     if not np.isfinite(logit_opacity).all():
         raise InputError(p, f"Gaussian {int(np.argmax(~np.isfinite(logit_opacity)))} has an opacity that is "
@@ -139,6 +142,8 @@ def _read_gsply(p: Path, kind: str):
         d = gsply.read_spz(str(p)) if kind == "spz" else gsply.plyread(str(p))
     except Exception as e:  # gzip's, zlib's, struct's and gsply's own errors on a broken file
         said = str(e).replace(f": {p}", "").replace(str(p), "the file")[:100] or "no detail"
+        if "zstandard" in said:  # an SPZ 4 (NGSP) without its decompressor
+            raise InputError(p, "is an SPZ 4 (NGSP) container, which needs zstandard: pip install 'snowcover[splat]'") from e
         cause = "is cut short or corrupt" if kind == "spz" or isinstance(e, EOFError) else "is not a readable splat"
         raise InputError(p, f"{cause} ({type(e).__name__}: {said})") from e
     means = np.asarray(d.means, np.float64)

@@ -23,8 +23,9 @@ FLOATER_CELL_SIZES = 4.0
 FLOATER_MIN_NEIGHBOURS = 8
 #: A Gaussian fainter than this peak opacity shelters nothing either.
 FAINT_OPACITY = 0.1
-#: Most cells the filter's count grid may hold; coarser cells beyond (memory: 4 bytes each).
-MAX_FILTER_CELLS = 1 << 25
+#: Most cells the filter's count grid may hold; coarser cells beyond (memory: 4 bytes each),
+#: each try this many times as wide as the last.
+MAX_FILTER_CELLS, CELL_GROWTH = 1 << 25, 1.5
 
 
 def floaters(gaussians) -> np.ndarray:
@@ -36,7 +37,7 @@ def floaters(gaussians) -> np.ndarray:
     lo, hi = means.min(axis=0), means.max(axis=0)
     cell = max(FLOATER_CELL_SIZES * typical, 1e-9)
     while np.prod(np.floor((hi - lo) / cell) + 3) > MAX_FILTER_CELLS:
-        cell *= 1.5
+        cell *= CELL_GROWTH
     index = np.floor((means - lo) / cell).astype(np.int64) + 1
     shape = tuple(index.max(axis=0) + 2)
     counts = np.bincount(np.ravel_multi_index(tuple(index.T), shape), minlength=int(np.prod(shape)))
@@ -78,5 +79,5 @@ def sky_map(kit, buffers, gaussians, view, size: int, keep: np.ndarray) -> SkyDa
     if fetch:
         out = raw[..., 0].copy()
     else:  # blended: the opacity-weighted mean depth where the opacity reaches 1/2
-        out = np.where(raw[..., 3] >= 0.5, raw[..., 0] / np.maximum(raw[..., 3], 1e-12), 1.0).astype(np.float32)
+        out = np.where(raw[..., 3] >= splat_pass.MEDIAN_OPACITY, raw[..., 0] / np.maximum(raw[..., 3], 1e-12), 1.0).astype(np.float32)
     return SkyData(np.ascontiguousarray(out), view.matrix, view.rotation, view.extent, view.depth_range)

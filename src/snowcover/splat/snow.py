@@ -43,6 +43,9 @@ DISC_OPACITY = 0.95
 #: where its Gaussians leave gaps, up to a sixth of a sampled ground's texels: one probe in
 #: a hole must not send a Gaussian of a wide surface to be measured.)
 SUPPORT_PROBES, SUPPORT_PROBES_ON = 8, 4
+#: How far out the probes are, as a share of the snow's depth on the Gaussian (its support
+#: must be twice that wide: a disc as wide as the snow is deep).
+SUPPORT_PROBE_SHARE = 0.5
 #: The snow's brightness varies by this share with the noise (dimensionless), the noise read
 #: at this many times the snow's own base frequency (finer grain than the cover's).
 SNOW_NOISE_SHADE, SHADE_FREQUENCY = 0.12, 4.0
@@ -149,7 +152,7 @@ def _limits(means, normals, rise, hosting, sky, view, params, metres: float) -> 
     ``rise`` >= DISC_COVER x the depth), and only where it may be narrower than the snow on
     them: where the map round one, ``rise`` / 2 out, leaves its plane in more than
     SUPPORT_PROBES - SUPPORT_PROBES_ON of SUPPORT_PROBES directions."""
-    from ..snow.support import support_tolerance
+    from ..snow.support import SUPPORT_FLAT_TEXELS, support_tolerance
     from ..snow.vertex import depth_limits, receiver_plane, sky_coordinates
 
     limit = np.full(len(means), np.inf)
@@ -166,8 +169,9 @@ def _limits(means, normals, rise, hosting, sky, view, params, metres: float) -> 
     size = sky.depth.shape[0]
     coords = sky_coordinates(sky, means[snowy].astype(np.float64))
     g, bias, texel = receiver_plane(sky, coords, normals[snowy], params)
-    reach = rise[snowy] / 2.0 / (max(view.extent) / size)  # texels
-    tol = support_tolerance(view.extent, size, view.depth_range) * np.maximum(1.0, reach / 2.0) + bias
+    reach = SUPPORT_PROBE_SHARE * rise[snowy] / (max(view.extent) / size)  # texels
+    flat = support_tolerance(view.extent, size, view.depth_range)  # (its own growth past SUPPORT_FLAT_TEXELS)
+    tol = flat * np.maximum(1.0, reach / SUPPORT_FLAT_TEXELS) + bias
     on = np.zeros(len(snowy), np.int64)
     for a in np.linspace(0.0, 2.0 * np.pi, SUPPORT_PROBES, endpoint=False):
         off = np.rint(np.c_[np.cos(a) * reach, np.sin(a) * reach]).astype(np.int64)

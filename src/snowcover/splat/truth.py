@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..passes.splat import MEDIAN_OPACITY
 from ..scene import METRES, Mesh, Scene
 
 #: A quad's half sides, in the ellipse's half axes at opacity 1/2: sqrt(pi) / 2, the same area.
@@ -30,7 +31,7 @@ def discs(scene, shelters: np.ndarray) -> Scene:
     ``shelters`` ((n,) bool) and its peak opacity reaches 1/2 (see the module)."""
     g = scene.gaussians
     o = g.opacities.astype(np.float64)
-    keep = np.flatnonzero(shelters & (o > 0.5))
+    keep = np.flatnonzero(shelters & (o > MEDIAN_OPACITY))
     reach = np.sqrt(2.0 * np.log(2.0 * o[keep]))  # sigmas out to opacity 1/2
     axes = g.axes[keep].astype(np.float64)
     scales = g.scales[keep].astype(np.float64)

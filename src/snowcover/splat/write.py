@@ -7,7 +7,8 @@ axes, and adds ``snow`` (float32: the coverage; 1 on snow Gaussians); the snow
 Gaussians' other properties (a trainer's own) are 0. SPZ has a fixed set of fields and
 no room for ``snow``: it goes beside the file as ``<name>.snow.npy``. A GLB is in glTF's
 axes, y up (snowcover's world: the file read with its ``--up``), the snow as the
-application attribute ``_SNOW``.
+application attribute ``_SNOW``; its Gaussians in the file's axes (where the SH were
+fitted), the node's rotation turning them into glTF's y up where those differ.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ import numpy as np
 
 from ..errors import ParamError
 from ..formats.gltf import pack_glb
-from .read import Z_UP_QUATERNION, _rotate_quaternions, ply_properties
+from .read import _rotate_quaternions, ply_properties
 
 #: The extensions write_splat writes.
 SPLAT_EXTENSIONS = (".ply", ".spz", ".glb")
@@ -31,18 +32,31 @@ KHR = "KHR_gaussian_splatting"
 KHR_OBJECT = {"kernel": "ellipse", "colorSpace": "srgb_rec709_display"}
 
 
+#: Opacities are kept this far from 0 and 1 before their logit (a finite number).
+OPACITY_MARGIN = 1e-6
+
+
 def _logit(p):
-    p = np.clip(np.asarray(p, np.float64), 1e-6, 1.0 - 1e-6)
+    p = np.clip(np.asarray(p, np.float64), OPACITY_MARGIN, 1.0 - OPACITY_MARGIN)
     return np.log(p / (1.0 - p))
+
+
+def quaternion_of(rotation: np.ndarray) -> np.ndarray:
+    """(4,) float64 the unit quaternion (w, x, y, z) of a (3, 3) rotation."""
+    from scipy.spatial.transform import Rotation
+
+    x, y, z, w = Rotation.from_matrix(np.asarray(rotation, np.float64)).as_quat()
+    return np.array([w, x, y, z])
 
 
 def file_encoding(gaussians, to_file: np.ndarray) -> tuple:
     """(means, log scales, quaternions w first, logit opacities, sh) of world Gaussians in
-    the file's axes (``to_file``: world -> file)."""
-    means = gaussians.means.astype(np.float64) @ np.asarray(to_file).T
+    the file's axes (``to_file``: (3, 3) rotation world -> file)."""
+    to_file = np.asarray(to_file, np.float64)
+    means = gaussians.means.astype(np.float64) @ to_file.T
     q = gaussians.rotations.astype(np.float64)
-    if not np.allclose(to_file, np.eye(3)):  # z up: the reading's turn undone
-        q = _rotate_quaternions(q, Z_UP_QUATERNION * np.array([1.0, -1.0, -1.0, -1.0]))
+    if not np.allclose(to_file, np.eye(3)):  # the reading's (and any later) turn undone
+        q = _rotate_quaternions(q, quaternion_of(to_file))
     return (means, np.log(gaussians.scales.astype(np.float64)), q, _logit(gaussians.opacities),
             gaussians.sh.astype(np.float64))
 
@@ -98,16 +112,19 @@ def write_spz(scene, snow, path: Path, snow_only: bool = False) -> Path:
 
 def write_glb(scene, snow, path: Path, snow_only: bool = False) -> None:
     """The snowy splat as a GLB of one POINTS primitive with KHR_gaussian_splatting (see
-    the module): POSITION, COLOR_0 (the base colour and opacity, 8 bits, for viewers that
-    draw points), the extension's ROTATION (x, y, z, w), SCALE (axis lengths), OPACITY,
-    SH_DEGREE_l_COEF_k, and _SNOW."""
-    from ..srgb import to_uint8
+    the module): POSITION, COLOR_0 (the base colour, linear, and the opacity, 8 bits, for
+    viewers that draw points), the extension's ROTATION (x, y, z, w), SCALE (axis lengths),
+    OPACITY, SH_DEGREE_l_COEF_k, and _SNOW. They are in the file's axes, where its SH were
+    fitted; where those are not glTF's (a z-up file), the node's rotation turns them y up."""
+    from ..srgb import srgb_to_linear, to_uint8
 
     g, _ = _parts(scene, snow, snow_only)
     n, k = len(g), g.sh.shape[1]
-    colour = np.concatenate([np.clip(g.base_colors(), 0.0, 1.0), g.opacities[:, None]], axis=1)
-    columns = [("POSITION", g.means, FLOAT), ("COLOR_0", to_uint8(colour), UNSIGNED_BYTE),
-               (f"{KHR}:ROTATION", g.rotations[:, [1, 2, 3, 0]], FLOAT), (f"{KHR}:SCALE", g.scales, FLOAT),
+    to_file = scene.file.to_file if scene.file is not None else np.eye(3)
+    means, log_scales, quats, _, _ = file_encoding(g, to_file)
+    colour = np.concatenate([srgb_to_linear(np.clip(g.base_colors(), 0.0, 1.0)), g.opacities[:, None]], axis=1)
+    columns = [("POSITION", means, FLOAT), ("COLOR_0", to_uint8(colour), UNSIGNED_BYTE),
+               (f"{KHR}:ROTATION", quats[:, [1, 2, 3, 0]], FLOAT), (f"{KHR}:SCALE", g.scales, FLOAT),
                (f"{KHR}:OPACITY", g.opacities, FLOAT), (f"{KHR}:SH_DEGREE_0_COEF_0", g.sh[:, 0], FLOAT)]
     j = 1
     for degree in (1, 2, 3):
@@ -130,8 +147,12 @@ def write_glb(scene, snow, path: Path, snow_only: bool = False) -> None:
         accessors.append(accessor)
         attributes[name] = len(accessors) - 1
         blob += a.tobytes() + b"\0" * (-a.nbytes % 4)
+    node = {"mesh": 0, "name": Path(scene.source).stem or "splat"}
+    if not np.allclose(to_file, np.eye(3)):  # file -> glTF's y up: to_file's inverse
+        w, x, y, z = quaternion_of(np.asarray(to_file, np.float64).T)
+        node["rotation"] = [float(x), float(y), float(z), float(w)]
     doc = {"asset": {"version": "2.0", "generator": "snowcover"}, "extensionsUsed": [KHR],
-           "scene": 0, "scenes": [{"nodes": [0]}], "nodes": [{"mesh": 0, "name": Path(scene.source).stem or "splat"}],
+           "scene": 0, "scenes": [{"nodes": [0]}], "nodes": [node],
            "meshes": [{"primitives": [{"attributes": attributes, "mode": POINTS, "extensions": {KHR: dict(KHR_OBJECT)}}]}],
            "buffers": [{"byteLength": len(blob)}], "bufferViews": views, "accessors": accessors}
     path.write_bytes(pack_glb(doc, blob))
@@ -150,8 +171,9 @@ def write_splat(scene, snow, path, snow_only: bool = False) -> dict:
     from ..errors import OutputError
 
     out = check_output(path, SPLAT_EXTENSIONS)
-    if snow_only and snow is None:
-        raise ParamError("--snow-only writes the snow Gaussians: there is no snow to write")
+    if snow_only and (snow is None or snow.added == 0):
+        raise ParamError("--snow-only writes the snow Gaussians, and there are no snow Gaussians to write: no "
+                         "Gaussian of the splat has snow >= 0.5")
     g, kept = _parts(scene, snow, snow_only)
     sidecar = None
     try:

@@ -28,11 +28,15 @@
 #ifndef SH_COEFFS
 #define SH_COEFFS 1                  // spherical-harmonic coefficients a channel: 1, 4, 9, 16
 #endif
+#ifndef MEDIAN
+#define MEDIAN 0.5                   // the accumulated opacity at which a pixel meets its surface
+#endif
 #define LOW_PASS_PX2 0.3             // pixels^2 added to the footprint (anti-aliasing, as 3DGS)
 #define ALPHA_MAX 0.99               // a Gaussian's opacity at a pixel is capped here (as 3DGS)
 #define ALPHA_MIN (1.0 / 255.0)      // fainter than this is drawn as nothing
 #define T_MIN 1e-4                   // a pixel letting less light through takes no more Gaussians
 #define MIN_EIGEN_PX2 0.1            // the footprint's smaller variance at least this, pixels^2
+#define PLANE_REACH_SIGMAS 3.0       // a pixel's depth on the Gaussian's plane stays this near its centre's
 #define EDGE_FOV 1.3                 // the Jacobian is taken no further out than this x the view's edge
 
 #if FETCH
@@ -146,7 +150,7 @@ void main() {
     v_offset = corner * reach;
     v_opacity = reach > 0.0 ? mo.w : 0.0;
     vec2 px = centre + v_offset.x * sqrt(l1) * e1 + v_offset.y * sqrt(l2) * e2;
-    float scale_reach = 3.0 * max(max(scale.x, scale.y), scale.z);
+    float scale_reach = PLANE_REACH_SIGMAS * max(max(scale.x, scale.y), scale.z);
 #if SKY
     v_normal = vec3(0.0);
     v_depth_reach = 0.0;
@@ -211,10 +215,10 @@ void main() {
     float d = clamp(v_mean.z * 0.5 + 0.5, 0.0, 1.0);
 #if FETCH
     float acc = o_sky.y;
-    if (acc >= 0.5)                  // the median is found: what lies below cannot move it
+    if (acc >= MEDIAN)               // the median is found: what lies below cannot move it
         discard;
     float w = a * (1.0 - acc);
-    o_sky = vec4(acc + w >= 0.5 ? d : o_sky.x, acc + w, 0.0, 0.0);
+    o_sky = vec4(acc + w >= MEDIAN ? d : o_sky.x, acc + w, 0.0, 0.0);
 #else
     o_sky = vec4(a * d, 0.0, 0.0, a);
 #endif
@@ -241,7 +245,7 @@ void main() {
 #if AOVS
     if (v_terms.w >= 0.0)            // a floater in front hides no snow from the snow's terms
         o_snow += vec4(v_terms.xyz, 1.0) * w;
-    if (acc < 0.5 && acc + w >= 0.5) {
+    if (acc < MEDIAN && acc + w >= MEDIAN) {
         o_position = vec4(world, depth);
         o_normal = vec4(v_world_normal, max(v_terms.w, 0.0));
     }
