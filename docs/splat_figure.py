@@ -37,7 +37,7 @@ def main() -> None:
     from snowcover.renderer import Renderer
     from snowcover.splat import read_splat, splat_from_scene
     from snowcover.splat.draw import snow
-    from snowcover.splat.write import write_splat
+    from snowcover.formats.splat import write_splat
     from splat_helpers import SCENES, truth
 
     params = SnowParams(seed=3)

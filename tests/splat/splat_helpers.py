@@ -57,8 +57,8 @@ def write_in_axes(splat, path, to_file) -> None:
     (``to_file``: (3, 3) world -> file): a z-up file with Z_UP_TO_Y_UP.T."""
     from plyfile import PlyData, PlyElement
 
-    from snowcover.splat.read import ply_properties
-    from snowcover.splat.write import file_encoding
+    from snowcover.splat.axes import ply_properties
+    from snowcover.splat.axes import file_encoding
 
     props = ply_properties(*file_encoding(splat.gaussians, to_file))
     PlyData([PlyElement.describe(props, "vertex")]).write(str(path))

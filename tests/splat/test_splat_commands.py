@@ -32,7 +32,7 @@ def table_splat():
 
 @pytest.fixture(scope="module")
 def table_ply(table_splat, tmp_path_factory):
-    from snowcover.splat.write import write_splat
+    from snowcover.formats.splat import write_splat
 
     path = tmp_path_factory.mktemp("table") / "table.ply"
     write_splat(table_splat, None, path)

@@ -29,8 +29,8 @@ def table_splat(tmp_path_factory):
     in front of the usual ones (gsply reads the usual layout only: see ``plain``)."""
     from snowcover.demo.shapes import table_scene
     from snowcover.splat import splat_from_scene
-    from snowcover.splat.read import ply_properties
-    from snowcover.splat.write import file_encoding
+    from snowcover.splat.axes import ply_properties
+    from snowcover.splat.axes import file_encoding
 
     splat = splat_from_scene(table_scene(), 0.12, seed=5, floaters=0.02)
     enc = list(file_encoding(splat.gaussians, np.eye(3)))
@@ -147,7 +147,7 @@ def test_a_z_up_splat_is_written_back_in_its_axes_snow_gaussians_too(table_splat
     from snowcover.scene import Z_UP_TO_Y_UP
     from snowcover.splat import read_splat
     from snowcover.splat.draw import snow
-    from snowcover.splat.write import write_splat
+    from snowcover.formats.splat import write_splat
     from snowcover.params import SnowParams
 
     from splat_helpers import write_in_axes

@@ -13,8 +13,9 @@ from snowcover.errors import InputError
 from snowcover.formats import load
 from snowcover.splat import read_splat
 from snowcover.splat.gaussians import SH_C0, SplatScene
-from snowcover.splat.read import REQUIRED, ply_properties
-from snowcover.splat.write import write_splat
+from snowcover.splat.axes import ply_properties
+from snowcover.splat.read import REQUIRED
+from snowcover.formats.splat import write_splat
 
 N = 40
 
@@ -200,3 +201,10 @@ def test_the_scalar_noise_is_the_mean_of_the_vector_noise():
     for octaves in (1, 3):
         np.testing.assert_allclose(octave_scalar_noise(v, p, octaves), scalar_noise(octave_noise(v, p, octaves)),
                                    atol=1e-6)
+
+
+def test_the_snowy_threshold_is_the_labels_and_the_masks():
+    from snowcover.lidar.labels import SNOW_LABEL_THRESHOLD
+    from snowcover.splat.truth import SNOWY
+
+    assert SNOWY == SNOW_LABEL_THRESHOLD

@@ -162,7 +162,7 @@ def test_a_splat_with_no_snow_draws_and_exports(engine, tmp_path):
     from snowcover.errors import ParamError
     from snowcover.renderer import Renderer
     from snowcover.splat.draw import snow
-    from snowcover.splat.write import write_splat
+    from snowcover.formats.splat import write_splat
 
     splat = splat_from_scene(SCENES["tree"](), 0.25, seed=1)
     zeros = np.zeros((8, 8), np.float32)

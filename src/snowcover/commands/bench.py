@@ -88,8 +88,11 @@ def _splat(args, sizes, rounds: int, params) -> None:
         raise ParamError(f"--splat must be at least {splat_bench.MIN_GAUSSIANS} Gaussians, not {args.splat}")
     if args.mesh or args.variants:
         raise ParamError("--splat times a splat of its own: --mesh and --variants are for the mesh benchmark")
+    from ..renderer import Renderer
+
     t0 = time.perf_counter()
-    report = splat_bench.run(args.splat, sizes, args.frames, params, rounds)
+    with Renderer(tuple(sizes[0])) as renderer:
+        report = splat_bench.run(renderer, args.splat, sizes, args.frames, params, rounds)
     print(splat_bench.table(report))
     if args.json:
         with outputs.atomic_path(Path(args.json)) as tmp:

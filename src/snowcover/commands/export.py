@@ -35,7 +35,7 @@ def run(args) -> None:
     from ..progress import plural
 
     from ..splat.gaussians import is_splat_scene
-    from ..splat.write import SPLAT_EXTENSIONS
+    from ..formats.splat import SPLAT_EXTENSIONS
 
     out = outputs.check_output(args.output, set(export.MESH_EXTENSIONS) | set(SPLAT_EXTENSIONS))
     if args.bake is not None and args.snow_only:  # before any work
@@ -62,11 +62,11 @@ def run(args) -> None:
 
 
 def export_splat(args, job, out) -> None:
-    """``export`` of a splat: the snowy splat in the format ``out`` names (splat/write.py)."""
+    """``export`` of a splat: the snowy splat in the format ``out`` names (formats/splat.py)."""
     from .. import outputs
     from ..engine import Engine
     from ..splat.draw import snow
-    from ..splat.write import SPLAT_EXTENSIONS, write_splat
+    from ..formats.splat import SPLAT_EXTENSIONS, write_splat
 
     outputs.check_output(out, SPLAT_EXTENSIONS)
     for option, given in (("--bake", args.bake is not None), ("--write-up", args.write_up is not None),

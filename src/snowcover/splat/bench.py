@@ -32,13 +32,13 @@ def _median(times: list) -> float:
     return float(np.median(times))
 
 
-def run(count: int, sizes, frames: int, params, rounds: int = 3) -> dict:
-    """Seconds per stage (medians): ``floaters``, ``upload``, ``sky_map`` (its ``sky_sort``
-    share), ``snow`` (every Gaussian's terms, the discs, the blend), and per size
-    ``frame_clean``, ``frame_snowy`` with their ``sort`` shares, ``frames`` of each."""
+def run(renderer, count: int, sizes, frames: int, params, rounds: int = 3) -> dict:
+    """Seconds per stage (medians), drawn by ``renderer`` (a Renderer, resized to each of
+    ``sizes`` in turn): ``floaters``, ``upload``, ``sky_map`` (its ``sky_sort`` share),
+    ``snow`` (every Gaussian's terms, the discs, the blend), and per size ``frame_clean``,
+    ``frame_snowy`` with their ``sort`` shares, ``frames`` of each."""
     from ..camera import Camera
     from ..passes import splat as splat_pass
-    from ..renderer import Renderer
     from ..snow.derive import sky_view
     from . import draw
     from .sky import floaters, sky_map
@@ -48,49 +48,45 @@ def run(count: int, sizes, frames: int, params, rounds: int = 3) -> dict:
     g = scene.gaussians
     out = {"gaussians": len(g), "rounds": max(rounds, 2), "map_size": params.map_size, "stages": {}, "sizes": {}}
     stage = {k: [] for k in ("floaters", "upload", "sky_map", "sky_sort", "snow")}
-    r = Renderer(tuple(sizes[0]))
-    try:
-        engine = r.engine
-        for _ in range(out["rounds"]):
-            engine.cache.release()
-            t0 = time.perf_counter()
-            fl = floaters(g)
-            t1 = time.perf_counter()
-            buffers = draw._buffers(engine, "splat_gpu", g)
-            engine.ctx.finish()
-            t2 = time.perf_counter()
-            view = sky_view(draw._Points(g.means[~fl]), params)
-            sky = sky_map(engine.kit, buffers, g, view, params.map_size, ~fl)
-            t3 = time.perf_counter()
-            m = np.asarray(view.matrix, np.float64)
-            splat_pass.order(g.means.astype(np.float64) @ m[2, :3] + m[2, 3])
-            t4 = time.perf_counter()
-            snow_on(scene, sky, view, fl, params)
-            t5 = time.perf_counter()
-            for k, v in zip(stage, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4)):
-                stage[k].append(v)
-        out["stages"] = {k: _median(v) for k, v in stage.items()}
-        for size in sizes:
-            r.resize(tuple(size))
-            camera = Camera.orbit(scene, aspect=size[0] / size[1])
-            row = {}
-            for name, with_snow in (("clean", False), ("snowy", True)):
-                r.image(scene, camera, params, snow=with_snow)  # warm: programs, the snow, uploads
-                drawn = draw.snow(engine, scene, params).snowy if with_snow else g
-                times, sorts = [], []
-                for k in range(frames):
-                    cam = Camera.orbit(scene, azimuth=30.0 + 7.0 * k, aspect=size[0] / size[1])
-                    t0 = time.perf_counter()
-                    r.image(scene, cam, params, snow=with_snow)
-                    times.append(time.perf_counter() - t0)
-                    v = cam.for_image(scene, size[0] / size[1]).view()
-                    t1 = time.perf_counter()
-                    splat_pass.order(-(drawn.means.astype(np.float64) @ v[2, :3] + v[2, 3]), near=0.0)
-                    sorts.append(time.perf_counter() - t1)
-                row[name] = {"seconds": _median(times), "sort": _median(sorts), "gaussians": len(drawn)}
-            out["sizes"]["x".join(map(str, size))] = row
-    finally:
-        r.release()
+    r, engine = renderer, renderer.engine
+    for _ in range(out["rounds"]):
+        engine.cache.release()
+        t0 = time.perf_counter()
+        fl = floaters(g)
+        t1 = time.perf_counter()
+        buffers = draw._buffers(engine, "splat_gpu", g)
+        engine.ctx.finish()
+        t2 = time.perf_counter()
+        view = sky_view(draw._Points(g.means[~fl]), params)
+        sky = sky_map(engine.kit, buffers, g, view, params.map_size, ~fl)
+        t3 = time.perf_counter()
+        m = np.asarray(view.matrix, np.float64)
+        splat_pass.order(g.means.astype(np.float64) @ m[2, :3] + m[2, 3])
+        t4 = time.perf_counter()
+        snow_on(scene, sky, view, fl, params)
+        t5 = time.perf_counter()
+        for k, v in zip(stage, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4)):
+            stage[k].append(v)
+    out["stages"] = {k: _median(v) for k, v in stage.items()}
+    for size in sizes:
+        r.resize(tuple(size))
+        camera = Camera.orbit(scene, aspect=size[0] / size[1])
+        row = {}
+        for name, with_snow in (("clean", False), ("snowy", True)):
+            r.image(scene, camera, params, snow=with_snow)  # warm: programs, the snow, uploads
+            drawn = draw.snow(engine, scene, params).snowy if with_snow else g
+            times, sorts = [], []
+            for k in range(frames):
+                cam = Camera.orbit(scene, azimuth=30.0 + 7.0 * k, aspect=size[0] / size[1])
+                t0 = time.perf_counter()
+                r.image(scene, cam, params, snow=with_snow)
+                times.append(time.perf_counter() - t0)
+                v = cam.for_image(scene, size[0] / size[1]).view()
+                t1 = time.perf_counter()
+                splat_pass.order(-(drawn.means.astype(np.float64) @ v[2, :3] + v[2, 3]), near=0.0)
+                sorts.append(time.perf_counter() - t1)
+            row[name] = {"seconds": _median(times), "sort": _median(sorts), "gaussians": len(drawn)}
+        out["sizes"]["x".join(map(str, size))] = row
     return out
 
 

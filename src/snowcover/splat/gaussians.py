@@ -206,12 +206,12 @@ class SplatScene:
 
         from scipy.spatial.transform import Rotation
 
-        from .read import _rotate_quaternions
+        from .axes import SplatFile, file_encoding, ply_properties, rotate_quaternions
 
         r = np.asarray(rotation, np.float64)
         g = self.gaussians
         x, y, z, w = Rotation.from_matrix(r).as_quat()
-        q = _rotate_quaternions(g.rotations.astype(np.float64), np.array([w, x, y, z]))
+        q = rotate_quaternions(g.rotations.astype(np.float64), np.array([w, x, y, z]))
         sh = g.sh
         if dark:
             sh = np.zeros_like(sh)
@@ -219,9 +219,6 @@ class SplatScene:
         moved = Gaussians(g.means.astype(np.float64) @ r.T, g.scales, q, g.opacities, sh, g.snow)
         file = self.file
         if file is None:  # a splat made in memory: its axes before the turn are its own
-            from .read import SplatFile, ply_properties
-            from .write import file_encoding
-
             file = SplatFile("memory", ply_properties(*file_encoding(g, np.eye(3))), np.eye(3))
         file = replace(file, to_file=np.asarray(file.to_file) @ r.T)
         return SplatScene(moved, source=self.source, unit=self.unit, file=file)

@@ -9,13 +9,13 @@ Other properties (nx ny nz, a trainer's own) are kept, for writing back.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import InputError
 from ..scene import Unit, Z_UP_TO_Y_UP
+from .axes import Z_UP_QUATERNION, SplatFile, ply_properties, rotate_quaternions
 from .gaussians import Gaussians, SplatScene, check_gaussians
 
 #: The properties every 3DGS PLY Gaussian has.
@@ -33,22 +33,6 @@ COMPRESSED_CHUNK = "chunk"
 LOG_SCALE_MAX = 700.0
 #: Logits are clipped to this before the sigmoid (its value is 0 or 1 to float precision).
 LOGIT_CLIP = 80.0
-#: The quaternion (w, x, y, z) of Z_UP_TO_Y_UP: -90 degrees about x.
-Z_UP_QUATERNION = np.array([np.sqrt(0.5), -np.sqrt(0.5), 0.0, 0.0])
-
-
-@dataclass
-class SplatFile:
-    """What writing a splat back needs of the file it came from.
-
-    kind: "ply" (3DGS layout), "compressed ply" or "spz"; properties: (n,) structured
-    array of the vertex element as read (every property, the file's order and types; for
-    the other kinds the 3DGS properties gsply decoded); to_file: (3, 3) rotation from
-    snowcover's world (y up) to the file's axes."""
-
-    kind: str
-    properties: np.ndarray
-    to_file: np.ndarray
 
 
 def ply_elements(p: Path) -> dict | None:
@@ -86,14 +70,6 @@ def splat_kind(p: Path) -> str | None:
     return "ply"
 
 
-def _rotate_quaternions(q: np.ndarray, r: np.ndarray) -> np.ndarray:
-    """(n, 4) the quaternions ``q`` (w, x, y, z) turned by ``r`` (4,): r q."""
-    w0, x0, y0, z0 = r
-    w, x, y, z = q.T
-    return np.stack([w0 * w - x0 * x - y0 * y - z0 * z, w0 * x + x0 * w + y0 * z - z0 * y,
-                     w0 * y - x0 * z + y0 * w + z0 * x, w0 * z + x0 * y - y0 * x + z0 * w], axis=1)
-
-
 def _sigmoid(x):
     return 1.0 / (1.0 + np.exp(-np.clip(x, -LOGIT_CLIP, LOGIT_CLIP)))
 
@@ -110,7 +86,7 @@ def _world(p: Path, means, log_scales, quats, logit_opacity, sh, up: str):
                             "not a finite number")
     if up == "z":
         means = means @ Z_UP_TO_Y_UP.T
-        q = _rotate_quaternions(q, Z_UP_QUATERNION)
+        q = rotate_quaternions(q, Z_UP_QUATERNION)
         to_file = Z_UP_TO_Y_UP.T.copy()
     else:
         to_file = np.eye(3)
@@ -154,21 +130,6 @@ def _read_gsply(p: Path, kind: str):
         raise InputError(p, f"has {sh.shape[1] - 1} higher SH coefficients a channel: not degree 0-3")
     return (means, np.asarray(d.scales, np.float64), np.asarray(d.quats, np.float64),
             np.asarray(d.opacities, np.float64).reshape(-1), sh, None)
-
-
-def ply_properties(means, log_scales, quats, logit_opacity, sh) -> np.ndarray:
-    """(n,) structured float32 array of the 3DGS PLY properties, in their usual order."""
-    n, k = len(means), sh.shape[1] - 1
-    names = (["x", "y", "z", "f_dc_0", "f_dc_1", "f_dc_2"] + [f"f_rest_{i}" for i in range(3 * k)]
-             + ["opacity", "scale_0", "scale_1", "scale_2", "rot_0", "rot_1", "rot_2", "rot_3"])
-    cols = [means, sh[:, 0], sh[:, 1:].transpose(0, 2, 1).reshape(n, 3 * k), logit_opacity[:, None],
-            log_scales, quats]
-    widths = (3, 3, 3 * k, 1, 3, 4)
-    flat = np.concatenate([np.asarray(c, np.float32).reshape(n, w) for c, w in zip(cols, widths)], axis=1)
-    out = np.empty(n, dtype=[(name, "<f4") for name in names])
-    for i, name in enumerate(names):
-        out[name] = flat[:, i]
-    return out
 
 
 def read_splat(path, up: str = "y", kind: str | None = None) -> SplatScene:

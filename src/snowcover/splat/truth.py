@@ -9,7 +9,7 @@ gets through, as light would between them.
 
 ``export_agreement``: each of the splat's own Gaussians that a camera's picture shows (its
 mean at the picture's surface point) set beside that pixel: the ``snow`` the export writes
-for it against the picture's f_p, both at SNOW_LABEL_THRESHOLD.
+for it against the picture's f_p, both at SNOWY.
 """
 
 from __future__ import annotations
@@ -21,6 +21,9 @@ from ..scene import METRES, Mesh, Scene
 
 #: A quad's half sides, in the ellipse's half axes at opacity 1/2: sqrt(pi) / 2, the same area.
 AREA_SIDE = np.sqrt(np.pi) / 2.0
+#: Coverage from which a Gaussian or a pixel counts as snowy (as the LiDAR's labels and the
+#: data sets' masks take it: lidar.labels.SNOW_LABEL_THRESHOLD, dataset's mask_threshold).
+SNOWY = 0.5
 #: A Gaussian counts as shown by a pixel when its mean lies this close to the pixel's
 #: surface point, in its own longest axes.
 SHOWN_AXES = 1.0
@@ -56,8 +59,6 @@ def export_agreement(frame, camera, scene, snow) -> dict:
     """The export's ``snow`` per Gaussian against the picture ``frame`` drawn through
     ``camera`` (see the module): ``shown`` (how many Gaussians a pixel shows), ``agreement``
     (the share where both say snow or both say none) and ``mae`` of the two."""
-    from ..lidar.labels import SNOW_LABEL_THRESHOLD
-
     g = scene.gaussians
     n = len(g)
     w, h = frame.size
@@ -74,6 +75,6 @@ def export_agreement(frame, camera, scene, snow) -> dict:
     k = k[near]
     ours = snow.snow[k]
     picture = frame.snow[row[k], col[k]]
-    agree = (ours >= SNOW_LABEL_THRESHOLD) == (picture >= SNOW_LABEL_THRESHOLD)
+    agree = (ours >= SNOWY) == (picture >= SNOWY)
     return {"shown": int(len(k)), "agreement": float(agree.mean()) if len(k) else float("nan"),
             "mae": float(np.abs(ours - picture).mean()) if len(k) else float("nan")}
