@@ -263,8 +263,25 @@ class Unit:
 METRES = Unit(1.0, "snowcover's own scenes are in metres", True)
 
 
+class Extent:
+    """What a camera and the snow's derived values read of a scene's size, from its
+    ``bounds`` ((2, 3) float64, given by the class it is mixed into: Scene, and
+    splat.SplatScene)."""
+
+    @property
+    def center(self) -> np.ndarray:
+        """(3,) float64 centre of the bounding box."""
+        return self.bounds.mean(axis=0)
+
+    @property
+    def radius(self) -> float:
+        """Half the bounding-box diagonal, world units (> 0)."""
+        lo, hi = self.bounds
+        return max(float(np.linalg.norm(hi - lo)) / 2.0, 1e-12)
+
+
 @dataclass(eq=False)
-class Scene:
+class Scene(Extent):
     """A list of meshes in one world frame (y up), and where they came from.
 
     ``source`` names the file for messages ("<demo>" for the built-in scene); ``unit``:
@@ -310,17 +327,6 @@ class Scene:
         """(2, 3) float64 axis-aligned bounds of every mesh, world units."""
         b = np.array([m.bounds for m in self.meshes])
         return np.array([b[:, 0].min(axis=0), b[:, 1].max(axis=0)])
-
-    @property
-    def center(self) -> np.ndarray:
-        """(3,) float64 centre of the bounding box."""
-        return self.bounds.mean(axis=0)
-
-    @property
-    def radius(self) -> float:
-        """Half the bounding-box diagonal, world units (> 0)."""
-        lo, hi = self.bounds
-        return max(float(np.linalg.norm(hi - lo)) / 2.0, 1e-12)
 
     def with_meshes(self, meshes) -> "Scene":
         """A scene of ``meshes`` from the same source, in the same unit (a refined surface,

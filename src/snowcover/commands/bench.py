@@ -29,9 +29,6 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> None:
-    import json
-    from pathlib import Path
-
     from .. import bench, outputs
     from ..params import SnowParams
     from ..snow.derive import check_image_size
@@ -67,8 +64,17 @@ def run(args) -> None:
                          f"choose from {', '.join(known)}")
     t0 = time.perf_counter()
     report = bench.run(scene, sizes, args.frames, full, only, rounds=rounds)
-    timed = time.perf_counter() - t0
-    print(bench.table(report))
+    _report(args, bench.table(report), report, time.perf_counter() - t0)
+
+
+def _report(args, table: str, report: dict, timed: float) -> None:
+    """Print the table, write the JSON where --json asks, and say how long it took."""
+    import json
+    from pathlib import Path
+
+    from .. import outputs
+
+    print(table)
     if args.json:
         with outputs.atomic_path(Path(args.json)) as tmp:
             tmp.write_text(json.dumps(report, indent=2))
@@ -78,10 +84,6 @@ def run(args) -> None:
 
 def _splat(args, sizes, rounds: int, params) -> None:
     """``bench --splat N``: splat/bench.py's figures."""
-    import json
-    from pathlib import Path
-
-    from .. import outputs
     from ..splat import bench as splat_bench
 
     if args.splat < splat_bench.MIN_GAUSSIANS:
@@ -93,9 +95,4 @@ def _splat(args, sizes, rounds: int, params) -> None:
     t0 = time.perf_counter()
     with Renderer(tuple(sizes[0])) as renderer:
         report = splat_bench.run(renderer, args.splat, sizes, args.frames, params, rounds)
-    print(splat_bench.table(report))
-    if args.json:
-        with outputs.atomic_path(Path(args.json)) as tmp:
-            tmp.write_text(json.dumps(report, indent=2))
-    wrote = f"wrote {args.json}; " if args.json else ""
-    print(f"{wrote}{time.perf_counter() - t0:.1f} s to benchmark, {common.in_all():.1f} s in all")
+    _report(args, splat_bench.table(report), report, time.perf_counter() - t0)

@@ -31,19 +31,15 @@ def _texels(volume: np.ndarray) -> np.ndarray:
     return (volume[..., :3].reshape(-1, 3).astype(np.float32) / 255.0)
 
 
-def sample_trilinear(volume: np.ndarray, coords: np.ndarray, _texel_cache=None) -> np.ndarray:
-    """Sample ``volume`` (s, s, s, 4) uint8 at texture coordinates ``coords`` (..., 3)
-    (x, y, z in tiles, wrapping) as GL_LINEAR + GL_REPEAT does. Returns (..., 3) float64
-    in [0, 1]."""
-    s = volume.shape[0]
-    flat = _texels(volume) if _texel_cache is None else _texel_cache
-    c = np.asarray(coords, dtype=np.float64)
-    t = c.reshape(-1, 3) * s - 0.5
+def _corners(coords: np.ndarray, s: int):
+    """The eight corners of GL_LINEAR + GL_REPEAT lookups in a volume of side ``s`` at
+    texture coordinates ``coords`` (m, 3) float64 (x, y, z in tiles): yields (flat texel
+    index (m,) int64, [z, y, x] order; weight (m,) float32)."""
+    t = coords * s - 0.5
     i0 = np.floor(t).astype(np.int64)
     w = (t - i0).astype(np.float32)
     i0 %= s
     i1 = (i0 + 1) % s
-    out = np.zeros((len(t), 3), np.float32)
     for dz in (0, 1):
         z = (i1 if dz else i0)[:, 2] * (s * s)
         wz = w[:, 2] if dz else 1 - w[:, 2]
@@ -51,8 +47,18 @@ def sample_trilinear(volume: np.ndarray, coords: np.ndarray, _texel_cache=None) 
             zy = z + (i1 if dy else i0)[:, 1] * s
             wzy = wz * (w[:, 1] if dy else 1 - w[:, 1])
             for dx in (0, 1):
-                weight = wzy * (w[:, 0] if dx else 1 - w[:, 0])
-                out += weight[:, None] * flat[zy + (i1 if dx else i0)[:, 0]]
+                yield zy + (i1 if dx else i0)[:, 0], wzy * (w[:, 0] if dx else 1 - w[:, 0])
+
+
+def sample_trilinear(volume: np.ndarray, coords: np.ndarray, _texel_cache=None) -> np.ndarray:
+    """Sample ``volume`` (s, s, s, 4) uint8 at texture coordinates ``coords`` (..., 3)
+    (x, y, z in tiles, wrapping) as GL_LINEAR + GL_REPEAT does. Returns (..., 3) float64
+    in [0, 1]."""
+    flat = _texels(volume) if _texel_cache is None else _texel_cache
+    c = np.asarray(coords, dtype=np.float64)
+    out = np.zeros((c.size // 3, 3), np.float32)
+    for index, weight in _corners(c.reshape(-1, 3), volume.shape[0]):
+        out += weight[:, None] * flat[index]
     return out.astype(np.float64).reshape(c.shape[:-1] + (3,))
 
 
@@ -73,25 +79,14 @@ def octave_scalar_noise(volume: np.ndarray, coords: np.ndarray, octaves: int) ->
     """``scalar_noise(octave_noise(volume, coords, octaves))`` (..., ) float64 in [0, 1],
     made on the volume's channel mean: the mean of a trilinear lookup is the lookup of the
     mean, so one channel is gathered instead of three (about 3x faster for many points)."""
-    mean = _texels(volume).mean(axis=1, keepdims=True).astype(np.float32)
-    s = volume.shape[0]
+    mean = _texels(volume).mean(axis=1).astype(np.float32)
     c = np.asarray(coords, dtype=np.float64).reshape(-1, 3)
     total = np.zeros(len(c))
     amplitude, norm = 1.0, 0.0
     for k in range(octaves):
-        t = c * (s * 2.0 ** k) - 0.5
-        i0 = np.floor(t)
-        w = (t - i0).astype(np.float32)
-        i0 = i0.astype(np.int64) % s
-        i1 = (i0 + 1) % s
         out = np.zeros(len(c), np.float32)
-        for dz in (0, 1):
-            z = (i1 if dz else i0)[:, 2] * (s * s)
-            wz = w[:, 2] if dz else 1 - w[:, 2]
-            for dy in (0, 1):
-                zy = z + (i1 if dy else i0)[:, 1] * s
-                wzy = wz * (w[:, 1] if dy else 1 - w[:, 1])
-                out += wzy * (1 - w[:, 0]) * mean[zy + i0[:, 0], 0] + wzy * w[:, 0] * mean[zy + i1[:, 0], 0]
+        for index, weight in _corners(c * (2.0 ** k), volume.shape[0]):
+            out += weight * mean[index]
         total += amplitude * out
         norm += amplitude
         amplitude *= 0.5

@@ -15,7 +15,7 @@ from functools import cached_property
 import numpy as np
 
 from ..errors import InputError
-from ..scene import Unit
+from ..scene import Extent, Unit
 
 #: The zeroth spherical-harmonic basis function, 1 / (2 sqrt(pi)): colour = 0.5 + SH_C0 * f_dc.
 SH_C0 = 0.28209479177387814
@@ -141,7 +141,7 @@ def check_gaussians(path, means, scales, quats) -> None:
 
 
 @dataclass(eq=False)
-class SplatScene:
+class SplatScene(Extent):
     """A splat as a scene: its Gaussians in the world (y up) and what a command reads of a
     scene (``source``, ``unit``, ``bounds``, ``center``, ``radius``, ``all_positions``).
 
@@ -184,15 +184,6 @@ class SplatScene:
     def bounds(self) -> np.ndarray:
         """(2, 3) float64 bounds of the means, world units."""
         return self.gaussians.bounds()
-
-    @property
-    def center(self) -> np.ndarray:
-        return self.bounds.mean(axis=0)
-
-    @property
-    def radius(self) -> float:
-        lo, hi = self.bounds
-        return max(float(np.linalg.norm(hi - lo)) / 2.0, 1e-12)
 
     def all_positions(self) -> np.ndarray:
         """(n, 3) float32 the means."""
