@@ -39,13 +39,17 @@ $(LASERSCAN):
 	tar -xzf .cache/sdist/$(KITTI_API_SDIST).tar.gz -C .cache/sdist $(KITTI_API_SDIST)/semantic-kitti-api/auxiliary/laserscan.py
 	cp .cache/sdist/$(KITTI_API_SDIST)/semantic-kitti-api/auxiliary/laserscan.py $@
 
+# two worker processes (pytest-xdist); the tests that start a local Ray share one of them
+# (tests/conftest.py groups them), so two Rays never start at once
+PYTEST := $(BIN)/python -m pytest -q -n 2 --dist loadgroup
+
 test: $(STAMP) $(PHONE_PHOTO) $(LASERSCAN)
-	$(BIN)/python -m pytest -q
+	$(PYTEST)
 
 # the tests that need no GL, run as on a machine without EGL: libglvnd is pointed at no
 # vendor library, so a test that draws and is not marked gl fails here
 test-without-gl: $(STAMP) $(PHONE_PHOTO) $(LASERSCAN)
-	__EGL_VENDOR_LIBRARY_FILENAMES=/dev/null/no-egl-vendor.json $(BIN)/python -m pytest -q -m "not gl"
+	__EGL_VENDOR_LIBRARY_FILENAMES=/dev/null/no-egl-vendor.json $(PYTEST) -m "not gl"
 
 # the docs site into site/; --strict: a broken link, a page left out of the nav or an API
 # name that does not resolve fails it (NO_MKDOCS_2_WARNING: silences mkdocs-material's banner)

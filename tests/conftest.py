@@ -10,6 +10,7 @@ command it starts (EGL is hidden from its children), so the mark cannot go stale
 """
 
 import functools
+import re
 import json
 import os
 import shutil
@@ -57,8 +58,17 @@ def pytest_itemcollected(item):
         item.add_marker(pytest.mark.gl)
 
 
+#: Tests that start a local Ray (their names say so): with pytest-xdist's ``--dist
+#: loadgroup`` (make test runs two workers) they share one worker, so two Rays never start
+#: at once on the machine.
+RAY_TEST = re.compile(r"(^|_)ray(_|$)")
+
+
 @pytest.hookimpl(trylast=True)  # after -m has deselected what it deselects
 def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if RAY_TEST.search(item.name):
+            item.add_marker(pytest.mark.xdist_group("ray"))
     drawing = [item for item in items if item.get_closest_marker("gl")]
     why = gl_missing() if drawing else None
     if why:

@@ -52,6 +52,7 @@ OPTIONAL = {
     "tsdf": Optional("open3d", "open3d-cpu", "capture", "TSDF fusion"),
     "drive": Optional("open3d", "open3d-cpu", "drive", "a drive's TSDF fusion"),
     "splat": Optional("gsply", "gsply", "splat", "reading and writing compressed PLY and SPZ splats"),
+    "spz4": Optional("zstandard", "zstandard", "splat", "reading an SPZ 4 (NGSP) splat"),
     "viewer": Optional("moderngl_window", "moderngl-window", "view", "the viewer's window"),
     "panel": Optional("imgui_bundle", "imgui-bundle", "view", "the viewer's panel"),
 }

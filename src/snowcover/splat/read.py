@@ -119,7 +119,9 @@ def _read_gsply(p: Path, kind: str):
     except Exception as e:  # gzip's, zlib's, struct's and gsply's own errors on a broken file
         said = str(e).replace(f": {p}", "").replace(str(p), "the file")[:100] or "no detail"
         if "zstandard" in said:  # an SPZ 4 (NGSP) without its decompressor
-            raise InputError(p, "is an SPZ 4 (NGSP) container, which needs zstandard: pip install 'snowcover[splat]'") from e
+            from ..extras import missing
+
+            raise missing("spz4", p) from e
         cause = "is cut short or corrupt" if kind == "spz" or isinstance(e, EOFError) else "is not a readable splat"
         raise InputError(p, f"{cause} ({type(e).__name__}: {said})") from e
     means = np.asarray(d.means, np.float64)
