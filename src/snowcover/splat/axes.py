@@ -8,10 +8,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-#: The quaternion (w, x, y, z) of scene.Z_UP_TO_Y_UP: -90 degrees about x.
-Z_UP_QUATERNION = np.array([np.sqrt(0.5), -np.sqrt(0.5), 0.0, 0.0])
-
-
 @dataclass
 class SplatFile:
     """What writing a splat back needs of the file it came from.
@@ -26,12 +22,13 @@ class SplatFile:
     to_file: np.ndarray
 
 
-def rotate_quaternions(q: np.ndarray, r: np.ndarray) -> np.ndarray:
-    """(n, 4) the quaternions ``q`` (w, x, y, z) turned by ``r`` (4,): r q."""
-    w0, x0, y0, z0 = r
-    w, x, y, z = q.T
-    return np.stack([w0 * w - x0 * x - y0 * y - z0 * z, w0 * x + x0 * w + y0 * z - z0 * y,
-                     w0 * y - x0 * z + y0 * w + z0 * x, w0 * z + x0 * y - y0 * x + z0 * w], axis=1)
+def turn_quaternions(q: np.ndarray, rotation: np.ndarray) -> np.ndarray:
+    """(n, 4) float64 the unit quaternions ``q`` (w, x, y, z) turned by ``rotation`` (3, 3)
+    (applied after them), by scipy's Rotation."""
+    from scipy.spatial.transform import Rotation
+
+    turned = Rotation.from_matrix(np.asarray(rotation, np.float64)) * Rotation.from_quat(np.asarray(q)[:, [1, 2, 3, 0]])
+    return turned.as_quat()[:, [3, 0, 1, 2]]
 
 
 def quaternion_of(rotation: np.ndarray) -> np.ndarray:
@@ -58,7 +55,7 @@ def file_encoding(gaussians, to_file: np.ndarray) -> tuple:
     means = gaussians.means.astype(np.float64) @ to_file.T
     q = gaussians.rotations.astype(np.float64)
     if not np.allclose(to_file, np.eye(3)):  # the reading's (and any later) turn undone
-        q = rotate_quaternions(q, quaternion_of(to_file))
+        q = turn_quaternions(q, to_file)
     return (means, np.log(gaussians.scales.astype(np.float64)), q, _logit(gaussians.opacities),
             gaussians.sh.astype(np.float64))
 

@@ -37,9 +37,8 @@ def run(renderer, count: int, sizes, frames: int, params, rounds: int = 3) -> di
     ``sizes`` in turn): ``floaters``, ``upload``, ``sky_map`` (its ``sky_sort`` share),
     ``snow`` (every Gaussian's terms, the discs, the blend), and per size ``frame_clean``,
     ``frame_snowy`` with their ``sort`` shares, ``frames`` of each."""
-    from ..camera import Camera
+    from ..camera import Camera, SkyView
     from ..passes import splat as splat_pass
-    from ..snow.derive import sky_view
     from . import draw
     from .sky import floaters, sky_map
     from .snow import snow_on
@@ -57,7 +56,7 @@ def run(renderer, count: int, sizes, frames: int, params, rounds: int = 3) -> di
         buffers = draw._buffers(engine, "splat_gpu", g)
         engine.ctx.finish()
         t2 = time.perf_counter()
-        view = sky_view(draw._Points(g.means[~fl]), params)
+        view = SkyView.fit(g.means[~fl], params.direction)
         sky = sky_map(engine.kit, buffers, g, view, params.map_size, ~fl)
         t3 = time.perf_counter()
         m = np.asarray(view.matrix, np.float64)

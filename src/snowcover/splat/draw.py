@@ -19,11 +19,13 @@ from .snow import SplatSnow, snow_on
 
 
 def _buffers(engine, name: str, gaussians, terms=None):
-    """The engine's storage buffers of ``gaussians`` (resource ``name``: one held at a time)."""
+    """The engine's storage buffers of ``gaussians`` (resource ``name``: one held at a time);
+    ``terms``: None, or a function giving their (n, 4) snow terms, called only when they
+    are uploaded (not each frame)."""
     def make(old):
         if old is not None:
             old.release()
-        return splat_pass.upload(engine.ctx, gaussians, terms)
+        return splat_pass.upload(engine.ctx, gaussians, None if terms is None else terms())
 
     return engine.cache.get(name, make, gaussians=gaussians)
 
@@ -53,7 +55,7 @@ def splat_sky(engine, scene, params) -> tuple:
     """(the occlusion map (snow.skydata.SkyData), its camera.SkyView, the floaters (n,)
     bool) of ``scene`` (a SplatScene) along ``params.direction``, made on ``engine`` and
     kept there until the splat or the map's params change."""
-    from ..snow.derive import sky_view
+    from ..camera import SkyView
 
     engine.kit.make_current()
     g = scene.gaussians
@@ -61,7 +63,7 @@ def splat_sky(engine, scene, params) -> tuple:
     def make(old):
         floater = floaters(g)
         keep = ~floater
-        view = sky_view(_Points(g.means[keep] if keep.any() else g.means), params)
+        view = SkyView.fit(g.means[keep] if keep.any() else g.means, params.direction)
         buffers = _buffers(engine, "splat_gpu", g)
         return sky_map(engine.kit, buffers, g, view, params.map_size, keep), view, floater
 
@@ -96,16 +98,6 @@ def sky_texture(engine, scene, params) -> SkyTexture:
     return engine.cache.get("splat_sky_texture", make, splat=scene.gaussians)
 
 
-class _Points:
-    """What sky_view reads of a scene: its points."""
-
-    def __init__(self, points):
-        self._points = points
-
-    def all_positions(self):
-        return self._points
-
-
 def draw(engine, targets, scene, camera, params, with_snow: bool = True, aovs: bool = True,
          control=None, instant=None) -> None:
     """Draw ``scene`` (a SplatScene) through ``camera`` (already framed for the image) into
@@ -121,7 +113,7 @@ def draw(engine, targets, scene, camera, params, with_snow: bool = True, aovs: b
     w, h = targets.size
     if with_snow:
         made = snow(engine, scene, params, control)
-        gaussians, name, terms, snow_depth = made.snowy, "splat_snowy_gpu", made.terms(), made.depth
+        gaussians, name, terms, snow_depth = made.snowy, "splat_snowy_gpu", made.terms, made.depth
     else:
         gaussians, name, terms, snow_depth = scene.gaussians, "splat_gpu", None, 0.0
     buffers = _buffers(engine, name, gaussians, terms)

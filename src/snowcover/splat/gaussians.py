@@ -72,12 +72,11 @@ class Gaussians:
     @cached_property
     def axes(self) -> np.ndarray:
         """(n, 3, 3) float32 rotation matrices; column k is the world direction of axis k."""
-        w, x, y, z = (self.rotations[:, k].astype(np.float64) for k in range(4))
-        r = np.empty((len(self), 3, 3))
-        r[:, 0, 0], r[:, 0, 1], r[:, 0, 2] = 1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)
-        r[:, 1, 0], r[:, 1, 1], r[:, 1, 2] = 2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)
-        r[:, 2, 0], r[:, 2, 1], r[:, 2, 2] = 2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)
-        return r.astype(np.float32)
+        from scipy.spatial.transform import Rotation
+
+        if not len(self):
+            return np.zeros((0, 3, 3), np.float32)
+        return Rotation.from_quat(self.rotations[:, [1, 2, 3, 0]].astype(np.float64)).as_matrix().astype(np.float32)
 
     @cached_property
     def thin_axis(self) -> np.ndarray:
@@ -195,14 +194,11 @@ class SplatScene(Extent):
         colour black (the twin a capture's snow is drawn from, as its meshes are black)."""
         from dataclasses import replace
 
-        from scipy.spatial.transform import Rotation
-
-        from .axes import SplatFile, file_encoding, ply_properties, rotate_quaternions
+        from .axes import SplatFile, file_encoding, ply_properties, turn_quaternions
 
         r = np.asarray(rotation, np.float64)
         g = self.gaussians
-        x, y, z, w = Rotation.from_matrix(r).as_quat()
-        q = rotate_quaternions(g.rotations.astype(np.float64), np.array([w, x, y, z]))
+        q = turn_quaternions(g.rotations.astype(np.float64), r)
         sh = g.sh
         if dark:
             sh = np.zeros_like(sh)

@@ -15,7 +15,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..scene import Unit, Z_UP_TO_Y_UP
-from .axes import Z_UP_QUATERNION, SplatFile, ply_properties, rotate_quaternions
+from .axes import SplatFile, ply_properties, turn_quaternions
 from .gaussians import Gaussians, SplatScene, check_gaussians
 
 #: The properties every 3DGS PLY Gaussian has.
@@ -86,7 +86,7 @@ def _world(p: Path, means, log_scales, quats, logit_opacity, sh, up: str):
                             "not a finite number")
     if up == "z":
         means = means @ Z_UP_TO_Y_UP.T
-        q = rotate_quaternions(q, Z_UP_QUATERNION)
+        q = turn_quaternions(q, Z_UP_TO_Y_UP)
         to_file = Z_UP_TO_Y_UP.T.copy()
     else:
         to_file = np.eye(3)
